@@ -6,3 +6,23 @@ closed-loop simulation on the manifold, all as python-control systems.
 """
 
 __version__ = "0.1.0.dev0"
+
+from .geometry import (  # noqa: F401
+    check_rotation,
+    check_unit,
+    hat,
+    is_rotation,
+    is_unit,
+    psi_s2,
+    psi_so3,
+    s2_error,
+    s2_transport,
+    so3_error,
+    so3_exp,
+    so3_log,
+    so3_transport,
+    vee,
+)
+from .ltv import LTVSystem, ltvsys  # noqa: F401
+from .manifolds import S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
+from .plant import ManifoldSystem  # noqa: F401

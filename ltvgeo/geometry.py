@@ -1,0 +1,454 @@
+"""Geometry of SO(3) and S²: hat/vee, exponential and logarithm, error maps.
+
+Every function accepts a leading batch axis (any number of leading
+dimensions): vectors have shape ``(..., 3)`` and matrices ``(..., 3, 3)``.
+Conventions (design.md §3): ``hat(x) @ y == cross(x, y)``, ``vee`` inverts
+``hat``, ``so3_exp`` is Rodrigues' formula, rotation matrices act on column
+vectors and are flattened row-major in state vectors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "hat",
+    "vee",
+    "so3_exp",
+    "so3_log",
+    "so3_error",
+    "so3_transport",
+    "s2_error",
+    "s2_transport",
+    "psi_so3",
+    "psi_s2",
+    "is_rotation",
+    "is_unit",
+    "check_rotation",
+    "check_unit",
+]
+
+# Below this value of theta**2 the Rodrigues coefficients use their Taylor
+# series (truncation error ~ theta**8/9! < 1e-20 relative).
+_SMALL_THETA2 = 1e-6
+
+
+def _vectors(v: ArrayLike, name: str) -> NDArray:
+    v = np.asarray(v)
+    if v.dtype == object or not np.issubdtype(v.dtype, np.number):
+        raise TypeError(f"{name} must be a numeric array, got dtype {v.dtype}")
+    if v.ndim < 1 or v.shape[-1] != 3:
+        raise ValueError(f"{name} must have shape (..., 3), got {v.shape}")
+    return v
+
+
+def _matrices(m: ArrayLike, name: str) -> NDArray:
+    m = np.asarray(m)
+    if m.dtype == object or not np.issubdtype(m.dtype, np.number):
+        raise TypeError(f"{name} must be a numeric array, got dtype {m.dtype}")
+    if m.ndim < 2 or m.shape[-2:] != (3, 3):
+        raise ValueError(f"{name} must have shape (..., 3, 3), got {m.shape}")
+    return m
+
+
+def hat(v: ArrayLike) -> NDArray:
+    """Skew-symmetric matrix of a 3-vector: ``hat(v) @ y == cross(v, y)``.
+
+    Parameters
+    ----------
+    v : array_like, shape (..., 3)
+        Vector(s); real or complex.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+
+    Examples
+    --------
+    >>> hat([1.0, 2.0, 3.0])
+    array([[ 0., -3.,  2.],
+           [ 3.,  0., -1.],
+           [-2.,  1.,  0.]])
+    """
+    v = _vectors(v, "v")
+    out = np.zeros(v.shape + (3,), dtype=np.result_type(v.dtype, float))
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    out[..., 0, 1] = -z
+    out[..., 0, 2] = y
+    out[..., 1, 0] = z
+    out[..., 1, 2] = -x
+    out[..., 2, 0] = -y
+    out[..., 2, 1] = x
+    return out
+
+
+def vee(M: ArrayLike) -> NDArray:
+    """Inverse of :func:`hat`: the vector of a skew-symmetric matrix.
+
+    Only the entries below the diagonal are read, ``vee(M) = [M21, M02, M10]``,
+    so ``vee(hat(v)) == v`` exactly. Pass a skew-symmetric matrix (for a
+    general matrix take its skew part first).
+
+    Parameters
+    ----------
+    M : array_like, shape (..., 3, 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+
+    Examples
+    --------
+    >>> vee(hat([1.0, 2.0, 3.0]))
+    array([1., 2., 3.])
+    """
+    M = _matrices(M, "M")
+    return np.stack([M[..., 2, 1], M[..., 0, 2], M[..., 1, 0]], axis=-1)
+
+
+def _rodrigues_coefficients(theta2):
+    """Return (sin θ/θ, (1 - cos θ)/θ²) as functions of θ², branch-free near 0."""
+    theta2 = np.asarray(theta2)
+    small = np.abs(theta2) < _SMALL_THETA2
+    # Taylor series at θ = 0 (standard; e.g. Murray, Li & Sastry 1994, §2.2).
+    a_series = 1 - theta2 / 6 + theta2**2 / 120 - theta2**3 / 5040
+    b_series = 0.5 - theta2 / 24 + theta2**2 / 720 - theta2**3 / 40320
+    safe = np.where(small, 1.0, theta2)
+    theta = np.sqrt(safe)
+    a = np.where(small, a_series, np.sin(theta) / theta)
+    b = np.where(small, b_series, (1 - np.cos(theta)) / safe)
+    return a, b
+
+
+def so3_exp(w: ArrayLike) -> NDArray:
+    """Rotation matrix ``exp(hat(w))`` by Rodrigues' formula.
+
+    ``exp(ŵ) = I + (sin θ/θ) ŵ + ((1 - cos θ)/θ²) ŵ²`` with ``θ² = w·w``; the
+    coefficients switch to their Taylor series for ``θ² < 1e-6``, so the
+    result is accurate to round-off at and near ``w = 0``. Written with
+    ``w·w`` (not ``|w|²``), so it is analytic and accepts complex ``w``.
+
+    Parameters
+    ----------
+    w : array_like, shape (..., 3)
+        Rotation vector(s) (axis times angle, radians).
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+
+    Examples
+    --------
+    >>> R = so3_exp([0.0, 0.0, np.pi / 2])
+    >>> np.allclose(R @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    True
+    """
+    w = _vectors(w, "w")
+    W = hat(w)
+    a, b = _rodrigues_coefficients(np.sum(w * w, axis=-1))
+    eye = np.broadcast_to(np.eye(3), W.shape)
+    return eye + a[..., None, None] * W + b[..., None, None] * (W @ W)
+
+
+def so3_log(R: ArrayLike) -> NDArray:
+    """Rotation vector ``w`` with ``so3_exp(w) == R`` and ``|w| <= π``.
+
+    Robust over the whole group: the angle is ``atan2(sin θ, cos θ)`` from
+    the skew and trace parts, small angles use ``θ/sin θ`` by its Taylor
+    series, and for ``θ > π/2`` the axis is read from the symmetric part
+    ``(R + Rᵀ)/2 - cos θ I = (1 - cos θ) a aᵀ`` (well conditioned up to and at
+    θ = π), with its sign fixed by the skew part. At exactly θ = π the sign
+    of the axis is arbitrary (both are valid logarithms).
+
+    Parameters
+    ----------
+    R : array_like, shape (..., 3, 3)
+        Rotation matrices (not validated; see :func:`check_rotation`).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+
+    Examples
+    --------
+    >>> w = np.array([0.3, -0.2, 0.1])
+    >>> np.allclose(so3_log(so3_exp(w)), w)
+    True
+    """
+    R = np.asarray(_matrices(R, "R"), dtype=float)
+    s = 0.5 * vee(R - np.swapaxes(R, -1, -2))  # sin θ · a
+    sin_t = np.linalg.norm(s, axis=-1)
+    cos_t = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
+    theta = np.arctan2(sin_t, cos_t)
+
+    # θ <= π/2: w = s θ / sin θ (series for tiny θ: θ/sin θ = 1 + θ²/6 + 7θ⁴/360).
+    t2 = theta**2
+    small = t2 < _SMALL_THETA2
+    safe_sin = np.where(small | (cos_t < 0), 1.0, sin_t)
+    factor = np.where(small, 1 + t2 / 6 + 7 * t2**2 / 360, theta / safe_sin)
+    w_near = s * factor[..., None]
+
+    # θ > π/2: axis from the symmetric part.
+    sym = 0.5 * (R + np.swapaxes(R, -1, -2)) - cos_t[..., None, None] * np.eye(3)
+    diag = np.diagonal(sym, axis1=-2, axis2=-1)
+    k = np.argmax(diag, axis=-1)
+    col = np.take_along_axis(sym, k[..., None, None], axis=-1)[..., 0]
+    axis = col / np.linalg.norm(col, axis=-1, keepdims=True).clip(1e-300)
+    sign = np.where(np.sum(axis * s, axis=-1) < 0, -1.0, 1.0)
+    w_far = axis * (sign * theta)[..., None]
+
+    return np.where((cos_t < 0)[..., None], w_far, w_near)
+
+
+def so3_error(R: ArrayLike, R_d: ArrayLike) -> NDArray:
+    """Attitude error ``e_R = ½ (R_dᵀ R - Rᵀ R_d)^∨`` (paper eq. (2)).
+
+    ``e_R = sin θ · a`` for ``R_dᵀR = exp(θ â)``, so ``e_R = η + O(|η|³)`` for
+    ``R = R_d exp(η̂)``.
+
+    Parameters
+    ----------
+    R, R_d : array_like, shape (..., 3, 3)
+        Actual and desired rotation matrices.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+
+    Examples
+    --------
+    >>> R_d = np.eye(3)
+    >>> np.allclose(so3_error(so3_exp([1e-3, 0, 0]), R_d), [1e-3, 0, 0])
+    True
+    """
+    R = _matrices(R, "R")
+    R_d = _matrices(R_d, "R_d")
+    E = np.swapaxes(R_d, -1, -2) @ R
+    return 0.5 * vee(E - np.swapaxes(E, -1, -2))
+
+
+def so3_transport(R: ArrayLike, R_d: ArrayLike, Omega_d: ArrayLike) -> NDArray:
+    """Transport map ``Rᵀ R_d Ω_d`` of the paper's eq. (2).
+
+    Parameters
+    ----------
+    R, R_d : array_like, shape (..., 3, 3)
+    Omega_d : array_like, shape (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
+    R = _matrices(R, "R")
+    R_d = _matrices(R_d, "R_d")
+    Omega_d = _vectors(Omega_d, "Omega_d")
+    return np.einsum("...ji,...jk,...k->...i", R, R_d, Omega_d)
+
+
+def s2_error(q: ArrayLike, q_d: ArrayLike) -> NDArray:
+    """Direction error ``e_q = q_d × q`` (paper eq. (4)).
+
+    For ``q = exp(ξ̂) q_d`` with ``ξ ⊥ q_d``, ``e_q = ξ + O(|ξ|³)``.
+
+    Parameters
+    ----------
+    q, q_d : array_like, shape (..., 3)
+        Actual and desired unit vectors.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+
+    Examples
+    --------
+    >>> s2_error([0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
+    array([0., 0., 1.])
+    """
+    q = _vectors(q, "q")
+    q_d = _vectors(q_d, "q_d")
+    return np.cross(q_d, q)
+
+
+def s2_transport(q: ArrayLike, omega_d: ArrayLike) -> NDArray:
+    """Transport map ``-q̂² ω_d`` of the paper's eq. (4).
+
+    ``-q̂² ω = (I - q qᵀ) ω`` for unit ``q``: the part of ``ω_d`` orthogonal
+    to ``q``.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 3)
+    omega_d : array_like, shape (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+    """
+    q = _vectors(q, "q")
+    omega_d = _vectors(omega_d, "omega_d")
+    return -np.cross(q, np.cross(q, omega_d))
+
+
+def psi_so3(R: ArrayLike, R_d: ArrayLike) -> NDArray:
+    """Configuration error ``Ψ_R = trace(I - R_dᵀ R)/2`` in [0, 2].
+
+    Parameters
+    ----------
+    R, R_d : array_like, shape (..., 3, 3)
+
+    Returns
+    -------
+    ndarray, shape (...)
+
+    Examples
+    --------
+    >>> float(psi_so3(np.diag([1.0, -1.0, -1.0]), np.eye(3)))
+    2.0
+    """
+    R = _matrices(R, "R")
+    R_d = _matrices(R_d, "R_d")
+    return 0.5 * (3.0 - np.einsum("...ij,...ij->...", R_d, R))
+
+
+def psi_s2(q: ArrayLike, q_d: ArrayLike) -> NDArray:
+    """Configuration error ``Ψ_q = 1 - q · q_d`` in [0, 2].
+
+    Parameters
+    ----------
+    q, q_d : array_like, shape (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (...)
+    """
+    q = _vectors(q, "q")
+    q_d = _vectors(q_d, "q_d")
+    return 1.0 - np.sum(q * q_d, axis=-1)
+
+
+def is_rotation(R: ArrayLike, *, tol: float = 1e-9) -> NDArray | bool:
+    """Whether ``R`` is a rotation matrix: ``‖RᵀR - I‖_max <= tol``, det > 0.
+
+    Parameters
+    ----------
+    R : array_like, shape (..., 3, 3)
+    tol : float, optional
+        Tolerance on the entries of ``RᵀR - I``.
+
+    Returns
+    -------
+    bool or ndarray of bool, shape (...)
+
+    Examples
+    --------
+    >>> is_rotation(np.eye(3)), is_rotation(np.diag([1.0, 1.0, -1.0]))
+    (True, False)
+    """
+    R = _matrices(R, "R")
+    if np.iscomplexobj(R):
+        return np.zeros(R.shape[:-2], bool) if R.ndim > 2 else False
+    with np.errstate(invalid="ignore"):
+        dev = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-2, -1))
+        ok = (dev <= tol) & (np.linalg.det(R) > 0) & np.isfinite(R).all((-2, -1))
+    return bool(ok) if ok.ndim == 0 else ok
+
+
+def is_unit(q: ArrayLike, *, tol: float = 1e-9) -> NDArray | bool:
+    """Whether ``q`` has unit Euclidean norm: ``|‖q‖ - 1| <= tol``.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 3)
+    tol : float, optional
+
+    Returns
+    -------
+    bool or ndarray of bool, shape (...)
+
+    Examples
+    --------
+    >>> is_unit([0.0, 0.6, 0.8]), is_unit([1.0, 1.0, 0.0])
+    (True, False)
+    """
+    q = _vectors(q, "q")
+    if np.iscomplexobj(q):
+        return np.zeros(q.shape[:-1], bool) if q.ndim > 1 else False
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(np.linalg.norm(q, axis=-1) - 1.0) <= tol
+    return bool(ok) if ok.ndim == 0 else ok
+
+
+def check_rotation(R: ArrayLike, name: str = "R", *, tol: float = 1e-9) -> NDArray:
+    """Return ``R`` as a float array or raise if it is not a rotation matrix.
+
+    Parameters
+    ----------
+    R : array_like, shape (..., 3, 3)
+    name : str
+        Argument name used in the error message.
+    tol : float, optional
+        Tolerance passed to :func:`is_rotation`.
+
+    Returns
+    -------
+    ndarray
+
+    Raises
+    ------
+    TypeError
+        If ``R`` is not numeric.
+    ValueError
+        If the shape is wrong, entries are not finite, or ``R`` is not in SO(3).
+    """
+    R = np.asarray(_matrices(R, name), dtype=float)
+    if not np.isfinite(R).all():
+        raise ValueError(f"{name} must be finite, got NaN or inf entries")
+    ok = np.asarray(is_rotation(R, tol=tol))
+    if not ok.all():
+        bad = np.argwhere(~ok)[0] if ok.ndim else ()
+        Rb = R[tuple(bad)]
+        dev = np.abs(Rb.T @ Rb - np.eye(3)).max()
+        where = f" at index {tuple(int(i) for i in bad)}" if ok.ndim else ""
+        raise ValueError(
+            f"{name} must be a rotation matrix (RᵀR = I, det R = +1 within "
+            f"tol={tol:g}){where}: max|RᵀR - I| = {dev:.3g}, "
+            f"det = {np.linalg.det(Rb):.6g}"
+        )
+    return R
+
+
+def check_unit(q: ArrayLike, name: str = "q", *, tol: float = 1e-9) -> NDArray:
+    """Return ``q`` as a float array or raise if it is not a unit vector.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 3)
+    name : str
+        Argument name used in the error message.
+    tol : float, optional
+        Tolerance passed to :func:`is_unit`.
+
+    Returns
+    -------
+    ndarray
+
+    Raises
+    ------
+    TypeError
+        If ``q`` is not numeric.
+    ValueError
+        If the shape is wrong, entries are not finite, or ``‖q‖ ≠ 1``.
+    """
+    q = np.asarray(_vectors(q, name), dtype=float)
+    if not np.isfinite(q).all():
+        raise ValueError(f"{name} must be finite, got NaN or inf entries")
+    ok = np.asarray(is_unit(q, tol=tol))
+    if not ok.all():
+        bad = tuple(np.argwhere(~ok)[0]) if ok.ndim else ()
+        nrm = np.linalg.norm(q[bad])
+        raise ValueError(
+            f"{name} must be a unit vector (|‖q‖ - 1| <= tol={tol:g}), "
+            f"got ‖{name}‖ = {nrm:.12g}"
+        )
+    return q

@@ -1,0 +1,329 @@
+"""Linear time-varying systems ṡ = A(t) s + B(t) u with a state constraint.
+
+:class:`LTVSystem` is a :class:`control.NonlinearIOSystem`, so
+:func:`control.input_output_response` and :func:`control.interconnect`
+accept it. Its matrices are evaluated vectorized over time:
+``ltv.A(t)`` is (n, n) for a scalar ``t`` and (N, n, n) for N times.
+The paper's constraint matrix is :meth:`LTVSystem.constraint`
+(python-control's ``C`` stays the output matrix, here the identity).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import control
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.interpolate import make_interp_spline
+
+__all__ = ["LTVSystem", "ltvsys"]
+
+
+def _labels(spec, n: int, prefix: str, argname: str) -> list[str]:
+    if spec is None:
+        return [f"{prefix}[{i}]" for i in range(n)]
+    if isinstance(spec, str):
+        if n == 1:
+            return [spec]
+        return [f"{spec}[{i}]" for i in range(n)]
+    spec = list(spec)
+    if len(spec) != n or not all(isinstance(s, str) for s in spec):
+        raise ValueError(f"{argname} must be {n} names, got {spec!r}")
+    return spec
+
+
+class _MatrixFunction:
+    """A matrix-valued function of time, vectorized over a leading time axis."""
+
+    def __init__(self, fun, shape, name):
+        self.fun = fun
+        self.shape = tuple(shape)
+        self.name = name
+
+    def __call__(self, t):
+        t_arr = np.asarray(t)
+        scalar = t_arr.ndim == 0
+        tt = np.atleast_1d(t_arr)
+        if tt.ndim != 1:
+            raise ValueError(
+                f"t must be a scalar or a 1-D array, got shape {t_arr.shape}"
+            )
+        N = len(tt)
+        try:
+            out = np.asarray(self.fun(tt))
+        except (TypeError, ValueError):  # not vectorized: use the loop below
+            out = np.empty(0)
+        if out.shape == (N,) + self.shape:
+            pass
+        elif N == 1 and out.shape == self.shape:
+            out = out[None]
+        elif out.shape == self.shape + (N,):
+            out = np.moveaxis(out, -1, 0)
+        else:
+            # fall back to one call per time point (slow, but general)
+            out = np.array([np.asarray(self.fun(float(ti))) for ti in tt])
+            if out.shape != (N,) + self.shape:
+                raise ValueError(
+                    f"{self.name}(t) must return shape {self.shape}, "
+                    f"got {out.shape[1:]}"
+                )
+        return out[0] if scalar else out
+
+
+class LTVSystem(control.NonlinearIOSystem):
+    """Linear time-varying system ``ṡ = A(t) s + B(t) u`` with ``C(t) s = 0``.
+
+    Build one with :func:`ltvsys` or :func:`ltvgeo.variation_linearize`.
+
+    Parameters
+    ----------
+    A, B : callable
+        ``A(t)`` and ``B(t)`` for a 1-D array of times, returning (N, n, n)
+        and (N, n, m).
+    constraint : callable, optional
+        ``constraint(t)`` returning (N, k, n); ``None`` for no constraint.
+    t_span : (float, float), optional
+        Interval on which the model is defined (default: the whole line).
+    states, inputs : int, str or list of str, optional
+        Signal names (default ``s[i]``, ``u[i]``).
+    name : str, optional
+    plant, reference : optional
+        The plant and reference a linearization was taken along (``None`` for
+        a generic LTV system).
+
+    Attributes
+    ----------
+    t_span : tuple of float
+    plant : ManifoldSystem or None
+    reference : Reference or None
+    """
+
+    def __init__(
+        self,
+        A: Callable,
+        B: Callable,
+        constraint: Callable | None = None,
+        t_span: tuple[float, float] | None = None,
+        *,
+        nstates: int,
+        ninputs: int,
+        nconstraint: int = 0,
+        states=None,
+        inputs=None,
+        name: str | None = None,
+        plant=None,
+        reference=None,
+    ):
+        n, m, k = int(nstates), int(ninputs), int(nconstraint)
+        self._A = _MatrixFunction(A, (n, n), "A")
+        self._B = _MatrixFunction(B, (n, m), "B")
+        if constraint is None:
+            k = 0
+
+            def constraint(t):
+                return np.zeros(np.shape(t) + (0, n))
+
+        self._Ccon = _MatrixFunction(constraint, (k, n), "constraint")
+        self.nconstraint = k
+        if t_span is None:
+            t_span = (-np.inf, np.inf)
+        t0, t1 = (float(v) for v in t_span)
+        if not t1 > t0:
+            raise ValueError(f"t_span must satisfy t0 < t1, got {t_span}")
+        self.t_span = (t0, t1)
+        self.plant = plant
+        self.reference = reference
+        state_labels = _labels(states, n, "s", "states")
+        super().__init__(
+            self._update,
+            None,
+            states=state_labels,
+            inputs=_labels(inputs, m, "u", "inputs"),
+            outputs=state_labels,
+            name=name,
+        )
+
+    # ------------------------------------------------------------------
+    def _check_t(self, t):
+        t = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(t)):
+            raise ValueError("t must be finite")
+        t0, t1 = self.t_span
+        tol = 1e-12 * max(1.0, abs(t0), abs(t1)) if np.isfinite(t1 - t0) else 0.0
+        if np.any(t < t0 - tol) or np.any(t > t1 + tol):
+            raise ValueError(
+                f"t must lie in t_span = [{t0:g}, {t1:g}], got "
+                f"[{np.min(t):g}, {np.max(t):g}]"
+            )
+        return t
+
+    def A(self, t: ArrayLike) -> NDArray:
+        """State matrix: (n, n) for a scalar ``t``, (N, n, n) for N times."""
+        return self._A(self._check_t(t))
+
+    def B(self, t: ArrayLike) -> NDArray:
+        """Input matrix: (n, m) for a scalar ``t``, (N, n, m) for N times."""
+        return self._B(self._check_t(t))
+
+    def constraint(self, t: ArrayLike) -> NDArray:
+        """Constraint matrix of ``C(t) s = 0``: (k, n) or (N, k, n); k may be 0."""
+        return self._Ccon(self._check_t(t))
+
+    def sample(self, timepts: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+        """``(A, B, C)`` sampled on ``timepts``: (N, n, n), (N, n, m), (N, k, n)."""
+        t = np.atleast_1d(np.asarray(timepts, dtype=float))
+        return self.A(t), self.B(t), self.constraint(t)
+
+    def _update(self, t, x, u, params):
+        return self._A(np.asarray(float(t))) @ x + self._B(np.asarray(float(t))) @ u
+
+    def at(self, t: float) -> control.StateSpace:
+        """The system frozen at time ``t`` as a :class:`control.StateSpace`.
+
+        Outputs are the states (C = I, D = 0); signal names are copied.
+        """
+        t = float(t)
+        n, m = self.nstates, self.ninputs
+        return control.ss(
+            self.A(t), self.B(t), np.eye(n), np.zeros((n, m)),
+            states=self.state_labels, inputs=self.input_labels,
+            outputs=self.output_labels, name=f"{self.name}@t={t:g}",
+        )
+
+    def linearize(self, x0=None, u0=None, t=0, params=None, **kwargs):
+        """Exact linearization at time ``t``: ``StateSpace(A(t), B(t), I, 0)``.
+
+        The system is linear, so ``x0`` and ``u0`` are ignored (accepted for
+        python-control compatibility).
+        """
+        return self.at(t)
+
+    def __str__(self) -> str:
+        t0, t1 = self.t_span
+        con = f", {self.nconstraint} constraint rows" if self.nconstraint else ""
+        return (f"LTVSystem {self.name!r}: {self.nstates} states, "
+                f"{self.ninputs} inputs{con}, t in [{t0:g}, {t1:g}]")
+
+
+def _as_matrix_function(M, timepts, name, shape_hint=None):
+    """Return (callable, shape) from a callable, a constant or sampled array."""
+    if callable(M):
+        return M, None
+    M = np.asarray(M, dtype=float)
+    if not np.isfinite(M).all():
+        raise ValueError(f"{name} must be finite")
+    if timepts is None:
+        if M.ndim != 2:
+            raise ValueError(
+                f"{name} must be a matrix (or callable, or samples with timepts), "
+                f"got shape {M.shape}"
+            )
+
+        def const(t, M=M):
+            return np.broadcast_to(M, np.shape(t) + M.shape)
+
+        return const, M.shape
+    if M.ndim != 3 or M.shape[0] != len(timepts):
+        raise ValueError(
+            f"sampled {name} must have shape (len(timepts), rows, cols) = "
+            f"({len(timepts)}, ...), got {M.shape}"
+        )
+    k = min(3, len(timepts) - 1)
+    spline = make_interp_spline(timepts, M, k=k, axis=0)
+
+    def interp(t, spline=spline):
+        return spline(t)
+
+    interp.spline = spline
+    return interp, M.shape[1:]
+
+
+def ltvsys(
+    A, B, constraint=None, timepts: ArrayLike | None = None, *,
+    t_span: tuple[float, float] | None = None, states=None, inputs=None,
+    name: str | None = None,
+) -> LTVSystem:
+    """Create an :class:`LTVSystem` from callables, constants or samples.
+
+    Parameters
+    ----------
+    A, B : callable or array_like
+        ``A(t)``, ``B(t)`` (vectorized over a 1-D array of times or not —
+        non-vectorized callables are called once per time point), constant
+        matrices, or arrays sampled on ``timepts`` of shape (N, n, n) and
+        (N, n, m), interpolated by cubic splines
+        (:func:`scipy.interpolate.make_interp_spline`).
+    constraint : callable or array_like, optional
+        ``C(t)`` of the state constraint ``C(t) s = 0``, in the same forms.
+    timepts : array_like, optional
+        Strictly increasing sample times for sampled matrices; it also sets
+        ``t_span`` to ``(timepts[0], timepts[-1])``.
+    t_span : (float, float), optional
+        Interval of definition (default: from ``timepts``, else unbounded).
+    states, inputs : str or list of str, optional
+        Signal names.
+    name : str, optional
+
+    Returns
+    -------
+    LTVSystem
+
+    Examples
+    --------
+    A rotating double integrator:
+
+    >>> import numpy as np
+    >>> sys = ltvsys(lambda t: np.array([[0.0, 1.0], [-np.sin(t), 0.0]]),
+    ...              np.array([[0.0], [1.0]]), t_span=(0, 10))
+    >>> sys.A(np.pi / 2)
+    array([[ 0.,  1.],
+           [-1.,  0.]])
+    >>> sys.A([0.0, 1.0]).shape
+    (2, 2, 2)
+    """
+    if timepts is not None:
+        timepts = np.asarray(timepts, dtype=float)
+        if timepts.ndim != 1 or len(timepts) < 2:
+            raise ValueError("timepts must be a 1-D array of at least 2 times")
+        if not np.all(np.diff(timepts) > 0):
+            raise ValueError("timepts must be strictly increasing")
+        if t_span is None:
+            t_span = (timepts[0], timepts[-1])
+    Af, Ashape = _as_matrix_function(A, timepts, "A")
+    Bf, Bshape = _as_matrix_function(B, timepts, "B")
+    Cf, Cshape = (None, None) if constraint is None else \
+        _as_matrix_function(constraint, timepts, "constraint")
+    t_probe = t_span[0] if t_span is not None and np.isfinite(t_span[0]) else 0.0
+
+    def probe(f, shape, name):
+        if shape is not None:
+            return shape
+        val = np.asarray(f(np.asarray(t_probe)))
+        if val.ndim != 2:
+            val = np.asarray(f(np.array([t_probe])))
+            if val.ndim == 3 and val.shape[0] == 1:
+                val = val[0]
+        if val.ndim != 2:
+            raise ValueError(f"{name}(t) must return a matrix, got shape {val.shape}")
+        return val.shape
+
+    Ashape = probe(Af, Ashape, "A")
+    Bshape = probe(Bf, Bshape, "B")
+    n = Ashape[0]
+    if Ashape != (n, n):
+        raise ValueError(f"A must be square, got shape {Ashape}")
+    if Bshape[0] != n:
+        raise ValueError(f"B must have {n} rows to match A, got shape {Bshape}")
+    k = 0
+    if Cf is not None:
+        Cshape = probe(Cf, Cshape, "constraint")
+        if Cshape[1] != n:
+            raise ValueError(
+                f"constraint must have {n} columns to match A, got shape {Cshape}"
+            )
+        k = Cshape[0]
+    return LTVSystem(
+        Af, Bf, Cf, t_span, nstates=n, ninputs=Bshape[1], nconstraint=k,
+        states=states, inputs=inputs, name=name,
+    )

@@ -1,0 +1,99 @@
+"""Tests of ltvgeo.ManifoldSystem."""
+
+import control
+import numpy as np
+import pytest
+
+from ltvgeo import S2, SO3, Euclidean, ManifoldSystem, ProductSpace, hat
+
+J = np.array([[1.0, 0.1, 0.0], [0.1, 2.0, 0.2], [0.0, 0.2, 3.0]])
+
+
+def rigid_body_acc(t, x, u, params):
+    W = x[9:12]
+    return np.linalg.solve(params["J"], u - np.cross(W, params["J"] @ W))
+
+
+def make_body():
+    return ManifoldSystem(ProductSpace([SO3("R")]), rigid_body_acc,
+                          inputs=["M[0]", "M[1]", "M[2]"], params={"J": J},
+                          name="body")
+
+
+def test_names_and_sizes():
+    body = make_body()
+    assert body.nstates == 12 and body.ninputs == 3 and body.noutputs == 12
+    assert body.state_labels[:2] == ["R[0,0]", "R[0,1]"]
+    assert body.state_labels[9:] == ["Omega[0]", "Omega[1]", "Omega[2]"]
+    assert body.input_labels == ["M[0]", "M[1]", "M[2]"]
+    assert ManifoldSystem(ProductSpace([S2("q")]), lambda t, x, u, p: 0 * x[3:],
+                          inputs=2).input_labels == ["u[0]", "u[1]"]
+
+
+def test_update_is_kinematics_plus_accelerations(rng):
+    body = make_body()
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R *= np.sign(np.linalg.det(R))
+    W = rng.normal(size=3)
+    u = rng.normal(size=3)
+    x = np.r_[R.ravel(), W]
+    xdot = body.dynamics(0.0, x, u)
+    assert np.allclose(xdot[:9], (R @ hat(W)).ravel(), atol=1e-14)
+    assert np.allclose(J @ xdot[9:] + np.cross(W, J @ W), u, atol=1e-13)
+
+
+def test_input_output_response_conserves_invariants(rng):
+    # Torque-free rigid body: kinetic energy and |J Omega| are conserved.
+    body = make_body()
+    x0 = np.r_[np.eye(3).ravel(), 0.3, -1.0, 0.5]
+    T = np.linspace(0, 5, 51)
+    resp = control.input_output_response(body, T, 0, x0,
+                                         solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
+    W = resp.states[9:].T
+    energy = 0.5 * np.einsum("ni,ij,nj->n", W, J, W)
+    # integrator tolerance 1e-10 relative over 50 steps
+    assert np.abs(energy - energy[0]).max() < 1e-8
+    assert resp.states.shape == (12, 51)
+    assert list(resp.state_labels) == body.state_labels
+
+
+def test_batched_acceleration_matches_pointwise(rng):
+    body = make_body()
+    X = rng.normal(size=(4, 12))
+    U = rng.normal(size=(4, 3))
+    A = body.acceleration(np.zeros(4), X, U)
+    assert A.shape == (4, 3)
+    assert np.allclose(A[2], body.acceleration(0.0, X[2], U[2]))
+    # complex arguments pass through (needed by the complex-step linearization)
+    Ac = body.acceleration(0.0, X[0] + 1e-30j * X[1], U[0])
+    assert np.iscomplexobj(Ac)
+
+
+def test_vectorized_flag(rng):
+    def acc(t, x, u, params):
+        return u - x[..., 3:]
+
+    sys = ManifoldSystem(ProductSpace([Euclidean("x")]), acc, inputs=3,
+                         vectorized=True)
+    X, U = rng.normal(size=(5, 6)), rng.normal(size=(5, 3))
+    assert np.allclose(sys.acceleration(np.zeros(5), X, U), U - X[:, 3:])
+    assert np.allclose(sys.vector_field(0.0, X, U)[:, :3], X[:, 3:])
+
+
+def test_bad_accelerations_shape():
+    sys = ManifoldSystem(ProductSpace([SO3("R")]), lambda t, x, u, p: np.zeros(4),
+                         inputs=3, name="bad")
+    with pytest.raises(ValueError, match=r"must return shape \(3,\).*got \(4,\)"):
+        sys.dynamics(0.0, np.r_[np.eye(3).ravel(), 0, 0, 0], np.zeros(3))
+
+
+def test_bad_construction():
+    space = ProductSpace([SO3("R")])
+    with pytest.raises(TypeError, match="ProductSpace"):
+        ManifoldSystem([SO3("R")], rigid_body_acc, inputs=3)
+    with pytest.raises(TypeError, match="callable"):
+        ManifoldSystem(space, None, inputs=3)
+    with pytest.raises(TypeError, match="inputs"):
+        ManifoldSystem(space, rigid_body_acc, inputs="M")
+    with pytest.raises(ValueError, match="inputs"):
+        ManifoldSystem(space, rigid_body_acc, inputs=-1)

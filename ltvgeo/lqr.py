@@ -1,0 +1,882 @@
+"""Finite-horizon time-varying LQR on an LTV error model.
+
+Conventions (design.md §3): the Riccati differential equation
+
+    -dS/dt = Q + Aᵀ S + S A - S B R⁻¹ Bᵀ S,   S(T) = Qf,
+
+is solved backwards on the horizon ``ltv.t_span = (t0, T)``; the gain is
+``K(t) = -R⁻¹ B(t)ᵀ S(t)`` and the tracking law ``u = u_d(t) + K(t) s`` with
+``s = plant.space.error(x, x_d(t))`` (the manifold error, never ``x - x_d``).
+(Q, R, Qf are the paper's Q1, Q2, P_T, Section V.)
+
+Method ``"magnus"`` (default)
+-----------------------------
+With the costate ``λ = S x`` the pair ``(x, λ)`` obeys the linear
+Hamiltonian system ``d/dt (x, λ) = H(t) (x, λ)``,
+``H = [[A, -B R⁻¹ Bᵀ], [-Q, -Aᵀ]]``. On each grid interval the transition
+matrix Φ of ``H`` is approximated by a sixth-order *modified* Magnus step
+(three Gauss points; the frozen midpoint Hamiltonian is exponentiated
+exactly and only the variation about it is Magnus-expanded, so the stiff
+part is treated exactly). Φ is turned into the interval's Riccati map in
+two-point-boundary form
+
+    S_k = W_k + E_kᵀ S_{k+1} (I + Γ_k S_{k+1})⁻¹ E_k,
+
+with ``E = Φ₂₂⁻ᵀ``, ``Γ = -Φ₁₂ Φ₂₂⁻¹``, ``W = -Φ₂₂⁻¹ Φ₂₁`` (Γ, W are the
+interval's control and observation Gramians, symmetric positive
+semidefinite). This is the Davison–Maki/Möbius step with re-initialisation
+on each interval, written in a form whose matrices stay bounded. Maps
+compose associatively, so all ``S_k`` are obtained by a vectorized
+odd–even reduction (about 2 N compositions, depth 2 log₂ N) instead of a
+Python loop over the grid. The scheme is exact for constant coefficients
+and unaffected by stiffness (closed-loop eigenvalues ≈ -3e4 s⁻¹ at the end
+of the 3D-pendulum problem).
+
+Method ``"solve_ivp"``
+----------------------
+:func:`scipy.integrate.solve_ivp` on the half-vectorized symmetric S (Radau
+with the analytic Jacobian by default), for cross-checking.
+
+Interpolation
+-------------
+S is stored on the grid together with dS/dt from the Riccati right-hand
+side and interpolated by :class:`scipy.interpolate.CubicHermiteSpline`
+(piecewise cubic, 4th order). K is interpolated in the same way from the
+node gains ``K_k = -R⁻¹ B(t_k)ᵀ S_k`` and their exact slopes
+``-R⁻¹ (Ḃᵀ S + Bᵀ Ṡ)`` (Ḃ from a quartic fit through the node and the three
+Gauss-point samples of the adjacent interval), so that a stored table needs
+no access to the LTV model. The default grid is graded towards the end of
+the horizon, where S leaves Qf on the fast time scale ``1/‖B R⁻¹ Bᵀ Qf‖``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicHermiteSpline
+
+__all__ = ["finite_horizon_lqr", "FiniteHorizonLQR", "create_tvlqr_iosystem"]
+
+_FORMAT = "ltvgeo.FiniteHorizonLQR/1"
+_INTERP = "cubic_hermite"
+_EXTRAPOLATE = ("error", "hold")
+
+# Gauss-Legendre nodes on [0, 1] (3 points) for the 6th-order Magnus step.
+_C3 = np.array([0.5 - math.sqrt(15.0) / 10.0, 0.5, 0.5 + math.sqrt(15.0) / 10.0])
+
+
+def _T(M: NDArray) -> NDArray:
+    return np.swapaxes(M, -1, -2)
+
+
+def _sym(M: NDArray) -> NDArray:
+    return 0.5 * (M + _T(M))
+
+
+def _comm(X: NDArray, Y: NDArray) -> NDArray:
+    return X @ Y - Y @ X
+
+
+# ----------------------------------------------------------------------
+# input checks
+# ----------------------------------------------------------------------
+def _weight(M, name: str, n: int, *, definite: bool, allow_indefinite: bool):
+    try:
+        M = np.array(M, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a real matrix") from exc
+    if M.ndim == 0 or (M.ndim == 1 and M.size == 1):
+        M = M.reshape(1, 1) * np.eye(n) if M.ndim == 0 else M.reshape(1, 1)
+    if M.ndim == 1:  # diagonal given as a vector
+        M = np.diag(M)
+    if M.shape != (n, n):
+        raise ValueError(f"{name} must have shape ({n}, {n}), got {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ValueError(f"{name} contains NaN or inf")
+    scale = max(np.abs(M).max(), np.finfo(float).tiny)
+    if np.abs(M - M.T).max() > 1e-10 * scale:
+        raise ValueError(f"{name} must be symmetric")
+    M = _sym(M)
+    if definite or not allow_indefinite:
+        lam = np.linalg.eigvalsh(M)
+        if definite and lam.min() <= 1e-14 * scale:
+            raise ValueError(
+                f"{name} must be symmetric positive definite "
+                f"(smallest eigenvalue {lam.min():.3g})"
+            )
+        if lam.min() < -1e-12 * scale:
+            raise ValueError(
+                f"{name} must be symmetric positive semidefinite "
+                f"(smallest eigenvalue {lam.min():.3g}); pass "
+                "allow_indefinite=True to solve anyway"
+            )
+    return M
+
+
+def _check_grid(timepts, t_span) -> NDArray:
+    tp = np.asarray(timepts, dtype=float)
+    if tp.ndim != 1 or len(tp) < 2:
+        raise ValueError("timepts must be a 1-D array of at least 2 times")
+    if not np.all(np.isfinite(tp)):
+        raise ValueError("timepts contains NaN or inf")
+    if not np.all(np.diff(tp) > 0):
+        raise ValueError("timepts must be strictly increasing")
+    t0, t1 = t_span
+    tol = 1e-12 * max(1.0, abs(t0), abs(t1)) if np.isfinite(t1 - t0) else 0.0
+    if tp[0] < t0 - tol or tp[-1] > t1 + tol:
+        raise ValueError(
+            f"timepts [{tp[0]:g}, {tp[-1]:g}] must lie inside ltv.t_span "
+            f"[{t0:g}, {t1:g}]"
+        )
+    return tp
+
+
+def _sample(ltv, t: NDArray, n: int, m: int):
+    A = np.asarray(ltv.A(t), dtype=float)
+    B = np.asarray(ltv.B(t), dtype=float)
+    if A.shape != (len(t), n, n) or B.shape != (len(t), n, m):
+        raise ValueError(
+            f"ltv.A/ltv.B must return ({len(t)}, {n}, {n}) and "
+            f"({len(t)}, {n}, {m}) for a 1-D array of times, got {A.shape} "
+            f"and {B.shape}"
+        )
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        bad = ~(np.isfinite(A).all(axis=(1, 2)) & np.isfinite(B).all(axis=(1, 2)))
+        raise ValueError(f"ltv.A or ltv.B is not finite at t = {t[bad][0]:g}")
+    return A, B
+
+
+# ----------------------------------------------------------------------
+# numerical kernels (vectorized over a leading axis)
+# ----------------------------------------------------------------------
+def _hamiltonian(A: NDArray, G: NDArray, Q: NDArray) -> NDArray:
+    n = A.shape[-1]
+    H = np.empty(A.shape[:-2] + (2 * n, 2 * n))
+    H[..., :n, :n] = A
+    H[..., :n, n:] = -G
+    H[..., n:, :n] = -Q
+    H[..., n:, n:] = -_T(A)
+    return H
+
+
+_TAYLOR = 1.0 / np.array([math.factorial(k) for k in range(17)])
+
+
+def _expm(X: NDArray) -> NDArray:
+    """Batched matrix exponential: scaling and squaring with a degree-16 Taylor
+    polynomial (Paterson–Stockmeyer) for ‖X/2^s‖₁ ≤ 1/2 — truncation error
+    ≤ 0.5¹⁷/17! ≈ 2e-20 relative; squarings only where a matrix needs them."""
+    nrm = np.abs(X).sum(axis=-2).max(axis=-1)
+    s = np.maximum(0, np.ceil(np.log2(np.maximum(nrm, 1e-300) / 0.5))).astype(int)
+    Xs = X * np.ldexp(1.0, -s)[:, None, None]
+    eye = np.eye(X.shape[-1])
+    X2 = Xs @ Xs
+    X3 = X2 @ Xs
+    X4 = X2 @ X2
+    c = _TAYLOR
+
+    def blk(j):
+        return c[4 * j] * eye + c[4 * j + 1] * Xs + c[4 * j + 2] * X2 + \
+            c[4 * j + 3] * X3
+
+    P = blk(3) + c[16] * X4
+    for j in (2, 1, 0):
+        P = blk(j) + P @ X4
+    for lev in range(int(s.max(initial=0))):
+        idx = np.nonzero(s > lev)[0]
+        P[idx] = P[idx] @ P[idx]
+    return P
+
+
+def _sinv(X: NDArray) -> NDArray:
+    """Inverse of a symplectic matrix, J^T X^T J (exact up to round-off)."""
+    n = X.shape[-1] // 2
+    a, b, c, d = X[..., :n, :n], X[..., :n, n:], X[..., n:, :n], X[..., n:, n:]
+    return np.concatenate([np.concatenate([_T(d), -_T(b)], -1),
+                           np.concatenate([-_T(c), _T(a)], -1)], -2)
+
+
+def _magnus_transition(h: NDArray, Hg: NDArray) -> NDArray:
+    """Forward transition matrices over intervals of length ``h`` from the
+    Hamiltonian sampled at the three Gauss points, ``Hg`` of shape
+    (N, 3, 2n, 2n): modified Magnus, 6th order (Iserles' interaction picture
+    about the midpoint value; the 6th-order Gauss-point Magnus formula of
+    Blanes, Casas & Ros applied to the conjugated variation, in which the
+    midpoint term vanishes)."""
+    hh = h[:, None, None]
+    H1, Hm, H3 = Hg[:, 0], Hg[:, 1], Hg[:, 2]
+    c1 = _C3[0]
+    E1 = _expm(c1 * hh * Hm)            # exp(c1 h Hm)
+    Eh = _expm(0.5 * hh * Hm)           # exp(h/2 Hm)
+    Ef = Eh @ Eh                        # exp(h Hm)
+    E3 = Ef @ _sinv(E1)                 # exp(c3 h Hm), c3 = 1 - c1
+    K1 = _sinv(E1) @ (H1 - Hm) @ E1
+    K3 = _sinv(E3) @ (H3 - Hm) @ E3
+    a2 = (math.sqrt(15.0) / 3.0) * hh * (K3 - K1)
+    a3 = (10.0 / 3.0) * hh * (K3 + K1)
+    Om = a3 / 12.0 + _comm(-a3, a2) / 240.0
+    return Ef @ _expm(Om)
+
+
+def _maps(Phi: NDArray):
+    """Riccati map (E, Γ, W) of each interval from its forward transition."""
+    n = Phi.shape[-1] // 2
+    P22i = np.linalg.inv(Phi[:, n:, n:])
+    E = _T(P22i)
+    G = _sym(-Phi[:, :n, n:] @ P22i)
+    W = _sym(-P22i @ Phi[:, n:, :n])
+    return E, G, W
+
+
+def _compose(a, b):
+    """Map of [t_a, t_b] ∪ [t_b, t_c]: S ↦ F_a(F_b(S))."""
+    Ea, Ga, Wa = a
+    Eb, Gb, Wb = b
+    n = Ea.shape[-1]
+    M = np.eye(n) + Ga @ Wb
+    X = np.linalg.solve(M, np.concatenate([Ea, Ga @ _T(Eb)], -1))
+    MEa, MGEbT = X[..., :n], X[..., n:]
+    return (Eb @ MEa, _sym(Gb + Eb @ MGEbT), _sym(Wa + _T(Ea) @ Wb @ MEa))
+
+
+def _apply(E, G, W, S):
+    """F(S) = W + Eᵀ S (I + Γ S)⁻¹ E."""
+    n = E.shape[-1]
+    X = np.linalg.solve(np.eye(n) + G @ S, E)
+    return _sym(W + _T(E) @ S @ X)
+
+
+def _backward(E, G, W, Sf) -> NDArray:
+    """All S_k = F_k(F_{k+1}(... F_{N-1}(Sf))) by odd–even reduction."""
+    N = len(E)
+    if N == 0:
+        return Sf[None].copy()
+    if N == 1:
+        return np.stack([_apply(E, G, W, Sf[None])[0], Sf])
+    npair = N // 2
+    pe = _compose((E[0:2 * npair:2], G[0:2 * npair:2], W[0:2 * npair:2]),
+                  (E[1:2 * npair:2], G[1:2 * npair:2], W[1:2 * npair:2]))
+    if N % 2:  # odd count: the last map stays single
+        pe = tuple(np.concatenate([p, q[-1:]]) for p, q in zip(pe, (E, G, W)))
+    Sc = _backward(*pe, Sf)           # S at nodes 0, 2, 4, ..., (N or N-1), N
+    S = np.empty((N + 1,) + Sf.shape)
+    S[0:2 * npair + 1:2] = Sc[:npair + 1]
+    S[-1] = Sf
+    odd = np.arange(1, 2 * npair, 2)
+    S[odd] = _apply(E[odd], G[odd], W[odd], S[odd + 1])
+    return S
+
+
+def _rhs(A, G, Q, S):
+    """dS/dt = -(Q + AᵀS + SA - SGS)."""
+    AtS = _T(A) @ S
+    return -(Q + AtS + _T(AtS) - S @ G @ S)
+
+
+# ----------------------------------------------------------------------
+# grids
+# ----------------------------------------------------------------------
+def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
+    """Graded grid: step h(t) with 1/h = ρ(t)/c + 1/(c_end (T - t + τ0)).
+
+    ρ(t) = 2‖A(t)‖_F + 0.2 √(‖G(t)‖_F ‖Q‖_F) (the time scales of the
+    open-loop motion and of the closed loop), c = 0.8 (rtol/1e-9)^(1/6); the
+    second term grades the grid geometrically (ratio 1 + c_end) towards T
+    where S relaxes from Qf on the scale τ0 = 1/(‖G(T) Qf‖ + ‖A(T)‖),
+    c_end = 0.016 (rtol/1e-9)^(1/4) for the cubic Hermite interpolation.
+    Calibrated on the 3D-pendulum and random stiff problems (tests and
+    benchmark); the number of intervals is capped to [16, 200000].
+    """
+    L = t1 - t0
+    tq = np.linspace(t0, t1, 257)
+    A, B = _sample(ltv, tq, n, m)
+    G = B @ Rinv @ _T(B)
+    nA = np.linalg.norm(A, axis=(1, 2))
+    nG = np.linalg.norm(G, axis=(1, 2))
+    rho = 2.0 * nA + 0.2 * np.sqrt(nG * np.linalg.norm(Q)) + 1.0 / L
+    c = 0.8 * (rtol / 1e-9) ** (1.0 / 6.0)
+    c_end = 0.016 * (rtol / 1e-9) ** 0.25
+    lam_end = np.linalg.norm(G[-1] @ Qf, 2) + nA[-1]
+    tau0 = min(L, 1.0 / max(lam_end, 1e-300))
+    # stretched time s(t) = ∫_t^T dt'/h(t'), decreasing in t
+    dens = rho / c
+    seg = 0.5 * (dens[1:] + dens[:-1]) * np.diff(tq)
+    s_int = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]])
+    s_end = np.log((t1 - tq + tau0) / tau0) / c_end
+    s_tot = s_int + s_end
+    N = int(np.clip(np.ceil(s_tot[0]), 16, 200000))
+    # invert s(t) with a fine piecewise description near T
+    tfine = np.unique(np.concatenate([
+        tq, t1 - tau0 * np.expm1(np.linspace(0.0, np.log1p(L / tau0), 2049))]))
+    tfine = tfine[(tfine >= t0) & (tfine <= t1)]
+    sfine = np.interp(tfine, tq, s_int) + np.log((t1 - tfine + tau0) / tau0) / c_end
+    target = np.linspace(sfine[0], 0.0, N + 1)
+    tp = np.interp(target[::-1], sfine[::-1], tfine[::-1])[::-1]
+    tp[0], tp[-1] = t0, t1
+    tp = np.unique(tp)
+    return tp
+
+
+def _refine(tp: NDArray, hmax: NDArray) -> tuple[NDArray, NDArray]:
+    """Subdivide each interval of ``tp`` into equal pieces no longer than the
+    local default step; returns the fine grid and the index of ``tp`` in it."""
+    h = np.diff(tp)
+    k = np.maximum(1, np.ceil(h / hmax - 1e-9)).astype(int)
+    idx = np.concatenate([[0], np.cumsum(k)])
+    frac = np.concatenate([np.arange(kk) / kk for kk in k])
+    start = np.repeat(tp[:-1], k)
+    fine = np.concatenate([start + frac * np.repeat(h, k), tp[-1:]])
+    fine[idx] = tp
+    return fine, idx
+
+
+# ----------------------------------------------------------------------
+# solvers
+# ----------------------------------------------------------------------
+def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m):
+    h = np.diff(tp)
+    tg = (tp[:-1, None] + _C3[None, :] * h[:, None]).ravel()
+    Ag, Bg = _sample(ltv, tg, n, m)
+    Gg = Bg @ Rinv @ _T(Bg)
+    Hg = _hamiltonian(Ag, Gg, Q).reshape(len(h), 3, 2 * n, 2 * n)
+    with np.errstate(all="ignore"):
+        Phi = _magnus_transition(h, Hg)
+        E, G, W = _maps(Phi)
+        S = _backward(E, G, W, Qf)
+    return S, Bg.reshape(len(h), 3, n, m)
+
+
+def _half_index(n):
+    return np.triu_indices(n)
+
+
+def _solve_ivp(ltv, Q, Rinv, Qf, tp, n, m, integrator, rtol, atol):
+    iu = _half_index(n)
+    nh = len(iu[0])
+
+    def full(y):
+        S = np.empty((n, n))
+        S[iu] = y
+        S.T[iu] = y
+        return S
+
+    def rhs(t, y):
+        A, B = _sample(ltv, np.array([t]), n, m)
+        G = B[0] @ Rinv @ B[0].T
+        return _rhs(A[0], G, Q, full(y))[iu]
+
+    # Jacobian of the half-vectorized right-hand side: δS ↦ -(Acl^T δS + δS Acl)
+    basis = np.zeros((nh, n, n))
+    basis[np.arange(nh), iu[0], iu[1]] = 1.0
+    basis = basis + _T(basis) - basis * np.eye(n)
+
+    def jac(t, y):
+        A, B = _sample(ltv, np.array([t]), n, m)
+        Acl = A[0] - B[0] @ Rinv @ B[0].T @ full(y)
+        D = _T(Acl)[None] @ basis
+        return -(D + _T(D))[:, iu[0], iu[1]].T
+
+    kw = {"jac": jac} if integrator in ("Radau", "BDF", "LSODA") else {}
+    sol = solve_ivp(rhs, (tp[-1], tp[0]), Qf[iu], method=integrator,
+                    t_eval=tp[::-1], rtol=rtol, atol=atol, **kw)
+    if sol.status != 0 or sol.y.shape[1] != len(tp):
+        tfail = sol.t[-1] if len(sol.t) else tp[-1]
+        raise FloatingPointError(
+            f"Riccati integration failed near t = {tfail:g}: {sol.message}")
+    Y = sol.y[:, ::-1].T
+    S = np.empty((len(tp), n, n))
+    S[:, iu[0], iu[1]] = Y
+    S[:, iu[1], iu[0]] = Y
+    return S
+
+
+def _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m):
+    """dS/dt, B, dB/dt at the nodes (dB from a quartic through the interval's
+    end points and Gauss points)."""
+    A, B = _sample(ltv, tp, n, m)
+    G = B @ Rinv @ _T(B)
+    dS = _rhs(A, G, Q, S)
+    N = len(tp) - 1
+    if Bg is None:
+        h = np.diff(tp)
+        tg = (tp[:-1, None] + _C3[None, :] * h[:, None]).ravel()
+        Bg = _sample(ltv, tg, n, m)[1].reshape(N, 3, n, m)
+    c = np.concatenate([[0.0], _C3, [1.0]])
+    V = np.vander(c, 5, increasing=True)
+    # derivative of the interpolating quartic at 0 and at 1 (per unit step)
+    d0 = np.linalg.solve(V.T, np.array([0, 1, 0, 0, 0.0]))
+    d1 = np.linalg.solve(V.T, np.array([0, 1, 2, 3, 4.0]))
+    pts = np.concatenate([B[:-1, None], Bg, B[1:, None]], axis=1)  # (N,5,n,m)
+    h = np.diff(tp)[:, None, None]
+    left = np.einsum("j,kjab->kab", d0, pts) / h     # at t_k from [t_k, t_k+1]
+    right = np.einsum("j,kjab->kab", d1, pts) / h    # at t_k+1
+    dB = np.empty_like(B)
+    dB[:-1] = left
+    dB[1:-1] = 0.5 * (dB[1:-1] + right[:-1])
+    dB[-1] = right[-1]
+    return dS, B, dB
+
+
+# ----------------------------------------------------------------------
+# result
+# ----------------------------------------------------------------------
+class FiniteHorizonLQR:
+    """Gain table of a finite-horizon time-varying LQR.
+
+    Created by :func:`finite_horizon_lqr` or :meth:`load`; immutable.
+
+    Attributes
+    ----------
+    timepts : ndarray (N,)
+        Grid on which S and K are stored.
+    S_table, dS_table : ndarray (N, n, n)
+        Riccati solution and its time derivative on the grid.
+    K_table, dK_table : ndarray (N, m, n)
+        Gain and its time derivative on the grid.
+    Q, R, Qf : ndarray
+        Weights.
+    state_labels, input_labels : list of str
+    params : dict
+        The plant's parameters (JSON-compatible), empty for a generic LTV.
+    method : str
+    extrapolate : {"error", "hold"}
+        Policy for times outside ``[timepts[0], timepts[-1]]``: raise a
+        ``ValueError`` (default) or hold the end values.
+    interpolation : str
+        ``"cubic_hermite"``.
+    plant, reference : object or None
+        Kept from the LTV system (not saved).
+    """
+
+    def __init__(self, timepts, S, dS, K, dK, Q, R, Qf, *, state_labels=None,
+                 input_labels=None, params=None, method="magnus",
+                 extrapolate="error", interpolation=_INTERP, plant=None,
+                 reference=None, info=None):
+        self.timepts = np.asarray(timepts, dtype=float)
+        self.S_table = np.asarray(S, dtype=float)
+        self.dS_table = np.asarray(dS, dtype=float)
+        self.K_table = np.asarray(K, dtype=float)
+        self.dK_table = np.asarray(dK, dtype=float)
+        self.Q, self.R, self.Qf = (np.asarray(M, dtype=float) for M in (Q, R, Qf))
+        N, n = len(self.timepts), self.S_table.shape[-1]
+        m = self.K_table.shape[1]
+        if (self.S_table.shape != (N, n, n) or self.dS_table.shape != (N, n, n)
+                or self.K_table.shape != (N, m, n)
+                or self.dK_table.shape != (N, m, n)):
+            raise ValueError("inconsistent table shapes")
+        if interpolation != _INTERP:
+            raise ValueError(f"unknown interpolation {interpolation!r}")
+        if extrapolate not in _EXTRAPOLATE:
+            raise ValueError(
+                f"extrapolate must be one of {_EXTRAPOLATE}, got {extrapolate!r}")
+        self.state_labels = list(state_labels) if state_labels is not None else \
+            [f"s[{i}]" for i in range(n)]
+        self.input_labels = list(input_labels) if input_labels is not None else \
+            [f"u[{i}]" for i in range(m)]
+        self.params = dict(params or {})
+        self.method = method
+        self.extrapolate = extrapolate
+        self.interpolation = interpolation
+        self.plant = plant
+        self.reference = reference
+        self.info = dict(info or {})
+        tp = self.timepts
+        self._Ssp = CubicHermiteSpline(tp, self.S_table.reshape(N, -1),
+                                       self.dS_table.reshape(N, -1), axis=0)
+        self._Ksp = CubicHermiteSpline(tp, self.K_table.reshape(N, -1),
+                                       self.dK_table.reshape(N, -1), axis=0)
+
+    # ------------------------------------------------------------------
+    @property
+    def nstates(self) -> int:
+        return self.S_table.shape[-1]
+
+    @property
+    def ninputs(self) -> int:
+        return self.K_table.shape[1]
+
+    @property
+    def t_span(self) -> tuple[float, float]:
+        return float(self.timepts[0]), float(self.timepts[-1])
+
+    def _t(self, t):
+        t = np.asarray(t, dtype=float)
+        if t.ndim > 1:
+            raise ValueError(f"t must be a scalar or a 1-D array, got {t.shape}")
+        if not np.all(np.isfinite(t)):
+            raise ValueError("t must be finite")
+        t0, t1 = self.t_span
+        if self.extrapolate == "hold":
+            return np.clip(t, t0, t1)
+        tol = 1e-12 * max(1.0, abs(t0), abs(t1))
+        if np.any(t < t0 - tol) or np.any(t > t1 + tol):
+            raise ValueError(
+                f"t = {np.min(t):g}..{np.max(t):g} outside the LQR horizon "
+                f"[{t0:g}, {t1:g}] (extrapolate='error'; use "
+                "extrapolate='hold' to hold the end gains)")
+        return np.clip(t, t0, t1)
+
+    def S(self, t: ArrayLike) -> NDArray:
+        """Riccati solution: (n, n) for a scalar ``t``, (N, n, n) for N times."""
+        t = self._t(t)
+        n = self.nstates
+        return _sym(self._Ssp(t).reshape(t.shape + (n, n)))
+
+    def K(self, t: ArrayLike) -> NDArray:
+        """Gain ``-R⁻¹ Bᵀ S``: (m, n) for a scalar ``t``, (N, m, n) for N times."""
+        t = self._t(t)
+        return self._Ksp(t).reshape(t.shape + (self.ninputs, self.nstates))
+
+    def cost_to_go(self, t: ArrayLike, s: ArrayLike) -> NDArray:
+        """``sᵀ S(t) s`` for a scalar t and s (n,), or N times and s (N, n)."""
+        s = np.asarray(s, dtype=float)
+        S = self.S(t)
+        if s.shape != S.shape[:-1]:
+            raise ValueError(f"s must have shape {S.shape[:-1]}, got {s.shape}")
+        return np.einsum("...i,...ij,...j->...", s, S, s)
+
+    # ------------------------------------------------------------------
+    def __repr__(self) -> str:
+        t0, t1 = self.t_span
+        return (f"FiniteHorizonLQR(nstates={self.nstates}, ninputs={self.ninputs}"
+                f", t_span=({t0:g}, {t1:g}), nodes={len(self.timepts)}, "
+                f"method={self.method!r})")
+
+    def __str__(self) -> str:
+        t0, t1 = self.t_span
+        ev = np.linalg.eigvalsh(self.S_table)
+        kn = np.linalg.norm(self.K_table, 2, axis=(1, 2))
+        lines = [
+            f"FiniteHorizonLQR: {self.nstates} states, {self.ninputs} inputs, "
+            f"horizon [{t0:g}, {t1:g}]",
+            f"  method {self.method}, {len(self.timepts)} nodes, "
+            f"interpolation {self.interpolation}, extrapolate {self.extrapolate!r}",
+            f"  eig S in [{ev.min():.4g}, {ev.max():.4g}], "
+            f"|K(t)|_2 in [{kn.min():.4g}, {kn.max():.4g}]",
+            f"  states {', '.join(self.state_labels)}",
+            f"  inputs {', '.join(self.input_labels)}",
+        ]
+        if self.params:
+            lines.append(f"  plant parameters {', '.join(sorted(self.params))}")
+        return "\n".join(lines)
+
+    # ------------------------------------------------------------------
+    def _record(self) -> dict[str, Any]:
+        return {
+            "format": _FORMAT, "interpolation": self.interpolation,
+            "extrapolate": self.extrapolate, "method": self.method,
+            "state_labels": self.state_labels, "input_labels": self.input_labels,
+            "params": self.params,
+        }
+
+    _ARRAYS = ("timepts", "S_table", "dS_table", "K_table", "dK_table",
+               "Q", "R", "Qf")
+
+    def save(self, path) -> None:
+        """Write the table to ``path``: ``.json`` → JSON, otherwise ``.npz``.
+
+        The file records the time grid, S, K and their slopes at the nodes, the
+        weights, the interpolation rule, the state and input names and the
+        plant's parameters. ``.npz`` files need no pickle; JSON stores floats
+        in round-trip ``repr`` form, so both reproduce ``K(t)`` bit for bit.
+        """
+        path = str(path)
+        meta = self._record()
+        if path.endswith(".json"):
+            doc = dict(meta)
+            for k in self._ARRAYS:
+                doc[k] = getattr(self, k).tolist()
+            with open(path, "w", encoding="utf-8") as f:
+                json.dump(doc, f, allow_nan=False)
+            return
+        np.savez(path, meta=np.array(json.dumps(meta)),
+                 **{k: getattr(self, k) for k in self._ARRAYS})
+
+    @classmethod
+    def load(cls, path) -> FiniteHorizonLQR:
+        """Read a table written by :meth:`save` (``.npz`` or ``.json``)."""
+        path = str(path)
+        if path.endswith(".json"):
+            with open(path, encoding="utf-8") as f:
+                doc = json.load(f)
+            meta = doc
+            arrays = {k: np.array(doc[k], dtype=float) for k in cls._ARRAYS}
+        else:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                arrays = {k: z[k] for k in cls._ARRAYS}
+        if meta.get("format") != _FORMAT:
+            raise ValueError(f"{path} is not a {_FORMAT} file")
+        n = arrays["Q"].shape[0]
+        m = arrays["R"].shape[0]
+        N = len(arrays["timepts"])
+        for k, shape in (("S_table", (N, n, n)), ("dS_table", (N, n, n)),
+                         ("K_table", (N, m, n)), ("dK_table", (N, m, n))):
+            arrays[k] = arrays[k].reshape(shape)
+        return cls(arrays["timepts"], arrays["S_table"], arrays["dS_table"],
+                   arrays["K_table"], arrays["dK_table"], arrays["Q"],
+                   arrays["R"], arrays["Qf"], state_labels=meta["state_labels"],
+                   input_labels=meta["input_labels"], params=meta["params"],
+                   method=meta["method"], extrapolate=meta["extrapolate"],
+                   interpolation=meta["interpolation"])
+
+    # ------------------------------------------------------------------
+    def controller(self, plant=None, reference=None, *, name: str | None = None):
+        """Tracking law ``u = u_d(t) + K(t) e(x, x_d(t))`` as an I/O system.
+
+        Parameters
+        ----------
+        plant, reference : optional
+            Default: the ones of the linearized system the gains were computed
+            for. ``plant`` needs ``space.error(x, x_d)``, ``state_labels`` and
+            ``input_labels``; ``reference`` needs ``state(t)`` and ``input(t)``.
+        name : str, optional
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            No states; inputs named as the plant's states, outputs as its
+            inputs. Gains beyond the horizon follow ``self.extrapolate``.
+        """
+        import control
+
+        plant = self.plant if plant is None else plant
+        reference = self.reference if reference is None else reference
+        if plant is None or reference is None:
+            raise ValueError(
+                "controller() needs a plant and a reference (the LTV system "
+                "was not a linearization; pass plant= and reference=)")
+        if len(plant.input_labels) != self.ninputs:
+            raise ValueError(
+                f"plant has {len(plant.input_labels)} inputs, the gains "
+                f"{self.ninputs}")
+        space = plant.space
+        lqr = self
+
+        def outfcn(t, x, u, params):
+            xd = np.asarray(reference.state(t), dtype=float)
+            ud = np.asarray(reference.input(t), dtype=float)
+            s = np.asarray(space.error(np.asarray(u, dtype=float), xd))
+            return ud + lqr.K(t) @ s
+
+        return control.nlsys(
+            None, outfcn, inputs=list(plant.state_labels),
+            outputs=list(plant.input_labels),
+            name=name or "tvlqr", dt=0)
+
+
+# ----------------------------------------------------------------------
+def finite_horizon_lqr(
+    ltv, Q: ArrayLike, R: ArrayLike, Qf: ArrayLike,
+    timepts: ArrayLike | None = None, *, method: str = "magnus",
+    rtol: float = 1e-9, integrator: str = "Radau", atol: float | None = None,
+    extrapolate: str = "error", allow_indefinite: bool = False,
+) -> FiniteHorizonLQR:
+    """Finite-horizon LQR for ``ṡ = A(t) s + B(t) u`` on ``ltv.t_span``.
+
+    Minimises ``s(T)ᵀ Qf s(T) + ∫ sᵀ Q s + uᵀ R u dt`` by solving
+    ``-Ṡ = Q + AᵀS + SA - S B R⁻¹ Bᵀ S``, ``S(T) = Qf``; ``K = -R⁻¹ Bᵀ S``.
+
+    Parameters
+    ----------
+    ltv : LTVSystem or compatible
+        Needs ``A(t)``, ``B(t)`` (vectorized over a 1-D array of times),
+        ``t_span`` (finite unless ``timepts`` is given), ``nstates``,
+        ``ninputs``; labels, ``plant`` and ``reference`` are used if present.
+    Q : array_like (n, n)
+        State weight, symmetric positive semidefinite.
+    R : array_like (m, m)
+        Input weight, symmetric positive definite.
+    Qf : array_like (n, n)
+        Terminal weight, symmetric positive semidefinite.
+    timepts : array_like, optional
+        Grid of the stored table, strictly increasing, inside ``ltv.t_span``;
+        the horizon is ``[timepts[0], timepts[-1]]``. Default: a grid graded
+        towards T chosen from the time scales of A, B R⁻¹ Bᵀ, Q and Qf (see
+        ``_default_grid``). With ``method="magnus"`` S at the nodes does not
+        depend on a user grid: coarse intervals are subdivided internally.
+    method : {"magnus", "solve_ivp"}
+        Modified-Magnus Riccati maps (default, see the module docstring) or
+        :func:`scipy.integrate.solve_ivp` on the half-vectorized S.
+    rtol : float
+        Target relative accuracy of S (default 1e-9). For ``"magnus"`` it scales
+        the default step; for ``"solve_ivp"`` it is the integrator's rtol.
+    integrator : str
+        ``solve_ivp`` method for ``method="solve_ivp"`` (``"Radau"`` with an
+        analytic Jacobian, ``"BDF"``, ``"LSODA"``, ``"RK45"``, ``"DOP853"``...).
+    atol : float, optional
+        ``solve_ivp`` absolute tolerance (default ``rtol * 1e-3 * max|Qf, Q|``).
+    extrapolate : {"error", "hold"}
+        Gains for times outside the horizon: raise (default) or hold the end
+        values.
+    allow_indefinite : bool
+        Accept indefinite Q, Qf (no PSD checks); the Riccati solution may then
+        escape to infinity, which raises ``FloatingPointError``.
+
+    Returns
+    -------
+    FiniteHorizonLQR
+
+    Raises
+    ------
+    ValueError
+        Bad weights (shape, symmetry, definiteness, NaN), bad grid or horizon,
+        unknown method, or S not positive semidefinite on the grid.
+    FloatingPointError
+        The Riccati solution blows up (the message names the time).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from ltvgeo.ltv import ltvsys
+    >>> sys = ltvsys(np.array([[0.0, 1.0], [0.0, 0.0]]),
+    ...              np.array([[0.0], [1.0]]), t_span=(0.0, 20.0))
+    >>> lqr = finite_horizon_lqr(sys, np.eye(2), np.eye(1), np.zeros((2, 2)))
+    >>> np.round(lqr.K(0.0), 6)        # the infinite-horizon gain [-1, -√3]
+    array([[-1.      , -1.732051]])
+    """
+    if method not in ("magnus", "solve_ivp"):
+        raise ValueError(f"method must be 'magnus' or 'solve_ivp', got {method!r}")
+    if extrapolate not in _EXTRAPOLATE:
+        raise ValueError(
+            f"extrapolate must be one of {_EXTRAPOLATE}, got {extrapolate!r}")
+    if not (isinstance(rtol, (int, float)) and 0 < rtol < 1):
+        raise ValueError(f"rtol must be a float in (0, 1), got {rtol!r}")
+    n, m = int(ltv.nstates), int(ltv.ninputs)
+    Q = _weight(Q, "Q", n, definite=False, allow_indefinite=allow_indefinite)
+    Qf = _weight(Qf, "Qf", n, definite=False, allow_indefinite=allow_indefinite)
+    R = _weight(R, "R", m, definite=True, allow_indefinite=False)
+    Rinv = _sym(np.linalg.inv(R))
+    t_span = tuple(float(v) for v in ltv.t_span)
+    if timepts is None:
+        t0, t1 = t_span
+        if not (np.isfinite(t0) and np.isfinite(t1)):
+            raise ValueError(
+                f"ltv.t_span = {t_span} is unbounded: give timepts or a finite "
+                "t_span")
+        if not t1 > t0:
+            raise ValueError(f"horizon must have positive length, got {t_span}")
+        tp = None
+    else:
+        tp = _check_grid(timepts, t_span)
+        t0, t1 = float(tp[0]), float(tp[-1])
+
+    Bg = None
+    if method == "magnus":
+        grid = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)
+        if tp is None:
+            tp, idx = grid, np.arange(len(grid))
+            fine = grid
+        else:
+            hloc = np.interp(0.5 * (tp[1:] + tp[:-1]), 0.5 * (grid[1:] + grid[:-1]),
+                             np.diff(grid))
+            fine, idx = _refine(tp, hloc)
+        Sall, Bg_all = _solve_magnus(ltv, Q, Rinv, Qf, fine, n, m)
+        S = Sall[idx]
+        if len(fine) == len(tp):
+            Bg = Bg_all
+    else:
+        if tp is None:
+            tp = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)
+        if atol is None:
+            atol = rtol * 1e-3 * max(np.abs(Qf).max(), np.abs(Q).max(), 1e-300)
+        Sall = S = _solve_ivp(ltv, Q, Rinv, Qf, tp, n, m, integrator, rtol, atol)
+        fine = tp
+
+    # blow-up / definiteness checks on the computed grid
+    scale = max(np.abs(Qf).max(), np.abs(Q).max() * (t1 - t0), 1e-300)
+    nrm = np.abs(Sall).max(axis=(1, 2))
+    bad = ~np.isfinite(nrm) | (nrm > 1e12 * scale)
+    if np.any(bad):
+        k = np.nonzero(bad)[0].max()
+        raise FloatingPointError(
+            f"the Riccati solution blows up (finite escape) near t = "
+            f"{fine[min(k + 1, len(fine) - 1)]:g}: |S| > 1e12 x the weights")
+    if not allow_indefinite:
+        lam = np.linalg.eigvalsh(S)
+        tol = 1e-8 * np.maximum(np.abs(lam).max(axis=1), scale * 1e-12)
+        neg = lam.min(axis=1) < -tol
+        if np.any(neg):
+            k = np.nonzero(neg)[0].max()
+            raise ValueError(
+                f"S(t) is not positive semidefinite at t = {tp[k]:g} "
+                f"(eigenvalue {lam[k].min():.3g}); the LTV data are inconsistent")
+
+    dS, B, dB = _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m)
+    K = -Rinv @ _T(B) @ S
+    dK = -Rinv @ (_T(dB) @ S + _T(B) @ dS)
+
+    plant = getattr(ltv, "plant", None)
+    params = _json_params(getattr(plant, "params", None)) if plant is not None \
+        else {}
+    return FiniteHorizonLQR(
+        tp, S, dS, K, dK, Q, R, Qf,
+        state_labels=getattr(ltv, "state_labels", None),
+        input_labels=getattr(ltv, "input_labels", None), params=params,
+        method=method if method == "magnus" else f"solve_ivp/{integrator}",
+        extrapolate=extrapolate, plant=plant,
+        reference=getattr(ltv, "reference", None),
+        info={"internal_nodes": len(fine)})
+
+
+def _json_params(params) -> dict:
+    out = {}
+    for k, v in dict(params or {}).items():
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, np.generic):
+            v = v.item()
+        try:
+            json.dumps(v, allow_nan=False)
+        except (TypeError, ValueError):
+            v = repr(v)
+        out[str(k)] = v
+    return out
+
+
+def create_tvlqr_iosystem(plant, lqr: FiniteHorizonLQR, reference=None, *,
+                          name: str | None = None):
+    """Tracking controller and closed loop, like ``control.create_statefbk_iosystem``.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem or compatible ``control.NonlinearIOSystem``
+        Outputs its full state (named as its states).
+    lqr : FiniteHorizonLQR
+    reference : optional
+        Default ``lqr.reference``.
+    name : str, optional
+        Name of the closed-loop system.
+
+    Returns
+    -------
+    ctrl : control.NonlinearIOSystem
+        ``lqr.controller(plant, reference)``.
+    clsys : control.InterconnectedSystem
+        Plant and controller; inputs ``d[i]``, an additive input disturbance
+        (plant input = controller output + d; zero for nominal tracking);
+        outputs the plant's outputs followed by the controller's u (named
+        ``u_cmd[i]``... see ``clsys.output_labels``).
+    """
+    import control
+
+    ctrl = lqr.controller(plant, reference)
+    ulab = list(plant.input_labels)
+    clsys = control.interconnect(
+        [plant, ctrl],
+        connections=[[f"{plant.name}.{u}", f"{ctrl.name}.{u}"] for u in ulab]
+        + [[f"{ctrl.name}.{x}", f"{plant.name}.{x}"]
+           for x in plant.state_labels],
+        inplist=[f"{plant.name}.{u}" for u in ulab],
+        inputs=[f"d[{i}]" for i in range(len(ulab))],
+        outlist=[f"{plant.name}.{y}" for y in plant.output_labels]
+        + [f"{ctrl.name}.{u}" for u in ulab],
+        outputs=list(plant.output_labels) + [f"u_cmd[{i}]"
+                                             for i in range(len(ulab))],
+        name=name or f"{plant.name}_tvlqr")
+    return ctrl, clsys

@@ -174,19 +174,19 @@ def _expm(X: NDArray) -> NDArray:
     nrm = np.abs(X).sum(axis=-2).max(axis=-1)
     s = np.maximum(0, np.ceil(np.log2(np.maximum(nrm, 1e-300) / 0.5))).astype(int)
     Xs = X * np.ldexp(1.0, -s)[:, None, None]
-    eye = np.eye(X.shape[-1])
+    k = X.shape[-1]
     X2 = Xs @ Xs
     X3 = X2 @ Xs
     X4 = X2 @ X2
-    c = _TAYLOR
-
-    def blk(j):
-        return c[4 * j] * eye + c[4 * j + 1] * Xs + c[4 * j + 2] * X2 + \
-            c[4 * j + 3] * X3
-
-    P = blk(3) + c[16] * X4
+    # the four Paterson–Stockmeyer blocks c_{4j+1} X + c_{4j+2} X² + c_{4j+3} X³
+    # in one BLAS call, then c_{4j} I on the diagonal
+    C = _TAYLOR[:16].reshape(4, 4)
+    Bj = np.tensordot(C[:, 1:], np.stack([Xs, X2, X3]), axes=(1, 0))
+    diag = np.arange(k)
+    Bj[:, :, diag, diag] += C[:, :1, None]
+    P = Bj[3] + _TAYLOR[16] * X4
     for j in (2, 1, 0):
-        P = blk(j) + P @ X4
+        P = Bj[j] + P @ X4
     for lev in range(int(s.max(initial=0))):
         idx = np.nonzero(s > lev)[0]
         P[idx] = P[idx] @ P[idx]
@@ -285,10 +285,12 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     """Graded grid: step h(t) with 1/h = ρ(t)/c + 1/(c_end (T - t + τ0)).
 
     ρ(t) = 2‖A(t)‖_F + 0.2 √(‖G(t)‖_F ‖Q‖_F) (the time scales of the
-    open-loop motion and of the closed loop), c = 0.8 (rtol/1e-9)^(1/6); the
+    open-loop motion and of the closed loop), c = 1.5 (rtol/1e-9)^(1/6); the
     second term grades the grid geometrically (ratio 1 + c_end) towards T
     where S relaxes from Qf on the scale τ0 = 1/(‖G(T) Qf‖ + ‖A(T)‖),
-    c_end = 0.016 (rtol/1e-9)^(1/4) for the cubic Hermite interpolation.
+    c_end = 0.028 (rtol/1e-9)^(1/4) for the cubic Hermite interpolation. This
+    is the coarse grid of the error control in ``_solve_magnus`` (the table is
+    stored on the grid with its midpoints added).
     Calibrated on the 3D-pendulum and random stiff problems (tests and
     benchmark); the number of intervals is capped to [16, 200000].
     """
@@ -299,8 +301,8 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     nA = np.linalg.norm(A, axis=(1, 2))
     nG = np.linalg.norm(G, axis=(1, 2))
     rho = 2.0 * nA + 0.2 * np.sqrt(nG * np.linalg.norm(Q)) + 1.0 / L
-    c = 0.8 * (rtol / 1e-9) ** (1.0 / 6.0)
-    c_end = 0.016 * (rtol / 1e-9) ** 0.25
+    c = 1.5 * (rtol / 1e-9) ** (1.0 / 6.0)
+    c_end = 0.028 * (rtol / 1e-9) ** 0.25
     lam_end = np.linalg.norm(G[-1] @ Qf, 2) + nA[-1]
     tau0 = min(L, 1.0 / max(lam_end, 1e-300))
     # stretched time s(t) = ∫_t^T dt'/h(t'), decreasing in t
@@ -338,17 +340,106 @@ def _refine(tp: NDArray, hmax: NDArray) -> tuple[NDArray, NDArray]:
 # ----------------------------------------------------------------------
 # solvers
 # ----------------------------------------------------------------------
-def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m):
+def _magnus_maps(ltv, Q, Rinv, tp, n, m):
+    """Riccati maps of the intervals of ``tp`` and the Gauss-point samples of B."""
     h = np.diff(tp)
     tg = (tp[:-1, None] + _C3[None, :] * h[:, None]).ravel()
     Ag, Bg = _sample(ltv, tg, n, m)
     Gg = Bg @ Rinv @ _T(Bg)
     Hg = _hamiltonian(Ag, Gg, Q).reshape(len(h), 3, 2 * n, 2 * n)
     with np.errstate(all="ignore"):
-        Phi = _magnus_transition(h, Hg)
-        E, G, W = _maps(Phi)
-        S = _backward(E, G, W, Qf)
-    return S, Bg.reshape(len(h), 3, n, m)
+        maps = _maps(_magnus_transition(h, Hg))
+    return maps, Bg.reshape(len(h), 3, n, m)
+
+
+def _relnorm(X, Y):
+    with np.errstate(all="ignore"):
+        d = np.linalg.norm(X - Y, axis=(1, 2))
+        r = d / np.maximum(np.linalg.norm(Y, axis=(1, 2)), 1e-300)
+    return np.where(np.isfinite(r), r, np.inf)
+
+
+def _balance(ltv, Q, Rinv, Qf, t0, t1, n, m) -> float:
+    """Scalar symplectic balancing d = (‖G‖/‖Q‖)^(1/4) (median over time).
+
+    Solving with G/d², Q d², Qf d² gives d² S: the same problem, but the
+    Hamiltonian's off-diagonal blocks get equal size, which keeps the Magnus
+    commutators (and round-off in the maps) small when ‖B R⁻¹ Bᵀ‖ ≫ ‖Q‖.
+    """
+    tq = np.linspace(t0, t1, 33)
+    _, B = _sample(ltv, tq, n, m)
+    nG = np.median(np.linalg.norm(B @ Rinv @ _T(B), axis=(1, 2)))
+    nQ = np.linalg.norm(Q) or np.linalg.norm(Qf) / max(t1 - t0, 1e-300)
+    if not (nG > 0 and nQ > 0):
+        return 1.0
+    return float(2.0 ** np.round(0.25 * np.log2(nG / nQ)))  # exact power of 2
+
+
+def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
+    """Backward pass with a-posteriori error control (Richardson by halving).
+
+    Each iteration solves on the grid ``tp`` (coarse) and on ``tp`` with all
+    midpoints added (fine), and estimates per node/interval
+
+    * the global error of the coarse solution, ``eg = |S_c - S_f| / |S_f|``
+      at the coarse nodes (the fine solution is ≈ 2⁶ times more accurate);
+    * the local error of each coarse step by step doubling, ``el``;
+    * the cubic Hermite midpoint error of the coarse table, ``ei``.
+
+    The fine solution is accepted when ``eg/20 ≤ rtol`` and ``ei/16 ≤ rtol``
+    (the factors are the measured error ratios of one halving, rounded down
+    from 2⁶ and 2⁴); otherwise intervals with a large ``ei`` are split
+    according to the h⁴ law and, when the global estimate is too large, the
+    intervals with the largest local errors are halved. Returns the accepted
+    grid, S on it and the Gauss-point samples of B.
+    """
+    d2 = d * d
+    Q, Rinv, Qf = Q * d2, Rinv / d2, Qf * d2
+    for it in range(max_iter):
+        mid = 0.5 * (tp[1:] + tp[:-1])
+        half = np.empty(2 * len(mid) + 1)
+        half[0::2], half[1::2] = tp, mid
+        (Eh, Gh, Wh), Bg = _magnus_maps(ltv, Q, Rinv, half, n, m)
+        with np.errstate(all="ignore"):
+            Sf = _backward(Eh, Gh, Wh, Qf)
+        _check_escape(Gh, Sf, half, n)
+        if it == max_iter - 1:
+            break
+        (E, G, W), _ = _magnus_maps(ltv, Q, Rinv, tp, n, m)
+        with np.errstate(all="ignore"):
+            S = _backward(E, G, W, Qf)
+            Smid = _apply(Eh[1::2], Gh[1::2], Wh[1::2], S[1:])
+            S2 = _apply(Eh[0::2], Gh[0::2], Wh[0::2], Smid)
+            A, B = _sample(ltv, tp, n, m)
+            dS = _rhs(A, B @ Rinv @ _T(B), Q, S)
+            hh = np.diff(tp)[:, None, None]
+            Sherm = 0.5 * (S[:-1] + S[1:]) + hh / 8.0 * (dS[:-1] - dS[1:])
+        eg = _relnorm(S, Sf[0::2]).max()
+        el = _relnorm(S2, S[:-1])
+        ei = _relnorm(Sherm, Sf[1::2])
+        if eg <= 20.0 * rtol and ei.max() <= 16.0 * rtol:
+            break
+        pieces = np.where(ei > 16.0 * rtol,
+                          np.clip(np.ceil(1.2 * (ei / (16.0 * rtol)) ** 0.25), 2, 8),
+                          1)
+        if eg > 20.0 * rtol:
+            pieces = np.where(el >= el.max() * 20.0 * rtol / eg,
+                              np.maximum(pieces, 2), pieces)
+        tp, _ = _refine(tp, np.diff(tp) / pieces.astype(int))
+    return half, Sf / d2, Bg
+
+
+def _check_escape(G, S, tp, n):
+    """Finite escape: S passes through a pole inside an interval exactly when
+    det(I + Γ_k S_{k+1}) changes sign (it is ≥ 1 for PSD Γ and S)."""
+    with np.errstate(all="ignore"):
+        det = np.linalg.det(np.eye(n) + G @ S[1:])
+    esc = ~np.isfinite(det) | (det <= 0) | ~np.isfinite(S[:-1]).all(axis=(1, 2))
+    if np.any(esc):
+        k = np.nonzero(esc)[0].max()
+        raise FloatingPointError(
+            "the Riccati solution blows up (finite escape) in "
+            f"[{tp[k]:g}, {tp[k + 1]:g}], near t = {0.5 * (tp[k] + tp[k + 1]):g}")
 
 
 def _half_index(n):
@@ -769,17 +860,16 @@ def finite_horizon_lqr(
     Bg = None
     if method == "magnus":
         grid = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)
+        d = _balance(ltv, Q, Rinv, Qf, t0, t1, n, m)
         if tp is None:
-            tp, idx = grid, np.arange(len(grid))
-            fine = grid
+            fine, Sall, Bg = _solve_magnus(ltv, Q, Rinv, Qf, grid, n, m, rtol, d)
+            tp, S = fine, Sall
         else:
             hloc = np.interp(0.5 * (tp[1:] + tp[:-1]), 0.5 * (grid[1:] + grid[:-1]),
                              np.diff(grid))
             fine, idx = _refine(tp, hloc)
-        Sall, Bg_all = _solve_magnus(ltv, Q, Rinv, Qf, fine, n, m)
-        S = Sall[idx]
-        if len(fine) == len(tp):
-            Bg = Bg_all
+            fine, Sall, _ = _solve_magnus(ltv, Q, Rinv, Qf, fine, n, m, rtol, d)
+            S = Sall[np.searchsorted(fine, tp)]
     else:
         if tp is None:
             tp = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)

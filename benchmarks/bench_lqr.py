@@ -1,0 +1,263 @@
+"""Benchmark of ltvgeo.finite_horizon_lqr against plain solve_ivp RK45.
+
+Run on demand:  python benchmarks/bench_lqr.py [--repeats 3]
+
+For each problem it prints the wall time (best of ``--repeats``), the maximal
+relative error max_t ‖S(t) - S_ref(t)‖_F / ‖S_ref(t)‖_F on a common set of
+evaluation times (2001 uniform points plus 61 points clustered geometrically
+at the end of the horizon, where S leaves Qf on the fast time scale), and the
+time ratio RK45 / ltvgeo. S_ref is ltvgeo's own Magnus solver on a very fine
+grid that contains the evaluation times (no interpolation); it is checked
+against solve_ivp DOP853 at rtol 1e-13 (printed as "ref check").
+
+Problems: (a) the paper's 3D pendulum along R_d(t) = R_z(1.5t) R_x(0.6 sin 2t)
+(closed-loop eigenvalues down to -3.1e4 s⁻¹ at t = T); (b) a random stiff LTV
+system. The spherical-pendulum and quadrotor-load problems are added to
+``PROBLEMS`` once the plants exist.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ltvgeo import lqr as lqrmod  # noqa: E402
+from ltvgeo.lqr import finite_horizon_lqr  # noqa: E402
+from ltvgeo.ltv import ltvsys  # noqa: E402
+
+
+def hat(v):
+    v = np.asarray(v, dtype=float)
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def _rot(axis, a):
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    if axis == "z":
+        rows = [[c, -s, z], [s, c, z], [z, z, o]]
+    else:
+        rows = [[o, z, z], [z, c, -s], [z, s, c]]
+    return np.stack([np.stack(r, -1) for r in rows], -2)
+
+
+# ----------------------------------------------------------------------
+# (a) 3D pendulum, paper parameters
+# TODO: replace by Pendulum3D linearization (variation_linearize) once the
+# plant exists; this is the corrected analytic model (errata item 3).
+# ----------------------------------------------------------------------
+PJ = np.diag([0.1006, 0.1006, 0.0127])
+PJi = np.linalg.inv(PJ)
+PM, PG = 0.2827, 9.81
+PRHO = np.array([0.0, 0.0, 0.5])
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def pend_Rd(t):
+    t = np.asarray(t, dtype=float)
+    return _rot("z", 1.5 * t) @ _rot("x", 0.6 * np.sin(2 * t))
+
+
+def pend_Omd(t):
+    # R_dᵀ Ṙ_d = R_xᵀ (1.5 e3)^ R_x + (φ̇ e1)^, φ = 0.6 sin 2t
+    t = np.asarray(t, dtype=float)
+    RxT = np.swapaxes(_rot("x", 0.6 * np.sin(2 * t)), -1, -2)
+    return 1.5 * RxT @ E3 + (1.2 * np.cos(2 * t))[..., None] * np.array([1.0, 0, 0])
+
+
+def pend_A(t, printed=False):
+    t = np.asarray(t, dtype=float)
+    W = pend_Omd(t)
+    q = np.swapaxes(pend_Rd(t), -1, -2) @ E3
+    A = np.zeros(t.shape + (6, 6))
+    A[..., :3, :3] = -hat(W)
+    A[..., :3, 3:] = np.eye(3)
+    grav = -PM * PG * hat(PRHO) @ hat(q)
+    A[..., 3:, :3] = grav if printed else PJi @ grav
+    A[..., 3:, 3:] = PJi @ (hat(W @ PJ) - hat(W) @ PJ)
+    return A
+
+
+def pend_B(t):
+    t = np.asarray(t, dtype=float)
+    B = np.zeros(t.shape + (6, 3))
+    B[..., 3:, :] = PJi
+    return B
+
+
+def pend_error_rate(t, s, dt=1e-6):
+    """ṡ of the nonlinear 3D pendulum at x = retract(x_d(t), s), u = u_d(t),
+    with η = log(R_dᵀ R), δΩ = Ω - Ω_d (central difference in time)."""
+    Rd, Wd = pend_Rd(t), pend_Omd(t)
+    R = Rd @ Rotation.from_rotvec(s[:3]).as_matrix()
+    W = Wd + s[3:]
+    dWd = (pend_Omd(t + dt) - pend_Omd(t - dt)) / (2 * dt)
+    ud = PJ @ dWd + np.cross(Wd, PJ @ Wd) + PM * PG * np.cross(PRHO, Rd.T @ E3)
+    dW = PJi @ (-np.cross(W, PJ @ W) - PM * PG * np.cross(PRHO, R.T @ E3) + ud)
+
+    def err(tau):
+        Rt = R @ Rotation.from_rotvec(tau * W).as_matrix()
+        Wt = W + tau * dW
+        eta = Rotation.from_matrix(pend_Rd(t + tau).T @ Rt).as_rotvec()
+        return np.concatenate([eta, Wt - pend_Omd(t + tau)])
+
+    return (err(dt) - err(-dt)) / (2 * dt)
+
+
+def check_pendulum_model():
+    """Finite-difference Jacobian of the nonlinear error dynamics vs A(t)."""
+    worst, worst_printed = 0.0, 0.0
+    eps = 1e-4
+    for t in (0.3, 2.1, 5.0, 7.7):
+        Afd = np.empty((6, 6))
+        for j in range(6):
+            e = np.zeros(6)
+            e[j] = eps
+            Afd[:, j] = (pend_error_rate(t, e) - pend_error_rate(t, -e)) / (2 * eps)
+        scale = np.abs(Afd).max()
+        worst = max(worst, np.abs(Afd - pend_A(t)).max() / scale)
+        worst_printed = max(worst_printed,
+                            np.abs(Afd - pend_A(t, printed=True)).max() / scale)
+    return worst, worst_printed
+
+
+def problem_pendulum():
+    sys_ = ltvsys(pend_A, pend_B, t_span=(0.0, 10.0))
+    Q = np.diag([2.0, 2, 2, 5, 5, 5])
+    return "3D pendulum (paper)", sys_, Q, 0.5 * np.eye(3), 2.5 * np.eye(6)
+
+
+def problem_random_stiff(seed=1, n=6, m=3, T=5.0):
+    rng = np.random.default_rng(seed)
+    A0, A1 = rng.normal(size=(2, n, n))
+    B0, B1 = rng.normal(size=(2, n, m))
+
+    def A(t):
+        t = np.asarray(t)[..., None, None]
+        return A0 + A1 * np.sin(1.3 * t)
+
+    def B(t):
+        t = np.asarray(t)[..., None, None]
+        return 10.0 * (B0 + 0.5 * B1 * np.cos(0.7 * t))
+
+    L = rng.normal(size=(n, n))
+    Q = L @ L.T / n + 0.1 * np.eye(n)
+    return ("random stiff LTV (n=6, m=3)", ltvsys(A, B, t_span=(0.0, T)), Q,
+            1e-2 * np.eye(m), 100.0 * np.eye(n))
+
+
+PROBLEMS = [problem_pendulum, problem_random_stiff]
+# TODO: spherical pendulum, quadrotor-load (Q = blkdiag(0.5 I6, I3, 0.75 I9),
+# R = 0.2 I4, Qf = 0.01 I18) once ltvgeo.systems provides them.
+
+
+# ----------------------------------------------------------------------
+def rk45_full(sys_, Q, R, Qf, rtol=1e-6):
+    """Plain baseline: solve_ivp RK45 on the full vectorized S (n² states),
+    calling sys.A(t), sys.B(t) at every right-hand-side evaluation."""
+    n = Q.shape[0]
+    Ri = np.linalg.inv(R)
+
+    def rhs(t, y):
+        S = y.reshape(n, n)
+        A, B = sys_.A(t), sys_.B(t)
+        AtS = A.T @ S
+        return -(Q + AtS + AtS.T - S @ B @ Ri @ B.T @ S).ravel()
+
+    t0, t1 = sys_.t_span
+    sol = solve_ivp(rhs, (t1, t0), Qf.ravel(), method="RK45", rtol=rtol,
+                    dense_output=True)
+    return lambda t: sol.sol(t).T.reshape(-1, n, n)
+
+
+def tight_reference(sys_, Q, R, Qf, te):
+    grid = finite_horizon_lqr(sys_, Q, R, Qf, rtol=1e-12).timepts
+    fine = np.unique(np.concatenate([grid, te, 0.5 * (grid[1:] + grid[:-1])]))
+    Rinv = np.linalg.inv(R)
+    n, m = Q.shape[0], R.shape[0]
+    (E, G, W), _ = lqrmod._magnus_maps(sys_, Q, Rinv, fine, n, m)
+    S = lqrmod._backward(E, G, W, Qf)
+    return S[np.searchsorted(fine, te)]
+
+
+def dop853(sys_, Q, R, Qf, te):
+    n = Q.shape[0]
+    Ri = np.linalg.inv(R)
+
+    def rhs(t, y):
+        S = y.reshape(n, n)
+        A, B = sys_.A(t), sys_.B(t)
+        return -(Q + A.T @ S + S @ A - S @ B @ Ri @ B.T @ S).ravel()
+
+    t0, t1 = sys_.t_span
+    sol = solve_ivp(rhs, (t1, t0), Qf.ravel(), method="DOP853", rtol=1e-13,
+                    atol=1e-14, dense_output=True)
+    return sol.sol(te).T.reshape(-1, n, n)
+
+
+def relerr(S, Sref):
+    return np.max(np.linalg.norm(S - Sref, axis=(1, 2))
+                  / np.linalg.norm(Sref, axis=(1, 2)))
+
+
+def best_time(f, repeats):
+    best, out = np.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = f()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--no-dop853", action="store_true",
+                    help="skip the (slow) DOP853 check of the reference")
+    args = ap.parse_args(argv)
+
+    fd, fd_printed = check_pendulum_model()
+    print(f"3D pendulum A(t) vs finite differences of the nonlinear error "
+          f"dynamics: max rel. mismatch {fd:.1e} (printed paper model: "
+          f"{fd_printed:.1e})\n")
+    hdr = f"{'problem':30s} {'method':28s} {'time [s]':>9s} {'max rel err':>12s} " \
+          f"{'RK45/this':>9s}"
+    print(hdr)
+    print("-" * len(hdr))
+    for make in PROBLEMS:
+        name, sys_, Q, R, Qf = make()
+        t0, t1 = sys_.t_span
+        te = np.unique(np.concatenate([
+            np.linspace(t0, t1, 2001), t1 - (t1 - t0) * np.logspace(-8, -1, 61)]))
+        Sref = tight_reference(sys_, Q, R, Qf, te)
+        if not args.no_dop853:
+            chk = relerr(dop853(sys_, Q, R, Qf, te), Sref)
+            print(f"{name:30s} ref check: DOP853 rtol 1e-13 vs reference "
+                  f"{chk:.1e}")
+        t_rk, solrk = best_time(lambda: rk45_full(sys_, Q, R, Qf), args.repeats)
+        e_rk = relerr(solrk(te), Sref)
+        rows = [("scipy RK45 rtol 1e-6 (full S)", t_rk, e_rk)]
+        for label, kw in (("ltvgeo magnus (default)", {}),
+                          ("ltvgeo magnus rtol=1e-8", {"rtol": 1e-8})):
+            t_l, lqr = best_time(lambda kw=kw: finite_horizon_lqr(
+                sys_, Q, R, Qf, **kw), args.repeats)
+            rows.append((f"{label} [{len(lqr.timepts)} nodes]", t_l,
+                         relerr(lqr.S(te), Sref)))
+        for label, t, e in rows:
+            print(f"{name:30s} {label:28s} {t:9.3f} {e:12.2e} {t_rk / t:9.2f}")
+        print()
+
+
+if __name__ == "__main__":
+    main()

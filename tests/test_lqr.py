@@ -1,0 +1,345 @@
+"""Tests of ltvgeo.lqr (finite-horizon time-varying LQR)."""
+
+import re
+import types
+
+import control
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from ltvgeo.lqr import FiniteHorizonLQR, create_tvlqr_iosystem, finite_horizon_lqr
+from ltvgeo.ltv import ltvsys
+
+
+# ----------------------------------------------------------------------
+# fixtures
+# ----------------------------------------------------------------------
+def random_problem(seed, n=3, m=2, stiff=False, T=2.0):
+    """Random smooth LTV system and weights. ``stiff``: large B, small R,
+    large Qf (closed-loop eigenvalues ~ -1e3 .. -1e4 near T)."""
+    rng = np.random.default_rng(seed)
+    A0, A1, A2 = rng.normal(size=(3, n, n))
+    B0, B1 = rng.normal(size=(2, n, m))
+    w1, w2 = rng.uniform(0.5, 3.0, size=2)
+    bscale = 10.0 if stiff else 1.0
+
+    def A(t):
+        t = np.asarray(t)[..., None, None]
+        return A0 + A1 * np.sin(w1 * t) + 0.5 * A2 * np.cos(w2 * t)
+
+    def B(t):
+        t = np.asarray(t)[..., None, None]
+        return bscale * (B0 + 0.5 * B1 * np.sin(w2 * t))
+
+    L = rng.normal(size=(n, n))
+    Q = L @ L.T / n + 0.1 * np.eye(n)
+    R = (1e-2 if stiff else 1.0) * np.diag(rng.uniform(0.5, 2.0, size=m))
+    Qf = (1e3 if stiff else 1.0) * np.eye(n)
+    sys = ltvsys(A, B, t_span=(0.0, T))
+    return sys, Q, R, Qf
+
+
+def reference_S(sys, Q, R, Qf, t_eval, method="Radau"):
+    """Tight reference: full (non-symmetrized) Riccati with solve_ivp,
+    rtol 1e-12 (Radau handles the stiff end; DOP853 for smooth problems)."""
+    n = Q.shape[0]
+    Ri = np.linalg.inv(R)
+
+    def rhs(t, y):
+        S = y.reshape(n, n)
+        A, B = sys.A(t), sys.B(t)
+        return -(Q + A.T @ S + S @ A - S @ B @ Ri @ B.T @ S).ravel()
+
+    t0, t1 = sys.t_span
+    sol = solve_ivp(rhs, (t1, t0), Qf.ravel(), method=method, rtol=1e-12,
+                    atol=1e-14 * max(1.0, np.abs(Qf).max()), dense_output=True)
+    assert sol.success
+    return sol.sol(t_eval).T.reshape(-1, n, n)
+
+
+def relerr(S, Sref):
+    return np.max(np.linalg.norm(S - Sref, axis=(-2, -1))
+                  / np.linalg.norm(Sref, axis=(-2, -1)))
+
+
+def eval_times(t0, t1, seed=0):
+    rng = np.random.default_rng(seed)
+    near_end = t1 - (t1 - t0) * np.logspace(-7, -1, 25)
+    return np.sort(np.concatenate([rng.uniform(t0, t1, 40), near_end, [t0, t1]]))
+
+
+# ----------------------------------------------------------------------
+# accuracy
+# ----------------------------------------------------------------------
+@settings(max_examples=6, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), stiff=st.booleans())
+def test_matches_tight_reference(seed, stiff):
+    sys, Q, R, Qf = random_problem(seed, stiff=stiff)
+    lqr = finite_horizon_lqr(sys, Q, R, Qf)
+    te = eval_times(*sys.t_span, seed)
+    Sref = reference_S(sys, Q, R, Qf, te, "Radau" if stiff else "DOP853")
+    # interpolated S (what a user gets) within 1e-8 relative of the reference,
+    # itself accurate to ~1e-11 (rtol 1e-12)
+    assert relerr(lqr.S(te), Sref) <= 1e-8
+    # K consistent with S and B at arbitrary times (K is interpolated separately)
+    Kd = -np.linalg.inv(R) @ np.swapaxes(sys.B(te), -1, -2) @ Sref
+    assert np.max(np.abs(lqr.K(te) - Kd)) <= 1e-7 * np.abs(Kd).max()
+
+
+@pytest.mark.parametrize("stiff", [False, True])
+def test_symmetric_psd_on_grid(stiff):
+    sys, Q, R, Qf = random_problem(3, stiff=stiff)
+    lqr = finite_horizon_lqr(sys, Q, R, Qf)
+    S = lqr.S_table
+    assert np.array_equal(S, np.swapaxes(S, -1, -2))  # exactly symmetric
+    lam = np.linalg.eigvalsh(S)
+    assert lam.min() >= -1e-12 * lam.max()
+    St = lqr.S(np.linspace(0, 2, 101))
+    assert np.array_equal(St, np.swapaxes(St, -1, -2))
+
+
+def test_lti_long_horizon_is_care():
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(4, 4))
+    B = rng.normal(size=(4, 2))
+    Q, R = np.eye(4), np.diag([1.0, 2.0])
+    X, _, _ = control.care(A, B, Q, R)
+    sys = ltvsys(A, B, t_span=(0.0, 40.0))
+    lqr = finite_horizon_lqr(sys, Q, R, np.zeros((4, 4)))
+    # exponential convergence: after 40 s the gap is far below round-off
+    assert relerr(lqr.S(0.0), X) < 1e-9
+    K, _, _ = control.lqr(A, B, Q, R)
+    assert np.allclose(lqr.K(0.0), -K, rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("integrator", ["Radau", "LSODA", "DOP853"])
+def test_methods_agree(integrator):
+    sys, Q, R, Qf = random_problem(11)
+    a = finite_horizon_lqr(sys, Q, R, Qf)
+    b = finite_horizon_lqr(sys, Q, R, Qf, a.timepts, method="solve_ivp",
+                           integrator=integrator, rtol=1e-11)
+    assert b.method == f"solve_ivp/{integrator}"
+    assert relerr(a.S_table, b.S_table) < 1e-8  # both ~1e-10 accurate
+
+
+def test_user_grid_nodes_accurate():
+    sys, Q, R, Qf = random_problem(5, stiff=True)
+    tp = np.linspace(0.0, 2.0, 11)  # coarse: subdivided internally
+    lqr = finite_horizon_lqr(sys, Q, R, Qf, tp)
+    assert np.array_equal(lqr.timepts, tp)
+    Sref = reference_S(sys, Q, R, Qf, tp)
+    assert relerr(lqr.S_table, Sref) < 1e-8
+    assert lqr.info["internal_nodes"] > len(tp)
+
+
+def test_cost_to_go_and_printing():
+    sys, Q, R, Qf = random_problem(2)
+    lqr = finite_horizon_lqr(sys, Q, R, Qf)
+    s = np.array([1.0, -2.0, 0.5])
+    assert np.isclose(lqr.cost_to_go(0.3, s), s @ lqr.S(0.3) @ s, rtol=1e-14)
+    t = np.array([0.1, 0.2])
+    ss = np.stack([s, 2 * s])
+    assert np.allclose(lqr.cost_to_go(t, ss), [s @ lqr.S(0.1) @ s,
+                                               4 * s @ lqr.S(0.2) @ s])
+    assert lqr.cost_to_go(2.0, s) == pytest.approx(s @ Qf @ s, rel=1e-13)
+    assert "nstates=3" in repr(lqr) and "magnus" in repr(lqr)
+    txt = str(lqr)
+    assert "horizon [0, 2]" in txt and "s[0]" in txt and "u[1]" in txt
+
+
+# ----------------------------------------------------------------------
+# gain tables
+# ----------------------------------------------------------------------
+@pytest.mark.parametrize("suffix", [".npz", ".json"])
+def test_save_load_bit_exact(tmp_path, suffix):
+    sys, Q, R, Qf = random_problem(4)
+    sys.plant = types.SimpleNamespace(params={"J": np.diag([1.0, 2.0]),
+                                              "m": np.float64(0.3)})
+    lqr = finite_horizon_lqr(sys, Q, R, Qf, extrapolate="hold")
+    path = tmp_path / f"gains{suffix}"
+    lqr.save(path)
+    back = FiniteHorizonLQR.load(path)
+    t = np.random.default_rng(0).uniform(-0.5, 2.5, 300)
+    assert np.array_equal(back.K(t), lqr.K(t))
+    assert np.array_equal(back.S(t), lqr.S(t))
+    assert np.array_equal(back.timepts, lqr.timepts)
+    assert back.interpolation == "cubic_hermite"
+    assert back.extrapolate == "hold"
+    assert back.state_labels == lqr.state_labels
+    assert back.input_labels == lqr.input_labels
+    assert back.params == {"J": [[1.0, 0.0], [0.0, 2.0]], "m": 0.3}
+    if suffix == ".npz":  # no pickled objects inside
+        with np.load(path, allow_pickle=False) as z:
+            assert all(z[k].dtype != object for k in z.files)
+
+
+def test_load_rejects_foreign_file(tmp_path):
+    path = tmp_path / "x.npz"
+    np.savez(path, meta=np.array('{"format": "other"}'), timepts=np.zeros(2),
+             S_table=np.zeros(2), dS_table=np.zeros(2), K_table=np.zeros(2),
+             dK_table=np.zeros(2), Q=np.zeros(1), R=np.zeros(1), Qf=np.zeros(1))
+    with pytest.raises(ValueError, match="not a"):
+        FiniteHorizonLQR.load(path)
+
+
+def test_extrapolation_policy():
+    sys, Q, R, Qf = random_problem(6)
+    lqr = finite_horizon_lqr(sys, Q, R, Qf)
+    with pytest.raises(ValueError, match="outside the LQR horizon"):
+        lqr.K(2.5)
+    with pytest.raises(ValueError, match="outside the LQR horizon"):
+        lqr.S([-0.1, 1.0])
+    hold = finite_horizon_lqr(sys, Q, R, Qf, extrapolate="hold")
+    assert np.array_equal(hold.K(2.5), hold.K(2.0))
+    assert np.array_equal(hold.K(-3.0), hold.K(0.0))
+
+
+# ----------------------------------------------------------------------
+# bad input
+# ----------------------------------------------------------------------
+@pytest.fixture
+def small():
+    return random_problem(1)
+
+
+@pytest.mark.parametrize("which, value, match", [
+    ("Q", np.array([[1.0, 0.5, 0], [0, 1, 0], [0, 0, 1]]), "Q must be symmetric"),
+    ("Q", -np.eye(3), "Q must be symmetric positive semidefinite"),
+    ("Qf", np.diag([1.0, -1.0, 1.0]), "Qf must be symmetric positive semidef"),
+    ("R", np.diag([1.0, 0.0]), "R must be symmetric positive definite"),
+    ("R", np.eye(3), r"R must have shape \(2, 2\)"),
+    ("Q", np.eye(2), r"Q must have shape \(3, 3\)"),
+    ("Qf", np.full((3, 3), np.nan), "Qf contains NaN"),
+])
+def test_bad_weights(small, which, value, match):
+    sys, Q, R, Qf = small
+    kw = {"Q": Q, "R": R, "Qf": Qf, which: value}
+    with pytest.raises(ValueError, match=match):
+        finite_horizon_lqr(sys, kw["Q"], kw["R"], kw["Qf"])
+
+
+def test_non_numeric_weight(small):
+    sys, Q, R, Qf = small
+    with pytest.raises(TypeError, match="Q must be a real matrix"):
+        finite_horizon_lqr(sys, "abc", R, Qf)
+
+
+@pytest.mark.parametrize("timepts, match", [
+    ([0.0, 1.0, 1.0, 2.0], "strictly increasing"),
+    ([0.0, 2.0, 1.0], "strictly increasing"),
+    ([0.0, np.nan, 2.0], "NaN"),
+    ([0.0, 1.0, 3.0], "inside ltv.t_span"),
+    ([1.0], "at least 2"),
+])
+def test_bad_timepts(small, timepts, match):
+    sys, Q, R, Qf = small
+    with pytest.raises(ValueError, match=match):
+        finite_horizon_lqr(sys, Q, R, Qf, timepts)
+
+
+def test_bad_options_and_horizon(small):
+    sys, Q, R, Qf = small
+    with pytest.raises(ValueError, match="method must be"):
+        finite_horizon_lqr(sys, Q, R, Qf, method="euler")
+    with pytest.raises(ValueError, match="extrapolate must be"):
+        finite_horizon_lqr(sys, Q, R, Qf, extrapolate="linear")
+    with pytest.raises(TypeError):
+        finite_horizon_lqr(sys, Q, R, Qf, bogus=1)
+    duck = types.SimpleNamespace(nstates=3, ninputs=2, t_span=(1.0, 1.0),
+                                 A=sys.A, B=sys.B)
+    with pytest.raises(ValueError, match="positive length"):
+        finite_horizon_lqr(duck, Q, R, Qf)
+    unbounded = ltvsys(np.eye(3), np.ones((3, 2)))
+    with pytest.raises(ValueError, match="unbounded"):
+        finite_horizon_lqr(unbounded, Q, R, Qf)
+    wrong = types.SimpleNamespace(nstates=3, ninputs=2, t_span=(0.0, 1.0),
+                                  A=lambda t: np.zeros((len(t), 2, 2)), B=sys.B)
+    with pytest.raises(ValueError, match="ltv.A/ltv.B must return"):
+        finite_horizon_lqr(wrong, Q, R, Qf)
+
+
+def test_blow_up_reports_time():
+    # -s' = q - s^2 with q = -1, s(3) = 0: s(t) = tan(t - 3) escapes at
+    # t = 3 - pi/2 = 1.4292
+    sys = ltvsys(np.zeros((1, 1)), np.ones((1, 1)), t_span=(0.0, 3.0))
+    for method in ("magnus", "solve_ivp"):
+        with pytest.raises(FloatingPointError, match="t = ") as info:
+            finite_horizon_lqr(sys, -np.eye(1), np.eye(1), np.zeros((1, 1)),
+                               method=method, allow_indefinite=True)
+        t = float(re.search(r"t = ([-0-9.e+]+)", str(info.value)).group(1))
+        assert abs(t - (3 - np.pi / 2)) < 0.05, str(info.value)
+    # before the escape time the indefinite problem is solvable and accurate
+    sys2 = ltvsys(np.zeros((1, 1)), np.ones((1, 1)), t_span=(2.0, 3.0))
+    lqr = finite_horizon_lqr(sys2, -np.eye(1), np.eye(1), np.zeros((1, 1)),
+                             allow_indefinite=True)
+    assert np.isclose(lqr.S(2.0)[0, 0], np.tan(-1.0), rtol=1e-9)
+
+
+# ----------------------------------------------------------------------
+# tracking controller on a duck-typed plant on R^2 (x, v), x'' = u / mass
+# ----------------------------------------------------------------------
+def fake_plant_and_ltv(T=6.0):
+    mass = 2.0
+    plant = control.nlsys(lambda t, x, u, p: np.array([x[1], u[0] / mass]),
+                          None, states=["x", "v"], inputs=["f"],
+                          outputs=["x", "v"], name="cart")
+    plant.space = types.SimpleNamespace(error=lambda x, xd: np.asarray(x) - xd)
+    plant.params = {"mass": mass}
+    ref = types.SimpleNamespace(
+        state=lambda t: np.stack([np.sin(t), np.cos(t)], axis=-1),
+        input=lambda t: np.atleast_1d(-mass * np.sin(t)),
+        t_span=(0.0, T))
+    sys = ltvsys(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1 / mass]]),
+                 t_span=(0.0, T), states=["dx", "dv"], inputs=["df"])
+    sys.plant, sys.reference = plant, ref
+    return plant, ref, sys
+
+
+def test_controller_output_is_ud_plus_K_e():
+    plant, ref, sys = fake_plant_and_ltv()
+    lqr = finite_horizon_lqr(sys, np.eye(2), np.eye(1), np.eye(2))
+    assert lqr.params == {"mass": 2.0}
+    ctrl = lqr.controller()
+    assert ctrl.nstates == 0
+    assert ctrl.input_labels == ["x", "v"] and ctrl.output_labels == ["f"]
+    x = np.array([0.3, -0.2])
+    for t in (0.0, 1.7, 6.0):
+        u = ctrl.output(t, [], x)
+        expect = ref.input(t) + lqr.K(t) @ (x - ref.state(t))
+        assert np.allclose(u, expect, rtol=1e-14, atol=1e-14)
+    with pytest.raises(ValueError, match="outside the LQR horizon"):
+        ctrl.output(6.5, [], x)
+
+
+def test_controller_needs_plant():
+    sys, Q, R, Qf = random_problem(0)
+    lqr = finite_horizon_lqr(sys, Q, R, Qf)
+    with pytest.raises(ValueError, match="needs a plant and a reference"):
+        lqr.controller()
+
+
+def test_closed_loop_tracks_reference():
+    plant, ref, sys = fake_plant_and_ltv()
+    lqr = finite_horizon_lqr(sys, np.eye(2), 0.1 * np.eye(1), np.eye(2))
+    ctrl, clsys = create_tvlqr_iosystem(plant, lqr)
+    assert clsys.input_labels == ["d[0]"]
+    assert clsys.output_labels == ["x", "v", "u_cmd[0]"]
+    t = np.linspace(0.0, 6.0, 301)
+    x0 = np.array([1.0, 0.0])  # start 1 m off the reference sin(0) = 0
+    resp = control.input_output_response(clsys, t, 0.0, x0,
+                                         solve_ivp_kwargs={"rtol": 1e-9})
+    err = resp.outputs[:2] - ref.state(t).T
+    assert np.linalg.norm(err[:, 0]) == pytest.approx(1.0)
+    assert np.linalg.norm(err[:, -1]) < 1e-3  # LQR drives the error to ~0
+    # the reported command is u_d + K e along the response
+    u = ref.input(t) + np.einsum("kij,jk->ik", lqr.K(t), err)
+    assert np.allclose(resp.outputs[2], u[0], atol=1e-9)
+    # the controller also interconnects by signal names on its own
+    loop = control.interconnect([plant, ctrl], inputs=[], outputs=["x", "v"])
+    r2 = control.input_output_response(loop, t, 0.0, x0,
+                                       solve_ivp_kwargs={"rtol": 1e-9})
+    assert np.allclose(r2.outputs, resp.outputs[:2], atol=1e-6)

@@ -19,8 +19,10 @@ system. The spherical-pendulum and quadrotor-load problems are added to
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -132,10 +134,46 @@ def check_pendulum_model():
     return worst, worst_printed
 
 
+def pend_lean_rhs(Q, R):
+    """Hand-written scalar Riccati right-hand side of the 3D pendulum (the
+    kind of lean baseline a user would write: A(t) assembled in place)."""
+    G = np.zeros((6, 6))
+    G[3:, 3:] = PJi @ np.linalg.inv(R) @ PJi
+    A = np.zeros((6, 6))
+    A[:3, 3:] = np.eye(3)
+    Jd = np.diag(PJ)
+    Jid = 1.0 / Jd
+    mgr = PM * PG * PRHO[2]
+
+    def rhs(t, y):
+        S = y.reshape(6, 6)
+        ph = 0.6 * math.sin(2 * t)
+        c, s = math.cos(ph), math.sin(ph)
+        w0, w1, w2 = 1.2 * math.cos(2 * t), 1.5 * s, 1.5 * c  # Ω_d
+        A[0, 1], A[0, 2], A[1, 0], A[1, 2], A[2, 0], A[2, 1] = (
+            w2, -w1, -w2, w0, w1, -w0)                             # -Ω̂_d
+        # -m g J⁻¹ ρ̂ q̂, ρ = ρ3 e3, q = R_dᵀ e3 = (0, s, c)
+        A[3, 0], A[3, 1], A[3, 2] = mgr * Jid[0] * c, 0.0, 0.0
+        A[4, 0], A[4, 1], A[4, 2] = 0.0, mgr * Jid[1] * c, -mgr * Jid[1] * s
+        A[5, 0:3] = 0.0
+        # J⁻¹ ((J Ω_d)^ - Ω̂_d J)
+        jw = Jd * (w0, w1, w2)
+        M = np.array([[0.0, -jw[2], jw[1]], [jw[2], 0.0, -jw[0]],
+                      [-jw[1], jw[0], 0.0]])
+        M -= np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]]) * Jd
+        A[3:, 3:] = Jid[:, None] * M
+        AtS = A.T @ S
+        return -(Q + AtS + AtS.T - S @ G @ S).ravel()
+
+    return rhs
+
+
 def problem_pendulum():
     sys_ = ltvsys(pend_A, pend_B, t_span=(0.0, 10.0))
     Q = np.diag([2.0, 2, 2, 5, 5, 5])
-    return "3D pendulum (paper)", sys_, Q, 0.5 * np.eye(3), 2.5 * np.eye(6)
+    R = 0.5 * np.eye(3)
+    return ("3D pendulum (paper)", sys_, Q, R, 2.5 * np.eye(6),
+            pend_lean_rhs(Q, R))
 
 
 def problem_random_stiff(seed=1, n=6, m=3, T=5.0):
@@ -154,7 +192,7 @@ def problem_random_stiff(seed=1, n=6, m=3, T=5.0):
     L = rng.normal(size=(n, n))
     Q = L @ L.T / n + 0.1 * np.eye(n)
     return ("random stiff LTV (n=6, m=3)", ltvsys(A, B, t_span=(0.0, T)), Q,
-            1e-2 * np.eye(m), 100.0 * np.eye(n))
+            1e-2 * np.eye(m), 100.0 * np.eye(n), None)
 
 
 PROBLEMS = [problem_pendulum, problem_random_stiff]
@@ -163,21 +201,24 @@ PROBLEMS = [problem_pendulum, problem_random_stiff]
 
 
 # ----------------------------------------------------------------------
-def rk45_full(sys_, Q, R, Qf, rtol=1e-6):
+def rk45_full(sys_, Q, R, Qf, rhs=None, rtol=1e-6, method="RK45", atol=1e-6):
     """Plain baseline: solve_ivp RK45 on the full vectorized S (n² states),
-    calling sys.A(t), sys.B(t) at every right-hand-side evaluation."""
+    calling sys.A(t), sys.B(t) at every right-hand-side evaluation (or the
+    given hand-written ``rhs``)."""
     n = Q.shape[0]
     Ri = np.linalg.inv(R)
 
-    def rhs(t, y):
+    def ltv_rhs(t, y):
         S = y.reshape(n, n)
         A, B = sys_.A(t), sys_.B(t)
         AtS = A.T @ S
         return -(Q + AtS + AtS.T - S @ B @ Ri @ B.T @ S).ravel()
 
+    rhs = rhs or ltv_rhs
+
     t0, t1 = sys_.t_span
-    sol = solve_ivp(rhs, (t1, t0), Qf.ravel(), method="RK45", rtol=rtol,
-                    dense_output=True)
+    sol = solve_ivp(rhs, (t1, t0), Qf.ravel(), method=method, rtol=rtol,
+                    atol=atol, dense_output=True)
     return lambda t: sol.sol(t).T.reshape(-1, n, n)
 
 
@@ -223,6 +264,8 @@ def best_time(f, repeats):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--matched", action="store_true",
+                    help="also time RK45/DOP853 at rtol 1e-10 (slow)")
     ap.add_argument("--no-dop853", action="store_true",
                     help="skip the (slow) DOP853 check of the reference")
     args = ap.parse_args(argv)
@@ -231,12 +274,12 @@ def main(argv=None):
     print(f"3D pendulum A(t) vs finite differences of the nonlinear error "
           f"dynamics: max rel. mismatch {fd:.1e} (printed paper model: "
           f"{fd_printed:.1e})\n")
-    hdr = f"{'problem':30s} {'method':28s} {'time [s]':>9s} {'max rel err':>12s} " \
-          f"{'RK45/this':>9s}"
+    hdr = (f"{'problem':30s} {'method [nodes]':32s} {'time [s]':>9s} "
+           f"{'max rel err':>12s} {'RK45/this':>9s}")
     print(hdr)
     print("-" * len(hdr))
     for make in PROBLEMS:
-        name, sys_, Q, R, Qf = make()
+        name, sys_, Q, R, Qf, lean = make()
         t0, t1 = sys_.t_span
         te = np.unique(np.concatenate([
             np.linspace(t0, t1, 2001), t1 - (t1 - t0) * np.logspace(-8, -1, 61)]))
@@ -245,17 +288,31 @@ def main(argv=None):
             chk = relerr(dop853(sys_, Q, R, Qf, te), Sref)
             print(f"{name:30s} ref check: DOP853 rtol 1e-13 vs reference "
                   f"{chk:.1e}")
-        t_rk, solrk = best_time(lambda: rk45_full(sys_, Q, R, Qf), args.repeats)
-        e_rk = relerr(solrk(te), Sref)
-        rows = [("scipy RK45 rtol 1e-6 (full S)", t_rk, e_rk)]
-        for label, kw in (("ltvgeo magnus (default)", {}),
-                          ("ltvgeo magnus rtol=1e-8", {"rtol": 1e-8})):
-            t_l, lqr = best_time(lambda kw=kw: finite_horizon_lqr(
-                sys_, Q, R, Qf, **kw), args.repeats)
-            rows.append((f"{label} [{len(lqr.timepts)} nodes]", t_l,
+        base = [("scipy RK45 rtol 1e-6, ltv.A(t)", None, 1e-6)]
+        if lean is not None:
+            base.append(("scipy RK45 rtol 1e-6, lean rhs", lean, 1e-6))
+        rows = []
+        for label, rhs, rt in base:
+            t_rk, solrk = best_time(partial(rk45_full, sys_, Q, R, Qf, rhs, rt),
+                                    args.repeats)
+            rows.append((label, t_rk, relerr(solrk(te), Sref)))
+        t_ref = rows[-1][1]  # ratios against the fastest (last) baseline
+        # explicit solvers at (about) ltvgeo's accuracy, for the record
+        if args.matched:
+            for label, meth in (("scipy RK45 rtol 1e-10", "RK45"),
+                                ("scipy DOP853 rtol 1e-10", "DOP853")):
+                t_m, solm = best_time(partial(rk45_full, sys_, Q, R, Qf, lean,
+                                              1e-10, meth, 1e-16), 1)
+                rows.append((label, t_m, relerr(solm(te), Sref)))
+        for label, kw in (("ltvgeo magnus (default 1e-9)", {}),
+                          ("ltvgeo magnus rtol=1e-8", {"rtol": 1e-8}),
+                          ("ltvgeo magnus rtol=1e-6", {"rtol": 1e-6})):
+            t_l, lqr = best_time(partial(finite_horizon_lqr, sys_, Q, R, Qf, **kw),
+                                 args.repeats)
+            rows.append((f"{label} [{len(lqr.timepts)}]", t_l,
                          relerr(lqr.S(te), Sref)))
         for label, t, e in rows:
-            print(f"{name:30s} {label:28s} {t:9.3f} {e:12.2e} {t_rk / t:9.2f}")
+            print(f"{name:30s} {label:32s} {t:9.3f} {e:12.2e} {t_ref / t:9.2f}")
         print()
 
 

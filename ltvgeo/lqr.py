@@ -37,22 +37,53 @@ Method ``"solve_ivp"``
 :func:`scipy.integrate.solve_ivp` on the half-vectorized symmetric S (Radau
 with the analytic Jacobian by default), for cross-checking.
 
+Error control and grid
+----------------------
+The default grid is graded towards the end of the horizon, where S leaves
+Qf on the fast time scale ``1/‖B R⁻¹ Bᵀ Qf‖``, and has interior steps tied
+to the time scales of A and of the closed loop (``_default_grid``). The
+solver then runs a Richardson test: the backward pass is repeated on the grid
+with all midpoints added, the difference (global error of the coarse
+solution), step doubling (local errors) and the cubic-Hermite midpoint error
+are estimated, and intervals are split until the estimates meet ``rtol``;
+the finer solution is returned. The Hamiltonian is balanced by a power of two
+``d = (‖B R⁻¹ Bᵀ‖/‖Q‖)^(1/4)`` (the problem with ``B/d, d² Q, d² Qf`` has
+the solution ``d² S``), which keeps the Magnus commutators small.
+
 Interpolation
 -------------
 S is stored on the grid together with dS/dt from the Riccati right-hand
 side and interpolated by :class:`scipy.interpolate.CubicHermiteSpline`
 (piecewise cubic, 4th order). K is interpolated in the same way from the
 node gains ``K_k = -R⁻¹ B(t_k)ᵀ S_k`` and their exact slopes
-``-R⁻¹ (Ḃᵀ S + Bᵀ Ṡ)`` (Ḃ from a quartic fit through the node and the three
+``-R⁻¹ (Ḃᵀ S + Bᵀ Ṡ)`` (Ḃ from a quartic through the node and the three
 Gauss-point samples of the adjacent interval), so that a stored table needs
-no access to the LTV model. The default grid is graded towards the end of
-the horizon, where S leaves Qf on the fast time scale ``1/‖B R⁻¹ Bᵀ Qf‖``.
+no access to the LTV model.
+
+Measured accuracy (``rtol=1e-9``, the default): max over t of
+‖S(t) - S_ref(t)‖_F / ‖S_ref(t)‖_F, *between* the nodes included, is
+1.0e-9 on the paper's 3D pendulum (2321 nodes; the worst point is 2e-7 s
+before T, inside the fast end transient) and ≤ 1e-9 on random stiff
+problems (closed-loop eigenvalues to -7.6e7 s⁻¹ at T); the error scales
+linearly with ``rtol``. See ``benchmarks/bench_lqr.py``.
+
+Constrained systems
+-------------------
+Plants with S² components have ``C(t) s = 0``. The LQR is computed on the
+full constrained coordinates (the paper's choice, Section V): the
+constraint subspace is invariant, so a state starting in it stays there and
+the gain acts on it; components of K along ``N(C)^⊥`` are irrelevant for
+consistent errors. A reduced-coordinates variant (``s = N(t) z``, LQR on
+``ż = N⁺(A N - Ṅ) z + N⁺ B u`` with ``Nᵀ Q N`` and ``Nᵀ Qf N``, then
+``K_s = K_z N⁺``) needs the controllability module's N(t) and is not
+implemented yet (TODO).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -288,6 +319,7 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     open-loop motion and of the closed loop), c = 1.5 (rtol/1e-9)^(1/6); the
     second term grades the grid geometrically (ratio 1 + c_end) towards T
     where S relaxes from Qf on the scale τ0 = 1/(‖G(T) Qf‖ + ‖A(T)‖),
+    and h ‖H‖ ≤ 10 everywhere (conditioning of the interval maps),
     c_end = 0.028 (rtol/1e-9)^(1/4) for the cubic Hermite interpolation. This
     is the coarse grid of the error control in ``_solve_magnus`` (the table is
     stored on the grid with its midpoints added).
@@ -302,6 +334,10 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     nG = np.linalg.norm(G, axis=(1, 2))
     rho = 2.0 * nA + 0.2 * np.sqrt(nG * np.linalg.norm(Q)) + 1.0 / L
     c = 1.5 * (rtol / 1e-9) ** (1.0 / 6.0)
+    # keep h ‖H_balanced‖ ≤ 10 so that the interval maps stay well conditioned
+    # (Φ₂₂ of an interval has condition number up to e^(2 h ‖H‖))
+    nH = nA + 2.0 * np.sqrt(nG * max(np.linalg.norm(Q), np.linalg.norm(Qf) / L))
+    rho = np.maximum(rho, nH * c / 10.0)
     c_end = 0.028 * (rtol / 1e-9) ** 0.25
     lam_end = np.linalg.norm(G[-1] @ Qf, 2) + nA[-1]
     tau0 = min(L, 1.0 / max(lam_end, 1e-300))
@@ -395,6 +431,7 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
     """
     d2 = d * d
     Q, Rinv, Qf = Q * d2, Rinv / d2, Qf * d2
+    est = np.inf
     for it in range(max_iter):
         mid = 0.5 * (tp[1:] + tp[:-1])
         half = np.empty(2 * len(mid) + 1)
@@ -417,16 +454,26 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
         eg = _relnorm(S, Sf[0::2]).max()
         el = _relnorm(S2, S[:-1])
         ei = _relnorm(Sherm, Sf[1::2])
-        if eg <= 20.0 * rtol and ei.max() <= 16.0 * rtol:
+        est = max(eg / 20.0, ei.max() / 16.0)
+        if est <= rtol:
             break
-        pieces = np.where(ei > 16.0 * rtol,
-                          np.clip(np.ceil(1.2 * (ei / (16.0 * rtol)) ** 0.25), 2, 8),
-                          1)
-        if eg > 20.0 * rtol:
-            pieces = np.where(el >= el.max() * 20.0 * rtol / eg,
-                              np.maximum(pieces, 2), pieces)
+        with np.errstate(all="ignore"):
+            pieces = np.where(
+                ei > 16.0 * rtol,
+                np.clip(np.ceil(1.2 * (ei / (16.0 * rtol)) ** 0.25), 2, 8), 1)
+            if not np.isfinite(eg):  # coarse pass broke down: halve everywhere
+                pieces = np.where(np.isfinite(el) & np.isfinite(ei),
+                                  np.maximum(pieces, 2), 8)
+            elif eg > 20.0 * rtol:
+                pieces = np.where(el >= el.max() * 20.0 * rtol / eg,
+                                  np.maximum(pieces, 2), pieces)
         tp, _ = _refine(tp, np.diff(tp) / pieces.astype(int))
-    return half, Sf / d2, Bg
+    if est > rtol:
+        warnings.warn(
+            f"finite_horizon_lqr: error control stopped after {max_iter} "
+            f"refinements with estimated relative error {est:.2g} > rtol = "
+            f"{rtol:.2g}", RuntimeWarning, stacklevel=3)
+    return half, Sf / d2, Bg, est
 
 
 def _check_escape(G, S, tp, n):
@@ -787,16 +834,19 @@ def finite_horizon_lqr(
         Terminal weight, symmetric positive semidefinite.
     timepts : array_like, optional
         Grid of the stored table, strictly increasing, inside ``ltv.t_span``;
-        the horizon is ``[timepts[0], timepts[-1]]``. Default: a grid graded
-        towards T chosen from the time scales of A, B R⁻¹ Bᵀ, Q and Qf (see
-        ``_default_grid``). With ``method="magnus"`` S at the nodes does not
-        depend on a user grid: coarse intervals are subdivided internally.
+        the horizon is ``[timepts[0], timepts[-1]]``. Default: an adaptive
+        grid (graded towards T, refined until the error estimate meets
+        ``rtol``, see the module docstring). With ``method="magnus"`` the
+        values at user nodes do not depend on the user grid: intervals are
+        subdivided internally; the accuracy *between* user nodes is that of
+        cubic Hermite interpolation on the user grid.
     method : {"magnus", "solve_ivp"}
         Modified-Magnus Riccati maps (default, see the module docstring) or
         :func:`scipy.integrate.solve_ivp` on the half-vectorized S.
     rtol : float
-        Target relative accuracy of S (default 1e-9). For ``"magnus"`` it scales
-        the default step; for ``"solve_ivp"`` it is the integrator's rtol.
+        Target relative accuracy of S, between the nodes included (default
+        1e-9); for ``"solve_ivp"`` it is the integrator's ``rtol``. The
+        estimate reached is in ``result.info["error_estimate"]``.
     integrator : str
         ``solve_ivp`` method for ``method="solve_ivp"`` (``"Radau"`` with an
         analytic Jacobian, ``"BDF"``, ``"LSODA"``, ``"RK45"``, ``"DOP853"``...).
@@ -812,6 +862,11 @@ def finite_horizon_lqr(
     Returns
     -------
     FiniteHorizonLQR
+
+    Warns
+    -----
+    RuntimeWarning
+        The error control did not reach ``rtol`` within its refinement budget.
 
     Raises
     ------
@@ -862,13 +917,20 @@ def finite_horizon_lqr(
         grid = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)
         d = _balance(ltv, Q, Rinv, Qf, t0, t1, n, m)
         if tp is None:
-            fine, Sall, Bg = _solve_magnus(ltv, Q, Rinv, Qf, grid, n, m, rtol, d)
+            fine, Sall, Bg, est = _solve_magnus(ltv, Q, Rinv, Qf, grid, n, m,
+                                                rtol, d)
             tp, S = fine, Sall
         else:
-            hloc = np.interp(0.5 * (tp[1:] + tp[:-1]), 0.5 * (grid[1:] + grid[:-1]),
-                             np.diff(grid))
-            fine, idx = _refine(tp, hloc)
-            fine, Sall, _ = _solve_magnus(ltv, Q, Rinv, Qf, fine, n, m, rtol, d)
+            # internal grid: the user nodes plus the default grid's nodes that
+            # are not within a quarter of a default step of a user node
+            hg = np.diff(grid)
+            near = np.searchsorted(tp, grid).clip(1, len(tp) - 1)
+            gap = np.minimum(np.abs(grid - tp[near - 1]), np.abs(tp[near] - grid))
+            hloc = np.concatenate([hg[:1], np.minimum(hg[1:], hg[:-1]), hg[-1:]])
+            keep = (gap > 0.25 * hloc) & (grid > tp[0]) & (grid < tp[-1])
+            fine = np.union1d(tp, grid[keep])
+            fine, Sall, _, est = _solve_magnus(ltv, Q, Rinv, Qf, fine, n, m,
+                                               rtol, d)
             S = Sall[np.searchsorted(fine, tp)]
     else:
         if tp is None:
@@ -876,6 +938,7 @@ def finite_horizon_lqr(
         if atol is None:
             atol = rtol * 1e-3 * max(np.abs(Qf).max(), np.abs(Q).max(), 1e-300)
         Sall = S = _solve_ivp(ltv, Q, Rinv, Qf, tp, n, m, integrator, rtol, atol)
+        est = None
         fine = tp
 
     # blow-up / definiteness checks on the computed grid
@@ -911,7 +974,7 @@ def finite_horizon_lqr(
         method=method if method == "magnus" else f"solve_ivp/{integrator}",
         extrapolate=extrapolate, plant=plant,
         reference=getattr(ltv, "reference", None),
-        info={"internal_nodes": len(fine)})
+        info={"internal_nodes": len(fine), "error_estimate": est})
 
 
 def _json_params(params) -> dict:

@@ -134,6 +134,7 @@ def test_user_grid_nodes_accurate():
     Sref = reference_S(sys, Q, R, Qf, tp)
     assert relerr(lqr.S_table, Sref) < 1e-8
     assert lqr.info["internal_nodes"] > len(tp)
+    assert lqr.info["error_estimate"] <= 1e-9  # the default rtol was met
 
 
 def test_cost_to_go_and_printing():

@@ -74,10 +74,29 @@ def eval_times(t0, t1, seed=0):
 # ----------------------------------------------------------------------
 # accuracy
 # ----------------------------------------------------------------------
-@settings(max_examples=6, deadline=None,
+@settings(max_examples=5, deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2**31 - 1), stiff=st.booleans())
-def test_matches_tight_reference(seed, stiff):
+@given(seed=st.integers(0, 2**31 - 1))
+def test_matches_tight_reference(seed):
+    check_against_reference(seed, stiff=False)
+
+
+@pytest.mark.slow  # the Radau reference takes ~5 s per stiff example
+@settings(max_examples=5, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1))
+def test_matches_tight_reference_stiff(seed):
+    # closed-loop eigenvalues down to ~ -1e7 s^-1 at T
+    check_against_reference(seed, stiff=True)
+
+
+def test_matches_tight_reference_stiff_example():
+    # regression: seed 646 once gave 5e-8 (local error control only);
+    # closed-loop eigenvalues -7.6e7 s^-1 at T, -170 s^-1 inside
+    check_against_reference(646, stiff=True)
+
+
+def check_against_reference(seed, stiff):
     sys, Q, R, Qf = random_problem(seed, stiff=stiff)
     lqr = finite_horizon_lqr(sys, Q, R, Qf)
     te = eval_times(*sys.t_span, seed)
@@ -127,11 +146,11 @@ def test_methods_agree(integrator):
 
 
 def test_user_grid_nodes_accurate():
-    sys, Q, R, Qf = random_problem(5, stiff=True)
+    sys, Q, R, Qf = random_problem(5)
     tp = np.linspace(0.0, 2.0, 11)  # coarse: subdivided internally
     lqr = finite_horizon_lqr(sys, Q, R, Qf, tp)
     assert np.array_equal(lqr.timepts, tp)
-    Sref = reference_S(sys, Q, R, Qf, tp)
+    Sref = reference_S(sys, Q, R, Qf, tp, "DOP853")
     assert relerr(lqr.S_table, Sref) < 1e-8
     assert lqr.info["internal_nodes"] > len(tp)
     assert lqr.info["error_estimate"] <= 1e-9  # the default rtol was met

@@ -23,6 +23,14 @@ from .geometry import (  # noqa: F401
     so3_transport,
     vee,
 )
+from .linearize import (  # noqa: F401
+    LinearizationReport,
+    variation_linearize,
+    variation_matrices,
+    verify_linearization,
+)
 from .ltv import LTVSystem, ltvsys  # noqa: F401
 from .manifolds import S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
 from .plant import ManifoldSystem  # noqa: F401
+from .reference import Reference  # noqa: F401
+from .systems import Pendulum3D, QuadrotorLoad, SphericalPendulum  # noqa: F401

@@ -17,6 +17,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
+from ._timefn import TimeFunction
+
 __all__ = ["LTVSystem", "ltvsys"]
 
 
@@ -31,44 +33,6 @@ def _labels(spec, n: int, prefix: str, argname: str) -> list[str]:
     if len(spec) != n or not all(isinstance(s, str) for s in spec):
         raise ValueError(f"{argname} must be {n} names, got {spec!r}")
     return spec
-
-
-class _MatrixFunction:
-    """A matrix-valued function of time, vectorized over a leading time axis."""
-
-    def __init__(self, fun, shape, name):
-        self.fun = fun
-        self.shape = tuple(shape)
-        self.name = name
-
-    def __call__(self, t):
-        t_arr = np.asarray(t)
-        scalar = t_arr.ndim == 0
-        tt = np.atleast_1d(t_arr)
-        if tt.ndim != 1:
-            raise ValueError(
-                f"t must be a scalar or a 1-D array, got shape {t_arr.shape}"
-            )
-        N = len(tt)
-        try:
-            out = np.asarray(self.fun(tt))
-        except (TypeError, ValueError):  # not vectorized: use the loop below
-            out = np.empty(0)
-        if out.shape == (N,) + self.shape:
-            pass
-        elif N == 1 and out.shape == self.shape:
-            out = out[None]
-        elif out.shape == self.shape + (N,):
-            out = np.moveaxis(out, -1, 0)
-        else:
-            # fall back to one call per time point (slow, but general)
-            out = np.array([np.asarray(self.fun(float(ti))) for ti in tt])
-            if out.shape != (N,) + self.shape:
-                raise ValueError(
-                    f"{self.name}(t) must return shape {self.shape}, "
-                    f"got {out.shape[1:]}"
-                )
-        return out[0] if scalar else out
 
 
 class LTVSystem(control.NonlinearIOSystem):
@@ -116,15 +80,15 @@ class LTVSystem(control.NonlinearIOSystem):
         reference=None,
     ):
         n, m, k = int(nstates), int(ninputs), int(nconstraint)
-        self._A = _MatrixFunction(A, (n, n), "A")
-        self._B = _MatrixFunction(B, (n, m), "B")
+        self._A = TimeFunction(A, (n, n), "A")
+        self._B = TimeFunction(B, (n, m), "B")
         if constraint is None:
             k = 0
 
             def constraint(t):
                 return np.zeros(np.shape(t) + (0, n))
 
-        self._Ccon = _MatrixFunction(constraint, (k, n), "constraint")
+        self._Ccon = TimeFunction(constraint, (k, n), "constraint")
         self.nconstraint = k
         if t_span is None:
             t_span = (-np.inf, np.inf)

@@ -1,0 +1,53 @@
+"""Vectorized evaluation of user callables of time."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class TimeFunction:
+    """An array-valued function of time, vectorized over a leading time axis.
+
+    Wraps ``fun(t)``: called with a 1-D array of N times it may return
+    (N, *shape) or (*shape, N); a callable that fails on arrays (or returns
+    another shape) is called once per time point instead. A scalar ``t``
+    gives ``shape``.
+    """
+
+    def __init__(self, fun, shape, name):
+        self.fun = fun
+        self.shape = tuple(shape)
+        self.name = name
+
+    def __call__(self, t):
+        t_arr = np.asarray(t)
+        scalar = t_arr.ndim == 0
+        tt = np.atleast_1d(t_arr)
+        if tt.ndim != 1:
+            raise ValueError(
+                f"t must be a scalar or a 1-D array, got shape {t_arr.shape}"
+            )
+        N = len(tt)
+        if (N,) + self.shape == self.shape + (N,):
+            # (N, *shape) and (*shape, N) layouts coincide: evaluate one more
+            # point so the time axis can be told apart, then drop it.
+            return self(np.append(tt, tt[-1]))[:N] if not scalar else self(tt)[0]
+        try:
+            out = np.asarray(self.fun(tt))
+        except (TypeError, ValueError):  # not vectorized: use the loop below
+            out = np.empty(0)
+        if out.shape == (N,) + self.shape:
+            pass
+        elif N == 1 and out.shape == self.shape:
+            out = out[None]
+        elif out.shape == self.shape + (N,):
+            out = np.moveaxis(out, -1, 0)
+        else:
+            # fall back to one call per time point (slow, but general)
+            out = np.array([np.asarray(self.fun(ti)) for ti in tt])
+            if out.shape != (N,) + self.shape:
+                raise ValueError(
+                    f"{self.name}(t) must return shape {self.shape}, "
+                    f"got {out.shape[1:]}"
+                )
+        return out[0] if scalar else out

@@ -1,0 +1,440 @@
+"""Variation-based linearization along a reference (paper Sections II–IV).
+
+The error model is ``ṡ = A(t) s + B(t) δu`` with ``C(t) s = 0``, where ``s``
+collects the components' variations (δx, δv; ξ, δω; η, δΩ). Its rows split
+in two kinds:
+
+* configuration variations (δx, ξ, η): the closed-form linearized
+  kinematics of each component (:meth:`ProductSpace.linear_kinematics`);
+* velocity variations (δv, δω, δΩ): the directional derivatives of the
+  plant's ``accelerations`` along the push-forward of each unit variation,
+  ``d/dε a(t, x_d + ε T(x_d) e_k, u_d)`` (and along each input direction).
+
+**Automatic differentiation by complex step.** The directional derivative of
+an analytic function is ``Im a(x_d + i h v)/h`` with an error of order
+``h²`` and no subtractive cancellation, so with ``h = 1e-30`` it is exact to
+round-off (Squire & Trapp 1998; Martins, Sturdza & Alonso 2003). The
+paper's Assumption 3 — dynamics built from sums, dot, cross and matrix
+products — makes the accelerations analytic, and numpy evaluates them at
+complex arguments unchanged. Functions that are not complex-analytic
+(``abs``, ``np.linalg.norm``, ``np.vdot``, comparisons on values) break the
+method; :func:`variation_matrices` cross-checks one point against central
+finite differences and raises if they disagree. At a complex base point
+(needed for time derivatives of A(t) on a complex circle) the derivative is
+taken as a Cauchy integral on a small circle in ε instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .ltv import LTVSystem
+
+__all__ = ["variation_matrices", "variation_linearize", "verify_linearization",
+           "LinearizationReport"]
+
+_H_CS = 1e-30  # complex-step size: error O(h²) relative, no cancellation
+_CAUCHY_N = 8  # points on the ε-circle at complex base points
+_CAUCHY_R = 1e-2  # ε-circle radius; aliasing error O(r^N) ~ 1e-16
+
+
+def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
+    """Directional derivatives of the accelerations.
+
+    ``x_d`` (..., n), ``u_d`` (..., m); directions ``dX`` (..., D, n),
+    ``dU`` (..., D, m). Returns (..., D, nvel).
+    """
+    t = np.asarray(t)
+    if not (np.iscomplexobj(x_d) or np.iscomplexobj(u_d) or np.iscomplexobj(t)):
+        X = x_d[..., None, :] + 1j * _H_CS * dX
+        U = u_d[..., None, :] + 1j * _H_CS * dU
+        a = plant.acceleration(t[..., None], X, U)
+        return np.imag(a) / _H_CS
+    # complex base point: f'(0) = 1/(N r) Σ f(r ζ_j) ζ_j^-1 (Cauchy, N points)
+    zeta = np.exp(2j * np.pi * np.arange(_CAUCHY_N) / _CAUCHY_N)
+    eps = _CAUCHY_R * zeta
+    X = x_d[..., None, None, :] + eps[:, None] * dX[..., None, :, :]
+    U = u_d[..., None, None, :] + eps[:, None] * dU[..., None, :, :]
+    a = plant.acceleration(t[..., None, None], X, U)
+    return np.einsum("...jdk,j->...dk", a, 1 / zeta) / (_CAUCHY_N * _CAUCHY_R)
+
+
+def variation_matrices(
+    plant, x_d: ArrayLike, u_d: ArrayLike, t: ArrayLike = 0.0, *, check: bool = True
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Automatic variation-based model ``(A, B, C)`` at reference points.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+        Any plant on a product of ℝⁿ, S² and SO(3).
+    x_d : array_like, shape (..., nstates)
+        Reference state(s) (real, or complex for derivatives in time).
+    u_d : array_like, shape (..., ninputs)
+        Reference input(s).
+    t : float or array_like, shape (...), optional
+        Time(s), passed to the accelerations.
+    check : bool, optional
+        Compare the complex-step derivatives at the first point with central
+        finite differences and raise if they disagree (the accelerations are
+        then not analytic).
+
+    Returns
+    -------
+    A : ndarray, shape (..., nerror, nerror)
+    B : ndarray, shape (..., nerror, ninputs)
+    C : ndarray, shape (..., nconstraint, nerror)
+
+    Raises
+    ------
+    ValueError
+        If shapes are wrong or the accelerations are not analytic.
+
+    Examples
+    --------
+    >>> from ltvgeo.systems import Pendulum3D
+    >>> p = Pendulum3D()
+    >>> x_d = np.r_[np.eye(3).ravel(), 0.0, 0.0, 1.5]
+    >>> A, B, C = variation_matrices(p, x_d, np.zeros(3))
+    >>> A.shape, B.shape, C.shape
+    ((6, 6), (6, 3), (0, 6))
+    """
+    space = plant.space
+    x_d = np.asarray(x_d)
+    u_d = np.asarray(u_d)
+    if x_d.shape[-1:] != (space.nstates,):
+        raise ValueError(f"x_d must have shape (..., {space.nstates}), got {x_d.shape}")
+    if u_d.shape[-1:] != (plant.ninputs,):
+        raise ValueError(f"u_d must have shape (..., {plant.ninputs}), got {u_d.shape}")
+    lead = np.broadcast_shapes(x_d.shape[:-1], u_d.shape[:-1], np.shape(t))
+    x_d = np.broadcast_to(x_d, lead + x_d.shape[-1:])
+    u_d = np.broadcast_to(u_d, lead + u_d.shape[-1:])
+    t = np.broadcast_to(np.asarray(t), lead)
+    ne, m = space.nerror, plant.ninputs
+
+    # Directions: each unit variation pushed forward, then each unit input.
+    E = np.eye(ne)
+    dX = np.concatenate(
+        [space.tangent(x_d[..., None, :], E), np.zeros(lead + (m, space.nstates))],
+        axis=-2,
+    )
+    dU = np.concatenate([np.zeros((ne, m)), np.eye(m)], axis=0)
+    dU = np.broadcast_to(dU, lead + dU.shape)
+    D = _acceleration_derivatives(plant, t, x_d, u_d, dX, dU)  # (..., ne+m, nvel)
+
+    if check and D.size and not np.iscomplexobj(D):
+        _check_analytic(plant, t, x_d, u_d, dX, dU, D)
+
+    A = space.linear_kinematics(x_d)
+    if np.iscomplexobj(D):
+        A = A.astype(complex)
+    vel = space.error_velocity_indices
+    A[..., vel, :] = np.swapaxes(D[..., :ne, :], -1, -2)
+    B = np.zeros(lead + (ne, m), dtype=A.dtype)
+    B[..., vel, :] = np.swapaxes(D[..., ne:, :], -1, -2)
+    return A, B, space.constraint(x_d)
+
+
+def _check_analytic(plant, t, x_d, u_d, dX, dU, D):
+    """Raise if complex-step and central differences disagree at one point."""
+    idx = (0,) * (x_d.ndim - 1)
+    x0, u0, t0 = x_d[idx], u_d[idx], t[idx]
+    scale = max(1.0, float(np.abs(x0).max()), float(np.abs(u0).max(initial=0)))
+    h = 1e-6 * scale
+    ap = plant.acceleration(t0, x0 + h * dX[idx], u0 + h * dU[idx])
+    am = plant.acceleration(t0, x0 - h * dX[idx], u0 - h * dU[idx])
+    fd = (ap - am) / (2 * h)
+    cs = D[idx]
+    err = np.abs(fd - cs).max()
+    tol = 1e-5 * max(1.0, float(np.abs(fd).max()))
+    if not err <= tol:
+        k = np.unravel_index(np.argmax(np.abs(fd - cs)), cs.shape)
+        raise ValueError(
+            f"the accelerations of {plant.name!r} are not complex-analytic: the "
+            f"complex-step derivative differs from central differences by "
+            f"{err:.3g} (direction {k[0]}, output {k[1]}). Write them with "
+            f"analytic operations (use np.sqrt(x @ x), not np.linalg.norm or abs)."
+        )
+
+
+def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
+                        ) -> LTVSystem:
+    """Variation-based LTV error model of ``plant`` along the reference ``ref``.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+        The plant; for ``method="analytic"`` it must provide
+        ``variation_matrices(x_d, u_d)`` (the paper's three plants do).
+    ref : Reference
+        Reference trajectory with ``.state(t)``, ``.input(t)``, ``.t_span``.
+    method : {"auto", "analytic"}, optional
+        ``"auto"`` differentiates the plant's own accelerations (exact to
+        round-off, any plant); ``"analytic"`` uses the plant's closed-form
+        model.
+    check : bool, optional
+        Validate the reference state on the manifold at the start of the
+        span, and (``"auto"``) the analyticity of the accelerations.
+
+    Returns
+    -------
+    LTVSystem
+        States named by the variation labels (``eta[0]``, ``dOmega[0]``, …),
+        inputs ``d`` + the plant's input names; ``.plant`` and
+        ``.reference`` are set.
+
+    Examples
+    --------
+    >>> from ltvgeo.systems import Pendulum3D
+    >>> p = Pendulum3D()
+    >>> def x_d(t):
+    ...     return np.r_[np.eye(3).ravel(), 0.0, 0.0, 0.0]
+    >>> ref = Reference(x_d, lambda t: np.zeros(3), (0.0, 1.0))
+    >>> ltv = variation_linearize(p, ref)
+    >>> ltv.A(0.5).shape, ltv.state_labels[:2]
+    ((6, 6), ['eta[0]', 'eta[1]'])
+    """
+    if method not in ("auto", "analytic"):
+        raise ValueError(f"method must be 'auto' or 'analytic', got {method!r}")
+    space = getattr(plant, "space", None)
+    if space is None:
+        raise TypeError(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
+    if ref.nstates != plant.nstates or ref.ninputs != plant.ninputs:
+        raise ValueError(
+            f"ref must have {plant.nstates} states and {plant.ninputs} inputs to "
+            f"match plant {plant.name!r}, got {ref.nstates} and {ref.ninputs}"
+        )
+    if method == "analytic" and not hasattr(plant, "variation_matrices"):
+        raise ValueError(
+            f"plant {plant.name!r} has no analytic model (variation_matrices); "
+            f"use method='auto'"
+        )
+    t0 = ref.t_span[0]
+    if check:
+        space.validate(ref.state(t0), "ref.state(t0)", tol=1e-8)
+
+    checked = [not check]
+    cache: dict = {}
+
+    def matrices(t):
+        # A(t) and B(t) come from one evaluation; remember the last one.
+        key = np.asarray(t, dtype=float).tobytes()
+        if key not in cache:
+            x, u = ref.state(t), ref.input(t)
+            if method == "analytic":
+                out = plant.variation_matrices(x, u)
+            else:
+                out = variation_matrices(plant, x, u, t, check=not checked[0])
+                checked[0] = True
+            cache.clear()
+            cache[key] = out
+        return cache[key]
+
+    ltv = LTVSystem(
+        lambda t: matrices(t)[0],
+        lambda t: matrices(t)[1],
+        lambda t: space.constraint(ref.state(t)),
+        ref.t_span,
+        nstates=space.nerror,
+        ninputs=plant.ninputs,
+        nconstraint=space.nconstraint,
+        states=space.error_labels,
+        inputs=["d" + lab for lab in plant.input_labels],
+        name=f"{plant.name}_ltv" if plant.name else None,
+        plant=plant,
+        reference=ref,
+    )
+    ltv.method = method
+    return ltv
+
+
+class LinearizationReport:
+    """Result of :func:`verify_linearization` (printable).
+
+    Attributes
+    ----------
+    eps : ndarray
+        Perturbation sizes ε.
+    mismatch : dict of str to ndarray
+        ``max_t ‖error(x(t), x_d(t)) - ε s(t)‖`` per model and ε.
+    slope : float
+        Fitted exponent of mismatch vs ε (worst over the models checked);
+        2 when the model is the first-order expansion of the dynamics.
+    slopes : dict of str to float
+        Fitted exponent per model.
+    analytic_difference : dict or None
+        Max relative ``|A_analytic - A_auto|`` and ``|B_analytic - B_auto|``
+        over the sampled times, when the plant has an analytic model.
+    ok : bool
+        ``|slope - 2| <= slope_tol`` for every model and the analytic and
+        automatic models agree within ``match_tol``.
+    """
+
+    def __init__(self, eps, mismatch, analytic_difference, slope_tol, match_tol,
+                 horizon):
+        self.eps = np.asarray(eps)
+        self.mismatch = mismatch
+        self.slopes = {k: float(np.polyfit(np.log(self.eps), np.log(v), 1)[0])
+                       for k, v in mismatch.items()}
+        self.slope = min(self.slopes.values(), key=lambda s: -abs(s - 2))
+        self.analytic_difference = analytic_difference
+        self.slope_tol = slope_tol
+        self.match_tol = match_tol
+        self.horizon = horizon
+        ok = all(abs(s - 2) <= slope_tol for s in self.slopes.values())
+        if analytic_difference is not None:
+            ok = ok and max(analytic_difference.values()) <= match_tol
+        self.ok = bool(ok)
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+    def __str__(self) -> str:
+        lines = [f"Linearization check over {self.horizon:g} s: "
+                 f"{'OK' if self.ok else 'FAILED'}"]
+        if self.analytic_difference is not None:
+            d = self.analytic_difference
+            lines.append(f"  analytic vs automatic: max rel |dA| = {d['A']:.2e}, "
+                         f"|dB| = {d['B']:.2e} (tol {self.match_tol:.0e})")
+        lines.append("  eps        " + "  ".join(f"{e:9.1e}" for e in self.eps))
+        for k, v in self.mismatch.items():
+            lines.append(f"  {k:<10} " + "  ".join(f"{m:9.2e}" for m in v)
+                         + f"   slope {self.slopes[k]:.3f} (want 2 ± "
+                         f"{self.slope_tol:g})")
+        return "\n".join(lines)
+
+    __repr__ = __str__
+
+
+def verify_linearization(
+    plant, ref, *, ltv=None, times=None, eps=(1e-4, 3e-4, 1e-3, 3e-3, 1e-2),
+    horizon: float | None = None, s0=None, du=None, seed: int = 0,
+    slope_tol: float = 0.1, match_tol: float = 1e-9, rtol: float = 1e-12,
+) -> LinearizationReport:
+    """Check a variation-based model against the nonlinear dynamics.
+
+    (a) When the plant has an analytic model, compare it with the automatic
+    one at ``times``. (b) Perturb the reference by ``ε s₀`` through the
+    retraction (``s₀`` in N(C(t₀))), apply ``u_d + ε δu``, integrate the
+    nonlinear plant, and compare ``error(x(t), x_d(t))`` with ``ε s(t)``
+    from the LTV model over the horizon. A correct model leaves a mismatch
+    of order ε² (fitted slope 2); a model wrong at first order, order ε.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+    ref : Reference
+        Dynamically feasible reference (its residual bounds the smallest
+        mismatch that can be resolved).
+    ltv : LTVSystem or dict of str to LTVSystem, optional
+        Model(s) to check; default the automatic model and, if the plant has
+        one, the analytic model.
+    times : array_like, optional
+        Times for the analytic-vs-automatic comparison (default 11 points).
+    eps : sequence of float, optional
+        Perturbation sizes, all > 0.
+    horizon : float, optional
+        Length of the simulated interval (default ``min(1, span)``).
+    s0 : array_like, optional
+        Initial variation (projected onto N(C(t₀)) and normalized); default
+        random.
+    du : callable or array_like, optional
+        Input variation δu(t) (default a random constant, each input scaled
+        by the norm of its column of B(t₀)).
+    seed : int, optional
+        Seed for the random ``s0`` and ``du``.
+    slope_tol, match_tol : float, optional
+        Verdict tolerances: ``|slope - 2| <= slope_tol`` and relative
+        analytic-vs-automatic difference ``<= match_tol``.
+    rtol : float, optional
+        Relative tolerance of the DOP853 integrations.
+
+    Returns
+    -------
+    LinearizationReport
+    """
+    from scipy.integrate import solve_ivp
+    from scipy.linalg import null_space
+
+    eps = np.asarray(eps, dtype=float)
+    if eps.ndim != 1 or len(eps) < 2 or not np.all(eps > 0):
+        raise ValueError(f"eps must be at least two positive sizes, got {eps!r}")
+    space = plant.space
+    t0, t1 = ref.t_span
+    T = min(1.0, t1 - t0) if horizon is None else float(horizon)
+    if not 0 < T <= t1 - t0 + 1e-12:
+        raise ValueError(f"horizon must be in (0, {t1 - t0:g}], got {horizon!r}")
+    rng = np.random.default_rng(seed)
+
+    models = {}
+    if ltv is None:
+        models["auto"] = variation_linearize(plant, ref, "auto")
+        if hasattr(plant, "variation_matrices"):
+            models["analytic"] = variation_linearize(plant, ref, "analytic")
+    elif isinstance(ltv, dict):
+        models = dict(ltv)
+    else:
+        models["model"] = ltv
+
+    analytic_difference = None
+    if ltv is None and "analytic" in models:
+        tt = np.linspace(t0, t1, 11) if times is None else np.asarray(times, float)
+        Aa, Ba = models["analytic"].A(tt), models["analytic"].B(tt)
+        Au, Bu = models["auto"].A(tt), models["auto"].B(tt)
+        analytic_difference = {
+            "A": float(np.abs(Aa - Au).max() / max(np.abs(Au).max(), 1e-300)),
+            "B": float(np.abs(Ba - Bu).max() / max(np.abs(Bu).max(), 1e-300)),
+        }
+
+    x_d0 = ref.state(t0)
+    C0 = space.constraint(x_d0)
+    N = null_space(C0) if C0.shape[0] else np.eye(space.nerror)
+    s0 = rng.normal(size=space.nerror) if s0 is None else np.asarray(s0, float)
+    s0 = N @ (N.T @ s0)
+    s0 = s0 / np.linalg.norm(s0)
+    if du is None:
+        # Random direction, each input scaled so that its effect |B e_k| = 1:
+        # every input channel (thrust and moments alike) is exercised.
+        B0 = next(iter(models.values())).B(t0)
+        gain = np.linalg.norm(B0, axis=0)
+        du_vec = rng.normal(size=plant.ninputs) / np.where(gain > 0, gain, 1.0)
+        du_vec /= np.sqrt(plant.ninputs)
+
+        def du(t, du_vec=du_vec):
+            return du_vec
+    elif not callable(du):
+        du_const = np.asarray(du, dtype=float)
+
+        def du(t, du_const=du_const):
+            return du_const
+
+    t_eval = np.linspace(t0, t0 + T, 41)
+    x_ref = ref.state(t_eval)
+    tol = dict(rtol=rtol, atol=rtol, method="DOP853")
+
+    def plant_rhs(t, x, e):
+        return plant.vector_field(t, x, ref.input(t) + e * np.asarray(du(t)))
+
+    errors = []
+    for e in eps:
+        sol = solve_ivp(plant_rhs, (t0, t0 + T), space.retract(x_d0, e * s0),
+                        t_eval=t_eval, args=(e,), **tol)
+        if not sol.success:
+            raise RuntimeError(f"nonlinear integration failed at eps={e:g}: "
+                               f"{sol.message}")
+        errors.append(space.error(sol.y.T, x_ref))
+
+    mismatch = {}
+    for name, model in models.items():
+        def lin_rhs(t, s, model=model):
+            return model.A(t) @ s + model.B(t) @ np.asarray(du(t))
+
+        sol = solve_ivp(lin_rhs, (t0, t0 + T), s0, t_eval=t_eval, **tol)
+        s_lin = sol.y.T
+        mismatch[name] = np.array([
+            np.linalg.norm(err - e * s_lin, axis=-1).max()
+            for e, err in zip(eps, errors)
+        ])
+    return LinearizationReport(eps, mismatch, analytic_difference, slope_tol,
+                               match_tol, T)

@@ -1,0 +1,94 @@
+"""3D pendulum on SO(3) (paper Section IV-A)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..geometry import hat
+from ..manifolds import SO3, ProductSpace
+from ..plant import ManifoldSystem
+from ._params import nonnegative, positive, spd_matrix, vector3
+
+__all__ = ["Pendulum3D"]
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+class Pendulum3D(ManifoldSystem):
+    """Rigid body on a frictionless pivot: ``J Ω̇ + Ω × JΩ = -m g ρ × Rᵀe₃ + u``.
+
+    State ``(R, Ω)`` (12 entries, R row-major), input the body moment ``u``
+    (3). Defaults are the paper's Section VI-A values.
+
+    Parameters
+    ----------
+    J : array_like, optional
+        Inertia about the pivot, symmetric positive definite 3x3 (or its
+        diagonal). Default ``diag(0.1006, 0.1006, 0.0127)``.
+    m : float, optional
+        Mass (default 0.2827).
+    rho : array_like, optional
+        Pivot-to-centre-of-mass vector in the body frame (default ``0.5 e₃``).
+    g : float, optional
+        Gravity (default 9.81).
+    name : str, optional
+
+    Examples
+    --------
+    >>> p = Pendulum3D()
+    >>> p.nstates, p.ninputs, p.input_labels
+    (12, 3, ['u[0]', 'u[1]', 'u[2]'])
+    """
+
+    def __init__(self, J: ArrayLike = (0.1006, 0.1006, 0.0127), m: float = 0.2827,
+                 rho: ArrayLike = (0.0, 0.0, 0.5), g: float = 9.81,
+                 name: str | None = "pendulum3d"):
+        params = dict(J=spd_matrix(J), m=positive(m, "m"), rho=vector3(rho, "rho"),
+                      g=nonnegative(g, "g"))
+        super().__init__(ProductSpace([SO3("R")]), self._accelerations,
+                         inputs=["u[0]", "u[1]", "u[2]"], params=params, name=name,
+                         vectorized=True)
+
+    @staticmethod
+    def _accelerations(t, x, u, params):
+        J, m, rho, g = params["J"], params["m"], params["rho"], params["g"]
+        W = x[..., 9:12]
+        Rt_e3 = x[..., 6:9]  # third row of R = Rᵀ e₃
+        rhs = (-np.cross(W, W @ J.T) - m * g * np.cross(rho, Rt_e3) + u)
+        return rhs @ np.linalg.inv(J).T
+
+    def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
+                           ) -> tuple[NDArray, NDArray, NDArray]:
+        """Analytic variation-based model ``(A, B, C)`` along ``(x_d, u_d)``.
+
+        The paper's Section IV-A matrix corrected (errata 3): the gravity
+        block carries ``J⁻¹``, ``A₂₁ = -m g J⁻¹ ρ̂ (R_dᵀe₃)^``, and
+        ``B = [0; J⁻¹]``; ``A₁₁ = -Ω̂_d`` from eq. (1) corrected (errata 1).
+        ``C`` has no rows.
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., 12)
+        u_d : array_like, shape (..., 3)
+
+        Returns
+        -------
+        A : ndarray, shape (..., 6, 6)
+        B : ndarray, shape (..., 6, 3)
+        C : ndarray, shape (..., 0, 6)
+        """
+        p = self.params
+        J, m, rho, g = p["J"], p["m"], p["rho"], p["g"]
+        x_d = np.asarray(x_d)
+        Jinv = np.linalg.inv(J)
+        W = x_d[..., 9:12]
+        lead = x_d.shape[:-1]
+        A = np.zeros(lead + (6, 6), dtype=x_d.dtype if x_d.dtype.kind == "c" else float)
+        A[..., :3, :3] = -hat(W)
+        A[..., :3, 3:] = np.eye(3)
+        A[..., 3:, :3] = -m * g * Jinv @ hat(rho) @ hat(x_d[..., 6:9])
+        A[..., 3:, 3:] = Jinv @ (hat(W @ J.T) - hat(W) @ J)
+        B = np.zeros(lead + (6, 3))
+        B[..., 3:, :] = Jinv
+        return A, B, np.zeros(lead + (0, 6))

@@ -1,0 +1,140 @@
+"""Quadrotor with a cable-suspended point-mass load (paper Section IV-C)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..geometry import hat
+from ..manifolds import S2, SO3, Euclidean, ProductSpace
+from ..plant import ManifoldSystem
+from ._params import nonnegative, positive, spd_matrix
+
+__all__ = ["QuadrotorLoad"]
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+class QuadrotorLoad(ManifoldSystem):
+    """Quadrotor carrying a point-mass load on a massless cable.
+
+    State ``(x_L, v_L, q, ω, R, Ω)`` (24 entries; ``q`` points from the
+    quadrotor to the load, so the quadrotor is at ``x_Q = x_L - L q``),
+    input ``(f, M)``: thrust along ``R e₃`` and body moment (4). Dynamics
+    (paper Section IV-C)::
+
+        (m_Q + m_L)(v̇_L + g e₃) = (q · f R e₃ - m_Q L (q̇ · q̇)) q
+        m_Q L ω̇ = -q × f R e₃
+        J Ω̇ + Ω × J Ω = M
+
+    Parameters
+    ----------
+    mQ, mL : float, optional
+        Quadrotor and load masses (defaults 0.5 and 0.087; the paper gives
+        none, design.md §3).
+    L : float, optional
+        Cable length (default 1).
+    J : array_like, optional
+        Quadrotor inertia, symmetric positive definite (default
+        ``diag(2.32e-3, 2.32e-3, 4e-3)``).
+    g : float, optional
+        Gravity (default 9.81).
+    name : str, optional
+
+    Examples
+    --------
+    >>> quad = QuadrotorLoad()
+    >>> quad.nstates, quad.ninputs, quad.input_labels
+    (24, 4, ['f', 'M[0]', 'M[1]', 'M[2]'])
+    """
+
+    def __init__(self, mQ: float = 0.5, mL: float = 0.087, L: float = 1.0,
+                 J: ArrayLike = (2.32e-3, 2.32e-3, 4e-3), g: float = 9.81,
+                 name: str | None = "quadrotor_load"):
+        params = dict(mQ=positive(mQ, "mQ"), mL=positive(mL, "mL"),
+                      L=positive(L, "L"), J=spd_matrix(J), g=nonnegative(g, "g"))
+        space = ProductSpace([Euclidean("x_L", velocity="v_L"), S2("q"), SO3("R")])
+        super().__init__(space, self._accelerations,
+                         inputs=["f", "M[0]", "M[1]", "M[2]"], params=params,
+                         name=name, vectorized=True)
+
+    @staticmethod
+    def _accelerations(t, x, u, params):
+        mQ, mL, L, J, g = (params[k] for k in ("mQ", "mL", "L", "J", "g"))
+        q, w = x[..., 6:9], x[..., 9:12]
+        b3 = x[..., [14, 17, 20]]  # R e₃: third column of row-major R
+        W = x[..., 21:24]
+        f, M = u[..., 0:1], u[..., 1:4]
+        F = f * b3
+        qdot = np.cross(w, q)
+        qF = np.sum(q * F, axis=-1, keepdims=True)
+        qq = np.sum(qdot * qdot, axis=-1, keepdims=True)
+        vdot = (qF - mQ * L * qq) * q / (mQ + mL) - g * E3
+        wdot = -np.cross(q, F) / (mQ * L)
+        Wdot = (M - np.cross(W, W @ J.T)) @ np.linalg.inv(J).T
+        return np.concatenate([vdot, wdot, Wdot], axis=-1)
+
+    def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
+                           ) -> tuple[NDArray, NDArray, NDArray]:
+        """Analytic variation-based model ``(A, B, C)`` along ``(x_d, u_d)``.
+
+        The paper's eq. (7) and Appendix A with the corrections of errata 8:
+        ``b₄₁ = -q̂_d R_d e₃/(m_Q L)``, ``A₄₃ = -(f_d/(m_Q L)) (R_d e₃)^ q̂_d``,
+        ``A₆₆ = J⁻¹((JΩ_d)^ - Ω̂_d J)``; the kinematic blocks use
+        ``A₃₃ = ω̂_d`` and ``A₅₅ = -Ω̂_d`` (errata 1, 5).
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., 24)
+        u_d : array_like, shape (..., 4)
+
+        Returns
+        -------
+        A : ndarray, shape (..., 18, 18)
+        B : ndarray, shape (..., 18, 4)
+        C : ndarray, shape (..., 2, 18)
+        """
+        p = self.params
+        mQ, mL, L, J = p["mQ"], p["mL"], p["L"], p["J"]
+        x_d, u_d = np.asarray(x_d), np.asarray(u_d)
+        lead = np.broadcast_shapes(x_d.shape[:-1], u_d.shape[:-1])
+        x_d = np.broadcast_to(x_d, lead + (24,))
+        u_d = np.broadcast_to(u_d, lead + (4,))
+        q, w = x_d[..., 6:9], x_d[..., 9:12]
+        R = x_d[..., 12:21].reshape(lead + (3, 3))
+        W = x_d[..., 21:24]
+        f = u_d[..., 0]
+        b3 = R[..., :, 2]
+        F = f[..., None] * b3
+        qdot = np.cross(w, q)
+        m = mQ + mL
+        I3 = np.eye(3)
+        qq_T = q[..., :, None] * q[..., None, :]
+        hq, hw = hat(q), hat(w)
+        R_he3 = R @ hat(E3)
+        f_ = f[..., None, None]
+        scal = (np.sum(q * F, -1) - mQ * L * np.sum(qdot * qdot, -1))[..., None, None]
+        Jinv = np.linalg.inv(J)
+
+        dt = np.result_type(x_d, u_d, float)
+        A = np.zeros(lead + (18, 18), dtype=dt)
+        B = np.zeros(lead + (18, 4), dtype=dt)
+        A[..., 0:3, 3:6] = I3
+        # (m_Q + m_L) δv̇_L rows, eq. (7): A23, A24, A25, b21
+        A[..., 3:6, 6:9] = -(scal * I3 + q[..., :, None] * F[..., None, :]) @ hq / m
+        A[..., 3:6, 9:12] = 2 * mQ * L * q[..., :, None] * (qdot[..., None, :] @ hq) / m
+        A[..., 3:6, 12:15] = -f_ * qq_T @ R_he3 / m
+        B[..., 3:6, 0] = (qq_T @ b3[..., :, None])[..., 0] / m
+        # ξ̇ = ω̂_d ξ + (I - q_d q_dᵀ) δω
+        A[..., 6:9, 6:9] = hw
+        A[..., 6:9, 9:12] = I3 - qq_T
+        # m_Q L δω̇ rows: A43, A45, b41 (errata 8)
+        A[..., 9:12, 6:9] = -f_ * hat(b3) @ hq / (mQ * L)
+        A[..., 9:12, 12:15] = f_ * hq @ R_he3 / (mQ * L)
+        B[..., 9:12, 0] = -np.cross(q, b3) / (mQ * L)
+        # η̇ = -Ω̂_d η + δΩ;  J δΩ̇ = ((JΩ_d)^ - Ω̂_d J) δΩ + δM
+        A[..., 12:15, 12:15] = -hat(W)
+        A[..., 12:15, 15:18] = I3
+        A[..., 15:18, 15:18] = Jinv @ (hat(W @ J.T) - hat(W) @ J)
+        B[..., 15:18, 1:4] = Jinv
+        return A, B, self.space.constraint(x_d)

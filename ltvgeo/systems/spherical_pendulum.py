@@ -1,0 +1,85 @@
+"""Spherical pendulum on S² (paper Section IV-B)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..geometry import hat
+from ..manifolds import S2, ProductSpace
+from ..plant import ManifoldSystem
+from ._params import nonnegative, positive
+
+__all__ = ["SphericalPendulum"]
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+class SphericalPendulum(ManifoldSystem):
+    """Point mass on a massless link: ``m l ω̇ = q × (f - m g e₃)``, ``q̇ = ω × q``.
+
+    State ``(q, ω)`` with ``ω · q = 0`` (6 entries), input the force ``f``
+    (3) on the mass. The paper gives no mass or length; the defaults are
+    ``m = 1``, ``l = 1`` (design.md §3).
+
+    Parameters
+    ----------
+    m : float, optional
+        Mass (default 1).
+    l : float, optional
+        Link length (default 1).
+    g : float, optional
+        Gravity (default 9.81).
+    name : str, optional
+
+    Examples
+    --------
+    >>> SphericalPendulum().state_labels
+    ['q[0]', 'q[1]', 'q[2]', 'omega[0]', 'omega[1]', 'omega[2]']
+    """
+
+    def __init__(self, m: float = 1.0, l: float = 1.0, g: float = 9.81,
+                 name: str | None = "spherical_pendulum"):
+        params = dict(m=positive(m, "m"), l=positive(l, "l"), g=nonnegative(g, "g"))
+        super().__init__(ProductSpace([S2("q")]), self._accelerations,
+                         inputs=["f[0]", "f[1]", "f[2]"], params=params, name=name,
+                         vectorized=True)
+
+    @staticmethod
+    def _accelerations(t, x, u, params):
+        m, l, g = params["m"], params["l"], params["g"]
+        q = x[..., :3]
+        return np.cross(q, u - m * g * E3) / (m * l)
+
+    def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
+                           ) -> tuple[NDArray, NDArray, NDArray]:
+        """Analytic variation-based model ``(A, B, C)`` along ``(x_d, u_d)``.
+
+        The paper's Section IV-B model corrected (errata 5): the gravity
+        block is ``A₂₁ = (f_d - m g e₃)^ q̂_d / (m l)`` (a hat is missing in
+        print) and ``A₁₁ = ω̂_d`` (equal to the printed ``q_d q_dᵀ ω̂_d`` on
+        N(C), and making ``C A + Ċ = 0`` identically). ``C`` is eq. (3).
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., 6)
+        u_d : array_like, shape (..., 3)
+
+        Returns
+        -------
+        A : ndarray, shape (..., 6, 6)
+        B : ndarray, shape (..., 6, 3)
+        C : ndarray, shape (..., 2, 6)
+        """
+        p = self.params
+        m, l, g = p["m"], p["l"], p["g"]
+        x_d, u_d = np.asarray(x_d), np.asarray(u_d)
+        q, w = x_d[..., :3], x_d[..., 3:6]
+        lead = np.broadcast_shapes(x_d.shape[:-1], u_d.shape[:-1])
+        A = np.zeros(lead + (6, 6), dtype=np.result_type(x_d, u_d, float))
+        A[..., :3, :3] = hat(w)
+        A[..., :3, 3:] = np.eye(3) - q[..., :, None] * q[..., None, :]
+        A[..., 3:, :3] = hat(u_d - m * g * E3) @ hat(q) / (m * l)
+        B = np.zeros(lead + (6, 3), dtype=A.dtype)
+        B[..., 3:, :] = hat(q) / (m * l)
+        return A, B, self.space.constraint(np.broadcast_to(x_d, lead + (6,)))

@@ -239,8 +239,9 @@ def _loop(f: Callable, t: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     for ti in t:
         yi = _to_array(f(ti))
         if yi.shape != shape:
+            tr = ti.real if np.iscomplexobj(ti) else ti
             raise ValueError(
-                f"the callable returned shape {yi.shape} at t={ti!r}; "
+                f"the callable returned shape {yi.shape} at t={tr:.17g}; "
                 f"expected shape {shape}"
             )
         rows.append(yi)
@@ -446,6 +447,21 @@ def _eval_complex(
     return vals.reshape(z.size, -1)
 
 
+def _check_center(t: np.ndarray, center: np.ndarray) -> None:
+    """The values at the real times must be finite and real."""
+    bad_t = ~np.isfinite(center).all(axis=1)
+    if np.any(bad_t):
+        raise ValueError(f"the callable is not finite at t={t[bad_t][0]:.17g}")
+    scale = np.abs(center).max(axis=1, initial=0.0)
+    imag = np.abs(center.imag).max(axis=1, initial=0.0)
+    imag_bad = (imag > 1e-10 * scale) | ((scale == 0) & (imag > 0))
+    if np.any(imag_bad):
+        raise ValueError(
+            f"the callable is complex at the real time t={t[imag_bad][0]:.17g}; "
+            "flat outputs must be real for real t"
+        )
+
+
 def _cauchy_round(
     f: Callable,
     t: np.ndarray,
@@ -473,6 +489,7 @@ def _cauchy_round(
     if center:
         out["center"] = raw[:m]
         raw = raw[m:]
+        _check_center(t, out["center"])
     # layout (M, R, P, N): the circle axis last and contiguous
     vals = np.ascontiguousarray(
         raw.reshape(m, nr, n, p).transpose(0, 1, 3, 2), dtype=complex
@@ -510,7 +527,7 @@ def _cauchy_round(
     if np.any(bad):
         i = np.argwhere(bad)[0]
         raise ValueError(
-            f"the callable violates f(conj z) = conj f(z) near t={t[i[0]]!r} "
+            f"the callable violates f(conj z) = conj f(z) near t={t[i[0]]:.17g} "
             f"(radius {radii[i[0], i[1]]:.3g}), so it is not a real-analytic "
             "function of t; " + _analyticity_hint()
         )
@@ -553,17 +570,6 @@ def _cauchy(
     # one extra order so that every order has two neighbours (error scale)
     res = _cauchy_round(f, t, radii, w, order + 1, shape, center=True)
     center = res.pop("center")
-    bad_t = ~np.isfinite(center).all(axis=1)
-    if np.any(bad_t):
-        raise ValueError(f"the callable is not finite at t={t[bad_t][0]!r}")
-    scale = np.abs(center).max(axis=1, initial=0.0)
-    imag_bad = np.abs(center.imag).max(axis=1, initial=0.0) > 1e-10 * scale
-    imag_bad |= (scale == 0) & (np.abs(center.imag).max(axis=1, initial=0.0) > 0)
-    if np.any(imag_bad):
-        raise ValueError(
-            f"the callable is complex at the real time t={t[imag_bad][0]!r}; "
-            "flat outputs must be real for real t"
-        )
     lo = radii.min(axis=1)
     hi = radii.max(axis=1)
     for _ in range(_MAX_ROUNDS if adapt else 0):
@@ -594,7 +600,7 @@ def _cauchy(
     if not res["finite"].all():
         i = np.argwhere(~res["finite"])[0]
         raise ValueError(
-            f"the callable is not finite on any circle around t={t[i[0]]!r} "
+            f"the callable is not finite on any circle around t={t[i[0]]:.17g} "
             f"(radii {lo[i[0]]:.3g} to {hi[i[0]]:.3g}); a singularity is "
             "closer than the smallest radius: pass a smaller radius="
         )
@@ -602,7 +608,7 @@ def _cauchy(
         i = np.argwhere(~res["converged"])[0]
         raise ValueError(
             f"the Cauchy coefficients of the callable do not decay on any "
-            f"circle around t={t[i[0]]!r} (radii {lo[i[0]]:.3g} to "
+            f"circle around t={t[i[0]]:.17g} (radii {lo[i[0]]:.3g} to "
             f"{hi[i[0]]:.3g}): it is not analytic there, or it has a "
             "singularity closer than the smallest radius (then pass a smaller "
             "radius=); " + _analyticity_hint()
@@ -851,8 +857,9 @@ class FlatOutput:
     --------
     >>> import numpy as np
     >>> x = FlatOutput(np.sin, derivs=[np.cos])
-    >>> derivatives(x, 0.0, 3)[:, ()].ravel().round(12) + 0.0
-    array([ 0.,  1.,  0., -1.])
+    >>> d = derivatives(x, 0.0, 3)  # f, f' exact; f'', f''' via the FFT of cos
+    >>> np.allclose(d, [0, 1, 0, -1], atol=1e-13)
+    True
     """
 
     def __init__(

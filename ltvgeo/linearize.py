@@ -37,6 +37,7 @@ __all__ = ["variation_matrices", "variation_linearize", "verify_linearization",
 _H_CS = 1e-30  # complex-step size: error O(h²) relative, no cancellation
 _CAUCHY_N = 8  # points on the ε-circle at complex base points
 _CAUCHY_R = 1e-2  # ε-circle radius; aliasing error O(r^N) ~ 1e-16
+_NOISE_FLOOR = 1e-12  # relative level of the ε-Cauchy round-off (see taylor)
 
 
 def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
@@ -54,8 +55,8 @@ def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
     # complex base point: f'(0) = 1/(N r) Σ f(r ζ_j) ζ_j^-1 (Cauchy, N points)
     zeta = np.exp(2j * np.pi * np.arange(_CAUCHY_N) / _CAUCHY_N)
     eps = _CAUCHY_R * zeta
-    X = x_d[..., None, None, :] + eps[:, None] * dX[..., None, :, :]
-    U = u_d[..., None, None, :] + eps[:, None] * dU[..., None, :, :]
+    X = x_d[..., None, None, :] + eps[:, None, None] * dX[..., None, :, :]
+    U = u_d[..., None, None, :] + eps[:, None, None] * dU[..., None, :, :]
     a = plant.acceleration(t[..., None, None], X, U)
     return np.einsum("...jdk,j->...dk", a, 1 / zeta) / (_CAUCHY_N * _CAUCHY_R)
 
@@ -244,9 +245,99 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
         name=f"{plant.name}_ltv" if plant.name else None,
         plant=plant,
         reference=ref,
+        taylor=_linearization_taylor(plant, ref, method),
     )
     ltv.method = method
     return ltv
+
+
+def _series_radii(xc, uc):
+    """Root-test radii ``ρ_j`` (one per order j = 1..K) of the reference series.
+
+    ``ρ_j = min (‖c_j‖/‖c_0‖)^(-1/j)`` over the state and input series (each
+    relative to its own size): on the circle ``|z| = ρ_j`` term j of the
+    truncated polynomials is as large as ``x_d`` itself, which balances the
+    two errors of coefficient j — larger circles blow the polynomials (and
+    the round-off of the model values) up, smaller ones amplify round-off by
+    ``(ρ_j/r)^j``. Returned quantized to powers of two (few distinct circles).
+    """
+    K = xc.shape[0] - 1
+    rho = np.full(K + 1, np.inf)
+    for c in (xc, uc):
+        size = np.linalg.norm(c, axis=-1)
+        if size[0] == 0:
+            continue
+        with np.errstate(divide="ignore"):
+            r = (size[1:] / size[0]) ** (-1.0 / np.arange(1, K + 1))
+        rho[1:] = np.minimum(rho[1:], r)
+    rho[~np.isfinite(rho)] = 1.0
+    rho = np.clip(rho, 1e-6, 1e6)
+    return 2.0 ** np.round(np.log2(rho))
+
+
+def _linearization_taylor(plant, ref, method):
+    """``taylor(t, K)`` for a linearization: coefficients of A, B, C at times t.
+
+    The reference's Taylor coefficients (``ref.taylor``) give the polynomials
+    ``x_d(t + z) ≈ Σ_j x_j z^j`` and ``u_d(t + z)``; the model (analytic
+    ``plant.variation_matrices`` or the automatic one, which works at complex
+    points) is evaluated at these polynomials on complex circles ``|z| = r``
+    and :func:`ltvgeo.taylor.taylor_coefficients` recovers its coefficients.
+    Coefficients up to order K of the composition depend only on the
+    reference's coefficients up to order K, so the truncation is exact; the
+    off-manifold values at complex z do not matter (both models agree with
+    the true one on the manifold, hence as analytic functions of t).
+    """
+    from .taylor import taylor_coefficients
+
+    space = plant.space
+    n, m, k = space.nerror, plant.ninputs, space.nconstraint
+    sizes = np.cumsum([n * n, n * m])
+
+    def model(x, u, z):
+        if method == "analytic":
+            A, B, C = plant.variation_matrices(x, u)
+        else:
+            A, B, C = variation_matrices(plant, x, u, z, check=False)
+        lead = np.shape(x)[:-1]
+        out = np.concatenate([np.reshape(A, lead + (-1,)), np.reshape(B, lead + (-1,)),
+                              np.reshape(C, lead + (-1,))], axis=-1)
+        if method != "analytic":
+            # Entries that vanish identically come out of the ε-Cauchy rule as
+            # ~1e-14-relative noise, which never "decays" on a circle: zero
+            # components that are at noise level over the whole call.
+            absout = np.abs(out)
+            floor = _NOISE_FLOOR * absout.max(initial=0.0)
+            out = np.where(absout.max(axis=0) <= floor, 0.0, out)
+        return out
+
+    def taylor(tt, K):
+        xc, uc = ref.taylor(tt, K)
+        out = []
+        for i, ti in enumerate(tt):
+            def f(z, ti=ti, xi=xc[i], ui=uc[i]):
+                z = np.atleast_1d(np.asarray(z))
+                powers = (z - ti)[:, None] ** np.arange(K + 1)
+                return model(powers @ xi, powers @ ui, z)
+
+            radii = _series_radii(xc[i], uc[i])
+            c = np.empty((K + 1, n * (n + m + k)))
+            for r in np.unique(radii[1:]) if K else [1.0]:
+                use = np.flatnonzero(radii == r)
+                use = use[use > 0] if K else np.array([0])
+                top = int(use.max()) if use.size else 0
+                cr = taylor_coefficients(f, float(ti), top, shape=(c.shape[1],),
+                                         radius=r, adapt=False)
+                c[0] = cr[0]  # the value at the real time (exact)
+                c[use] = cr[use]
+            out.append(c)
+        c = np.asarray(out)
+        N = len(tt)
+        return (c[..., :sizes[0]].reshape(N, K + 1, n, n),
+                c[..., sizes[0]:sizes[1]].reshape(N, K + 1, n, m),
+                c[..., sizes[1]:].reshape(N, K + 1, k, n))
+
+    return taylor
 
 
 class LinearizationReport:

@@ -55,6 +55,12 @@ class LTVSystem(control.NonlinearIOSystem):
     plant, reference : optional
         The plant and reference a linearization was taken along (``None`` for
         a generic LTV system).
+    taylor : callable, optional
+        ``taylor(t, order) -> (Ac, Bc, Cc)``: Taylor coefficients of A, B and
+        the constraint at a 1-D array of N real times, shapes
+        (N, order+1, n, n), (N, order+1, n, m), (N, order+1, k, n). Builders
+        that know the derivatives supply it (:func:`variation_linearize`);
+        otherwise :meth:`taylor` differentiates the callables.
 
     Attributes
     ----------
@@ -78,8 +84,12 @@ class LTVSystem(control.NonlinearIOSystem):
         name: str | None = None,
         plant=None,
         reference=None,
+        taylor: Callable | None = None,
     ):
         n, m, k = int(nstates), int(ninputs), int(nconstraint)
+        if taylor is not None and not callable(taylor):
+            raise TypeError(f"taylor must be a callable or None, got {taylor!r}")
+        self._taylor = taylor
         self._A = TimeFunction(A, (n, n), "A")
         self._B = TimeFunction(B, (n, m), "B")
         if constraint is None:
@@ -139,6 +149,79 @@ class LTVSystem(control.NonlinearIOSystem):
         t = np.atleast_1d(np.asarray(timepts, dtype=float))
         return self.A(t), self.B(t), self.constraint(t)
 
+    def taylor(self, t: ArrayLike, order: int) -> tuple[NDArray, NDArray, NDArray]:
+        """Taylor coefficients of ``A``, ``B`` and the constraint at time ``t``.
+
+        Coefficient ``j`` is the j-th time derivative divided by ``j!``. The
+        source of the coefficients, in this order:
+
+        * the ``taylor`` callable given to the constructor (linearizations
+          from :func:`variation_linearize`: the reference's Taylor
+          coefficients composed with the model, see there);
+        * constant matrices: exact (zero above order 0);
+        * sampled matrices (:func:`ltvsys` with ``timepts``): the exact
+          derivatives of the cubic interpolating spline. They are the
+          derivatives of the *interpolant*: order 3 is piecewise constant
+          (jumps at the knots) and orders above 3 are zero, so rank tests
+          that need more than second derivatives are meaningless on
+          sampled systems;
+        * callables: Cauchy integrals on complex circles around ``t``
+          (:func:`ltvgeo.taylor.taylor_coefficients`, ~1e-14 relative up to
+          order 6, ~1e-13 up to order 12); the callables must be analytic
+          numpy expressions of ``t`` that accept complex arrays.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Real time(s) in ``t_span``.
+        order : int
+            Highest order K >= 0.
+
+        Returns
+        -------
+        Ac : ndarray, shape (K+1, n, n) or (N, K+1, n, n)
+        Bc : ndarray, shape (K+1, n, m) or (N, K+1, n, m)
+        Cc : ndarray, shape (K+1, k, n) or (N, K+1, k, n)
+
+        Raises
+        ------
+        ValueError, TypeError
+            If ``order`` is not a non-negative integer, or a callable cannot
+            be differentiated (not analytic / fails for complex ``t``).
+
+        Examples
+        --------
+        >>> sys = ltvsys(lambda t: np.array([[0.0, t], [-t, 0.0]]),
+        ...              np.array([[0.0], [1.0]]))
+        >>> Ac, Bc, Cc = sys.taylor(0.5, 2)
+        >>> np.round(Ac[1], 12)
+        array([[ 0.,  1.],
+               [-1.,  0.]])
+        >>> Bc.shape, Cc.shape
+        ((3, 2, 1), (3, 0, 2))
+        """
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) \
+                or order < 0:
+            raise ValueError(f"order must be a non-negative integer, got {order!r}")
+        K = int(order)
+        tt = self._check_t(t)
+        if tt.ndim > 1:
+            raise ValueError(f"t must be a scalar or a 1-D array, got shape {tt.shape}")
+        scalar = tt.ndim == 0
+        tt = np.atleast_1d(tt)
+        n, m, k = self.nstates, self.ninputs, self.nconstraint
+        if self._taylor is not None:
+            out = tuple(np.asarray(c) for c in self._taylor(tt, K))
+            want = [(len(tt), K + 1, n, n), (len(tt), K + 1, n, m),
+                    (len(tt), K + 1, k, n)]
+            for c, w, nm in zip(out, want, ("A", "B", "constraint")):
+                if c.shape != tuple(w):
+                    raise ValueError(f"the taylor callable returned shape {c.shape} "
+                                     f"for {nm}, expected {tuple(w)}")
+        else:
+            out = tuple(_matrix_taylor(f, tt, K) for f in (self._A, self._B, self._Ccon))
+        return tuple(c[0] for c in out) if scalar else out
+
     def _update(self, t, x, u, params):
         return self._A(np.asarray(float(t))) @ x + self._B(np.asarray(float(t))) @ u
 
@@ -170,6 +253,37 @@ class LTVSystem(control.NonlinearIOSystem):
                 f"{self.ninputs} inputs{con}, t in [{t0:g}, {t1:g}]")
 
 
+def _matrix_taylor(tf: TimeFunction, tt: NDArray, K: int) -> NDArray:
+    """Taylor coefficients (N, K+1, *shape) of a wrapped matrix function."""
+    N, shape = len(tt), tf.shape
+    out = np.zeros((N, K + 1) + shape)
+    fun = tf.fun
+    if 0 in shape:
+        return out
+    const = getattr(fun, "constant", None)
+    if const is not None:
+        out[:, 0] = const
+        return out
+    spline = getattr(fun, "spline", None)
+    if spline is not None:
+        fact = 1.0
+        for j in range(min(K, spline.k) + 1):
+            fact *= max(j, 1)
+            out[:, j] = spline(tt, nu=j) / fact
+        return out
+    from .taylor import taylor_coefficients
+
+    try:
+        return np.asarray(taylor_coefficients(fun, tt, K, shape=shape))
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(
+            f"cannot compute Taylor coefficients of {tf.name}(t): {exc} "
+            f"({tf.name} must be an analytic numpy expression of t that accepts "
+            f"complex times; otherwise pass taylor= to LTVSystem, or sample it "
+            f"with ltvsys(..., timepts=...))"
+        ) from exc
+
+
 def _as_matrix_function(M, timepts, name, shape_hint=None):
     """Return (callable, shape) from a callable, a constant or sampled array."""
     if callable(M):
@@ -187,6 +301,7 @@ def _as_matrix_function(M, timepts, name, shape_hint=None):
         def const(t, M=M):
             return np.broadcast_to(M, np.shape(t) + M.shape)
 
+        const.constant = M
         return const, M.shape
     if M.ndim != 3 or M.shape[0] != len(timepts):
         raise ValueError(

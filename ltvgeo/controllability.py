@@ -1,0 +1,732 @@
+"""Controllability of LTV models, with and without the S² state constraints.
+
+Paper Section II-B and Section IV (Definition 1, Propositions 1–2,
+Lemmas 1–3).
+
+**Silverman–Meadows sequence.** For ``ṡ = A(t) s + B(t) u`` let
+``M₀ = B`` and ``M_{k+1} = Ṁ_k − A M_k``. If
+``rank [M₀(t) … M_{n−1}(t)] = n`` at one time ``t`` the system is
+controllable on every interval containing ``t`` (Silverman & Meadows 1967;
+for analytic A, B the span of all ``M_k(t)`` *is* the controllable subspace,
+which is what makes the test exact for the variation models along analytic
+references). The paper's Section II-B writes the operator as
+``d/dt + A``; that sign is wrong (errata item 4): with ``+`` the ranks are
+those of the system ``ṡ = −A s + B u``, which can be larger or smaller than
+the true ones. ``sign=+1`` reproduces the printed operator; the tests show
+where the two disagree, against the finite-interval Gramian.
+
+**Derivatives.** ``M_k`` needs the k-th derivatives of A and B. They are
+taken from :meth:`LTVSystem.taylor` (the reference's Taylor coefficients for
+linearizations, exact spline derivatives for sampled systems, Cauchy
+integrals for analytic callables) and the recursion runs *exactly* in
+truncated Taylor arithmetic: each step differentiates a truncated series and
+multiplies it by A's series, consuming one order. Measured accuracy of the
+blocks (relative to the block's norm) along analytic references: ~1e-14 for
+k ≤ 3, ~1e-13 for k ≤ 6, ~1e-12 for k ≤ 10 (see
+``tests/test_controllability.py``); nested finite differences would lose
+about three digits per order.
+
+**Rank decision.** Column block k has the units of B divided by time^k, so
+the blocks are scaled by ``τ^k`` with a time scale ``τ`` (default
+``1/‖A(t)‖₂``, the system's own rate; pass ``timescale`` to override) — a
+change of time unit, which leaves the rank unchanged but puts the blocks on
+a comparable footing. The rank counts the singular values of the scaled
+matrix above ``rtol · σ_max`` (default ``rtol = 1e-9``: well above the ~1e-13
+relative error of the blocks, well below the smallest genuine singular
+value measured for the paper's systems, ~1e-4 relative).
+
+**Stopping.** With ``stop=True`` (default) the recursion stops at the first
+order where the rank reaches its target (n, or dim N(C) for the constrained
+test): an 18-state model need not have 17th derivatives. The rank cannot
+decrease with more blocks, so a full rank is final. A rank that stalls for
+one order is *not* final for time-varying systems (e.g. ``B = [1, t²]ᵀ``,
+``A = 0`` at ``t = 0`` has ``M₁ = 0`` but ``M₂ ≠ 0``), so the test goes on up
+to ``order`` (default n − 1) before reporting a deficient rank. Even then a
+deficient rank at *one* time only says the test is inconclusive there (the
+condition is sufficient); an analytic system that is uncontrollable has a
+deficient rank at every time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .ltv import LTVSystem
+
+__all__ = [
+    "CtrbResult",
+    "ConstrainedCtrbResult",
+    "ltv_ctrb",
+    "constrained_controllability",
+    "ctrb_gramian",
+    "s2_nullspace_basis",
+    "reduced_ltv",
+]
+
+_DEFAULT_RTOL = 1e-9  # rank tolerance relative to sigma_max (see module doc)
+_INVARIANCE_TOL = 1e-8  # relative invariance residual accepted as zero
+
+
+# ----------------------------------------------------------------------
+# argument checks
+# ----------------------------------------------------------------------
+def _check_ltv(ltv) -> LTVSystem:
+    if not isinstance(ltv, LTVSystem):
+        raise TypeError(f"ltv must be an LTVSystem, got {type(ltv).__name__}")
+    return ltv
+
+
+def _check_time(ltv, t) -> float:
+    if np.ndim(t) != 0:
+        raise ValueError(f"t must be a scalar time, got shape {np.shape(t)}")
+    try:
+        t = float(t)
+    except (TypeError, ValueError):
+        raise TypeError(f"t must be a real number, got {t!r}") from None
+    ltv._check_t(t)  # finite and inside t_span, else ValueError
+    return t
+
+
+def _check_order(order, n) -> int:
+    if order is None:
+        return max(n - 1, 0)
+    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
+        raise ValueError(f"order must be a non-negative integer or None, got {order!r}")
+    return int(order)
+
+
+def _check_sign(sign) -> int:
+    if isinstance(sign, bool) or sign not in (-1, 1):
+        raise ValueError(f"sign must be -1 (M' - A M, correct) or +1 (the paper's "
+                         f"M' + A M), got {sign!r}")
+    return int(sign)
+
+
+def _check_positive(x, name, allow_none=True):
+    if x is None and allow_none:
+        return None
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a positive float, got {x!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise ValueError(f"{name} must be a positive finite float, got {x!r}")
+    return x
+
+
+# ----------------------------------------------------------------------
+# Silverman–Meadows recursion in truncated Taylor arithmetic
+# ----------------------------------------------------------------------
+def _ctrb_blocks(Ac: NDArray, Bc: NDArray, sign: int) -> list[NDArray]:
+    """Blocks M_0..M_K at the expansion point from coefficients of A and B.
+
+    ``Ac`` (K+1, n, n), ``Bc`` (K+1, n, m). Block k is exact given the
+    coefficients of order <= k.
+    """
+    K = Ac.shape[0] - 1
+    Mc = np.array(Bc, dtype=float)
+    blocks = [Mc[0].copy()]
+    for _ in range(K):
+        L = Mc.shape[0] - 1  # the new series has orders 0..L-1
+        dM = Mc[1:] * np.arange(1, L + 1)[:, None, None]
+        AM = np.zeros_like(dM)
+        for j in range(L):  # Cauchy product, truncated at order L-1
+            AM[j] = np.einsum("iab,ibc->ac", Ac[j::-1], Mc[:j + 1])
+        Mc = dM + sign * AM
+        blocks.append(Mc[0].copy())
+    return blocks
+
+
+def _rank_of(mat: NDArray, rtol: float) -> tuple[int, NDArray, float]:
+    if mat.size == 0:
+        return 0, np.zeros(0), 0.0
+    sv = np.linalg.svd(mat, compute_uv=False)
+    tol = rtol * sv[0]
+    return int(np.sum(sv > tol)), sv, float(tol)
+
+
+class CtrbResult:
+    """Result of :func:`ltv_ctrb` with ``full_output=True`` (printable).
+
+    Attributes
+    ----------
+    t : float
+        Time of the test.
+    matrix : ndarray, shape (n, m (order + 1))
+        ``[M₀ … M_order]`` (unscaled).
+    order : int
+        Highest order used (blocks ``0..order``).
+    rank : int
+        Numerical rank of the scaled matrix (projected on ``basis`` if one
+        was given).
+    n : int
+        Target rank (number of states, or dim N(C)).
+    full : bool
+        ``rank == n``.
+    ranks : list of int
+        Rank after each block (``ranks[k]`` of ``[M₀ … M_k]``).
+    singular_values : ndarray
+        Singular values of the scaled (and projected) matrix.
+    tol, rtol : float
+        Rank threshold ``tol = rtol · σ_max``.
+    timescale : float
+        τ: block k is scaled by ``τ^k`` for the rank decision.
+    sign : int
+        −1 (``Ṁ − A M``, correct) or +1 (the paper's ``Ṁ + A M``).
+    """
+
+    def __init__(self, t, matrix, order, rank, n, ranks, singular_values, tol, rtol,
+                 timescale, sign):
+        self.t = t
+        self.matrix = matrix
+        self.order = order
+        self.rank = rank
+        self.n = n
+        self.full = rank == n
+        self.ranks = ranks
+        self.singular_values = singular_values
+        self.tol = tol
+        self.rtol = rtol
+        self.timescale = timescale
+        self.sign = sign
+
+    def __str__(self) -> str:
+        op = "dM/dt - A M" if self.sign < 0 else "dM/dt + A M (paper, wrong sign)"
+        sv = " ".join(f"{s:.3e}" for s in self.singular_values)
+        return "\n".join([
+            f"LTV controllability at t = {self.t:g} (M_k+1 = {op})",
+            f"  rank {self.rank} of {self.n} ({'full' if self.full else 'deficient'})"
+            f" with orders 0..{self.order}; rank after each order: {self.ranks}",
+            f"  singular values (block k scaled by tau^k, tau = {self.timescale:.4g}):",
+            f"    {sv}",
+            f"  tolerance {self.tol:.3e} (rtol {self.rtol:.1e} x sigma_max)",
+        ])
+
+    __repr__ = __str__
+
+
+def _stages(K: int, stop: bool) -> list[int]:
+    if not stop:
+        return [K]
+    return sorted({min(K, 3), min(K, 6), K})
+
+
+def _ctrb(ltv, t, order, sign, rtol, timescale, stop, basis=None, target=None,
+          min_order=0):
+    """Shared driver: returns (CtrbResult, Ac, Bc, Cc) of the last stage."""
+    n = ltv.nstates
+    K = _check_order(order, n)
+    sign = _check_sign(sign)
+    rtol = _DEFAULT_RTOL if rtol is None else _check_positive(rtol, "rtol", False)
+    timescale = _check_positive(timescale, "timescale")
+    target = n if target is None else target
+    for Ks in _stages(K, stop):
+        Ac, Bc, Cc = ltv.taylor(t, max(Ks, min_order))
+        blocks = _ctrb_blocks(Ac[:Ks + 1], Bc[:Ks + 1], sign)
+        if timescale is None:
+            nA = np.linalg.norm(Ac[0], 2)
+            tau = 1.0 / nA if nA > 0 else 1.0
+        else:
+            tau = timescale
+        ranks = []
+        for k in range(len(blocks)):
+            scaled = np.hstack([tau ** j * blocks[j] for j in range(k + 1)])
+            if basis is not None:
+                scaled = basis.T @ scaled
+            r, sv, tol = _rank_of(scaled, rtol)
+            ranks.append(r)
+            if stop and r >= target:
+                break
+        if stop and ranks[-1] >= target:
+            break
+    kmax = len(ranks) - 1
+    res = CtrbResult(t, np.hstack(blocks[:kmax + 1]), kmax, ranks[-1], target, ranks,
+                     sv, tol, rtol, tau, sign)
+    return res, Ac, Bc, Cc
+
+
+def ltv_ctrb(
+    ltv: LTVSystem, t: float, *, order: int | None = None, sign: int = -1,
+    rtol: float | None = None, timescale: float | None = None, stop: bool = True,
+    full_output: bool = False,
+) -> NDArray | CtrbResult:
+    """LTV controllability matrix ``[M₀ … M_k]`` at time ``t``.
+
+    ``M₀ = B`` and ``M_{j+1} = Ṁ_j − A M_j`` (Silverman–Meadows), computed
+    exactly in truncated Taylor arithmetic from :meth:`LTVSystem.taylor`.
+    Full rank n at one time implies controllability on every interval
+    containing it. See the module documentation for the accuracy, the
+    scaled rank tolerance and the stopping rule.
+
+    Parameters
+    ----------
+    ltv : LTVSystem
+    t : float
+        Time in ``ltv.t_span``.
+    order : int, optional
+        Highest order k (default n − 1).
+    sign : {-1, +1}, optional
+        −1: ``Ṁ − A M`` (correct). +1: the paper's printed ``Ṁ + A M``
+        (errata item 4), for comparison only.
+    rtol : float, optional
+        Rank threshold relative to the largest singular value (default 1e-9).
+    timescale : float, optional
+        τ scaling block j by ``τ^j`` for the rank decision (default
+        ``1/‖A(t)‖₂``).
+    stop : bool, optional
+        Stop at the first order where the rank is n (default True).
+    full_output : bool, optional
+        Return a :class:`CtrbResult` (rank, singular values, tolerance,
+        orders) instead of the matrix.
+
+    Returns
+    -------
+    ndarray, shape (n, m (k + 1)), or CtrbResult
+
+    Raises
+    ------
+    TypeError
+        If ``ltv`` is not an :class:`LTVSystem`.
+    ValueError
+        For a time outside ``t_span``, a bad ``order``, ``sign`` or ``rtol``,
+        or matrices whose derivatives cannot be computed.
+
+    Examples
+    --------
+    Controllable only through time variation: at every frozen time
+    ``[B, A B]`` has rank 1, but the LTV test finds rank 2.
+
+    >>> from ltvgeo import ltvsys
+    >>> sys = ltvsys(np.zeros((2, 2)),
+    ...              lambda t: np.stack([np.cos(t), np.sin(t)])[:, None])
+    >>> res = ltv_ctrb(sys, 0.3, full_output=True)
+    >>> res.rank, res.ranks
+    (2, [1, 2])
+    """
+    _check_ltv(ltv)
+    t = _check_time(ltv, t)
+    res = _ctrb(ltv, t, order, sign, rtol, timescale, stop)[0]
+    return res if full_output else res.matrix
+
+
+# ----------------------------------------------------------------------
+# State-constrained controllability (paper Definition 1)
+# ----------------------------------------------------------------------
+class ConstrainedCtrbResult:
+    """Result of :func:`constrained_controllability` (printable).
+
+    Attributes
+    ----------
+    t : float
+    N : ndarray, shape (n, dim)
+        Orthonormal basis of N(C(t)).
+    N_perp : ndarray, shape (n, n - dim)
+        Orthonormal basis of its complement, the row space of C(t).
+    dim : int
+        dim N(C(t)).
+    invariance_residual : dict
+        ``"CB"``: ``‖C B‖₂``; ``"(CA+Cdot)N"``: ``‖(C A + Ċ) N‖₂``.
+    invariance_relative : dict
+        The same divided by ``‖C‖ ‖B‖`` and ``‖C‖ ‖A‖ + ‖Ċ‖``.
+    invariant : bool
+        Both relative residuals ≤ ``inv_tol``.
+    rank : int
+        Rank of ``Nᵀ [M₀ … M_k]`` (the controllable part on N(C)).
+    singular_values, tol : ndarray, float
+        Of the projected, scaled matrix.
+    leak : float
+        ``‖N⊥ᵀ M‖ / ‖M‖`` of the scaled matrix: ~0 when the controllable
+        subspace stays in N(C), as invariance implies.
+    controllable : bool
+        State-constrained controllable at ``t``: ``invariant and rank == dim``.
+    ctrb : CtrbResult
+        The underlying test (its ``rank`` is the rank on N(C)).
+    """
+
+    def __init__(self, t, N, N_perp, res, rel, inv_tol, ctrb, leak):
+        self.t = t
+        self.N = N
+        self.N_perp = N_perp
+        self.dim = N.shape[1]
+        self.invariance_residual = res
+        self.invariance_relative = rel
+        self.inv_tol = inv_tol
+        self.invariant = bool(max(rel.values(), default=0.0) <= inv_tol)
+        self.ctrb = ctrb
+        self.rank = ctrb.rank
+        self.singular_values = ctrb.singular_values
+        self.tol = ctrb.tol
+        self.leak = leak
+        self.controllable = bool(self.invariant and self.rank == self.dim)
+
+    def __bool__(self) -> bool:
+        return self.controllable
+
+    def __str__(self) -> str:
+        r, rel = self.invariance_residual, self.invariance_relative
+        inv = ", ".join(f"|{k}| = {r[k]:.2e} (rel {rel[k]:.1e})" for k in r)
+        sv = " ".join(f"{s:.3e}" for s in self.singular_values)
+        verdict = "state-constrained controllable" if self.controllable else \
+            "NOT state-constrained controllable"
+        return "\n".join([
+            f"State-constrained controllability at t = {self.t:g}: {verdict}",
+            f"  N(C): dim {self.dim} of {self.N.shape[0]}; invariance "
+            f"{'holds' if self.invariant else 'FAILS'} (tol {self.inv_tol:.0e}): "
+            + (inv if inv else "no constraint"),
+            f"  rank on N(C): {self.rank} of {self.dim} with orders 0..{self.ctrb.order}"
+            f"; rank after each order: {self.ctrb.ranks}",
+            f"  singular values (scaled, tau = {self.ctrb.timescale:.4g}): {sv}",
+            f"  tolerance {self.tol:.3e}; leak out of N(C) {self.leak:.1e}",
+        ])
+
+    __repr__ = __str__
+
+
+def _nullspace(C: NDArray, n: int) -> tuple[NDArray, NDArray]:
+    if C.shape[0] == 0:
+        return np.eye(n), np.zeros((n, 0))
+    U, s, Vt = np.linalg.svd(C)
+    r = int(np.sum(s > max(C.shape) * np.finfo(float).eps * s[0])) if s.size else 0
+    return Vt[r:].T.copy(), Vt[:r].T.copy()
+
+
+def constrained_controllability(
+    ltv: LTVSystem, t: float, *, order: int | None = None, sign: int = -1,
+    rtol: float | None = None, timescale: float | None = None, stop: bool = True,
+    inv_tol: float = _INVARIANCE_TOL,
+) -> ConstrainedCtrbResult:
+    """State-constrained controllability at ``t`` (paper Definition 1).
+
+    Checks that the constraint subspace N(C(t)) is invariant — ``C B = 0``
+    and ``(C A + Ċ) N = 0``, so ``d/dt (C s) = 0`` for ``s ∈ N(C)`` — and
+    that the controllable subspace covers it: ``rank Nᵀ [M₀ … M_k] =
+    dim N(C)``. ``Ċ`` comes from the Taylor coefficients of the constraint.
+    Without constraint rows this is :func:`ltv_ctrb` with ``N = I``.
+
+    Parameters
+    ----------
+    ltv : LTVSystem
+    t : float
+    order, sign, rtol, timescale, stop
+        As in :func:`ltv_ctrb` (``stop`` at rank ``dim N(C)``).
+    inv_tol : float, optional
+        Relative invariance residual accepted as zero (default 1e-8).
+
+    Returns
+    -------
+    ConstrainedCtrbResult
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`ltv_ctrb`.
+
+    Examples
+    --------
+    A double integrator with the constraint ``s₂ = 0`` is not invariant
+    (``C B ≠ 0``):
+
+    >>> from ltvgeo import ltvsys
+    >>> sys = ltvsys([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[0.0, 1.0]])
+    >>> res = constrained_controllability(sys, 0.0)
+    >>> res.dim, res.invariant, res.controllable
+    (1, False, False)
+    """
+    _check_ltv(ltv)
+    t = _check_time(ltv, t)
+    inv_tol = _check_positive(inv_tol, "inv_tol", False)
+    n = ltv.nstates
+    C = ltv.constraint(t)
+    N, N_perp = _nullspace(C, n)
+    res, Ac, Bc, Cc = _ctrb(ltv, t, order, sign, rtol, timescale, stop, basis=N,
+                            target=N.shape[1], min_order=1)
+    A, B, Cdot = Ac[0], Bc[0], Cc[1]
+    resid = {}
+    rel = {}
+    if C.shape[0]:
+        nC = np.linalg.norm(C, 2)
+        resid["CB"] = float(np.linalg.norm(C @ B, 2))
+        resid["(CA+Cdot)N"] = float(np.linalg.norm((C @ A + Cdot) @ N, 2))
+        rel["CB"] = resid["CB"] / max(nC * np.linalg.norm(B, 2), 1e-300)
+        rel["(CA+Cdot)N"] = resid["(CA+Cdot)N"] / max(
+            nC * np.linalg.norm(A, 2) + np.linalg.norm(Cdot, 2), 1e-300)
+    tau = res.timescale
+    blocks = np.hsplit(res.matrix, res.order + 1)
+    scaled = np.hstack([tau ** j * b for j, b in enumerate(blocks)])
+    total = np.linalg.norm(scaled)
+    leak = float(np.linalg.norm(N_perp.T @ scaled) / total) if total > 0 else 0.0
+    return ConstrainedCtrbResult(t, N, N_perp, resid, rel, inv_tol, res, leak)
+
+
+# ----------------------------------------------------------------------
+# Analytic S² basis (paper Lemma 2, corrected)
+# ----------------------------------------------------------------------
+def s2_nullspace_basis(q_d: ArrayLike, omega_d: ArrayLike, *, tol: float = 1e-12
+                       ) -> tuple[NDArray, NDArray]:
+    """Orthonormal bases of N(C) and N(C)⊥ for one S² component (Lemma 2).
+
+    For ``C = [[q_dᵀ, 0], [−ω_dᵀ q̂_d, q_dᵀ]]`` (eq. (3)) on ``s = (ξ, δω)``
+    and ``w`` the unit vector along ω_d (any unit vector ⊥ q_d when
+    ``ω_d = 0``), the columns
+
+    ``(0, w), (0, q̂_d w), (w, 0), (q̂_d w, −(ω_d·w) q_d)/√(1 + ‖ω_d‖²)``
+
+    are an orthonormal basis of N(C), and ``(q_d, 0)``,
+    ``(q̂_d ω_d, q_d)/√(1 + ‖ω_d‖²)`` (the normalized columns of Cᵀ) of its
+    complement. The paper's Lemma 2 prints ``−q_d`` for the last entry of
+    N's fourth column and ``(q̂_d ω̃, q_d)`` for N⊥, right only when
+    ``‖ω_d‖ = 1`` (errata item 6).
+
+    Parameters
+    ----------
+    q_d : array_like, shape (..., 3)
+        Unit vectors.
+    omega_d : array_like, shape (..., 3)
+        Angular velocities, ``ω_d · q_d = 0``.
+    tol : float, optional
+        ``‖ω_d‖`` below which ω_d counts as zero.
+
+    Returns
+    -------
+    N : ndarray, shape (..., 6, 4)
+    N_perp : ndarray, shape (..., 6, 2)
+
+    Raises
+    ------
+    ValueError
+        If the shapes are not (..., 3) or ``q_d`` is not a unit vector.
+
+    Examples
+    --------
+    >>> N, Np = s2_nullspace_basis([0.0, 0.0, 1.0], [0.0, 2.0, 0.0])
+    >>> N.shape, Np.shape, np.allclose(N.T @ N, np.eye(4))
+    ((6, 4), (6, 2), True)
+    """
+    q = np.asarray(q_d, dtype=float)
+    w = np.asarray(omega_d, dtype=float)
+    if q.shape[-1:] != (3,) or w.shape[-1:] != (3,):
+        raise ValueError(f"q_d and omega_d must have shape (..., 3), got {q.shape} "
+                         f"and {w.shape}")
+    q, w = np.broadcast_arrays(q, w)
+    if np.any(np.abs(np.linalg.norm(q, axis=-1) - 1) > 1e-8):
+        raise ValueError("q_d must be unit vectors")
+    nw = np.linalg.norm(w, axis=-1, keepdims=True)
+    # ω_d = 0: any unit vector ⊥ q_d (q × the axis least aligned with q).
+    axis = np.eye(3)[np.argmin(np.abs(q), axis=-1)]
+    kappa = np.cross(q, axis)
+    kappa /= np.linalg.norm(kappa, axis=-1, keepdims=True)
+    small = nw <= tol
+    u = np.where(small, kappa, w / np.where(small, 1.0, nw))
+    qu = np.cross(q, u)
+    z = np.zeros_like(q)
+    c4 = np.concatenate([qu, -np.sum(w * u, -1, keepdims=True) * q], -1)
+    c4 /= np.sqrt(1 + nw ** 2)
+    N = np.stack([np.concatenate([z, u], -1), np.concatenate([z, qu], -1),
+                  np.concatenate([u, z], -1), c4], axis=-1)
+    p2 = np.concatenate([np.cross(q, w), q], -1) / np.sqrt(1 + nw ** 2)
+    N_perp = np.stack([np.concatenate([q, z], -1), p2], axis=-1)
+    return N, N_perp
+
+
+# ----------------------------------------------------------------------
+# Finite-interval Gramian
+# ----------------------------------------------------------------------
+def ctrb_gramian(
+    ltv: LTVSystem, t0: float, t1: float, *, restrict: bool = False,
+    rtol: float = 1e-10, atol: float = 1e-12,
+) -> NDArray:
+    """Controllability Gramian ``W = ∫_{t0}^{t1} Φ(t0,τ) B Bᵀ Φ(t0,τ)ᵀ dτ``.
+
+    ``Ψ(τ) = Φ(t0, τ)`` solves ``dΨ/dτ = −Ψ A(τ)``, ``Ψ(t0) = I``; it is
+    integrated together with ``dW/dτ = Ψ B Bᵀ Ψᵀ`` by
+    :func:`scipy.integrate.solve_ivp` (DOP853). The system is controllable
+    on [t0, t1] iff W is nonsingular; ``s₀`` can be steered to 0 at t1 iff
+    ``s₀ ∈ range W``.
+
+    Parameters
+    ----------
+    ltv : LTVSystem
+    t0, t1 : float
+        Interval inside ``ltv.t_span``, ``t0 < t1``.
+    restrict : bool, optional
+        Return ``N(t0)ᵀ W N(t0)`` with N an orthonormal basis of N(C(t0))
+        (the Gramian on the constraint subspace).
+    rtol, atol : float, optional
+        Integration tolerances.
+
+    Returns
+    -------
+    ndarray, shape (n, n) (or (dim N(C), dim N(C)) with ``restrict``)
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a non-LTVSystem, a bad interval, or a failed integration.
+
+    Examples
+    --------
+    Double integrator on [0, 1]: ``W = [[1/3, -1/2], [-1/2, 1]]``.
+
+    >>> from ltvgeo import ltvsys
+    >>> sys = ltvsys([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
+    >>> np.round(ctrb_gramian(sys, 0.0, 1.0), 8)
+    array([[ 0.33333333, -0.5       ],
+           [-0.5       ,  1.        ]])
+    """
+    from scipy.integrate import solve_ivp
+
+    _check_ltv(ltv)
+    t0, t1 = _check_time(ltv, t0), _check_time(ltv, t1)
+    if not t1 > t0:
+        raise ValueError(f"t1 must be larger than t0, got t0={t0:g}, t1={t1:g}")
+    rtol = _check_positive(rtol, "rtol", False)
+    atol = _check_positive(atol, "atol", False)
+    n = ltv.nstates
+    nn = n * n
+
+    def rhs(tau, y):
+        Psi = y[:nn].reshape(n, n)
+        PB = Psi @ ltv.B(tau)
+        return np.concatenate([(-Psi @ ltv.A(tau)).ravel(), (PB @ PB.T).ravel()])
+
+    y0 = np.concatenate([np.eye(n).ravel(), np.zeros(nn)])
+    sol = solve_ivp(rhs, (t0, t1), y0, method="DOP853", rtol=rtol, atol=atol)
+    if not sol.success:
+        raise ValueError(f"Gramian integration failed: {sol.message}")
+    W = sol.y[nn:, -1].reshape(n, n)
+    W = 0.5 * (W + W.T)
+    if restrict:
+        N, _ = _nullspace(ltv.constraint(t0), n)
+        W = N.T @ W @ N
+    return W
+
+
+# ----------------------------------------------------------------------
+# Reduced (constraint-free) model
+# ----------------------------------------------------------------------
+def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e-10,
+                atol: float = 1e-12, name: str | None = None) -> LTVSystem:
+    """The LTV model restricted to N(C(t)), in unconstrained coordinates z.
+
+    With ``s = N(t) z`` for an orthonormal basis N(t) of N(C(t)) that is
+    *smooth* in t, ``ż = Nᵀ(A N − Ṅ) z + Nᵀ B δu``, valid when N(C) is
+    invariant (check :func:`constrained_controllability`). SVD null spaces
+    are not smooth in t (sign flips, rotations within the subspace), so N is
+    transported along the span from ``N(t_span[0])``:
+    ``Ṅ = −C⁺ Ċ N`` (``C⁺ = Cᵀ(C Cᵀ)⁻¹``), which keeps ``C N = 0`` and
+    ``Nᵀ N = I`` exactly and has ``Nᵀ Ṅ = 0`` (parallel transport), so the
+    reduced state matrix is ``Nᵀ A N`` up to the integration error. N is
+    integrated once with DOP853 (``rtol``, ``atol``) and evaluated by dense
+    output; ``Ċ`` comes from :meth:`LTVSystem.taylor`.
+
+    Parameters
+    ----------
+    ltv : LTVSystem
+        Model with a finite ``t_span`` (and typically constraint rows).
+    N0 : array_like, shape (n, n - k), optional
+        Orthonormal basis of N(C) at ``t_span[0]`` (default from the SVD).
+    rtol, atol : float, optional
+        Tolerances of the transport of N.
+    name : str, optional
+
+    Returns
+    -------
+    LTVSystem
+        States ``z[i]``, the same inputs, no constraint rows; extra
+        attributes ``basis(t)`` → N(t) ((n, d) or (N, n, d)) and
+        ``full_system`` (``ltv``). Its matrices are not analytic in t (dense
+        output), so :meth:`LTVSystem.taylor` / :func:`ltv_ctrb` do not
+        apply to it; test controllability on the full model instead.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a non-LTVSystem, an unbounded span, a bad ``N0``, or rank
+        deficient constraint rows.
+
+    Examples
+    --------
+    >>> from ltvgeo import ltvsys
+    >>> sys = ltvsys([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+    ...              [[0.0], [1.0], [0.0]], [[0.0, 0.0, 1.0]], t_span=(0, 1))
+    >>> red = reduced_ltv(sys)
+    >>> red.nstates, red.basis(0.5).shape
+    (2, (3, 2))
+    """
+    from scipy.integrate import solve_ivp
+
+    _check_ltv(ltv)
+    t0, t1 = ltv.t_span
+    if not (np.isfinite(t0) and np.isfinite(t1)):
+        raise ValueError("ltv must have a finite t_span for reduced_ltv")
+    n, k = ltv.nstates, ltv.nconstraint
+    C0 = ltv.constraint(t0)
+    Nsvd, _ = _nullspace(C0, n)
+    if Nsvd.shape[1] != n - k:
+        raise ValueError(f"the constraint rows must be linearly independent; C(t0) "
+                         f"has rank {n - Nsvd.shape[1]} < {k}")
+    d = n - k
+    if N0 is None:
+        N0 = Nsvd
+    else:
+        N0 = np.asarray(N0, dtype=float)
+        if N0.shape != (n, d):
+            raise ValueError(f"N0 must have shape ({n}, {d}), got {N0.shape}")
+        if not (np.allclose(N0.T @ N0, np.eye(d), atol=1e-10)
+                and np.allclose(C0 @ N0, 0, atol=1e-10 * max(1, np.abs(C0).max()))):
+            raise ValueError("N0 must be an orthonormal basis of N(C(t_span[0]))")
+
+    def ndot(C, Cdot, N):
+        # Ṅ = −Cᵀ (C Cᵀ)⁻¹ Ċ N, batched over a leading axis
+        if k == 0:
+            return np.zeros_like(N)
+        G = np.linalg.solve(C @ np.swapaxes(C, -1, -2), Cdot @ N)
+        return -np.swapaxes(C, -1, -2) @ G
+
+    def rhs(t, y):
+        _, _, Cc = ltv.taylor(t, 1)
+        return ndot(Cc[0], Cc[1], y.reshape(n, d)).ravel()
+
+    if k:
+        sol = solve_ivp(rhs, (t0, t1), N0.ravel(), method="DOP853", rtol=rtol,
+                        atol=atol, dense_output=True)
+        if not sol.success:
+            raise ValueError(f"transport of the basis failed: {sol.message}")
+        dense = sol.sol
+    else:
+        dense = None
+
+    def _real_times(t):
+        t = np.asarray(t)
+        if np.iscomplexobj(t):
+            raise TypeError("the reduced model is not analytic in t (its basis is "
+                            "a numerical solution); complex times are not supported")
+        return np.asarray(ltv._check_t(t), dtype=float)
+
+    def basis(t):
+        tt = _real_times(t)
+        if dense is None:
+            return np.broadcast_to(np.eye(n), tt.shape + (n, n)).copy()
+        vals = np.asarray(dense(np.atleast_1d(tt)))  # (n d, N)
+        Nt = np.moveaxis(vals, -1, 0).reshape(-1, n, d)
+        return Nt[0] if tt.ndim == 0 else Nt
+
+    def A_r(t):
+        tt = np.atleast_1d(_real_times(t))
+        Nt = basis(tt)
+        Ac, _, Cc = ltv.taylor(tt, 1)
+        Nd = ndot(Cc[:, 0], Cc[:, 1], Nt)
+        return np.swapaxes(Nt, -1, -2) @ (Ac[:, 0] @ Nt - Nd)
+
+    def B_r(t):
+        tt = np.atleast_1d(_real_times(t))
+        return np.swapaxes(basis(tt), -1, -2) @ ltv.B(tt)
+
+    red = LTVSystem(A_r, B_r, None, ltv.t_span, nstates=d, ninputs=ltv.ninputs,
+                    states=[f"z[{i}]" for i in range(d)], inputs=ltv.input_labels,
+                    name=name or (f"{ltv.name}_reduced" if ltv.name else None),
+                    plant=ltv.plant, reference=ltv.reference)
+    red.basis = basis
+    red.full_system = ltv
+    return red

@@ -374,7 +374,8 @@ class ConstrainedCtrbResult:
             f"  N(C): dim {self.dim} of {self.N.shape[0]}; invariance "
             f"{'holds' if self.invariant else 'FAILS'} (tol {self.inv_tol:.0e}): "
             + (inv if inv else "no constraint"),
-            f"  rank on N(C): {self.rank} of {self.dim} with orders 0..{self.ctrb.order}"
+            f"  rank on N(C): {self.rank} of {self.dim} with orders "
+            f"0..{self.ctrb.order}"
             f"; rank after each order: {self.ctrb.ranks}",
             f"  singular values (scaled, tau = {self.ctrb.timescale:.4g}): {sv}",
             f"  tolerance {self.tol:.3e}; leak out of N(C) {self.leak:.1e}",
@@ -616,9 +617,11 @@ def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e
     transported along the span from ``N(t_span[0])``:
     ``Ṅ = −C⁺ Ċ N`` (``C⁺ = Cᵀ(C Cᵀ)⁻¹``), which keeps ``C N = 0`` and
     ``Nᵀ N = I`` exactly and has ``Nᵀ Ṅ = 0`` (parallel transport), so the
-    reduced state matrix is ``Nᵀ A N`` up to the integration error. N is
-    integrated once with DOP853 (``rtol``, ``atol``) and evaluated by dense
-    output; ``Ċ`` comes from :meth:`LTVSystem.taylor`.
+    reduced state matrix is ``Nᵀ A N`` (the ``Ṅ`` term vanishes; it is
+    omitted). N is integrated once over the span with DOP853 (``rtol``,
+    ``atol``; ~400 evaluations of ``Ċ`` from :meth:`LTVSystem.taylor` for a
+    2 s span, ~1 s) and evaluated by dense output, so ``C N`` and
+    ``Nᵀ N − I`` stay at the integration tolerance (~1e-10).
 
     Parameters
     ----------
@@ -713,11 +716,11 @@ def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e
         return Nt[0] if tt.ndim == 0 else Nt
 
     def A_r(t):
+        # Nᵀ(A N − Ṅ) with Nᵀ Ṅ = −(C N)ᵀ (C Cᵀ)⁻¹ Ċ N = 0 for the transported
+        # basis: the Ṅ term vanishes (to the transport error) and is omitted.
         tt = np.atleast_1d(_real_times(t))
         Nt = basis(tt)
-        Ac, _, Cc = ltv.taylor(tt, 1)
-        Nd = ndot(Cc[:, 0], Cc[:, 1], Nt)
-        return np.swapaxes(Nt, -1, -2) @ (Ac[:, 0] @ Nt - Nd)
+        return np.swapaxes(Nt, -1, -2) @ ltv.A(tt) @ Nt
 
     def B_r(t):
         tt = np.atleast_1d(_real_times(t))

@@ -302,14 +302,13 @@ def _linearization_taylor(plant, ref, method):
         lead = np.shape(x)[:-1]
         out = np.concatenate([np.reshape(A, lead + (-1,)), np.reshape(B, lead + (-1,)),
                               np.reshape(C, lead + (-1,))], axis=-1)
-        if method != "analytic":
-            # Entries that vanish identically come out of the ε-Cauchy rule as
-            # ~1e-14-relative noise, which never "decays" on a circle: zero
-            # components that are at noise level over the whole call.
-            absout = np.abs(out)
-            floor = _NOISE_FLOOR * absout.max(initial=0.0)
-            out = np.where(absout.max(axis=0) <= floor, 0.0, out)
-        return out
+        # Entries that vanish identically on the reference come out as
+        # round-off (ε-Cauchy rule: ~1e-14 relative; cancellations in the
+        # analytic formulas), which never "decays" on a circle: zero the
+        # components that stay at noise level over the whole call.
+        absout = np.abs(out)
+        floor = _NOISE_FLOOR * absout.max(initial=0.0)
+        return np.where(absout.max(axis=0) <= floor, 0.0, out)
 
     def taylor(tt, K):
         xc, uc = ref.taylor(tt, K)

@@ -219,7 +219,8 @@ class LTVSystem(control.NonlinearIOSystem):
                     raise ValueError(f"the taylor callable returned shape {c.shape} "
                                      f"for {nm}, expected {tuple(w)}")
         else:
-            out = tuple(_matrix_taylor(f, tt, K) for f in (self._A, self._B, self._Ccon))
+            out = tuple(_matrix_taylor(f, tt, K)
+                        for f in (self._A, self._B, self._Ccon))
         return tuple(c[0] for c in out) if scalar else out
 
     def _update(self, t, x, u, params):

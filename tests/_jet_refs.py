@@ -125,22 +125,21 @@ def quadrotor_reference(plant, rng=None, T=2.0, xL=None, yaw=None):
     """Flat-output reference for :class:`QuadrotorLoad` (design.md §3).
 
     ``xL(t)`` and ``yaw(t)`` default to random smooth curves (when ``rng``
-    is given) or the paper's figure-eight-like curve.
+    is given) or the paper's ``x_L = [cos t, sin t, 0.5 t]``, ``ψ = 0.5 t``.
     """
     p = plant.params
     mQ, mL, L, J, g = (p[k] for k in ("mQ", "mL", "L", "J", "g"))
     if xL is None:
-        if rng is None:
+        if rng is None:  # the paper's Section VI-C flat output
             def xL(t):
-                return tl.stack([np.cos(t), np.sin(2 * t) / 2, 0.3 * np.sin(t)],
-                                axis=-1)
+                return tl.stack([np.cos(t), np.sin(t), 0.5 * t], axis=-1)
         else:
             fx = [_trig(rng, amp=1.0) for _ in range(3)]
 
             def xL(t):
                 return tl.stack([f(t) for f in fx], axis=-1)
     if yaw is None:
-        yaw = (lambda t: 0.0 * t) if rng is None else _trig(rng, amp=0.5)
+        yaw = (lambda t: 0.5 * t) if rng is None else _trig(rng, amp=0.5)
 
     def build(t):
         x = xL(t)

@@ -16,24 +16,38 @@ the true ones. ``sign=+1`` reproduces the printed operator; the tests show
 where the two disagree, against the finite-interval Gramian.
 
 **Derivatives.** ``M_k`` needs the k-th derivatives of A and B. They are
-taken from :meth:`LTVSystem.taylor` (the reference's Taylor coefficients for
-linearizations, exact spline derivatives for sampled systems, Cauchy
-integrals for analytic callables) and the recursion runs *exactly* in
-truncated Taylor arithmetic: each step differentiates a truncated series and
-multiplies it by A's series, consuming one order. Measured accuracy of the
-blocks (relative to the block's norm) along analytic references: ~1e-14 for
-k ≤ 3, ~1e-13 for k ≤ 6, ~1e-12 for k ≤ 10 (see
-``tests/test_controllability.py``); nested finite differences would lose
-about three digits per order.
+taken from :meth:`LTVSystem.taylor` (the reference's Taylor coefficients
+composed with the model for linearizations, exact spline derivatives for
+sampled systems, Cauchy integrals for analytic callables) and the recursion
+runs *exactly* in truncated Taylor arithmetic: each step differentiates a
+truncated series and multiplies it by A's series, consuming one order.
+Measured relative error of the blocks along random references
+(``benchmarks/ctrb_accuracy.py``, against blocks from exact Jet
+coefficients): analytic models ≤ 2e-15 (3D pendulum) and ≤ 5e-14 (spherical
+pendulum) up to k = 10; automatic models ≤ 1e-13 for k ≤ 5, ≤ 2e-12 for k ≤
+8, ≤ 2e-11 for k = 10. Nested finite differences would lose about three
+digits per order.
 
 **Rank decision.** Column block k has the units of B divided by time^k, so
-the blocks are scaled by ``τ^k`` with a time scale ``τ`` (default
-``1/‖A(t)‖₂``, the system's own rate; pass ``timescale`` to override) — a
-change of time unit, which leaves the rank unchanged but puts the blocks on
-a comparable footing. The rank counts the singular values of the scaled
-matrix above ``rtol · σ_max`` (default ``rtol = 1e-9``: well above the ~1e-13
-relative error of the blocks, well below the smallest genuine singular
-value measured for the paper's systems, ~1e-4 relative).
+the blocks are scaled by ``τ^k`` with a time scale ``τ`` — a change of time
+unit, which leaves the rank unchanged but puts the blocks on a comparable
+footing. The default is ``τ = min_k (‖M₀‖/‖|M|_k‖)^(1/k)``, where ``|M|_k``
+runs the recursion on the absolute values of the coefficients (the size of
+the terms summed into ``M_k``, which bounds its round-off even when the
+terms cancel): no scaled block's terms exceed ``‖M₀‖``, so the round-off of
+a block that should vanish is never amplified above ~1e-13 ``‖M₀‖``, while
+the fastest-growing blocks stay comparable to B. (Scaling by the blocks' own
+norms would blow a vanishing block's round-off up to O(1); scaling by
+``1/‖A‖`` is safe but too small when ‖A‖ is dominated by a few large
+entries: the quadrotor-load's smallest ratio drops from 2.7e-6 to 2e-9.)
+Pass ``timescale`` to override. The rank counts the singular values of the
+scaled matrix above ``rtol · σ_max``, default ``rtol = 1e-9``: the spurious
+singular values of structurally rank-deficient cases measure 1e-16–1e-17
+relative, the smallest genuine ones measured for the paper's systems ≥
+2.5e-2 (3D pendulum), ≥ 0.13 (spherical pendulum on N(C)) and ≥ 2.7e-6
+(quadrotor-load on N(C), whose δΩ rows carry J⁻¹ ~ 400). Row scaling (state
+units) is left to the user: a badly scaled state makes small singular values
+that are not noise.
 
 **Stopping.** With ``stop=True`` (default) the recursion stops at the first
 order where the rank reaches its target (n, or dim N(C) for the constrained
@@ -118,14 +132,8 @@ def _check_positive(x, name, allow_none=True):
 # ----------------------------------------------------------------------
 # Silverman–Meadows recursion in truncated Taylor arithmetic
 # ----------------------------------------------------------------------
-def _ctrb_blocks(Ac: NDArray, Bc: NDArray, sign: int) -> list[NDArray]:
-    """Blocks M_0..M_K at the expansion point from coefficients of A and B.
-
-    ``Ac`` (K+1, n, n), ``Bc`` (K+1, n, m). Block k is exact given the
-    coefficients of order <= k.
-    """
+def _recursion(Ac: NDArray, Mc: NDArray, sign: int) -> list[NDArray]:
     K = Ac.shape[0] - 1
-    Mc = np.array(Bc, dtype=float)
     blocks = [Mc[0].copy()]
     for _ in range(K):
         L = Mc.shape[0] - 1  # the new series has orders 0..L-1
@@ -136,6 +144,25 @@ def _ctrb_blocks(Ac: NDArray, Bc: NDArray, sign: int) -> list[NDArray]:
         Mc = dM + sign * AM
         blocks.append(Mc[0].copy())
     return blocks
+
+
+def _ctrb_blocks(Ac: NDArray, Bc: NDArray, sign: int) -> list[NDArray]:
+    """Blocks M_0..M_K at the expansion point from coefficients of A and B.
+
+    ``Ac`` (K+1, n, n), ``Bc`` (K+1, n, m). Block k is exact given the
+    coefficients of order <= k.
+    """
+    return _recursion(np.asarray(Ac, float), np.array(Bc, dtype=float), sign)
+
+
+def _magnitude_blocks(Ac: NDArray, Bc: NDArray) -> list[NDArray]:
+    """The recursion on |coefficients| with + signs: bounds |M_k| entrywise.
+
+    ``‖|M|_k‖`` is the size of the terms summed into ``M_k``, so the
+    round-off of ``M_k`` is ~ (relative accuracy of the coefficients) times
+    it, also when the terms cancel (a block that should vanish).
+    """
+    return _recursion(np.abs(Ac), np.abs(np.asarray(Bc, float)), +1)
 
 
 def _rank_of(mat: NDArray, rtol: float) -> tuple[int, NDArray, float]:
@@ -206,6 +233,15 @@ class CtrbResult:
     __repr__ = __str__
 
 
+def _timescale(mags: list[NDArray]) -> float:
+    """τ = min_k (‖M₀‖/‖|M|_k‖)^(1/k): the fastest growth of the block sizes."""
+    n0 = np.linalg.norm(mags[0])
+    rates = [(n0 / nk) ** (1.0 / k) for k, nk in
+             enumerate((np.linalg.norm(b) for b in mags), start=0) if k and nk > 0]
+    tau = min(rates) if rates and n0 > 0 else 1.0
+    return float(tau) if np.isfinite(tau) and tau > 0 else 1.0
+
+
 def _stages(K: int, stop: bool) -> list[int]:
     if not stop:
         return [K]
@@ -225,8 +261,7 @@ def _ctrb(ltv, t, order, sign, rtol, timescale, stop, basis=None, target=None,
         Ac, Bc, Cc = ltv.taylor(t, max(Ks, min_order))
         blocks = _ctrb_blocks(Ac[:Ks + 1], Bc[:Ks + 1], sign)
         if timescale is None:
-            nA = np.linalg.norm(Ac[0], 2)
-            tau = 1.0 / nA if nA > 0 else 1.0
+            tau = _timescale(_magnitude_blocks(Ac[:Ks + 1], Bc[:Ks + 1]))
         else:
             tau = timescale
         ranks = []
@@ -273,7 +308,7 @@ def ltv_ctrb(
         Rank threshold relative to the largest singular value (default 1e-9).
     timescale : float, optional
         τ scaling block j by ``τ^j`` for the rank decision (default
-        ``1/‖A(t)‖₂``).
+        ``min_j (‖M₀‖/‖M_j‖)^(1/j)``, see the module documentation).
     stop : bool, optional
         Stop at the first order where the rank is n (default True).
     full_output : bool, optional

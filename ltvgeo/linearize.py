@@ -312,6 +312,11 @@ def _linearization_taylor(plant, ref, method):
 
     def taylor(tt, K):
         xc, uc = ref.taylor(tt, K)
+        # The composition is a polynomial of degree (model degree) x K for the
+        # paper's plants (degree <= 5 in x_d, u_d); enough points that its
+        # coefficients do not alias: 64 up to order 6, 8 (K + 1) rounded up to
+        # a power of two above.
+        npts = max(64, 1 << int(np.ceil(np.log2(8 * (K + 1)))))
         out = []
         for i, ti in enumerate(tt):
             def f(z, ti=ti, xi=xc[i], ui=uc[i]):
@@ -326,7 +331,7 @@ def _linearization_taylor(plant, ref, method):
                 use = use[use > 0] if K else np.array([0])
                 top = int(use.max()) if use.size else 0
                 cr = taylor_coefficients(f, float(ti), top, shape=(c.shape[1],),
-                                         radius=r, adapt=False)
+                                         radius=r, adapt=False, npoints=npts)
                 c[0] = cr[0]  # the value at the real time (exact)
                 c[use] = cr[use]
             out.append(c)

@@ -3,6 +3,9 @@
 import control
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
 from scipy.linalg import subspace_angles
 
@@ -351,7 +354,7 @@ def test_proposition1_pendulum3d_full_rank(method):
     """Rank 6 with [M₀ M₁] along random references (random SPD J, attitudes).
 
     The sixth singular value is ≥ 1e-4 σ_max in all cases (measured
-    ≥ 4e-3), far above the 1e-9 tolerance.
+    ≥ 2e-2), far above the 1e-9 tolerance.
     """
     rng = np.random.default_rng(10)
     for _ in range(6):
@@ -488,8 +491,9 @@ def test_not_invariant_reported():
 def test_quadrotor_load_state_constrained_controllable():
     """Paper reference and random ones: invariant (rel. residual < 1e-12),
     rank 16 on the 16-dim N(C) with orders 0..4; the unconstrained rank
-    stays 16 (of 18); the smallest singular value ≥ 1e-8 σ_max (measured
-    ≥ 2e-7, while the blocks are accurate to ~1e-13)."""
+    stays 16 (of 18) while the paper's + sign reads 18 > dim N(C); the
+    smallest singular value ≥ 1e-7 σ_max (measured ≥ 2.7e-6, while the
+    blocks are accurate to ~1e-13)."""
     p = QuadrotorLoad()
     refs = [quadrotor_reference(p)]
     rng = np.random.default_rng(40)
@@ -501,8 +505,9 @@ def test_quadrotor_load_state_constrained_controllable():
             assert res.controllable and res.dim == 16 and res.rank == 16, str(res)
             assert res.ctrb.order == 4
             assert max(res.invariance_relative.values()) < 1e-12
-            assert res.singular_values[-1] > 1e-8 * res.singular_values[0]
+            assert res.singular_values[-1] > 1e-7 * res.singular_values[0]
             assert ltv_ctrb(ltv, t, order=6, stop=False, full_output=True).rank == 16
+            assert ltv_ctrb(ltv, t, order=6, sign=+1, full_output=True).rank > 16
 
 
 # ----------------------------------------------------------------------
@@ -540,3 +545,39 @@ def test_reduced_model_responses():
     # the reduced model is also an LTVSystem for python-control
     resp = control.input_output_response(red, tt, np.zeros((3, len(tt))), z0)
     assert resp.states.shape == (4, len(tt))
+
+
+# ----------------------------------------------------------------------
+# properties
+# ----------------------------------------------------------------------
+
+_vec = arrays(np.float64, 3, elements=st.floats(-10, 10))
+
+
+@given(_vec, _vec, st.floats(0, 20))
+def test_s2_basis_property(qv, wv, scale):
+    """For any q_d and ω_d ⊥ q_d: [N N⊥] is orthogonal, C N = 0 (1e-12 rel.)."""
+    if np.linalg.norm(qv) < 1e-3:
+        qv = np.array([0.0, 0.0, 1.0])
+    q = qv / np.linalg.norm(qv)
+    w = np.cross(q, wv)
+    nw = np.linalg.norm(w)
+    w = w * (scale / nw) if nw > 1e-6 else np.zeros(3)
+    N, Np = s2_nullspace_basis(q, w)
+    Q = np.hstack([N, Np])
+    np.testing.assert_allclose(Q.T @ Q, np.eye(6), atol=1e-12)
+    C = SphericalPendulum().space.constraint(np.r_[q, w])
+    assert np.abs(C @ N).max() <= 1e-12 * max(1.0, scale)
+
+
+@given(st.integers(0, 2 ** 31 - 1))
+def test_random_kalman_forms_any_seed(seed):
+    """Transformed Kalman forms: rank = controllable dimension, and the
+    controllable subspace is T(t) span(e₁, e₂) (angles < 1e-8), at any time."""
+    rng = np.random.default_rng(seed)
+    sys, T, nc = _transformed_kalman(rng, n=3, nc=2)
+    t = float(rng.uniform(0, 3))
+    res = ltv_ctrb(sys, t, full_output=True)
+    assert res.rank == nc
+    U = np.linalg.svd(res.matrix)[0][:, :nc]
+    assert subspace_angles(T(t)[:, :nc], U).max() < 1e-8

@@ -1,0 +1,143 @@
+"""Accuracy of the Silverman–Meadows blocks and the numbers of docs/controllability.rst.
+
+Run from the repository root: ``python benchmarks/ctrb_accuracy.py``.
+
+1. Block accuracy per order: the blocks M_k of :func:`ltv_ctrb` along random
+   spherical-pendulum and 3D-pendulum references, against blocks computed
+   from exact (Jet) Taylor coefficients of A and B.
+2. Ranks, singular-value ratios and invariance residuals of the three paper
+   systems along several references (the docs page quotes them).
+"""
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import ltvgeo.taylor as tl  # noqa: E402
+from ltvgeo import variation_linearize  # noqa: E402
+from ltvgeo.controllability import (  # noqa: E402
+    _ctrb_blocks,
+    constrained_controllability,
+    ltv_ctrb,
+)
+from ltvgeo.systems import Pendulum3D, QuadrotorLoad, SphericalPendulum  # noqa: E402
+from ltvgeo.taylor import Jet  # noqa: E402
+from tests._jet_refs import (  # noqa: E402
+    pendulum3d_reference,
+    quadrotor_reference,
+    spherical_reference,
+)
+
+E3 = np.array([0.0, 0.0, 1.0])
+K = 10
+
+
+def hatj(v):
+    z = 0.0 * v[..., 0]
+    return tl.stack([tl.stack([z, -v[..., 2], v[..., 1]], -1),
+                     tl.stack([v[..., 2], z, -v[..., 0]], -1),
+                     tl.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def jets(ref, t):
+    xc, uc = ref.taylor(np.array([t]), K)
+    return Jet(np.moveaxis(xc, 1, 0)), Jet(np.moveaxis(uc, 1, 0))
+
+
+def exact_spherical(p, ref, t):
+    m, l, g = (p.params[k] for k in "mlg")
+    x, f = jets(ref, t)
+    q, w = x[..., :3], x[..., 3:]
+    A = np.zeros((K + 1, 6, 6))
+    B = np.zeros((K + 1, 6, 3))
+    A[:, :3, :3] = hatj(w).coeffs[:, 0]
+    A[:, :3, 3:] = (np.eye(3) - q[..., :, None] * q[..., None, :]).coeffs[:, 0]
+    A[:, 3:, :3] = ((hatj(f - m * g * E3) @ hatj(q)) * (1 / (m * l))).coeffs[:, 0]
+    B[:, 3:, :] = (hatj(q) * (1 / (m * l))).coeffs[:, 0]
+    return A, B
+
+
+def exact_pendulum(p, ref, t):
+    J, m, rho, g = (p.params[k] for k in ("J", "m", "rho", "g"))
+    Jinv = np.linalg.inv(J)
+    x, _ = jets(ref, t)
+    W, r3 = x[..., 9:12], x[..., 6:9]
+    A = np.zeros((K + 1, 6, 6))
+    B = np.zeros((K + 1, 6, 3))
+    A[:, :3, :3] = (-hatj(W)).coeffs[:, 0]
+    A[0, :3, 3:] = np.eye(3)
+    A[:, 3:, :3] = (-m * g * (Jinv @ hatj(rho + 0 * W) @ hatj(r3))).coeffs[:, 0]
+    A[:, 3:, 3:] = (Jinv @ (hatj(tl.matmul(W, J.T)) - hatj(W) @ J)).coeffs[:, 0]
+    B[0, 3:] = Jinv
+    return A, B
+
+
+def block_accuracy():
+    rng = np.random.default_rng(0)
+    worst = {}
+    for name, P, mkref, exact in (
+            ("spherical", SphericalPendulum, spherical_reference, exact_spherical),
+            ("pendulum3d", Pendulum3D, pendulum3d_reference, exact_pendulum)):
+        for method in ("analytic", "auto"):
+            err = np.zeros(K + 1)
+            for _ in range(5):
+                p = P()
+                ref = mkref(p, rng, speed=rng.uniform(0.5, 3))
+                ltv = variation_linearize(p, ref, method)
+                t = rng.uniform(0, 2)
+                Ae, Be = exact(p, ref, t)
+                want = _ctrb_blocks(Ae, Be, -1)
+                got = np.hsplit(ltv_ctrb(ltv, t, order=K, stop=False), K + 1)
+                e = [np.linalg.norm(g - w) / np.linalg.norm(w) for g, w in zip(got, want)]
+                err = np.maximum(err, e)
+            worst[(name, method)] = err
+    print("Relative error of block M_k (worst of 5 references), k = 0..%d" % K)
+    for (name, method), e in worst.items():
+        print(f"  {name:10s} {method:8s} " + " ".join(f"{v:.0e}" for v in e))
+
+
+def systems_table():
+    rng = np.random.default_rng(1)
+    print("\nPaper systems (analytic models; ratio = sigma_min / sigma_max of the")
+    print("scaled matrix; rank on N(C) for the constrained ones)")
+    cases = []
+    for _ in range(4):
+        p = Pendulum3D()
+        cases.append(("pendulum3d", p, pendulum3d_reference(p, rng, speed=2.0)))
+    for _ in range(4):
+        p = SphericalPendulum()
+        cases.append(("spherical", p, spherical_reference(p, rng, speed=2.0)))
+    p = QuadrotorLoad()
+    cases.append(("quadload paper", p, quadrotor_reference(p)))
+    for _ in range(3):
+        cases.append(("quadload random", p, quadrotor_reference(p, rng)))
+    for name, p, ref in cases:
+        ltv = variation_linearize(p, ref, "analytic")
+        for t in (0.25, 1.0, 1.75):
+            t0 = time.perf_counter()
+            res = constrained_controllability(ltv, t)
+            dt = time.perf_counter() - t0
+            sv = res.singular_values
+            paper = ltv_ctrb(ltv, t, sign=+1, full_output=True)
+            full = ltv_ctrb(ltv, t, full_output=True, order=min(ltv.nstates - 1, 8),
+                            stop=False)
+            inv = max(res.invariance_relative.values(), default=0.0)
+            print(f"  {name:16s} t={t:4.2f}: rank {res.rank}/{res.dim} "
+                  f"orders 0..{res.ctrb.order} ratio {sv[-1] / sv[0]:.1e} "
+                  f"inv {inv:.0e} | unconstrained rank {full.rank}/{ltv.nstates}"
+                  f" (next sv {_next_sv(full):.0e}) | paper sign {paper.rank} | "
+                  f"{dt * 1e3:.0f} ms")
+
+
+def _next_sv(res):
+    s = res.singular_values
+    return s[res.rank] / s[0] if res.rank < len(s) else 0.0
+
+
+if __name__ == "__main__":
+    block_accuracy()
+    systems_table()

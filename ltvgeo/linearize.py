@@ -311,7 +311,14 @@ def _linearization_taylor(plant, ref, method):
         return np.where(absout.max(axis=0) <= floor, 0.0, out)
 
     def taylor(tt, K):
-        xc, uc = ref.taylor(tt, K)
+        try:
+            xc, uc = ref.taylor(tt, K)
+        except (TypeError, ValueError) as exc:
+            raise type(exc)(
+                f"cannot compute the Taylor coefficients of the reference (needed "
+                f"for the time derivatives of A, B and C): {exc}. Use a flat-output "
+                f"reference, Reference(..., taylor=...), or analytic callables."
+            ) from exc
         # The composition is a polynomial of degree (model degree) x K for the
         # paper's plants (degree <= 5 in x_d, u_d); enough points that its
         # coefficients do not alias: 64 up to order 6, 8 (K + 1) rounded up to

@@ -92,10 +92,11 @@ def block_accuracy():
                 Ae, Be = exact(p, ref, t)
                 want = _ctrb_blocks(Ae, Be, -1)
                 got = np.hsplit(ltv_ctrb(ltv, t, order=K, stop=False), K + 1)
-                e = [np.linalg.norm(g - w) / np.linalg.norm(w) for g, w in zip(got, want)]
+                e = [np.linalg.norm(g - w) / np.linalg.norm(w)
+                     for g, w in zip(got, want)]
                 err = np.maximum(err, e)
             worst[(name, method)] = err
-    print("Relative error of block M_k (worst of 5 references), k = 0..%d" % K)
+    print(f"Relative error of block M_k (worst of 5 references), k = 0..{K}")
     for (name, method), e in worst.items():
         print(f"  {name:10s} {method:8s} " + " ".join(f"{v:.0e}" for v in e))
 

@@ -581,3 +581,40 @@ def test_random_kalman_forms_any_seed(seed):
     assert res.rank == nc
     U = np.linalg.svd(res.matrix)[0][:, :nc]
     assert subspace_angles(T(t)[:, :nc], U).max() < 1e-8
+
+
+def test_linearization_taylor_shapes_and_bad_reference():
+    """Vectorized times; a reference without Taylor coefficients is refused."""
+    from ._refs import random_state, simulated_reference
+
+    p = SphericalPendulum()
+    ltv = variation_linearize(p, spherical_reference(p, np.random.default_rng(60)))
+    Ac, Bc, Cc = ltv.taylor([0.1, 0.2], 3)
+    assert Ac.shape == (2, 4, 6, 6) and Bc.shape == (2, 4, 6, 3)
+    assert Cc.shape == (2, 4, 2, 6)
+    np.testing.assert_allclose(Ac[:, 0], ltv.A([0.1, 0.2]), atol=1e-13)
+    rng = np.random.default_rng(61)
+    ref = simulated_reference(p, random_state(p.space, rng), lambda t: np.zeros(3))
+    with pytest.raises((TypeError, ValueError), match="reference"):
+        ltv_ctrb(variation_linearize(p, ref), 0.5)
+
+
+def test_automatic_model_at_complex_batches():
+    """Regression: variation_matrices at a batch of complex base points (used
+    for the Taylor coefficients) broadcasts correctly; for the spherical
+    pendulum (bilinear accelerations) it equals the analytic model there
+    (1e-12: ε-Cauchy round-off)."""
+    from ltvgeo.linearize import variation_matrices
+
+    from ._refs import random_state
+
+    p = SphericalPendulum()
+    rng = np.random.default_rng(62)
+    x = np.array([random_state(p.space, rng) for _ in range(4)])
+    x = x + 0.05j * rng.normal(size=x.shape)
+    u = rng.normal(size=(4, 3)) + 0.05j * rng.normal(size=(4, 3))
+    A, B, C = variation_matrices(p, x, u)
+    Aa, Ba, Ca = p.variation_matrices(x, u)
+    assert A.shape == (4, 6, 6)
+    np.testing.assert_allclose(A, Aa, atol=1e-12 * np.abs(Aa).max())
+    np.testing.assert_allclose(B, Ba, atol=1e-12 * np.abs(Ba).max())

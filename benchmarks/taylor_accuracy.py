@@ -1,10 +1,14 @@
 """Accuracy of ltvgeo.taylor.taylor_coefficients per derivative order.
 
-Prints, for each test function, the relative error of the Taylor coefficients
-c_k = f^(k)(t)/k! (k = 1..12) against closed forms, and the ratio of the
-estimated error (full_output) to the true error.  Run from the repo root:
+For each test function the Taylor coefficients c_k = f^(k)(t)/k!, k = 1..12,
+are computed at 201 times and compared with closed forms.  Printed: the max
+relative error per group of orders (relative to |c_k|, or where c_k = 0 to
+the geometric mean of its neighbours), and the smallest ratio of the
+estimated error (full_output) to the true error.  The timing line compares
+with one real evaluation of f measured in the same run.  Run from the repo
+root:
 
-    python benchmarks/taylor_accuracy.py
+    PYTHONPATH=. python benchmarks/taylor_accuracy.py
 """
 
 import math
@@ -12,86 +16,151 @@ import time
 
 import numpy as np
 
+from ltvgeo import taylor
 from ltvgeo.taylor import taylor_coefficients
 
-K = 12
+K = 13  # one more than reported, so that order 12 has two neighbours
 FACT = np.array([math.factorial(k) for k in range(K + 1)], dtype=float)
+KK = np.arange(K + 1)[None, :]
 
 
-def exact_cos(t, w=1.0, phase=0.0):
-    k = np.arange(K + 1)
-    return w**k * np.cos(w * t + phase + k * np.pi / 2) / FACT
+def cos_c(t, w=1.0, phase=0.0):
+    # cos(x + k pi/2) from cos x, sin x (adding k pi/2 in floating point would
+    # itself cost eps |x|)
+    x = w * t[:, None] + phase
+    ck = np.array([1.0, 0.0, -1.0, 0.0])[KK % 4]
+    sk = np.array([0.0, 1.0, 0.0, -1.0])[KK % 4]
+    return w**KK * (np.cos(x) * ck - np.sin(x) * sk) / FACT
 
 
-def exact_runge(t):
-    # 1/(1+t^2) = Im(1/(t - i)) ; c_k of 1/(t-i) is (-1)^k/(t-i)^(k+1)
-    k = np.arange(K + 1)
-    return (((-1.0) ** k) / (t - 1j) ** (k + 1)).imag
+def runge_c(t):
+    # 1/(1+t^2) = Im 1/(t - i); c_k of 1/(t - i) is (-1)^k / (t - i)^(k+1)
+    return (((-1.0) ** KK) / (t[:, None] - 1j) ** (KK + 1)).imag
 
 
-POLY = np.array([0.5, -1.0, 2.0, 0.25, -0.75, 0.1])  # degree 5, low->high
+POLY = np.array([0.5, -1.0, 2.0, 0.25, -0.75, 0.1])  # degree 5, low -> high
 
 
-def exact_poly(t):
+def poly_c(t):
     p = np.polynomial.Polynomial(POLY)
-    return np.array([p.deriv(k)(t) / FACT[k] for k in range(K + 1)])
+    return np.stack([p.deriv(k)(t) / FACT[k] for k in range(K + 1)], axis=1)
 
 
+def load_c(t):
+    lin = np.zeros((t.size, K + 1))
+    lin[:, 0], lin[:, 1] = 0.5 * t, 0.5
+    return np.stack([cos_c(t), cos_c(t, 1.0, -np.pi / 2), lin], axis=-1)
+
+
+def sqrt_c(t):  # sqrt(2 + t), branch point at -2
+    p = 0.5
+    b = np.array(
+        [
+            math.gamma(p + 1) / (math.gamma(k + 1) * math.gamma(p - k + 1))
+            for k in range(K + 1)
+        ]
+    )
+    return b * (2 + t[:, None]) ** (p - KK)
+
+
+GRID = np.linspace(-3.0, 3.0, 201)
 CASES = [
-    ("cos t, t=0.3", np.cos, 0.3, lambda t: exact_cos(t)),
-    ("exp t, t=0.3", np.exp, 0.3, lambda t: np.exp(t) / FACT),
-    ("sin 5t, t=0.3", lambda t: np.sin(5 * t), 0.3,
-     lambda t: exact_cos(t, 5.0, -np.pi / 2)),
-    ("1/(1+t^2), t=0", lambda t: 1 / (1 + t**2), 0.0, exact_runge),
-    ("1/(1+t^2), t=0.7", lambda t: 1 / (1 + t**2), 0.7, exact_runge),
-    ("poly deg 5, t=0.3", lambda t: np.polynomial.polynomial.polyval(t, POLY),
-     0.3, exact_poly),
-    ("[cos t, sin t, t/2], t=7",
-     lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t]), 7.0,
-     lambda t: np.stack([exact_cos(t), exact_cos(t, 1.0, -np.pi / 2),
-                         np.r_[0.5 * t, 0.5, np.zeros(K - 1)]], axis=-1)),
-    ("cos t, t=100", np.cos, 100.0, lambda t: exact_cos(t)),
+    ("cos t", np.cos, GRID, cos_c),
+    ("exp t", np.exp, GRID, lambda t: np.exp(t)[:, None] / FACT),
+    ("sin 5t", lambda t: np.sin(5 * t), GRID, lambda t: cos_c(t, 5.0, -np.pi / 2)),
+    ("1/(1+t^2) (poles +-i)", lambda t: 1 / (1 + t**2), GRID, runge_c),
+    (
+        "sqrt(2+t), t in [-1,3]",
+        lambda t: np.sqrt(2 + t),
+        np.linspace(-1, 3, 201),
+        sqrt_c,
+    ),
+    (
+        "polynomial degree 5",
+        lambda t: np.polynomial.polynomial.polyval(t, POLY),
+        GRID,
+        poly_c,
+    ),
+    (
+        "[cos t, sin t, t/2], t in [0,10]",
+        lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t]),
+        np.linspace(0, 10, 201),
+        load_c,
+    ),
+    ("cos t, t in [100, 106]", np.cos, np.linspace(100, 106, 201), cos_c),
 ]
 
 
-def measure(f, t, exact):
-    c, info = taylor_coefficients(f, t, K, full_output=True)
-    ex = exact(t)
-    c = c.reshape(K + 1, -1)
-    ex = ex.reshape(K + 1, -1)
-    err = np.abs(c - ex)
-    nz = np.abs(ex) > 0
-    rel = np.where(nz, err / np.where(nz, np.abs(ex), 1.0), np.nan)
-    zero_err = np.where(nz, np.nan, err)  # absolute error of exact zeros
-    est = info["error"].reshape(K + 1, -1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ratio = np.where(err > 0, est / err, np.inf)
-    return rel, zero_err, ratio
+def rel_errors(c, ex):
+    """(M, K+1, P) -> per-order max relative error over times and components.
+
+    Relative to max(|c_k|, sqrt(|c_(k-1) c_(k+1)|)) per component (a zero of
+    f^(k) says nothing about the accuracy), or to the largest such scale over
+    the components where all of it vanishes (polynomial parts).
+    """
+    ex = ex.reshape(c.shape)
+    a = np.abs(ex)
+    nb = np.zeros_like(a)
+    nb[:, 1:-1] = np.sqrt(a[:, :-2] * a[:, 2:])
+    own = np.maximum(a, nb)
+    comp = own.max(axis=2, keepdims=True)
+    den = np.where(own > 0, own, np.where(comp > 0, comp, np.inf))
+    return (np.abs(c - ex) / den).max(axis=(0, 2))
 
 
 def main():
     groups = [(1, 6), (7, 9), (10, 12)]
-    print(f"{'function':28s}" + "".join(f"  k={a}-{b:<6d}" for a, b in groups)
-          + "  exact-zero abs err   min est/true")
+    print(
+        f"{'function':34s}"
+        + "".join(f"  k={a}-{b:<5d}" for a, b in groups)
+        + "  est/true (min)"
+    )
     for name, f, t, exact in CASES:
-        rel, zero_err, ratio = measure(f, t, exact)
-        cols = []
-        for a, b in groups:
-            r = rel[a : b + 1]
-            cols.append(np.nanmax(r) if np.isfinite(r).any() else np.nan)
-        z = np.nanmax(zero_err[1:]) if np.isfinite(zero_err[1:]).any() else np.nan
-        print(f"{name:28s}" + "".join(f"  {c:10.1e}" for c in cols)
-              + f"  {z:10.1e}       {np.min(ratio[1:]):8.2g}")
+        c, info = taylor_coefficients(f, t, K, full_output=True)
+        c = c.reshape(t.size, K + 1, -1)
+        ex = exact(t).reshape(c.shape)
+        rel = rel_errors(c, ex)
+        err = np.abs(c - ex)
+        est = info["error"].reshape(c.shape)
+        ratio = np.min(
+            np.where(
+                err[:, 1:] > 0, est[:, 1:] / np.maximum(err[:, 1:], 1e-300), np.inf
+            )
+        )
+        cols = [np.max(rel[a : b + 1]) for a, b in groups]
+        print(f"{name:34s}" + "".join(f"  {x:9.1e}" for x in cols) + f"  {ratio:8.2g}")
+    print("\nnpoints=128 on the functions with singularities:")
+    for name, f, t, exact in CASES[3:5]:
+        c = taylor_coefficients(f, t, K, npoints=128).reshape(t.size, K + 1, -1)
+        rel = rel_errors(c, exact(t).reshape(c.shape))
+        print(
+            f"{name:34s}" + "".join(f"  {rel[a : b + 1].max():9.1e}" for a, b in groups)
+        )
+    print("\nwithout the first-order correction of the rounded points:")
+    taylor._ROUNDING_CORRECTION = False
+    for name, f, t, exact in CASES[-2:]:
+        c = taylor_coefficients(f, t, K).reshape(t.size, K + 1, -1)
+        rel = rel_errors(c, exact(t).reshape(c.shape))
+        print(
+            f"{name:34s}" + "".join(f"  {rel[a : b + 1].max():9.1e}" for a, b in groups)
+        )
+    taylor._ROUNDING_CORRECTION = True
+    print()
     t = np.linspace(0, 10, 1000)
     f = lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t])  # noqa: E731
-    t0 = time.perf_counter()
-    taylor_coefficients(f, t, 12)
-    dt = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    f(t)
-    base = time.perf_counter() - t0
-    print(f"1000 times x order 12 x 3 components: {dt * 1e3:.1f} ms "
-          f"({dt / base:.0f}x one real evaluation of f on the 1000 times)")
+    taylor_coefficients(f, t, 2)  # warm-up
+    for order in (6, 12):
+        t0 = time.perf_counter()
+        taylor_coefficients(f, t, order)
+        dt = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for _ in range(10):
+            f(t)
+        base = (time.perf_counter() - t0) / 10
+        print(
+            f"1000 times, order {order}, 3 components: {dt * 1e3:.0f} ms "
+            f"= {dt / base:.0f} x one real evaluation of f on the same times"
+        )
 
 
 if __name__ == "__main__":

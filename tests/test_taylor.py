@@ -23,8 +23,13 @@ FACT = np.array([math.factorial(k) for k in range(K + 1)], dtype=float)
 
 
 def cos_coeffs(t, w=1.0, phase=0.0, order=K):
+    # cos(x + k pi/2) from cos x and sin x: adding k pi/2 in floating point
+    # would itself cost eps |x| (1e-14 at t = 100)
     k = np.arange(order + 1)
-    return w**k * np.cos(w * t + phase + k * np.pi / 2) / FACT[: order + 1]
+    x = w * t + phase
+    ck = np.array([1.0, 0.0, -1.0, 0.0])[k % 4]
+    sk = np.array([0.0, 1.0, 0.0, -1.0])[k % 4]
+    return w**k * (np.cos(x) * ck - np.sin(x) * sk) / FACT[: order + 1]
 
 
 def runge_coeffs(t, order=K):
@@ -64,6 +69,7 @@ CASES = {
     "poly5": (lambda t: np.polynomial.polynomial.polyval(t, POLY), 0.3, poly_coeffs),
     "load_path": (load_path, 7.0, load_coeffs),
     "cos_t100": (np.cos, 100.0, cos_coeffs),
+    "cos_t1e5": (np.cos, 1e5 + 0.3, cos_coeffs),
 }
 
 
@@ -167,8 +173,9 @@ def test_high_order_default_npoints():
     c = taylor_coefficients(np.exp, 0.0, 20)
     assert c.shape == (21,)
     # orders up to 20 still ~1e-13 for exp (r ~ k is available)
-    np.testing.assert_allclose(c, [1 / math.factorial(k) for k in range(21)],
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        c, [1 / math.factorial(k) for k in range(21)], rtol=1e-12
+    )
 
 
 def test_order_zero_and_empty_times():
@@ -179,13 +186,20 @@ def test_order_zero_and_empty_times():
 
 def test_large_batch_is_chunked():
     t = np.linspace(0, 1, 1500)
-    f = lambda t: np.stack([np.cos(t + i) for i in range(9)]).reshape(3, 3, *np.shape(t))  # noqa: E731
+    calls = []
+
+    def f(t):
+        calls.append(np.size(t))
+        return np.stack([np.cos(t + i) for i in range(9)]).reshape(3, 3, *np.shape(t))
+
     c = taylor_coefficients(f, t, 3)
     assert c.shape == (1500, 4, 3, 3)
-    exact = np.cos(t[:, None] + np.arange(9) + np.arange(4)[:, None, None] * np.pi / 2)
-    exact = exact.transpose(1, 0, 2).reshape(1500, 4, 3, 3) / FACT[:4, None, None]
-    exact = exact.transpose(0, 1, 2, 3)
-    assert np.max(np.abs(c - np.swapaxes(exact, 0, 0))) <= 1e-13
+    assert len(calls) >= 3  # scalar probe + several vectorized chunks
+    k = np.arange(4)[None, :, None]
+    phase = np.arange(9)[None, None, :]
+    exact = np.cos(t[:, None, None] + phase + k * np.pi / 2) / FACT[:4, None]
+    # unit-size values: 1e-13 absolute (measured ~1e-15)
+    assert np.max(np.abs(c.reshape(1500, 4, 9) - exact)) <= 1e-13
 
 
 def test_matrix_valued_attitude():
@@ -262,7 +276,9 @@ def test_non_finite_names_time():
 
 
 def test_wrong_shape_message():
-    with pytest.raises(ValueError, match=r"returned shape \(2,\).*expected shape \(3,\)"):
+    with pytest.raises(
+        ValueError, match=r"returned shape \(2,\).*expected shape \(3,\)"
+    ):
         taylor_coefficients(lambda t: np.array([np.cos(t), np.sin(t)]), 0.3, 4, shape=3)
 
 
@@ -383,8 +399,9 @@ def test_polynomial_sequence_protocol():
     comps = [P([1.0, 2.0]), P([0.0, 0.0, 3.0]), P([5.0])]
     c = taylor_coefficients(comps, np.array([1.0]), 3)
     assert c.shape == (1, 4, 3)
-    np.testing.assert_allclose(c[0], [[3, 3, 5], [2, 6, 0], [0, 3, 0], [0, 0, 0]],
-                               rtol=1e-15)
+    np.testing.assert_allclose(
+        c[0], [[3, 3, 5], [2, 6, 0], [0, 3, 0], [0, 0, 0]], rtol=1e-15
+    )
 
 
 def test_scipy_spline_protocol():
@@ -409,9 +426,11 @@ def test_scipy_spline_protocol():
     assert c.shape == (6,) and np.all(c[4:] == 0)
     # axis != 0
     spl1 = make_interp_spline(x, y.T, k=5, axis=1)
-    np.testing.assert_allclose(taylor_coefficients(spl1, t, 3)[:, :, 0],
-                               taylor_coefficients(make_interp_spline(x, y, k=5), t,
-                                                   3)[:, :, 0], rtol=1e-10)
+    np.testing.assert_allclose(
+        taylor_coefficients(spl1, t, 3)[:, :, 0],
+        taylor_coefficients(make_interp_spline(x, y, k=5), t, 3)[:, :, 0],
+        rtol=1e-10,
+    )
 
 
 class _Custom:
@@ -432,10 +451,13 @@ def test_custom_protocol():
 
 
 def test_flat_output_explicit_derivs():
-    x = FlatOutput(load_path, derivs=[
-        lambda t: np.array([-np.sin(t), np.cos(t), 0.5 + 0 * t]),
-        lambda t: np.array([-np.cos(t), -np.sin(t), 0 * t]),
-    ])
+    x = FlatOutput(
+        load_path,
+        derivs=[
+            lambda t: np.array([-np.sin(t), np.cos(t), 0.5 + 0 * t]),
+            lambda t: np.array([-np.cos(t), -np.sin(t), 0 * t]),
+        ],
+    )
     t = np.array([0.3, 7.0])
     c = taylor_coefficients(x, t, 8)
     exact = np.stack([load_coeffs(ti, 8) for ti in t])
@@ -451,16 +473,22 @@ def test_flat_output_explicit_derivs():
 
 def test_flat_output_non_analytic_via_derivs():
     # |t|^3 is not analytic at 0 but has known derivatives on t > 0
-    f = FlatOutput(lambda t: np.abs(t) ** 3, derivs=[
-        lambda t: 3 * t * np.abs(t), lambda t: 6 * np.abs(t), lambda t: 6 * np.sign(t),
-    ])
+    f = FlatOutput(
+        lambda t: np.abs(t) ** 3,
+        derivs=[
+            lambda t: 3 * t * np.abs(t),
+            lambda t: 6 * np.abs(t),
+            lambda t: 6 * np.sign(t),
+        ],
+    )
     c = taylor_coefficients(f, 0.5, 3)
     np.testing.assert_allclose(c, [0.125, 0.75, 1.5, 1.0], rtol=1e-15)
 
 
 def test_flat_output_jet_mode():
-    x = FlatOutput(lambda t: tl.stack([np.cos(t), np.sin(t), 0.5 * t], axis=-1),
-                   jet=True)
+    x = FlatOutput(
+        lambda t: tl.stack([np.cos(t), np.sin(t), 0.5 * t], axis=-1), jet=True
+    )
     t = np.array([0.3, 7.0])
     c = taylor_coefficients(x, t, K)
     exact = np.stack([load_coeffs(ti) for ti in t])
@@ -501,8 +529,11 @@ KJ = 8
         ("(2+t)^-2", lambda t: (2 + t) ** -2.0, lambda t: (2 + t) ** -2.0),
         ("t^3-t", lambda t: t**3 - t, lambda t: t**3 - t),
         ("(1+t)/(2-t)", lambda t: (1 + t) / (2 - t), lambda t: (1 + t) / (2 - t)),
-        ("np.square", lambda t: np.square(np.cos(t)) - 1.0 / (3 + t),
-         lambda t: np.cos(t) ** 2 - 1 / (3 + t)),
+        (
+            "np.square",
+            lambda t: np.square(np.cos(t)) - 1.0 / (3 + t),
+            lambda t: np.cos(t) ** 2 - 1 / (3 + t),
+        ),
     ],
 )
 def test_jet_scalar_functions_vs_fft(name, jf, nf):
@@ -524,12 +555,15 @@ def test_jet_closed_forms():
     np.testing.assert_allclose((1 / (1 - t)).coeffs, np.ones(11), rtol=1e-15)
     # (1+t)^1.5 binomial
     p = (1 + t) ** 1.5
-    ex = [math.gamma(2.5) / (math.gamma(k + 1) * math.gamma(2.5 - k)) for k in range(11)]
+    ex = [
+        math.gamma(2.5) / (math.gamma(k + 1) * math.gamma(2.5 - k)) for k in range(11)
+    ]
     np.testing.assert_allclose(p.coeffs, ex, rtol=1e-13)
     # exp, sin, cos, log(1+t)
     np.testing.assert_allclose(np.exp(t).coeffs, 1 / FACT[:11], rtol=1e-15)
-    np.testing.assert_allclose(np.sin(t).derivatives(), np.sin(np.arange(11) * np.pi / 2),
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        np.sin(t).derivatives(), np.sin(np.arange(11) * np.pi / 2), atol=1e-15
+    )
     logc = [0.0] + [(-1) ** (k + 1) / k for k in range(1, 11)]
     np.testing.assert_allclose(np.log(1 + t).coeffs, logc, rtol=1e-15)
 
@@ -553,7 +587,9 @@ def test_jet_normalized_vector():
     assert q.shape == (3,)
     assert jet_rel(q, _fft_ref(ref, T0, KJ)) <= 1e-12
     # unit norm to all orders: dot(q, q) = 1 + 0 tau + ...
-    np.testing.assert_allclose(tl.dot(q, q).coeffs, np.r_[1.0, np.zeros(KJ)], atol=1e-14)
+    np.testing.assert_allclose(
+        tl.dot(q, q).coeffs, np.r_[1.0, np.zeros(KJ)], atol=1e-14
+    )
 
 
 def test_jet_rotation_from_columns():
@@ -584,7 +620,9 @@ def test_jet_rotation_from_columns():
     ident = np.zeros((KJ + 1, 2, 3, 3))
     ident[0] = np.eye(3)
     np.testing.assert_allclose(RtR.coeffs, ident, atol=1e-13)
-    np.testing.assert_allclose(tl.matmul(R.swapaxes(-1, -2), R).coeffs, ident, atol=1e-13)
+    np.testing.assert_allclose(
+        tl.matmul(R.swapaxes(-1, -2), R).coeffs, ident, atol=1e-13
+    )
 
 
 def test_jet_matmul_variants():
@@ -595,13 +633,31 @@ def test_jet_matmul_variants():
     refs = {
         "A@v": (A @ v, lambda t: A @ _vec_np(t)),
         "v@A": (v @ A, lambda t: _vec_np(t) @ A),
-        "M@v": (M @ v, lambda t: np.einsum("ij...,j...->i...", np.stack(
-            [_vec_np(t), 2 * _vec_np(t), np.cos(t) * _vec_np(t)]), _vec_np(t))),
+        "M@v": (
+            M @ v,
+            lambda t: np.einsum(
+                "ij...,j...->i...",
+                np.stack([_vec_np(t), 2 * _vec_np(t), np.cos(t) * _vec_np(t)]),
+                _vec_np(t),
+            ),
+        ),
         "v@v": (v @ v, lambda t: (_vec_np(t) ** 2).sum(0)),
-        "A@M": (A @ M, lambda t: np.einsum("ij,jk...->ik...", A, np.stack(
-            [_vec_np(t), 2 * _vec_np(t), np.cos(t) * _vec_np(t)]))),
-        "np.matmul": (np.matmul(M, A), lambda t: np.einsum("ij...,jk->ik...", np.stack(
-            [_vec_np(t), 2 * _vec_np(t), np.cos(t) * _vec_np(t)]), A)),
+        "A@M": (
+            A @ M,
+            lambda t: np.einsum(
+                "ij,jk...->ik...",
+                A,
+                np.stack([_vec_np(t), 2 * _vec_np(t), np.cos(t) * _vec_np(t)]),
+            ),
+        ),
+        "np.matmul": (
+            np.matmul(M, A),
+            lambda t: np.einsum(
+                "ij...,jk->ik...",
+                np.stack([_vec_np(t), 2 * _vec_np(t), np.cos(t) * _vec_np(t)]),
+                A,
+            ),
+        ),
     }
     for name, (jet, f) in refs.items():
         assert jet_rel(jet, _fft_ref(f, T0, 6)) <= 1e-12, name
@@ -621,11 +677,18 @@ def test_jet_cross_dot_and_constants():
         return w.reshape((3,) + (1,) * np.ndim(t))
 
     for name, jet, f in [
-        ("cross jj", tl.cross(v, np.cos(t) * v[::-1]),
-         lambda t: np.cross(_vec_np(t), np.cos(t) * _vec_np(t)[::-1], axis=0)),
+        (
+            "cross jj",
+            tl.cross(v, np.cos(t) * v[::-1]),
+            lambda t: np.cross(_vec_np(t), np.cos(t) * _vec_np(t)[::-1], axis=0),
+        ),
         ("cross jc", np.cross(v, w), lambda t: np.cross(_vec_np(t), col(t), axis=0)),
         ("cross cj", tl.cross(w, v), lambda t: np.cross(col(t), _vec_np(t), axis=0)),
-        ("dot", tl.dot(v, w + v), lambda t: (_vec_np(t) * (col(t) + _vec_np(t))).sum(0)),
+        (
+            "dot",
+            tl.dot(v, w + v),
+            lambda t: (_vec_np(t) * (col(t) + _vec_np(t))).sum(0),
+        ),
         ("norm", tl.norm(v), lambda t: np.sqrt((_vec_np(t) ** 2).sum(0))),
         ("sub", 1.0 - v / 2.0, lambda t: 1.0 - _vec_np(t) / 2.0),
         ("rdiv", 2.0 / (v + 3), lambda t: 2.0 / (_vec_np(t) + 3)),
@@ -687,7 +750,8 @@ def test_jet_unsupported_numpy_raises():
 # ---- hypothesis: random polynomial inputs ----------------------------------
 
 coef_arrays = hnp.arrays(
-    float, st.integers(1, 7).map(lambda k: (k, 3)),
+    float,
+    st.integers(1, 7).map(lambda k: (k, 3)),
     elements=st.floats(-2.0, 2.0, allow_nan=False),
 )
 
@@ -737,14 +801,21 @@ def test_hypothesis_cross_dot_matmul(a, data):
     k = a.shape[0]
     scale = 1.0 + np.abs(a).max() * np.abs(b).max() * k
     cr = tl.cross(ja, jb).coeffs
-    ref = sum(np.cross(a[i], b[j]) * ((i + j) == np.arange(k))[:, None]
-              for i in range(k) for j in range(k))
+    ref = sum(
+        np.cross(a[i], b[j]) * ((i + j) == np.arange(k))[:, None]
+        for i in range(k)
+        for j in range(k)
+    )
     np.testing.assert_allclose(cr, ref, atol=1e-13 * scale)
     # dot = sum of componentwise products; v x w is orthogonal to v
-    np.testing.assert_allclose(tl.dot(ja, jb).coeffs, _trunc_product(a, b).sum(-1),
-                               atol=1e-13 * scale)
-    np.testing.assert_allclose(tl.dot(ja, tl.cross(ja, jb)).coeffs, 0.0,
-                               atol=1e-13 * scale * (1 + np.abs(a).max()) * k)
+    np.testing.assert_allclose(
+        tl.dot(ja, jb).coeffs, _trunc_product(a, b).sum(-1), atol=1e-13 * scale
+    )
+    np.testing.assert_allclose(
+        tl.dot(ja, tl.cross(ja, jb)).coeffs,
+        0.0,
+        atol=1e-13 * scale * (1 + np.abs(a).max()) * k,
+    )
     # matmul of outer products: (a b^T) b = a (b.b)
     outer = ja[..., None] * jb[None, :]
     lhs = (outer @ jb).coeffs
@@ -760,11 +831,14 @@ def test_hypothesis_exp_log_sincos_identities(a):
     # exp(log(exp(a))) = exp(a); sin^2 + cos^2 = 1; derivative commutes
     e = np.exp(j)
     cond = np.exp(2 * k * (1 + np.abs(a).max()))
-    np.testing.assert_allclose(np.exp(np.log(e)).coeffs, e.coeffs,
-                               atol=1e-14 * cond)
+    np.testing.assert_allclose(np.exp(np.log(e)).coeffs, e.coeffs, atol=1e-14 * cond)
     one = np.sin(j) ** 2 + np.cos(j) ** 2
-    np.testing.assert_allclose(one.coeffs, np.r_[1.0, np.zeros(k - 1)], atol=1e-14 * cond)
+    np.testing.assert_allclose(
+        one.coeffs, np.r_[1.0, np.zeros(k - 1)], atol=1e-14 * cond
+    )
     # d/dt exp(a) = a' exp(a)
-    np.testing.assert_allclose(e.derivative().coeffs,
-                               (j.derivative() * e.truncate(k - 2)).coeffs,
-                               atol=1e-14 * cond)
+    np.testing.assert_allclose(
+        e.derivative().coeffs,
+        (j.derivative() * e.truncate(k - 2)).coeffs,
+        atol=1e-14 * cond,
+    )

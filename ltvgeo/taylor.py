@@ -639,6 +639,17 @@ def _cauchy(
     return coef, err, rad
 
 
+def _probe_shape(f: Callable, t0: Any) -> tuple[int, ...]:
+    """Output shape from one call at a scalar time."""
+    try:
+        return _to_array(f(t0)).shape
+    except Exception as exc:
+        raise TypeError(
+            f"calling the flat output at the scalar time t={float(t0):.17g} failed "
+            f"({type(exc).__name__}: {exc}); make it accept scalars or pass shape="
+        ) from exc
+
+
 def _check_order(order: Any) -> int:
     if isinstance(order, bool) or not isinstance(order, numbers.Integral):
         raise TypeError(f"order must be a non-negative int, got {order!r}")
@@ -760,7 +771,7 @@ def taylor_coefficients(
         if shape is None:
             if m == 0:
                 raise ValueError("cannot learn the output shape from zero times")
-            shape = _to_array(f(tv[0])).shape
+            shape = _probe_shape(f, tv[0])
         r0 = 1.0 if radius is None else radius
         r0 = np.broadcast_to(np.asarray(r0, dtype=float), tv.shape).copy()
         if not (np.isfinite(r0).all() and (r0 > 0).all()):
@@ -930,7 +941,7 @@ class FlatOutput:
             return np.moveaxis(out.coeffs, 0, 1)
         shape = self.shape
         if shape is None:
-            shape = _to_array(self.f(t[0])).shape
+            shape = _probe_shape(self.f, t[0])
         nd = min(order, len(self.derivs))
         cols = [evaluate(self.f, t, shape)]
         for k in range(1, nd + 1):
@@ -1172,6 +1183,17 @@ class Jet:
         if self.ndim == 0:
             raise TypeError("len() of a scalar Jet")
         return self.shape[0]
+
+    def __iter__(self) -> Any:
+        for i in range(len(self)):
+            yield self[i]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        raise TypeError(
+            "a Jet cannot be converted to a numpy array (np.array([jet, ...]) "
+            "would build an object array): use ltvgeo.taylor.stack([...]) to "
+            "combine Jets, or .coeffs / .value / .derivatives() for arrays"
+        )
 
     # ---- indexing and shape ----------------------------------------------
     def __getitem__(self, key: Any) -> Jet:

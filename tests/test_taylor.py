@@ -842,3 +842,52 @@ def test_hypothesis_exp_log_sincos_identities(a):
         (j.derivative() * e.truncate(k - 2)).coeffs,
         atol=1e-14 * cond,
     )
+
+
+def test_jet_array_conversion_and_iteration():
+    t = Jet.variable(np.zeros(3), 2)
+    with pytest.raises(TypeError, match="stack"):
+        np.array([np.cos(t), np.sin(t)])
+    parts = list(tl.stack([t, 2 * t], axis=-1))
+    assert len(parts) == 3 and parts[0].shape == (2,)
+    with pytest.raises(TypeError):
+        len(Jet.variable(0.0, 2))
+
+
+def test_radius_per_time_and_scalar_probe_errors():
+    t = np.array([0.3, 0.4])
+    c, info = taylor_coefficients(
+        lambda t: np.cos(50 * t), t, 6, radius=[0.02, 1.0], full_output=True
+    )
+    exact = np.stack([cos_coeffs(ti, 50.0, order=6) for ti in t])
+    assert rel_errors(c[0], exact[0]).max() <= 1e-12
+    assert rel_errors(c[1], exact[1]).max() <= 1e-12
+    assert info["radius"][0, 1:].max() <= 0.16  # ladder centred on 0.02
+    with pytest.raises(TypeError, match="pass shape="):
+        taylor_coefficients(lambda t: np.array([t[0], t[1]]), 0.0, 3)
+    # array-only callables work once the shape is given
+    c = taylor_coefficients(lambda t: np.array([t, t * t]), [0.0, 1.0], 2, shape=2)
+    np.testing.assert_allclose(c[1], [[1, 1], [1, 2], [0, 1]], atol=1e-14)
+
+
+def test_quadrotor_load_chain_with_jets():
+    """q_d = -(a + g e3)/|a + g e3| from Jets of x_L vs the composed callable.
+
+    x_L'' enters the flat map, so Taylor coefficients of x_L up to order 8
+    give q_d to order 6; the Jet pipeline and the FFT of the composed
+    function must agree (both are ~1e-14 accurate; 1e-11 relative per order).
+    """
+    g = 9.81
+    e3 = np.array([0.0, 0.0, 1.0])
+    t = np.array([0.0, 1.3, 4.0])
+    xl = Jet.from_callable(load_path, t, 8)  # value shape (3 times, 3)
+    acc = xl.derivative().derivative()  # order 6
+    q = -tl.normalize(acc + g * e3)
+
+    def q_ref(t):
+        a = np.array([-np.cos(t), -np.sin(t), 0 * t])
+        a = a + g * e3.reshape((3,) + (1,) * np.ndim(t))
+        return -a / np.sqrt((a * a).sum(axis=0))
+
+    ref = taylor_coefficients(q_ref, t, 6)
+    assert jet_rel(q, np.moveaxis(ref, 1, 0)) <= 1e-11

@@ -133,7 +133,8 @@ Derivative protocol
 2. ``numpy.polynomial`` series (``Polynomial``, ``Chebyshev``, ``Legendre``,
    ``Laguerre``, ``Hermite``, ``HermiteE``) and ``numpy.poly1d``, or a list
    or tuple of them (one per component): exact ``.deriv(k)``;
-3. scipy ``BSpline``, ``PPoly`` (``CubicSpline``, ``Akima1DInterpolator``,
+3. a real constant (number or array, e.g. ``yaw = 0.0``): derivatives 0;
+4. scipy ``BSpline``, ``PPoly`` (``CubicSpline``, ``Akima1DInterpolator``,
    ``PchipInterpolator``, ...) and ``BPoly``: ``spline(t, nu=k)``.  Orders
    above the degree are exactly 0.  A spline is only piecewise polynomial:
    derivatives of order >= its degree are discontinuous at the knots (a
@@ -414,7 +415,27 @@ def _protocol(f: Any) -> Callable[[np.ndarray, int], np.ndarray] | None:
     splines = _spline_types()
     if splines and isinstance(f, splines):
         return lambda t, order: _spline_taylor(f, t, order)
+    if not callable(f) and _is_numeric_constant(f):
+        value = np.asarray(f, dtype=float)
+
+        def const(t: np.ndarray, order: int) -> np.ndarray:
+            out = np.zeros((t.size, order + 1) + value.shape)
+            out[:, 0] = value
+            return out
+
+        return const
     return None
+
+
+def _is_numeric_constant(f: Any) -> bool:
+    if isinstance(f, (numbers.Real, np.ndarray)) and not isinstance(f, bool):
+        return np.asarray(f).dtype.kind in "iuf"
+    if isinstance(f, (list, tuple)) and f:
+        try:
+            return np.asarray(f).dtype.kind in "iuf"
+        except ValueError:
+            return False
+    return False
 
 
 # --------------------------------------------------------------------------
@@ -690,9 +711,10 @@ def taylor_coefficients(
 
     Parameters
     ----------
-    f : callable or protocol object
+    f : callable, protocol object or constant
         ``f(t)`` returning an array of shape ``shape`` per time (layouts as in
-        :func:`evaluate`), or an object with known derivatives.
+        :func:`evaluate`), an object with known derivatives, or a real
+        constant (number or array).
     t : float or array_like
         Real time or 1-D array of ``M`` real times.
     order : int
@@ -920,14 +942,38 @@ class FlatOutput:
         self.taylor_kw = dict(taylor_kw)
 
     def __call__(self, t: Any) -> Any:
-        """Evaluate ``f(t)``."""
+        """Evaluate ``f(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s).
+
+        Returns
+        -------
+        Any
+            Whatever ``f`` returns.
+        """
         return self.f(t)
 
     def __repr__(self) -> str:
         return f"FlatOutput({self.f!r}, derivs={len(self.derivs)}, jet={self.jet})"
 
     def __ltvgeo_taylor__(self, t: np.ndarray, order: int) -> np.ndarray:
-        """Taylor coefficients ``(len(t), order + 1, *shape)`` at times ``t``."""
+        """Return the Taylor coefficients at times ``t`` (derivative protocol).
+
+        Parameters
+        ----------
+        t : array_like
+            1-D array of ``M`` real times.
+        order : int
+            Highest order.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(M, order + 1, *shape)``.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if self.jet:
             out = self.f(Jet.variable(t, order))
@@ -1096,7 +1142,19 @@ class Jet:
     # ---- construction -----------------------------------------------------
     @classmethod
     def constant(cls, x: Any, order: int) -> Jet:
-        """A Jet of order ``order`` whose value is ``x`` and higher terms 0."""
+        """Make a constant Jet: value ``x``, higher coefficients 0.
+
+        Parameters
+        ----------
+        x : array_like
+            The value (its shape is the value shape).
+        order : int
+            Truncation order ``K``.
+
+        Returns
+        -------
+        Jet
+        """
         order = _check_order(order)
         x = _const(x)
         c = np.zeros((order + 1,) + x.shape, dtype=np.result_type(x, float))
@@ -1105,7 +1163,21 @@ class Jet:
 
     @classmethod
     def variable(cls, t: Any, order: int) -> Jet:
-        """The independent variable: value ``t``, first coefficient 1."""
+        """Make the independent variable: value ``t``, first coefficient 1.
+
+        Parameters
+        ----------
+        t : array_like
+            Expansion point(s), e.g. a 1-D array of times (value shape
+            ``t.shape``).
+        order : int
+            Truncation order ``K``.
+
+        Returns
+        -------
+        Jet
+            ``t + tau``; functions of it give their Taylor series in ``tau``.
+        """
         j = cls.constant(t, order)
         if order >= 1:
             j._c[1] = 1.0
@@ -1113,16 +1185,43 @@ class Jet:
 
     @classmethod
     def from_taylor(cls, coeffs: Any, axis: int = 0) -> Jet:
-        """A Jet from Taylor coefficients whose coefficient axis is ``axis``.
+        """Make a Jet from Taylor coefficients whose coefficient axis is ``axis``.
 
-        E.g. ``Jet.from_taylor(taylor_coefficients(f, t, K), axis=1)`` for an
-        array of times (value shape ``(M, *shape)``).
+        Parameters
+        ----------
+        coeffs : array_like
+            Taylor coefficients ``c_k``.
+        axis : int, default 0
+            Position of the coefficient axis in ``coeffs``; e.g. ``axis=1`` for
+            ``taylor_coefficients(f, t, K)`` at an array of times (value shape
+            ``(M, *shape)``).
+
+        Returns
+        -------
+        Jet
         """
         return cls(np.moveaxis(np.asarray(coeffs), axis, 0))
 
     @classmethod
     def from_callable(cls, f: Callable | Any, t: Any, order: int, **kwargs: Any) -> Jet:
-        """The Jet of a flat output at times ``t`` via :func:`taylor_coefficients`."""
+        """Make the Jet of a flat output at times ``t`` via :func:`taylor_coefficients`.
+
+        Parameters
+        ----------
+        f : callable or protocol object
+            The flat output.
+        t : float or array_like
+            Real time or 1-D array of ``M`` times.
+        order : int
+            Truncation order ``K``.
+        **kwargs
+            Passed to :func:`taylor_coefficients` (``shape``, ``radius``, ...).
+
+        Returns
+        -------
+        Jet
+            Value shape ``(M, *shape)`` (``shape`` for scalar ``t``).
+        """
         c = taylor_coefficients(f, t, order, **kwargs)
         return cls.from_taylor(c, axis=0 if np.ndim(t) == 0 else 1)
 
@@ -1158,19 +1257,46 @@ class Jet:
         return self._c[0]
 
     def derivatives(self) -> np.ndarray:
-        """Derivatives ``k! c[k]``, shape ``(K + 1, *shape)``."""
+        """Return the derivatives ``k! c[k]``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(K + 1, *shape)``.
+        """
         fact = np.array([math.factorial(k) for k in range(self.order + 1)], dtype=float)
         return self._c * fact.reshape((-1,) + (1,) * self.ndim)
 
     def derivative(self) -> Jet:
-        """Time derivative, a Jet of order ``K - 1``: ``d[k] = (k + 1) c[k + 1]``."""
+        """Differentiate: ``d[k] = (k + 1) c[k + 1]``.
+
+        Returns
+        -------
+        Jet
+            The derivative series, of order ``K - 1``.
+
+        Raises
+        ------
+        ValueError
+            For a Jet of order 0.
+        """
         if self.order == 0:
             raise ValueError("cannot differentiate a Jet of order 0")
         k = np.arange(1, self.order + 1, dtype=float).reshape((-1,) + (1,) * self.ndim)
         return Jet(self._c[1:] * k)
 
     def truncate(self, order: int) -> Jet:
-        """The same series truncated to ``order <= K``."""
+        """Truncate the series to a lower order.
+
+        Parameters
+        ----------
+        order : int
+            New order, ``<= K``.
+
+        Returns
+        -------
+        Jet
+        """
         order = _check_order(order)
         if order > self.order:
             raise ValueError(f"order {order} exceeds the Jet's order {self.order}")
@@ -1208,7 +1334,17 @@ class Jet:
         return axis % nd + 1
 
     def transpose(self, *axes: Any) -> Jet:
-        """Permute value axes (reversed if none given), like ``ndarray.transpose``."""
+        """Permute value axes (reversed if none given), like ``ndarray.transpose``.
+
+        Parameters
+        ----------
+        *axes : int or tuple of int, optional
+            Permutation of the value axes.
+
+        Returns
+        -------
+        Jet
+        """
         if len(axes) == 1 and (axes[0] is None or isinstance(axes[0], (tuple, list))):
             axes = axes[0]
         if not axes:
@@ -1228,17 +1364,47 @@ class Jet:
         return self.swapaxes(-1, -2)
 
     def swapaxes(self, axis1: int, axis2: int) -> Jet:
-        """Swap two value axes."""
+        """Swap two value axes.
+
+        Parameters
+        ----------
+        axis1, axis2 : int
+            Value axes (negative counts from the end).
+
+        Returns
+        -------
+        Jet
+        """
         return Jet(self._c.swapaxes(self._axis(axis1), self._axis(axis2)))
 
     def reshape(self, *shape: Any) -> Jet:
-        """Reshape the value axes."""
+        """Reshape the value axes.
+
+        Parameters
+        ----------
+        *shape : int or tuple of int
+            New value shape (one entry may be -1).
+
+        Returns
+        -------
+        Jet
+        """
         if len(shape) == 1 and isinstance(shape[0], (tuple, list)):
             shape = tuple(shape[0])
         return Jet(self._c.reshape(self._c.shape[:1] + tuple(shape)))
 
     def sum(self, axis: int | tuple[int, ...] | None = None) -> Jet:
-        """Sum over value axes (all if ``axis`` is None)."""
+        """Sum over value axes.
+
+        Parameters
+        ----------
+        axis : int or tuple of int, optional
+            Value axes to sum over (all if None).
+
+        Returns
+        -------
+        Jet
+        """
         if axis is None:
             ax = tuple(range(1, self._c.ndim))
         elif isinstance(axis, tuple):
@@ -1335,7 +1501,19 @@ def _weights(k: int, nd: int) -> np.ndarray:
 
 
 def sqrt(a: Any) -> Any:
-    """Square root of a Jet (exact recurrence) or an array (``np.sqrt``)."""
+    """Square root of a Jet (exact recurrence) or an array (``np.sqrt``).
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     if not isinstance(a, Jet):
         return np.sqrt(a)
     c = a.coeffs
@@ -1349,14 +1527,38 @@ def sqrt(a: Any) -> Any:
 
 
 def reciprocal(a: Any) -> Any:
-    """``1 / a`` for a Jet (exact recurrence) or an array."""
+    """Compute ``1 / a`` for a Jet (exact recurrence) or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     if not isinstance(a, Jet):
         return 1.0 / np.asarray(a)
     return _div(1.0, a)
 
 
 def exp(a: Any) -> Any:
-    """Exponential of a Jet or an array."""
+    """Exponential of a Jet or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     if not isinstance(a, Jet):
         return np.exp(a)
     c = a.coeffs
@@ -1369,7 +1571,19 @@ def exp(a: Any) -> Any:
 
 
 def log(a: Any) -> Any:
-    """Natural logarithm of a Jet or an array."""
+    """Natural logarithm of a Jet or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     if not isinstance(a, Jet):
         return np.log(a)
     c = a.coeffs
@@ -1400,19 +1614,52 @@ def _sincos(a: Jet) -> tuple[Jet, Jet]:
 
 
 def sin(a: Any) -> Any:
-    """Sine of a Jet or an array."""
+    """Sine of a Jet or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     return _sincos(a)[0] if isinstance(a, Jet) else np.sin(a)
 
 
 def cos(a: Any) -> Any:
-    """Cosine of a Jet or an array."""
+    """Cosine of a Jet or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     return _sincos(a)[1] if isinstance(a, Jet) else np.cos(a)
 
 
 def dot(a: Any, b: Any) -> Any:
     """Inner product over the last (value) axis, with broadcasting.
 
-    For arrays this is ``(a * b).sum(-1)`` (not ``np.dot``).
+    Parameters
+    ----------
+    a, b : Jet or array_like
+        Operands; their value shapes broadcast.  For arrays this is
+        ``(a * b).sum(-1)`` (not ``np.dot``).
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        The broadcast value shape without its last axis.
     """
     if not isinstance(a, Jet) and not isinstance(b, Jet):
         return (np.asarray(a) * np.asarray(b)).sum(axis=-1)
@@ -1420,12 +1667,34 @@ def dot(a: Any, b: Any) -> Any:
 
 
 def norm(a: Any) -> Any:
-    """Euclidean norm over the last axis, ``sqrt(dot(a, a))`` (exact for Jets)."""
+    """Euclidean norm over the last axis, ``sqrt(dot(a, a))`` (exact for Jets).
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Vectors along the last axis (must not vanish for Jets of order > 0).
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Value shape of ``a`` without its last axis.
+    """
     return sqrt(dot(a, a))
 
 
 def normalize(a: Any) -> Any:
-    """``a / norm(a)`` over the last axis (exact for Jets)."""
+    """Normalize vectors, ``a / norm(a)`` over the last axis (exact for Jets).
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Non-zero vectors along the last axis.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Unit vectors, same shape as ``a``.
+    """
     n = norm(a)
     if isinstance(n, Jet):
         return a * reciprocal(n)[..., None]
@@ -1433,7 +1702,18 @@ def normalize(a: Any) -> Any:
 
 
 def cross(a: Any, b: Any) -> Any:
-    """Cross product over the last axis (length 3) of Jets and/or arrays."""
+    """Cross product over the last axis (length 3) of Jets and/or arrays.
+
+    Parameters
+    ----------
+    a, b : Jet or array_like
+        3-vectors along the last axis; the other axes broadcast.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        ``a x b`` (a Jet if either operand is one).
+    """
     if not isinstance(a, Jet) and not isinstance(b, Jet):
         return np.cross(a, b)
     if isinstance(a, Jet) and isinstance(b, Jet):
@@ -1448,8 +1728,17 @@ def cross(a: Any, b: Any) -> Any:
 def matmul(a: Any, b: Any) -> Any:
     """Matrix product over the last two value axes (numpy ``matmul`` rules).
 
-    Either side may be a Jet or a constant array; a 1-D value shape is a
-    vector as in ``np.matmul``.  For a batch of vectors use ``v[..., None]``.
+    Parameters
+    ----------
+    a, b : Jet or array_like
+        Either side may be a Jet or a constant array; a 1-D value shape is a
+        vector as in ``np.matmul``.  For a batch of vectors use
+        ``v[..., None]``.  Leading (batch) axes broadcast.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        ``a @ b`` (a Jet if either operand is one).
     """
     ja, jb = isinstance(a, Jet), isinstance(b, Jet)
     if not ja and not jb:
@@ -1503,6 +1792,19 @@ def _as_jets(seq: Sequence[Any]) -> list[Jet]:
 def stack(arrays: Sequence[Any], axis: int = 0) -> Any:
     """Stack Jets (and constants, broadcast to a common shape) on a new value axis.
 
+    Parameters
+    ----------
+    arrays : sequence of Jet or array_like
+        Items to stack; constants and Jets of different value shapes are
+        broadcast, Jets of different orders truncated to the lowest.
+    axis : int, default 0
+        Position of the new axis among the value axes.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        A Jet if any item is one, else ``np.stack`` of the broadcast arrays.
+
     Examples
     --------
     >>> import numpy as np
@@ -1520,7 +1822,20 @@ def stack(arrays: Sequence[Any], axis: int = 0) -> Any:
 
 
 def concatenate(arrays: Sequence[Any], axis: int = 0) -> Any:
-    """Concatenate Jets (and constants) along an existing value axis."""
+    """Concatenate Jets (and constants) along an existing value axis.
+
+    Parameters
+    ----------
+    arrays : sequence of Jet or array_like
+        Items with equal value shapes except along ``axis``.
+    axis : int, default 0
+        Value axis to join along.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        A Jet if any item is one, else ``np.concatenate(arrays, axis)``.
+    """
     arrays = list(arrays)
     if not any(isinstance(a, Jet) for a in arrays):
         return np.concatenate(arrays, axis=axis)

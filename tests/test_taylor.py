@@ -891,3 +891,17 @@ def test_quadrotor_load_chain_with_jets():
 
     ref = taylor_coefficients(q_ref, t, 6)
     assert jet_rel(q, np.moveaxis(ref, 1, 0)) <= 1e-11
+
+
+def test_constant_flat_outputs():
+    # yaw = 0.0 or a fixed vector: derivatives exactly 0
+    c, info = taylor_coefficients(0.0, [0.0, 1.0], 3, full_output=True)
+    assert info["method"] == "protocol"
+    np.testing.assert_array_equal(c, np.zeros((2, 4)))
+    c = taylor_coefficients([0.0, 0.0, 1.0], 0.5, 2)
+    np.testing.assert_array_equal(c, [[0, 0, 1], [0, 0, 0], [0, 0, 0]])
+    for f in (lambda t: 0.0, lambda t: 0 * t, lambda t: np.array([1.0, 2.0])):
+        c = taylor_coefficients(f, [0.0, 1.0], 2)
+        assert np.all(c[:, 1:] == 0)
+    with pytest.raises(TypeError):
+        taylor_coefficients("abc", 0.0, 2)

@@ -292,7 +292,7 @@ def test_argument_validation():
     with pytest.raises(ValueError, match="1-D"):
         taylor_coefficients(np.cos, np.zeros((2, 2)), 2)
     with pytest.raises(TypeError, match="callable"):
-        taylor_coefficients(3.0, 0.0, 2)
+        taylor_coefficients(object(), 0.0, 2)
     with pytest.raises(TypeError):
         taylor_coefficients(np.cos, 0.0, 2, bogus=1)
 

@@ -17,11 +17,14 @@ lose ~3 digits per order; this module instead uses
 
 Accuracy model of the Cauchy-FFT method
 ---------------------------------------
-For a time ``t`` and a radius ``r`` the callable is evaluated at
-``z_j = t + r exp(2 pi i j / N)``, ``j = 0..N-1`` (``N = npoints``, default 64;
-the points are exact complex conjugate pairs) and
-``a = fft(f(z)) / N`` gives ``a_k = c_k r^k + sum_m c_{k+mN} r^{k+mN}``, so
-``c_k = a_k / r^k`` up to two errors:
+For a time ``t`` and a radius ``r`` the Cauchy integral on the circle
+``z_j = t + r exp(2 pi i j / N)``, ``j = 0..N-1`` (``N = npoints``, default
+64), ``a = fft(f(z)) / N``, gives ``a_k = c_k r^k + sum_m c_{k+mN} r^{k+mN}``.
+A real-analytic ``f`` satisfies ``f(conj z) = conj f(z)`` (Schwarz
+reflection), so only the upper half circle ``j = 0..N/2`` is evaluated and
+``a`` is one real inverse FFT of it (the reflection itself is verified on the
+full circles of the first time of every call).  ``c_k = a_k / r^k`` up to two
+errors:
 
 * **aliasing** ``c_{k+N} r^N``: negligible when the trailing coefficients
   ``|a_j|``, ``j >= 7N/8`` (the *tail*) have decayed to round-off.  The tail is
@@ -87,8 +90,8 @@ distance, worse next to a branch point (last row: ``rho = 1`` at
 one digit there (``3e-11 -> 1e-12`` and ``7e-10 -> 2e-10`` at orders 10-12)
 at twice the cost.  The estimate returned with ``full_output=True`` was
 within a factor 1.1-10 above the true error in all these cases.  Cost: one
-vectorized call on ``M * (1 + 6 N)`` points (e.g. 1000 times: ~0.15 s for a
-3-vector, order independent).
+vectorized call on ``M (1 + 6 (N/2 + 1))`` points (1000 times of a 3-vector:
+~0.08 s, independent of the order; ~4000 real evaluations of ``f``).
 
 The tests assert ``1e-12`` for orders 1-6 of these functions (the contract
 asks for ``1e-8``) and ``1e-10`` up to order 12 for the test functions
@@ -109,8 +112,8 @@ not analytic.  Detected, with an explanatory error:
 * real-valued, non-constant output for complex input (``abs``, ``norm``,
   ``.real``) -> :class:`TypeError`;
 * a complex value at a real time (``f`` not real) -> :class:`ValueError`;
-* ``f(conj z) != conj f(z)`` on a circle whose tail has decayed ->
-  :class:`ValueError`;
+* ``f(conj z) != conj f(z)`` on a circle whose tail has decayed, checked at
+  the first time of each call -> :class:`ValueError`;
 * a tail that does not decay on any circle (non-analytic expressions such as
   ``t.real`` mixed with analytic parts, or a singularity closer than the
   smallest radius) -> :class:`ValueError`;
@@ -511,33 +514,42 @@ def _cauchy_round(
     shape: tuple[int, ...],
     center: bool,
 ) -> dict[str, np.ndarray]:
-    """One vectorized evaluation on circles ``radii`` (M, R) around ``t``."""
+    """One vectorized evaluation on circles ``radii`` (M, R) around ``t``.
+
+    Only the upper half circles ``j = 0..N/2`` are evaluated; the lower half
+    follows from the Schwarz reflection ``f(conj z) = conj f(z)``, which is
+    verified on the full circles of the first time when ``center`` is set.
+    """
     n = w.size
+    h = n // 2
     m, nr = radii.shape
-    x = radii[:, :, None] * w.real  # (M, R, N)
-    y = radii[:, :, None] * w.imag
+    wh = w[: h + 1]
+    x = radii[:, :, None] * wh.real  # (M, R, h + 1)
+    y = radii[:, :, None] * wh.imag
     tt = t[:, None, None]
     s = tt + x  # rounded real part; two-sum error e: tt + x = s + e exactly
     bb = s - tt
     e = (tt - (s - bb)) + (x - bb)
-    pts = (s + 1j * y).ravel()
+    parts = [(s + 1j * y).ravel()]
     if center:
-        pts = np.concatenate([t.astype(complex), pts])
-    raw = _eval_complex(f, pts, shape)
+        low = t[0] + radii[0, :, None] * w[h + 1 :]  # lower half, first time
+        parts = [t.astype(complex), parts[0], low.ravel()]
+    raw = _eval_complex(f, np.concatenate(parts), shape)
     p = raw.shape[1]
     out: dict[str, np.ndarray] = {}
     if center:
         out["center"] = raw[:m]
-        raw = raw[m:]
         _check_center(t, out["center"])
-    # layout (M, R, P, N): the circle axis last and contiguous
+        low_vals = raw[m + m * nr * (h + 1) :].reshape(nr, h - 1, p)
+        raw = raw[m : m + m * nr * (h + 1)]
+    # layout (M, R, P, h + 1): the circle axis last and contiguous
     vals = np.ascontiguousarray(
-        raw.reshape(m, nr, n, p).transpose(0, 1, 3, 2), dtype=complex
+        raw.reshape(m, nr, h + 1, p).transpose(0, 1, 3, 2), dtype=complex
     )
     finite = np.isfinite(vals).all(axis=-1)  # (M, R, P)
     if not finite.all():
         vals = np.where(finite[..., None], vals, 0.0)
-    realvalued = ~np.any(vals.imag, axis=-1) & finite
+    realvalued = ~np.any(vals.imag[..., 1:h], axis=-1) & finite
     if realvalued.any():
         dev = np.abs(vals - vals[..., :1]).max(axis=-1)
         if np.any(realvalued & (dev > 0)):
@@ -546,36 +558,42 @@ def _cauchy_round(
                 "not analytic (it probably uses abs, norm or .real); "
                 + _analyticity_hint()
             )
-    a = np.fft.fft(vals, axis=-1) / n
+    # a_k = (1/N) sum_j f_j w_j^-k for conjugate-symmetric f_j: a real
+    # inverse FFT of the conjugated half (numpy's irfft includes the 1/N)
+    a = np.fft.irfft(np.conj(vals), n=n, axis=-1)
     if _ROUNDING_CORRECTION and np.any(e):
         # first-order correction for the rounding of the points' real parts:
-        # f(exact point) = f(computed point) + f'(point) e
-        fprime = np.fft.ifft(a * np.arange(n), axis=-1) * n
-        fprime /= radii[:, :, None, None] * w
+        # f(exact point) = f(computed point) + f'(point) e, with the spectral
+        # derivative f'(z_j) = sum_k k a_k w_j^(k-1) / r
+        fprime = np.fft.ifft(a * np.arange(n), axis=-1)[..., : h + 1] * n
+        fprime /= radii[:, :, None, None] * wh
         fprime *= e[:, :, None, :]
-        a += np.fft.fft(fprime, axis=-1) / n
+        a += np.fft.irfft(np.conj(fprime), n=n, axis=-1)
     absa = np.abs(a)
     fmax = np.abs(vals).max(axis=-1)  # (M, R, P)
-    ksum = absa[..., : n // 2] @ np.arange(n // 2, dtype=float)
+    ksum = absa[..., :h] @ np.arange(h, dtype=float)
     noise = _EPS * (4.0 * fmax + ksum)
     tail = absa[..., n - max(4, n // 8) :].max(axis=-1)
     converged = finite & ((tail <= _CONVERGED * fmax) | (fmax == 0))
-    # Schwarz reflection: f(conj z) = conj f(z) for a real-analytic f
-    half = n // 2
-    asym = np.abs(vals[..., 1:half] - np.conj(vals[..., :half:-1])).max(axis=-1)
-    bad = converged & (asym > _SYMMETRY_TOL * fmax + noise)
-    if np.any(bad):
-        i = np.argwhere(bad)[0]
-        raise ValueError(
-            f"the callable violates f(conj z) = conj f(z) near t={t[i[0]]:.17g} "
-            f"(radius {radii[i[0], i[1]]:.3g}), so it is not a real-analytic "
-            "function of t; " + _analyticity_hint()
-        )
+    if center:
+        # Schwarz reflection on the full circles of the first time
+        lv = np.ascontiguousarray(low_vals.transpose(0, 2, 1), dtype=complex)
+        mirror = np.conj(vals[0, :, :, h - 1 : 0 : -1])  # j = N-1 .. h+1 -> 1..h-1
+        with np.errstate(invalid="ignore"):
+            asym = np.abs(lv - mirror).max(axis=-1, initial=0.0)  # (R, P)
+        bad = converged[0] & ~(asym <= _SYMMETRY_TOL * fmax[0] + noise[0])
+        if np.any(bad):
+            i = np.argwhere(bad)[0]
+            raise ValueError(
+                f"the callable violates f(conj z) = conj f(z) near t={t[0]:.17g} "
+                f"(radius {radii[0, i[0]]:.3g}), so it is not a real-analytic "
+                "function of t; " + _analyticity_hint()
+            )
     # only circles whose tail has decayed are eligible (an enclosed
     # singularity shows up as a large tail of negative powers)
     err_a = np.where(converged, tail + noise, np.inf)[..., None]  # (M,R,P,1)
     rk = radii[:, :, None, None] ** np.arange(order + 1)  # (M, R, 1, K+1)
-    coef = a[..., : order + 1].real / rk
+    coef = a[..., : order + 1] / rk
     err = err_a / rk
     best = np.argmin(err, axis=1)[:, None]  # (M, 1, P, K+1)
     rad = np.broadcast_to(radii[:, :, None, None], err.shape)
@@ -808,7 +826,7 @@ def taylor_coefficients(
                 f"npoints must be even and >= 2*(order+1)+8 = {2 * order + 10}, got {n}"
             )
         p = max(1, math.prod(shape))
-        per_time = p * (1 + len(_LADDER) * n)
+        per_time = p * (1 + len(_LADDER) * (n // 2 + 1))
         step = max(1, _MAX_CHUNK // per_time)
         parts = (
             [

@@ -262,8 +262,14 @@ def test_complex_valued_flat_output_rejected():
 
 
 def test_symmetry_violation_detected():
-    # real on the real axis, analytic?  No: conj(z)^2 - z^2 + z is real at real
-    # z but violates Schwarz reflection -- caught by the tail or the symmetry
+    # analytic on the upper half plane, different below: only the Schwarz
+    # reflection check (full circles of the first time) can see this
+    def f(t):
+        return np.where(np.imag(t) >= 0, np.cos(t), np.cos(t) + 1e-3)
+
+    with pytest.raises(ValueError, match=r"f\(conj z\) = conj f\(z\)"):
+        taylor_coefficients(f, [0.3, 0.4], 4)
+    # non-analytic but reflection-symmetric: caught by the tail instead
     with pytest.raises(ValueError, match="analytic"):
         taylor_coefficients(lambda t: 1j * (np.conj(t) ** 2 - t**2) + t, 0.3, 4)
 

@@ -911,3 +911,60 @@ def test_constant_flat_outputs():
         assert np.all(c[:, 1:] == 0)
     with pytest.raises(TypeError):
         taylor_coefficients("abc", 0.0, 2)
+
+
+def test_one_vectorized_call():
+    calls = []
+
+    def f(t):
+        calls.append(np.shape(t))
+        return np.array([np.cos(t), np.sin(t), 0.5 * t])
+
+    t = np.linspace(0.0, 10.0, 100)
+    taylor_coefficients(f, t, 6)
+    vector_calls = [c for c in calls if c != ()]
+    # one scalar probe for the shape, then ONE call on all complex points:
+    # 100 times x (1 centre + 6 radii x 33 half-circle points) + 6 x 31
+    # lower-half points for the reflection check
+    assert calls[0] == ()
+    assert vector_calls == [(100 * (1 + 6 * 33) + 6 * 31,)]
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    hnp.arrays(float, st.integers(1, 9), elements=st.floats(-3.0, 3.0)),
+    st.floats(-5.0, 5.0),
+)
+def test_hypothesis_random_polynomials(coef, t0):
+    # Taylor coefficients of a polynomial at t0 are exact shifted coefficients
+    p = np.polynomial.Polynomial(coef)
+    c = taylor_coefficients(lambda t: p(t), t0, 10)
+    exact = np.zeros(11)
+    shifted = [p.deriv(k)(t0) / math.factorial(k) for k in range(len(coef))]
+    exact[: len(shifted)] = shifted
+    # round-off relative to the polynomial's size near t0 (Cauchy bound scale)
+    scale = np.abs(coef).sum() * (1 + abs(t0)) ** len(coef)
+    np.testing.assert_allclose(c, exact, rtol=0, atol=1e-13 * scale)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    hnp.arrays(float, 3, elements=st.floats(-2.0, 2.0)),
+    hnp.arrays(float, 3, elements=st.floats(0.2, 4.0)),
+    st.floats(-3.0, 3.0),
+)
+def test_hypothesis_random_trig_sums(amp, freq, t0):
+    # sum_i a_i sin(w_i t + i): exact coefficients from the closed form
+    def f(t):
+        return sum(a * np.sin(w * t + i) for i, (a, w) in enumerate(zip(amp, freq)))
+
+    c = taylor_coefficients(f, t0, 8)
+    k = np.arange(9)
+    exact = sum(
+        a * w**k * np.sin(w * t0 + i + k * np.pi / 2) / FACT[:9]
+        for i, (a, w) in enumerate(zip(amp, freq))
+    )
+    # absolute tolerance on the order's Cauchy scale sum |a| w^k / k!
+    scale = sum(abs(a) * w**k / FACT[:9] for a, w in zip(amp, freq))
+    # the acceptance criterion (1e-8) with margin: measured ~1e-15 * scale
+    assert np.all(np.abs(c - exact) <= 1e-12 * scale + 1e-300)

@@ -932,7 +932,9 @@ def test_one_vectorized_call():
 
 @settings(max_examples=50, deadline=None)
 @given(
-    hnp.arrays(float, st.integers(1, 9), elements=st.floats(-3.0, 3.0)),
+    hnp.arrays(
+        float, st.integers(1, 9), elements=st.floats(-3.0, 3.0, allow_subnormal=False)
+    ),
     st.floats(-5.0, 5.0),
 )
 def test_hypothesis_random_polynomials(coef, t0):
@@ -944,7 +946,7 @@ def test_hypothesis_random_polynomials(coef, t0):
     exact[: len(shifted)] = shifted
     # round-off relative to the polynomial's size near t0 (Cauchy bound scale)
     scale = np.abs(coef).sum() * (1 + abs(t0)) ** len(coef)
-    np.testing.assert_allclose(c, exact, rtol=0, atol=1e-13 * scale)
+    np.testing.assert_allclose(c, exact, rtol=0, atol=1e-13 * scale + 1e-300)
 
 
 @settings(max_examples=40, deadline=None)

@@ -76,7 +76,7 @@ function, times                   orders 1-6  orders 7-9  orders 10-12
 polynomial of degree 5            1e-15       exact 0     exact 0
 ``[cos t, sin t, t/2]``, [0, 10]  8e-16       9e-16       1e-15
 ``cos t``, t in [100, 106]        8e-16       9e-16       1e-15
-``1/(1+t^2)`` (poles at t +- i)   3e-14       2e-12       3e-11
+``1/(1+t^2)``, poles at +-i      3e-14       2e-12       3e-11
 ``sqrt(2+t)``, t in [-1, 3]       7e-13       2e-11       7e-10
 ================================  ==========  ==========  ===========
 
@@ -88,8 +88,8 @@ like ``eps (rho / r)^k <= eps 2^k``: ~1e-12 at order 12 for a pole at unit
 distance, worse next to a branch point (last row: ``rho = 1`` at
 ``t = -1``).  ``npoints=128`` admits radii up to ``~0.85 rho`` and gains about
 one digit there (``3e-11 -> 1e-12`` and ``7e-10 -> 2e-10`` at orders 10-12)
-at twice the cost.  The estimate returned with ``full_output=True`` was
-within a factor 1.1-10 above the true error in all these cases.  Cost: one
+at twice the cost.  The error estimate returned with ``full_output=True``
+was never below the true error in these cases (1.1 to ~15 times above it).  Cost: one
 vectorized call on ``M (1 + 6 (N/2 + 1))`` points (1000 times of a 3-vector:
 ~0.08 s, independent of the order; ~4000 real evaluations of ``f``).
 

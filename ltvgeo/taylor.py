@@ -1463,6 +1463,9 @@ class Jet:
     def __pow__(self, p: Any) -> Jet:
         return _power(self, p)
 
+    def __rpow__(self, base: Any) -> Jet:
+        return _power(base, self)
+
     def __matmul__(self, other: Any) -> Jet:
         return matmul(self, other)
 

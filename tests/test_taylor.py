@@ -551,6 +551,13 @@ def test_jet_scalar_functions_vs_fft(name, jf, nf):
 
 def test_jet_closed_forms():
     t = Jet.variable(0.0, 10)
+    # 2^t = exp(t log 2), and jet ** jet
+    np.testing.assert_allclose(
+        (2.0**t).coeffs, np.log(2.0) ** np.arange(11) / FACT[:11], rtol=1e-14
+    )
+    np.testing.assert_allclose(
+        ((1 + t) ** (0 * t + 2.0)).coeffs[:3], [1, 2, 1], rtol=1e-14
+    )
     # sqrt(1+t^2) at 0: binomial series (1/2 choose j) t^(2j)
     s = tl.sqrt(1 + t * t)
     exact = np.zeros(11)

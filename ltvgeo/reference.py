@@ -9,7 +9,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._timefn import TimeFunction
 
-__all__ = ["Reference"]
+__all__ = ["Reference", "FlatSingularityError"]
+
+
+class FlatSingularityError(ValueError):
+    """A flat map is singular at some time (zero tension, free fall, ...)."""
 
 # Times may exceed the span by this relative amount (round-off in grids).
 _SPAN_RTOL = 1e-12
@@ -85,6 +89,83 @@ class Reference:
         self._state = TimeFunction(state, (self.nstates,), "state")
         self._input = TimeFunction(input, (self.ninputs,), "input")
         self._taylor = taylor
+
+    @classmethod
+    def from_flat_outputs(
+        cls,
+        flat_map: Callable,
+        outputs: list,
+        orders: list[int],
+        t_span: tuple[float, float],
+        *,
+        shapes: list | None = None,
+        name: str | None = None,
+        chunk: int = 1024,
+    ) -> Reference:
+        """Reference from flat outputs and a flat map written on Jets.
+
+        Each flat output ``outputs[i]`` (a plain analytic callable of t, or an
+        object with known derivatives, see :mod:`ltvgeo.taylor`) is expanded
+        into a truncated Taylor series (:class:`ltvgeo.taylor.Jet`) of order
+        ``K + orders[i]`` at the requested times; ``flat_map(t, *jets)``
+        returns the Jets of the state and the input, exact to order K.
+
+        Parameters
+        ----------
+        flat_map : callable
+            ``flat_map(t, *jets) -> (x_jet, u_jet)``, value shapes (M, n) and
+            (M, m) for M times ``t``.
+        outputs : list
+            The flat outputs.
+        orders : list of int
+            Derivative orders of each output that the state and input need.
+        t_span : (float, float)
+        shapes : list of tuple, optional
+            Value shape of each flat output at one time (learned if omitted).
+        name : str, optional
+        chunk : int, optional
+            Times evaluated per batch (bounds the memory of the complex
+            circles).
+
+        Returns
+        -------
+        Reference
+        """
+        from .taylor import Jet
+
+        if len(outputs) != len(orders):
+            raise ValueError("outputs and orders must have the same length")
+        shapes = [None] * len(outputs) if shapes is None else list(shapes)
+
+        last: dict = {}
+
+        def taylor(t, order):
+            t = np.atleast_1d(np.asarray(t, dtype=float))
+            # state(t) and input(t) at the same times share one expansion
+            key = (t.tobytes(), order)
+            if key in last:
+                return last[key]
+            xs, us = [], []
+            for i in range(0, len(t), chunk):
+                tc = t[i : i + chunk]
+                jets = [Jet.from_callable(y, tc, order + k, shape=sh)
+                        for y, k, sh in zip(outputs, orders, shapes)]
+                xj, uj = flat_map(tc, *jets)
+                xs.append(np.moveaxis(xj.truncate(order).coeffs, 0, 1))
+                us.append(np.moveaxis(uj.truncate(order).coeffs, 0, 1))
+            last.clear()
+            last[key] = (np.concatenate(xs), np.concatenate(us))
+            return last[key]
+
+        def state(t):
+            x = taylor(t, 0)[0][:, 0]
+            return x[0] if np.ndim(t) == 0 else x
+
+        def inp(t):
+            u = taylor(t, 0)[1][:, 0]
+            return u[0] if np.ndim(t) == 0 else u
+
+        return cls(state, inp, t_span, taylor=taylor, name=name)
 
     # ------------------------------------------------------------------
     def _times(self, t) -> NDArray:
@@ -197,3 +278,26 @@ class Reference:
         nm = f" {self.name!r}" if self.name else ""
         return (f"<Reference{nm}: {self.nstates} states, {self.ninputs} inputs, "
                 f"t in [{t0:g}, {t1:g}]>")
+
+
+def require_nonzero(value: NDArray, t: NDArray, what: str, *, tol: float = 1e-9
+                    ) -> None:
+    """Raise :class:`FlatSingularityError` where ``value`` (per time) ≈ 0.
+
+    Parameters
+    ----------
+    value : ndarray, shape (M,)
+        A non-negative size per time (e.g. a norm) that must stay positive.
+    t : ndarray, shape (M,)
+        The times.
+    what : str
+        What vanishes, for the message (e.g. "cable tension ‖T_d‖").
+    tol : float, optional
+    """
+    bad = ~(np.real(value) > tol)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        raise FlatSingularityError(
+            f"flat map singular at t = {float(t[i]):.6g}: {what} = "
+            f"{float(np.real(value[i])):.3g} (must stay > {tol:g})"
+        )

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import hat
+from ..geometry import check_rotation, hat
 from ..manifolds import SO3, ProductSpace
 from ..plant import ManifoldSystem
+from ..reference import Reference
 from ._params import nonnegative, positive, spd_matrix, vector3
 
 __all__ = ["Pendulum3D"]
@@ -57,6 +58,64 @@ class Pendulum3D(ManifoldSystem):
         Rt_e3 = x[..., 6:9]  # third row of R = Rᵀ e₃
         rhs = (-np.cross(W, W @ J.T) - m * g * np.cross(rho, Rt_e3) + u)
         return rhs @ np.linalg.inv(J).T
+
+    def reference(self, attitude, t_span: tuple[float, float], *,
+                  name: str | None = None) -> Reference:
+        """Reference from the flat output ``R_d(t)`` (paper Section VI-A).
+
+        ``Ω̂_d = R_dᵀ Ṙ_d`` and ``u_d = J Ω̇_d + Ω_d × JΩ_d + m g ρ × R_dᵀe₃``,
+        computed exactly in truncated Taylor arithmetic from the
+        derivatives of ``attitude`` (two orders more than the state).
+
+        Parameters
+        ----------
+        attitude : callable or protocol object
+            ``attitude(t)`` -> 3x3 rotation matrix; an analytic numpy
+            expression of ``t`` (write constants as ``0 * t``, ``1 + 0 * t``
+            to keep it vectorized), or an object with known derivatives (see
+            :mod:`ltvgeo.taylor`).
+        t_span : (float, float)
+        name : str, optional
+
+        Returns
+        -------
+        Reference
+
+        Raises
+        ------
+        ValueError
+            If ``attitude(t)`` is not a rotation matrix.
+
+        Examples
+        --------
+        >>> p = Pendulum3D()
+        >>> def R_d(t):
+        ...     c, s, z = np.cos(1.5 * t), np.sin(1.5 * t), 0 * t
+        ...     return np.array([[c, s, z], [-s, c, z], [z, z, 1 + z]])
+        >>> ref = p.reference(R_d, (0.0, 10.0))
+        >>> np.round(ref.state(1.0)[9:], 12) + 0.0
+        array([ 0. ,  0. , -1.5])
+        >>> float(np.abs(ref.input(np.linspace(0, 10, 11))).max()) < 1e-12
+        True
+        """
+        p = self.params
+        J, m, rho, g = p["J"], p["m"], p["rho"], p["g"]
+
+        def flat_map(t, R):
+            check_rotation(R.value, "attitude(t)", tol=1e-8)
+            Rt = R.swapaxes(-1, -2)
+            S = Rt @ R.derivative()  # Ω̂_d = R_dᵀ Ṙ_d
+            W = np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0],
+                          S[..., 1, 0] - S[..., 0, 1]], axis=-1) * 0.5
+            Wdot = W.derivative()
+            u = (Wdot @ J.T + np.cross(W, W @ J.T)
+                 + m * g * np.cross(np.broadcast_to(rho, W.shape), Rt[..., :, 2]))
+            M = len(t)
+            x = np.concatenate([R.reshape(M, 9), W], axis=-1)
+            return x, u
+
+        return Reference.from_flat_outputs(flat_map, [attitude], [2], t_span,
+                                           shapes=[(3, 3)], name=name)
 
     def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
                            ) -> tuple[NDArray, NDArray, NDArray]:

@@ -8,6 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..geometry import hat
 from ..manifolds import S2, SO3, Euclidean, ProductSpace
 from ..plant import ManifoldSystem
+from ..reference import Reference, require_nonzero
 from ._params import nonnegative, positive, spd_matrix
 
 __all__ = ["QuadrotorLoad"]
@@ -73,6 +74,94 @@ class QuadrotorLoad(ManifoldSystem):
         wdot = -np.cross(q, F) / (mQ * L)
         Wdot = (M - np.cross(W, W @ J.T)) @ np.linalg.inv(J).T
         return np.concatenate([vdot, wdot, Wdot], axis=-1)
+
+    def reference(self, load_position, yaw, t_span: tuple[float, float], *,
+                  name: str | None = None) -> Reference:
+        """Reference from the flat outputs load position ``x_L(t)`` and yaw ``ψ(t)``.
+
+        Differential flatness (paper Section VI-C, after Sreenath et al.
+        2013), computed exactly in truncated Taylor arithmetic (x_L up to
+        its 6th derivative, ψ up to its 2nd)::
+
+            q = -(ẍ_L + g e₃)/‖ẍ_L + g e₃‖,   ω = q × q̇,   x_Q = x_L - L q
+            f R e₃ = m_Q (ẍ_Q + g e₃) + m_L (ẍ_L + g e₃),   f = ‖f R e₃‖
+            b₁c = [cos ψ, sin ψ, 0],  b₂ = b₃ × b₁c/‖·‖,  b₁ = b₂ × b₃
+            R = [b₁ b₂ b₃],  Ω̂ = RᵀṘ,  M = J Ω̇ + Ω × JΩ
+
+        Parameters
+        ----------
+        load_position : callable or protocol object
+            ``x_L(t)`` -> 3-vector, analytic in ``t`` (or with known
+            derivatives, e.g. a degree ≥ 7 spline from
+            :func:`ltvgeo.waypoint_trajectory`).
+        yaw : callable, protocol object or float
+            ``ψ(t)`` (radians); a number means constant yaw.
+        t_span : (float, float)
+        name : str, optional
+
+        Returns
+        -------
+        Reference
+
+        Raises
+        ------
+        FlatSingularityError
+            At free fall of the load (``ẍ_L = -g e₃``), zero thrust, or a yaw
+            direction parallel to the thrust.
+
+        Examples
+        --------
+        >>> quad = QuadrotorLoad()
+        >>> xL = lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t])
+        >>> ref = quad.reference(xL, lambda t: 0.5 * t, (0.0, 10.0))
+        >>> x = ref.state(1.0)
+        >>> bool(abs(np.linalg.norm(x[6:9]) - 1) < 1e-12)
+        True
+        """
+        p = self.params
+        mQ, mL, L, J, g = (p[k] for k in ("mQ", "mL", "L", "J", "g"))
+        if np.isscalar(yaw) or np.ndim(yaw) == 0 and not callable(yaw):
+            psi0 = float(yaw)
+
+            def yaw(t, psi0=psi0):
+                return psi0 + 0 * np.asarray(t)
+
+        def flat_map(t, xL, psi):
+            vL = xL.derivative()
+            aL = vL.derivative()
+            a = aL + g * E3
+            a2 = (a * a).sum(axis=-1)
+            require_nonzero(np.sqrt(a2.value), t, "‖ẍ_L + g e₃‖ (load in free fall)")
+            na = np.sqrt(a2)
+            q = -a / na[..., None]
+            qdot = q.derivative()
+            w = np.cross(q, qdot)
+            aQ = (xL - L * q).derivative().derivative()
+            F = mQ * (aQ + g * E3) + mL * a
+            F2 = (F * F).sum(axis=-1)
+            require_nonzero(np.sqrt(F2.value), t, "thrust ‖f R e₃‖")
+            f = np.sqrt(F2)
+            b3 = F / f[..., None]
+            b1c = np.stack([np.cos(psi), np.sin(psi), 0 * psi], axis=-1)
+            c = np.cross(b3, b1c)
+            c2 = (c * c).sum(axis=-1)
+            require_nonzero(np.sqrt(c2.value), t,
+                            "‖b₃ × b₁c‖ (yaw direction parallel to thrust)")
+            nc = np.sqrt(c2)
+            b2 = c / nc[..., None]
+            b1 = np.cross(b2, b3)
+            R = np.stack([b1, b2, b3], axis=-1)  # columns b1, b2, b3
+            S = R.swapaxes(-1, -2) @ R.derivative()
+            W = np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0],
+                          S[..., 1, 0] - S[..., 0, 1]], axis=-1) * 0.5
+            M = W.derivative() @ J.T + np.cross(W, W @ J.T)
+            n = len(t)
+            x = np.concatenate([xL, vL, q, w, R.reshape(n, 9), W], axis=-1)
+            u = np.concatenate([f[..., None], M], axis=-1)
+            return x, u
+
+        return Reference.from_flat_outputs(flat_map, [load_position, yaw], [6, 2],
+                                           t_span, shapes=[(3,), ()], name=name)
 
     def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
                            ) -> tuple[NDArray, NDArray, NDArray]:

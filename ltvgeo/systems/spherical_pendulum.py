@@ -8,6 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..geometry import hat
 from ..manifolds import S2, ProductSpace
 from ..plant import ManifoldSystem
+from ..reference import Reference, require_nonzero
 from ._params import nonnegative, positive
 
 __all__ = ["SphericalPendulum"]
@@ -50,6 +51,60 @@ class SphericalPendulum(ManifoldSystem):
         m, l, g = params["m"], params["l"], params["g"]
         q = x[..., :3]
         return np.cross(q, u - m * g * E3) / (m * l)
+
+    def reference(self, tension, t_span: tuple[float, float], *,
+                  name: str | None = None) -> Reference:
+        """Reference from the flat output: the cable tension ``T_d(t)``.
+
+        Convention (design.md §3): ``T_d`` is the force the cable exerts on
+        the mass, pointing from the mass toward the pivot, so
+        ``q_d = -T_d/‖T_d‖``, ``ω_d = q_d × q̇_d`` and
+        ``f_d = m l q̈_d + m g e₃ - T_d``. The paper's Section VI-B
+        ``T_d = 5[cos(π/6) cos 1.5t, cos(π/6) sin 1.5t, sin(π/6)]`` points
+        up: the mass hangs below the pivot.
+
+        Parameters
+        ----------
+        tension : callable or protocol object
+            ``tension(t)`` -> 3-vector, analytic in ``t`` (or with known
+            derivatives).
+        t_span : (float, float)
+        name : str, optional
+
+        Returns
+        -------
+        Reference
+
+        Raises
+        ------
+        FlatSingularityError
+            Where the tension vanishes (the direction is undefined).
+
+        Examples
+        --------
+        >>> sp = SphericalPendulum()
+        >>> T = lambda t: 5 * np.array([np.cos(np.pi / 6) * np.cos(1.5 * t),
+        ...                             np.cos(np.pi / 6) * np.sin(1.5 * t),
+        ...                             np.sin(np.pi / 6) + 0 * t])
+        >>> ref = sp.reference(T, (0.0, 10.0))
+        >>> np.round(ref.state(0.0)[:3], 6) + 0.0
+        array([-0.866025,  0.      , -0.5     ])
+        """
+        p = self.params
+        m, l, g = p["m"], p["l"], p["g"]
+
+        def flat_map(t, T):
+            T2 = (T * T).sum(axis=-1)
+            require_nonzero(np.sqrt(T2.value), t, "cable tension ‖T_d‖")
+            nT = np.sqrt(T2)
+            q = -T / nT[..., None]
+            qdot = q.derivative()
+            w = np.cross(q, qdot)
+            f = m * l * qdot.derivative() + m * g * E3 - T
+            return np.concatenate([q, w], axis=-1), f
+
+        return Reference.from_flat_outputs(flat_map, [tension], [2], t_span,
+                                           shapes=[(3,)], name=name)
 
     def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
                            ) -> tuple[NDArray, NDArray, NDArray]:

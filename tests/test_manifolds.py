@@ -62,10 +62,17 @@ def test_error_inverts_retract_to_second_order(key, seed):
                     for e in EPS])
     # Residual is O(eps^2): bounded by C eps^2 plus round-off (1e-15 per entry).
     assert np.all(res <= 50 * EPS**2 + 1e-14), res
-    if any(c.kind == "s2" for c in space.components):
-        # S^2 has a genuine second-order term (projection of omega onto q-perp,
-        # nonzero when omega_d != 0): the fitted slope is 2 +- 0.1.
-        assert abs(slope(EPS, res) - 2) <= 0.1
+    # Fitted order over the points above the round-off floor: >= 2 - 0.1.
+    # (A first-order-wrong map fits 1, see the paper-convention test below.)
+    # S^2 alone has a genuine, dominant second-order term (projection of omega
+    # onto q-perp): its slope is 2 +- 0.1. In products, third-order terms of
+    # the other factors may dominate at large eps, so only >= 1.9 is asserted.
+    above = res > 1e-13
+    if above.sum() >= 3:
+        k = slope(EPS[above], res[above])
+        assert k >= 1.9, (k, res)
+        if key == "s2":
+            assert abs(k - 2) <= 0.1, (k, res)
     # The retracted state is on the manifold.
     space.validate(space.retract(x_d, 1e-2 * s))
 

@@ -76,7 +76,7 @@ function, times                   orders 1-6  orders 7-9  orders 10-12
 polynomial of degree 5            1e-15       exact 0     exact 0
 ``[cos t, sin t, t/2]``, [0, 10]  8e-16       9e-16       1e-15
 ``cos t``, t in [100, 106]        8e-16       9e-16       1e-15
-``1/(1+t^2)``, poles at +-i      3e-14       2e-12       3e-11
+``1/(1+t^2)``, poles at +-i       3e-14       2e-12       3e-11
 ``sqrt(2+t)``, t in [-1, 3]       7e-13       2e-11       7e-10
 ================================  ==========  ==========  ===========
 
@@ -314,6 +314,7 @@ def evaluate(
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import evaluate
     >>> f = lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t])
     >>> evaluate(f, np.linspace(0.0, 1.0, 5)).shape
     (5, 3)
@@ -775,6 +776,7 @@ def taylor_coefficients(
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import taylor_coefficients
     >>> c = taylor_coefficients(np.exp, 0.0, 4)
     >>> np.allclose(c, [1, 1, 1 / 2, 1 / 6, 1 / 24], rtol=1e-14)
     True
@@ -885,6 +887,7 @@ def derivatives(
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import derivatives
     >>> d = derivatives(np.sin, 0.0, 3)
     >>> np.allclose(d, [0, 1, 0, -1], atol=1e-14)
     True
@@ -929,6 +932,7 @@ class FlatOutput:
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import FlatOutput, derivatives
     >>> x = FlatOutput(np.sin, derivs=[np.cos])
     >>> d = derivatives(x, 0.0, 3)  # f, f' exact; f'', f''' via the FFT of cos
     >>> np.allclose(d, [0, 1, 0, -1], atol=1e-13)
@@ -1136,6 +1140,7 @@ class Jet:
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import Jet
     >>> t = Jet.variable(0.0, 4)
     >>> (1 / (1 - t)).coeffs
     array([1., 1., 1., 1., 1.])
@@ -1829,6 +1834,7 @@ def stack(arrays: Sequence[Any], axis: int = 0) -> Any:
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import Jet, stack
     >>> t = Jet.variable(np.zeros(4), 3)
     >>> stack([np.cos(t), np.sin(t), 0.5 * t], axis=-1).shape
     (4, 3)

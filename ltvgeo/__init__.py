@@ -34,3 +34,4 @@ from .manifolds import S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
 from .plant import ManifoldSystem  # noqa: F401
 from .reference import Reference  # noqa: F401
 from .systems import Pendulum3D, QuadrotorLoad, SphericalPendulum  # noqa: F401
+from .taylor import FlatOutput, Jet, derivatives, taylor_coefficients  # noqa: F401

@@ -71,8 +71,12 @@ def test_error_inverts_retract_to_second_order(key, seed):
     if above.sum() >= 3:
         k = slope(EPS[above], res[above])
         assert k >= 1.9, (k, res)
-        if key == "s2":
-            assert abs(k - 2) <= 0.1, (k, res)
+    # On S^2 alone the leading term is the eps^2 one; fit it where it
+    # dominates the eps^3 term of e_q (eps <= 1e-4, above round-off).
+    small = above & (EPS <= 1e-4)
+    if key == "s2" and small.sum() >= 3:
+        k = slope(EPS[small], res[small])
+        assert abs(k - 2) <= 0.1, (k, res)
     # The retracted state is on the manifold.
     space.validate(space.retract(x_d, 1e-2 * s))
 

@@ -641,6 +641,27 @@ def ctrb_gramian(
 # ----------------------------------------------------------------------
 # Reduced (constraint-free) model
 # ----------------------------------------------------------------------
+def _series_mul(a: NDArray, b: NDArray) -> NDArray:
+    """Truncated product of matrix series (T, K+1, p, q) @ (T, K+1, q, r)."""
+    K = min(a.shape[1], b.shape[1]) - 1
+    out = np.zeros(a.shape[:1] + (K + 1, a.shape[2], b.shape[3]))
+    for j in range(K + 1):
+        out[:, j] = np.einsum("tiab,tibc->tac", a[:, j::-1], b[:, :j + 1])
+    return out
+
+
+def _series_inv(s: NDArray) -> NDArray:
+    """Series of the inverse of a matrix series (T, K+1, p, p)."""
+    K = s.shape[1] - 1
+    inv0 = np.linalg.inv(s[:, 0])
+    x = np.zeros_like(s)
+    x[:, 0] = inv0
+    for j in range(1, K + 1):
+        acc = np.einsum("tiab,tibc->tac", s[:, j:0:-1], x[:, :j])
+        x[:, j] = -inv0 @ acc
+    return x
+
+
 def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e-10,
                 atol: float = 1e-12, name: str | None = None) -> LTVSystem:
     """The LTV model restricted to N(C(t)), in unconstrained coordinates z.
@@ -673,9 +694,11 @@ def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e
     LTVSystem
         States ``z[i]``, the same inputs, no constraint rows; extra
         attributes ``basis(t)`` → N(t) ((n, d) or (N, n, d)) and
-        ``full_system`` (``ltv``). Its matrices are not analytic in t (dense
-        output), so :meth:`LTVSystem.taylor` / :func:`ltv_ctrb` do not
-        apply to it; test controllability on the full model instead.
+        ``full_system`` (``ltv``). Its :meth:`~LTVSystem.taylor` is exact
+        given the full model's: the series of N follows from
+        ``Ṅ = −C⁺Ċ N`` around N(t), so :func:`ltv_ctrb` applies to it (its
+        blocks are ``Nᵀ`` times the full model's). Its matrices are not
+        analytic callables (dense output): complex times are refused.
 
     Raises
     ------
@@ -761,10 +784,29 @@ def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e
         tt = np.atleast_1d(_real_times(t))
         return np.swapaxes(basis(tt), -1, -2) @ ltv.B(tt)
 
+    def taylor(tt, K):
+        # Series of N from Ṅ = G N, G = −C⁺Ċ, around N(t) (dense output);
+        # then Nᵀ A N and Nᵀ B (the Nᵀ Ṅ term vanishes identically).
+        Ac, Bc, Cc = ltv.taylor(tt, K + 1)
+        Nc = np.zeros((len(tt), K + 1, n, d))
+        Nc[:, 0] = basis(tt)
+        if k:
+            CT = np.swapaxes(Cc, -1, -2)
+            X = _series_inv(_series_mul(Cc, CT))[:, :K + 1]
+            Cd = Cc[:, 1:] * np.arange(1, K + 2)[None, :, None, None]
+            G = -_series_mul(_series_mul(CT[:, :K + 1], X), Cd)
+            for j in range(K):
+                acc = np.einsum("tiab,tibc->tac", G[:, j::-1], Nc[:, :j + 1])
+                Nc[:, j + 1] = acc / (j + 1)
+        NT = np.swapaxes(Nc, -1, -2)
+        Ar = _series_mul(_series_mul(NT, Ac[:, :K + 1]), Nc)
+        Br = _series_mul(NT, Bc[:, :K + 1])
+        return Ar, Br, np.zeros((len(tt), K + 1, 0, d))
+
     red = LTVSystem(A_r, B_r, None, ltv.t_span, nstates=d, ninputs=ltv.ninputs,
                     states=[f"z[{i}]" for i in range(d)], inputs=ltv.input_labels,
                     name=name or (f"{ltv.name}_reduced" if ltv.name else None),
-                    plant=ltv.plant, reference=ltv.reference)
+                    plant=ltv.plant, reference=ltv.reference, taylor=taylor)
     red.basis = basis
     red.full_system = ltv
     return red

@@ -183,7 +183,11 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
     LTVSystem
         States named by the variation labels (``eta[0]``, ``dOmega[0]``, …),
         inputs ``d`` + the plant's input names; ``.plant`` and
-        ``.reference`` are set.
+        ``.reference`` are set. Its :meth:`LTVSystem.taylor` (time
+        derivatives of A, B, C, used by :func:`ltvgeo.ltv_ctrb`) composes the
+        reference's Taylor coefficients (``ref.taylor``) with the model on
+        complex circles; measured accuracy ≤ 5e-14 relative up to order 12
+        for both methods (``tests/test_controllability.py``).
 
     Examples
     --------

@@ -306,10 +306,12 @@ def test_bad_inputs():
         reduced_ltv(ltvsys(np.zeros((2, 2)), np.eye(2)[:, :1]))
     with pytest.raises(ValueError, match="N0"):
         reduced_ltv(sys, N0=np.eye(2)[:, :1])
+    from ltvgeo.ltv import _matrix_taylor
+
+    red = reduced_ltv(sys)
     with pytest.raises(TypeError, match="complex"):
-        # the reduced model refuses complex times (not analytic)
-        red = reduced_ltv(sys)
-        ltv_ctrb(red, 0.5)
+        # the reduced model's callables refuse complex times (not analytic)
+        _matrix_taylor(red._A, np.array([0.5]), 2)
 
 
 # ----------------------------------------------------------------------
@@ -618,3 +620,22 @@ def test_automatic_model_at_complex_batches():
     assert A.shape == (4, 6, 6)
     np.testing.assert_allclose(A, Aa, atol=1e-12 * np.abs(Aa).max())
     np.testing.assert_allclose(B, Ba, atol=1e-12 * np.abs(Ba).max())
+
+
+def test_reduced_model_taylor_and_ctrb():
+    """The reduced model's Taylor series: value = A_r(t); its Silverman–Meadows
+    blocks are Nᵀ times the full model's (M_full = N M_red, exact given
+    invariance; 1e-8 relative: transport tolerance); rank 4 = dim N(C)."""
+    p = SphericalPendulum()
+    ref = spherical_reference(p, np.random.default_rng(52), T=1.0)
+    ltv = variation_linearize(p, ref)
+    red = reduced_ltv(ltv)
+    t = 0.6
+    Ar, Br, Cr = red.taylor(t, 3)
+    np.testing.assert_allclose(Ar[0], red.A(t), atol=1e-12 * np.abs(Ar[0]).max())
+    np.testing.assert_allclose(Br[0], red.B(t), atol=1e-12 * np.abs(Br[0]).max())
+    assert Cr.shape == (4, 0, 4)
+    Mr = ltv_ctrb(red, t, order=3, stop=False)
+    Mf = ltv_ctrb(ltv, t, order=3, stop=False)
+    np.testing.assert_allclose(red.basis(t) @ Mr, Mf, atol=1e-8 * np.abs(Mf).max())
+    assert ltv_ctrb(red, t, full_output=True).rank == 4

@@ -255,19 +255,22 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
     return ltv
 
 
-def _series_radii(xc, uc):
+def _series_radii(xc, uc, groups=None):
     """Root-test radii ``ρ_j`` (one per order j = 1..K) of the reference series.
 
-    ``ρ_j = min (‖c_j‖/‖c_0‖)^(-1/j)`` over the state and input series (each
-    relative to its own size): on the circle ``|z| = ρ_j`` term j of the
-    truncated polynomials is as large as ``x_d`` itself, which balances the
-    two errors of coefficient j — larger circles blow the polynomials (and
-    the round-off of the model values) up, smaller ones amplify round-off by
+    ``ρ_j = min (‖c_j‖/‖c_0‖)^(-1/j)`` over groups of the state (each
+    component's configuration and velocity, so that e.g. a large position
+    offset does not hide a fast rotation) and the input, each relative to
+    its own size: on the circle ``|z| = ρ_j`` term j of the truncated
+    polynomials is as large as the group itself, which balances the two
+    errors of coefficient j — larger circles blow the polynomials (and the
+    round-off of the model values) up, smaller ones amplify round-off by
     ``(ρ_j/r)^j``. Returned quantized to powers of two (few distinct circles).
     """
     K = xc.shape[0] - 1
     rho = np.full(K + 1, np.inf)
-    for c in (xc, uc):
+    parts = [xc[:, g] for g in (groups or [slice(None)])] + [uc]
+    for c in parts:
         size = np.linalg.norm(c, axis=-1)
         if size[0] == 0:
             continue
@@ -297,6 +300,10 @@ def _linearization_taylor(plant, ref, method):
     space = plant.space
     n, m, k = space.nerror, plant.ninputs, space.nconstraint
     sizes = np.cumsum([n * n, n * m])
+    groups = []
+    for o in getattr(space, "_offsets", []):
+        x, v = o["x"], o["vel"]
+        groups += [slice(x.start, v.start), v]
 
     def model(x, u, z):
         if method == "analytic":
@@ -335,7 +342,7 @@ def _linearization_taylor(plant, ref, method):
                 powers = (z - ti)[:, None] ** np.arange(K + 1)
                 return model(powers @ xi, powers @ ui, z)
 
-            radii = _series_radii(xc[i], uc[i])
+            radii = _series_radii(xc[i], uc[i], groups)
             c = np.empty((K + 1, n * (n + m + k)))
             for r in np.unique(radii[1:]) if K else [1.0]:
                 use = np.flatnonzero(radii == r)

@@ -639,3 +639,21 @@ def test_reduced_model_taylor_and_ctrb():
     Mf = ltv_ctrb(ltv, t, order=3, stop=False)
     np.testing.assert_allclose(red.basis(t) @ Mr, Mf, atol=1e-8 * np.abs(Mf).max())
     assert ltv_ctrb(red, t, full_output=True).rank == 4
+
+
+def test_linearization_taylor_invariant_to_position_offset():
+    """A, B do not depend on x_L: a 1e4 m offset of the flat output leaves the
+    coefficients unchanged (1e-12 relative; the circle radii are chosen per
+    component, so the large position does not hide the rotation's rate)."""
+    import ltvgeo.taylor as tl
+
+    p = QuadrotorLoad()
+
+    def coeffs(off):
+        ref = quadrotor_reference(p, xL=lambda t: tl.stack(
+            [off + np.cos(t), np.sin(t), off + 0.5 * t], axis=-1))
+        return variation_linearize(p, ref, "auto").taylor(1.0, 8)[0]
+
+    a, b = coeffs(0.0), coeffs(1e4)
+    scale = np.abs(a).max(axis=(1, 2), keepdims=True)
+    assert np.all(np.abs(a - b) <= 1e-12 * scale)

@@ -420,6 +420,12 @@ def test_lemma3_corrected_structure():
             np.testing.assert_allclose(M, want, atol=1e-12 * np.abs(want).max())
             assert np.abs(ltv.constraint(t) @ M).max() < 1e-12 * np.abs(M).max()
             assert np.linalg.matrix_rank(M) == 4
+            # the printed "[B 𝒜B] N⊥ = 0" is false: [B M₁](q̂ω, q) = −2ω/(ml)
+            w = x[3:]
+            v = M @ np.r_[np.cross(q, w), q]
+            np.testing.assert_allclose(v, np.r_[0, 0, 0, -2 * w / ml],
+                                       atol=1e-12 * np.abs(M).max())
+            assert np.linalg.norm(w) > 1e-3
 
 
 def _projector(N):

@@ -7,6 +7,15 @@ closed-loop simulation on the manifold, all as python-control systems.
 
 __version__ = "0.1.0.dev0"
 
+from .controllability import (  # noqa: F401
+    ConstrainedCtrbResult,
+    CtrbResult,
+    constrained_controllability,
+    ctrb_gramian,
+    ltv_ctrb,
+    reduced_ltv,
+    s2_nullspace_basis,
+)
 from .geometry import (  # noqa: F401
     check_rotation,
     check_unit,

@@ -115,7 +115,9 @@ class Pendulum3D(ManifoldSystem):
             return x, u
 
         return Reference.from_flat_outputs(flat_map, [attitude], [2], t_span,
-                                           shapes=[(3, 3)], name=name)
+                                           shapes=[(3, 3)], name=name,
+                                           state_labels=self.state_labels,
+                                           input_labels=self.input_labels)
 
     def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
                            ) -> tuple[NDArray, NDArray, NDArray]:

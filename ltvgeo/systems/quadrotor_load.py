@@ -161,7 +161,9 @@ class QuadrotorLoad(ManifoldSystem):
             return x, u
 
         return Reference.from_flat_outputs(flat_map, [load_position, yaw], [6, 2],
-                                           t_span, shapes=[(3,), ()], name=name)
+                                           t_span, shapes=[(3,), ()], name=name,
+                                           state_labels=self.state_labels,
+                                           input_labels=self.input_labels)
 
     def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
                            ) -> tuple[NDArray, NDArray, NDArray]:

@@ -104,7 +104,9 @@ class SphericalPendulum(ManifoldSystem):
             return np.concatenate([q, w], axis=-1), f
 
         return Reference.from_flat_outputs(flat_map, [tension], [2], t_span,
-                                           shapes=[(3,)], name=name)
+                                           shapes=[(3,)], name=name,
+                                           state_labels=self.state_labels,
+                                           input_labels=self.input_labels)
 
     def variation_matrices(self, x_d: ArrayLike, u_d: ArrayLike
                            ) -> tuple[NDArray, NDArray, NDArray]:

@@ -1,0 +1,277 @@
+"""Tests of references from sampled data and of references as I/O systems."""
+
+import warnings
+
+import control
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ltvgeo import Pendulum3D, QuadrotorLoad, Reference, SphericalPendulum
+from ltvgeo.manifolds import SO3, Euclidean, ProductSpace
+
+from .test_reference import paper_tension, tumbling_attitude
+
+# Acceptance levels of issue 4: reproduce the simulated trajectory to 1e-6
+# and stay on the manifold to 1e-12 (the interpolants are on the manifold by
+# construction, so the measured error is round-off, ~1e-15).
+REPRODUCE_TOL = 1e-6
+MANIFOLD_TOL = 1e-12
+
+
+def _inputs(plant):
+    if isinstance(plant, Pendulum3D):
+        return lambda t: np.array([0.1 * np.sin(t), 0.2 * np.cos(2 * t), 0.05 + 0 * t])
+    if isinstance(plant, SphericalPendulum):
+        return lambda t: np.array([np.sin(t), 0.5 * np.cos(t), 9.81 + np.sin(2 * t)])
+    return lambda t: np.array([0.587 * 9.81 + 0.1 * np.sin(t), 1e-3 * np.sin(t),
+                               1e-3 * np.cos(t), 0 * t])
+
+
+def _x0(plant):
+    if isinstance(plant, Pendulum3D):
+        # a fast tumble: the quaternions change sign along the way
+        return np.r_[np.eye(3).ravel(), 2.0, -1.0, 3.0]
+    if isinstance(plant, SphericalPendulum):
+        q = np.array([0.6, 0.0, -0.8])
+        return np.r_[q, np.cross(q, [0.3, 1.0, -0.2])]
+    q = np.array([0.0, 0.0, -1.0])
+    return np.r_[0, 0, 0, 0.1, 0, 0, q, 0.3, 0.1, 0, np.eye(3).ravel(), 0.1, 0.2, 0.3]
+
+
+def _simulate(plant, T=2.0):
+    u_fn = _inputs(plant)
+    sol = solve_ivp(lambda t, x: plant.vector_field(t, x, u_fn(t)), (0, T),
+                    _x0(plant), method="DOP853", rtol=1e-13, atol=1e-13,
+                    dense_output=True)
+    assert sol.success
+    return sol, u_fn
+
+
+def _manifold_error(space, x):
+    err = 0.0
+    for c, o in zip(space.components, space._offsets):
+        xc = x[:, o["x"]]
+        if c.kind == "so3":
+            R = xc[:, :9].reshape(-1, 3, 3)
+            err = max(err, np.abs(R.transpose(0, 2, 1) @ R - np.eye(3)).max(),
+                      np.abs(np.linalg.det(R) - 1).max())
+        elif c.kind == "s2":
+            err = max(err, np.abs(np.linalg.norm(xc[:, :3], axis=1) - 1).max(),
+                      np.abs(np.sum(xc[:, :3] * xc[:, 3:], axis=1)).max())
+    return err
+
+
+@pytest.mark.parametrize("plant", [Pendulum3D(), SphericalPendulum(), QuadrotorLoad()],
+                         ids=["pendulum3d", "spherical", "quadload"])
+@pytest.mark.parametrize("h", [1e-3, 1e-2])
+def test_from_response_reproduces_simulation(plant, h):
+    T = 2.0
+    sol, u_fn = _simulate(plant, T)
+    ts = np.linspace(0.0, T, round(T / h) + 1)
+    X, U = sol.sol(ts).T, u_fn(ts).T
+    ref = Reference.from_response((ts, X, U), plant=plant)
+    te = np.linspace(0.0, T, 1237)  # mostly between the samples
+    x = ref.state(te)
+    assert np.abs(x - sol.sol(te).T).max() <= REPRODUCE_TOL
+    assert np.abs(ref.input(te) - u_fn(te).T).max() <= REPRODUCE_TOL
+    assert _manifold_error(plant.space, x) <= MANIFOLD_TOL
+    # the data satisfy the dynamics, so must the spline (measured <= 3e-9)
+    assert ref.fit_residual is not None and ref.fit_residual <= 1e-7
+    assert ref.state_labels == plant.state_labels
+    assert ref.t_span == (0.0, T)
+
+
+def test_from_time_response_data_and_derivatives():
+    # samples of an exact (flat) reference: the spline's derivatives must
+    # agree with the exact ones to interpolation error (h = 0.01, degree 7:
+    # ~h^6 |x^(8)| for order 1-2)
+    sp = SphericalPendulum()
+    exact = sp.reference(paper_tension, (0.0, 3.0))
+    ts = np.linspace(0.0, 3.0, 301)
+    resp = control.TimeResponseData(ts, exact.state(ts).T, states=exact.state(ts).T,
+                                    inputs=exact.input(ts).T,
+                                    state_labels=sp.state_labels,
+                                    input_labels=sp.input_labels)
+    ref = Reference.from_response(resp, plant=sp)
+    assert ref.input_labels == sp.input_labels
+    tt = np.linspace(0.2, 2.8, 57)
+    xa, ua = exact.derivatives(tt, 3)
+    xb, ub = ref.derivatives(tt, 3)
+    for k, tol in [(0, 1e-10), (1, 1e-8), (2, 1e-7), (3, 1e-5)]:
+        assert np.abs(xa[:, k] - xb[:, k]).max() <= tol * max(1, np.abs(xa[:, k]).max())
+        assert np.abs(ua[:, k] - ub[:, k]).max() <= tol * max(1, np.abs(ua[:, k]).max())
+    assert ref.residual(sp, tt, relative=True).max() <= 1e-8
+
+
+def test_attitude_interpolation_on_the_group():
+    # a tumbling attitude sampled every 20 ms, through rotation angles > pi
+    p = Pendulum3D()
+    exact = p.reference(tumbling_attitude, (0.0, 6.0))
+    ts = np.linspace(0.0, 6.0, 301)
+    ref = Reference.from_response((ts, exact.state(ts), exact.input(ts)),
+                                  space=p.space)
+    assert ref.fit_residual is None  # no plant given
+    tt = np.linspace(0.0, 6.0, 401)
+    x = ref.state(tt)
+    assert _manifold_error(p.space, x) <= MANIFOLD_TOL
+    assert np.abs(x - exact.state(tt)).max() <= 1e-7
+    # the attitude's Taylor coefficients are those of the on-group curve:
+    # R' from the hook agrees with a central difference of R(t)
+    h = 1e-5
+    xc, _ = ref.taylor(np.array([2.345]), 1)
+    fd = (ref.state(2.345 + h) - ref.state(2.345 - h)) / (2 * h)
+    assert np.abs(xc[0, 1] - fd).max() <= 1e-8  # central difference ~h^2
+
+
+def test_kinematic_velocities_are_exactly_consistent():
+    quad = QuadrotorLoad()
+    sol, u_fn = _simulate(quad, 1.0)
+    ts = np.linspace(0.0, 1.0, 101)
+    ref = Reference.from_response((ts, sol.sol(ts), u_fn(ts)), plant=quad,
+                                  velocities="kinematic")
+    tt = np.linspace(0.0, 1.0, 77)
+    xdot = ref.rate(tt)
+    kin = np.concatenate(quad.space.kinematics(ref.state(tt)), axis=-1)
+    conf = np.r_[0:3, 6:9, 12:21]
+    # configuration rates equal the kinematics of the state to round-off
+    assert np.abs(xdot[:, conf] - kin).max() <= 1e-12
+    assert np.abs(ref.state(tt) - sol.sol(tt).T).max() <= REPRODUCE_TOL
+
+
+def test_fit_residual_warns_on_inconsistent_data():
+    sp = SphericalPendulum()
+    sol, u_fn = _simulate(sp, 1.0)
+    ts = np.linspace(0.0, 1.0, 101)
+    with pytest.warns(UserWarning, match="residual"):
+        ref = Reference.from_response((ts, sol.sol(ts).T, 1.5 * u_fn(ts).T), plant=sp)
+    assert ref.fit_residual > 1e-2
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Reference.from_response((ts, sol.sol(ts).T, 1.5 * u_fn(ts).T), plant=sp,
+                                warn_residual=None)
+
+
+def test_from_response_bad_input():
+    sp = SphericalPendulum()
+    sol, u_fn = _simulate(sp, 1.0)
+    ts = np.linspace(0.0, 1.0, 51)
+    X, U = sol.sol(ts).T, u_fn(ts).T
+    with pytest.raises(TypeError, match="space="):
+        Reference.from_response((ts, X, U))
+    with pytest.raises(TypeError, match="TimeResponseData"):
+        Reference.from_response(X, plant=sp)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        Reference.from_response((ts[::-1], X, U), plant=sp)
+    with pytest.raises(ValueError, match="sampled states"):
+        Reference.from_response((ts, X[:, :5], U), plant=sp)
+    with pytest.raises(ValueError, match="sampled inputs"):
+        Reference.from_response((ts, X, U[:-1]), plant=sp)
+    with pytest.raises(ValueError, match="at least 8 samples"):
+        Reference.from_response((ts[:5], X[:5], U[:5]), plant=sp)
+    with pytest.raises(ValueError, match="degree"):
+        Reference.from_response((ts, X, U), plant=sp, degree=2)
+    with pytest.raises(ValueError, match="velocities"):
+        Reference.from_response((ts, X, U), plant=sp, velocities="spline")
+    with pytest.raises(ValueError, match="unit"):
+        Reference.from_response((ts, 2 * X, U), plant=sp)
+    # not a rotation
+    space = ProductSpace([SO3("R")])
+    R = np.tile(np.r_[2 * np.eye(3).ravel(), 0, 0, 0], (20, 1))
+    with pytest.raises(ValueError, match="rotation"):
+        Reference.from_response((np.arange(20.0), R, np.zeros((20, 1))), space=space)
+    # attitude samples too sparse (a half turn between samples)
+    Rz = [np.r_[np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0],
+                          [0, 0, 1]]).ravel(), 0, 0, 0] for a in 2.0 * np.arange(20)]
+    with pytest.raises(ValueError, match="more densely"):
+        Reference.from_response((np.arange(20.0), np.array(Rz), np.zeros((20, 1))),
+                                space=space)
+    ref = Reference.from_response((ts, X, U), plant=sp)
+    with pytest.raises(ValueError, match="t_span"):
+        ref.state(1.5)
+
+
+def test_euclidean_layout_and_transposed_arrays():
+    space = ProductSpace([Euclidean("x", dim=2)])
+    ts = np.linspace(0.0, 1.0, 41)
+    X = np.stack([np.sin(ts), ts**2, np.cos(ts), 2 * ts])  # (n, N), v = x'
+    ref = Reference.from_response((ts, X, np.cos(ts)), space=space, degree=5)
+    assert ref.nstates == 4 and ref.ninputs == 1
+    assert ref.state_labels == ["x[0]", "x[1]", "v[0]", "v[1]"]
+    tt = np.linspace(0, 1, 13)
+    # interpolation error of sin with h = 0.025, degree 5 (measured ~1e-11)
+    assert np.abs(ref.state(tt)[:, 0] - np.sin(tt)).max() <= 1e-9
+    # t^2 is reproduced exactly by a degree-5 spline
+    assert np.abs(ref.state(tt)[:, 1] - tt**2).max() <= 1e-13
+
+
+# ---------------------------------------------------------------- to_iosystem
+
+
+def test_to_iosystem_outputs_and_names():
+    sp = SphericalPendulum()
+    ref = sp.reference(paper_tension, (0.0, 2.0))
+    gen = ref.to_iosystem("gen")
+    assert gen.nstates == 0 and gen.ninputs == 0 and gen.name == "gen"
+    assert gen.output_labels == [f"xd[{i}]" for i in range(6)] + \
+        [f"ud[{i}]" for i in range(3)]
+    T = np.linspace(0.0, 2.0, 11)
+    resp = control.input_output_response(gen, T)
+    assert np.abs(resp.outputs[:6].T - ref.state(T)).max() <= 1e-15
+    assert np.abs(resp.outputs[6:].T - ref.input(T)).max() <= 1e-15
+    named = ref.to_iosystem(xd_labels="{label}_d", ud_labels=["fx", "fy", "fz"])
+    assert named.output_labels[0] == "q[0]_d" and named.output_labels[-1] == "fz"
+    with pytest.raises(ValueError, match="3 names"):
+        ref.to_iosystem(ud_labels=["a", "b"])
+    with pytest.raises(ValueError, match="distinct"):
+        ref.to_iosystem(xd_labels="s", ud_labels="t")
+    with pytest.raises(ValueError, match="format string"):
+        ref.to_iosystem(xd_labels="x{j}")
+
+
+def test_to_iosystem_with_statefbk_in_interconnect():
+    # u = u_d - K (x - x_d) through python-control's state feedback; the
+    # generator feeds xd, ud by name. Starting on the reference the plant
+    # must follow it (to integration error); a missing connection would
+    # leave u = -K x and the pendulum would fall.
+    sp = SphericalPendulum()
+    ref = sp.reference(paper_tension, (0.0, 2.0))
+    K = np.hstack([4 * np.eye(3), 2 * np.eye(3)])
+    _, clsys = control.create_statefbk_iosystem(sp, K)
+    closed = control.interconnect([ref.to_iosystem("gen"), clsys], inplist=[],
+                                  outlist=clsys.output_labels)
+    assert closed.ninputs == 0
+    T = np.linspace(0.0, 2.0, 41)
+    resp = control.input_output_response(
+        closed, T, 0, ref.state(0.0), solve_ivp_method="DOP853",
+        solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-10))
+    assert np.abs(resp.states.T - ref.state(T)).max() <= 1e-7
+    assert np.abs(resp.outputs[6:].T - ref.input(T)).max() <= 1e-6
+
+
+def test_to_iosystem_with_plant_labels():
+    p = Pendulum3D()
+    ref = p.reference(tumbling_attitude, (0.0, 1.0))
+    assert ref.state_labels == p.state_labels and ref.input_labels == p.input_labels
+    xd = [lab + "_d" for lab in p.state_labels]
+    ud = [lab + "_d" for lab in p.input_labels]
+    gen = ref.to_iosystem(xd_labels="{label}_d", ud_labels="{label}_d")
+    assert gen.output_labels == xd + ud
+    _, clsys = control.create_statefbk_iosystem(p, np.zeros((3, 12)), xd_labels=xd,
+                                                ud_labels=ud)
+    closed = control.interconnect([gen, clsys], inplist=[], outlist=clsys.output_labels)
+    T = np.linspace(0.0, 1.0, 11)
+    resp = control.input_output_response(
+        closed, T, 0, ref.state(0.0), solve_ivp_method="DOP853",
+        solve_ivp_kwargs=dict(rtol=1e-11, atol=1e-11))
+    # zero gain: pure feedforward u_d reproduces the reference
+    assert np.abs(resp.states.T - ref.state(T)).max() <= 1e-7
+
+
+def test_reference_label_checks():
+    with pytest.raises(ValueError, match="state_labels must have 2 names"):
+        Reference(lambda t: np.array([np.cos(t), np.sin(t)]), lambda t: np.array([t]),
+                  (0.0, 1.0), state_labels=["a"])
+    with pytest.raises(TypeError, match="input_labels"):
+        Reference(lambda t: np.array([np.cos(t)]), lambda t: np.array([t]),
+                  (0.0, 1.0), input_labels="u")

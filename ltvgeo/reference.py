@@ -334,6 +334,54 @@ class Reference:
                 )
         return ref
 
+    def resample(
+        self,
+        space: Any,
+        *,
+        dt: float = 0.01,
+        degree: int = 7,
+        warn_residual: float | None = 1e-6,
+    ) -> Reference:
+        """A spline copy of this reference, much cheaper to evaluate.
+
+        Samples ``x_d``, ``u_d`` every ``dt`` over ``t_span`` and passes them
+        to :meth:`from_response` (on-manifold splines). Flat-output
+        references evaluate their flat outputs on complex circles for every
+        time; the copy costs a spline evaluation instead (measured ~50×
+        faster per 1000 times, see ``benchmarks/bench_reference.py``) at an
+        interpolation error of ~1e-10 for ``dt = 0.01``, degree 7 on the
+        paper's references.
+
+        Parameters
+        ----------
+        space : ProductSpace or ManifoldSystem
+            The state layout, or the plant (then the copy's
+            :attr:`fit_residual` is computed).
+        dt : float, optional
+            Sample spacing (default 0.01; the last sample is at ``t_span[1]``).
+        degree : int, optional
+            Spline degree (default 7).
+        warn_residual : float or None, optional
+            As in :meth:`from_response`.
+
+        Returns
+        -------
+        Reference
+        """
+        t0, t1 = self.t_span
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive float, got {dt!r}")
+        n = max(int(np.ceil((t1 - t0) / dt - 1e-9)), degree)
+        t = np.linspace(t0, t1, n + 1)
+        data = (t, self.state(t), self.input(t))
+        kw = dict(degree=degree, warn_residual=warn_residual, name=self.name)
+        if isinstance(space, ProductSpace):
+            ref = Reference.from_response(data, space, **kw)
+        else:
+            ref = Reference.from_response(data, plant=space, **kw)
+        ref.state_labels, ref.input_labels = self.state_labels, self.input_labels
+        return ref
+
     # ------------------------------------------------------------------
     def to_iosystem(
         self,
@@ -663,6 +711,10 @@ def _quaternion_matrix(p):
     return R / n2[..., None]
 
 
+def _identity(a):
+    return a
+
+
 def _vee_skew(S):
     """``vee`` of the skew part of a (Jet of) 3x3 matrices."""
     from .taylor import stack
@@ -718,7 +770,13 @@ class _SplineFit:
         from .taylor import concatenate, cross
 
         K = order + 1 if self.kinematic else order
-        J = self._jet(t, K)
+        if K == 0:
+            # values only: plain arrays (the same maps, no Jet overhead)
+            J = self.spline(t)
+            trunc = _identity
+        else:
+            J = self._jet(t, K)
+            trunc = lambda a: a.truncate(order)  # noqa: E731
         parts = []
         for kind, cc, vc in self.layout:
             p = J[:, cc]
@@ -741,9 +799,12 @@ class _SplineFit:
                 else:
                     W = J[:, vc]
                 parts += [R, W]
-        x = concatenate([pt.truncate(order) for pt in parts], axis=-1)
-        u = J[:, self.ucols].truncate(order)
-        out = (np.moveaxis(x.coeffs, 0, 1), np.moveaxis(u.coeffs, 0, 1))
+        x = concatenate([trunc(pt) for pt in parts], axis=-1)
+        u = trunc(J[:, self.ucols])
+        if K == 0:
+            out = (x[:, None], u[:, None])
+        else:
+            out = (np.moveaxis(x.coeffs, 0, 1), np.moveaxis(u.coeffs, 0, 1))
         self._last.clear()
         self._last[key] = out
         return out

@@ -44,10 +44,14 @@ class TimeFunction:
             out = np.moveaxis(out, -1, 0)
         else:
             # fall back to one call per time point (slow, but general)
-            out = np.array([np.asarray(self.fun(ti)) for ti in tt])
-            if out.shape != (N,) + self.shape:
-                raise ValueError(
-                    f"{self.name}(t) must return shape {self.shape}, "
-                    f"got {out.shape[1:]}"
-                )
+            rows = []
+            for ti in tt:
+                yi = np.asarray(self.fun(ti))
+                if yi.shape != self.shape:
+                    raise ValueError(
+                        f"{self.name}(t) must return shape {self.shape}, "
+                        f"got {yi.shape} at t = {float(ti):.6g}"
+                    )
+                rows.append(yi)
+            out = np.array(rows)
         return out[0] if scalar else out

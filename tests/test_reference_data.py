@@ -5,9 +5,12 @@ import warnings
 import control
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
 
-from ltvgeo import Pendulum3D, QuadrotorLoad, Reference, SphericalPendulum
+from ltvgeo import Pendulum3D, QuadrotorLoad, Reference, SphericalPendulum, so3_exp
 from ltvgeo.manifolds import SO3, Euclidean, ProductSpace
 
 from .test_reference import paper_tension, tumbling_attitude
@@ -275,3 +278,65 @@ def test_reference_label_checks():
     with pytest.raises(TypeError, match="input_labels"):
         Reference(lambda t: np.array([np.cos(t)]), lambda t: np.array([t]),
                   (0.0, 1.0), input_labels="u")
+
+
+# ------------------------------------------------------------------- resample
+
+
+def test_resample_is_an_accurate_fast_copy():
+    quad = QuadrotorLoad()
+    ref = quad.reference(lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t]),
+                         lambda t: 0.5 * t, (0.0, 4.0), name="helix")
+    fast = ref.resample(quad, dt=0.02)
+    assert fast.name == "helix" and fast.state_labels == quad.state_labels
+    tm = 0.01 + 0.02 * np.arange(200)  # midway between the samples
+    # degree-7 interpolation error at h = 0.02 (measured 4e-13)
+    assert np.abs(fast.state(tm) - ref.state(tm)).max() <= 1e-10
+    assert np.abs(fast.input(tm) - ref.input(tm)).max() <= 1e-10
+    assert fast.fit_residual <= 1e-9
+    assert _manifold_error(quad.space, fast.state(tm)) <= MANIFOLD_TOL
+    same = ref.resample(quad.space, dt=0.02)
+    assert same.fit_residual is None
+    assert np.abs(same.state(tm) - fast.state(tm)).max() == 0.0
+    with pytest.raises(ValueError, match="dt"):
+        ref.resample(quad, dt=0.0)
+
+
+# ----------------------------------------------------------- bad input, misc
+
+
+def test_callable_with_wrong_shape():
+    def state(t):
+        return np.zeros(3) if np.ndim(t) == 0 and t < 0.5 else np.zeros(4)
+
+    ref = Reference(state, lambda t: np.zeros(1), (0.0, 1.0))
+    with pytest.raises(ValueError, match=r"state\(t\) must return shape \(3,\)"):
+        ref.state(np.array([0.2, 0.7]))
+
+
+def test_generator_outside_span():
+    ref = SphericalPendulum().reference(paper_tension, (0.0, 1.0))
+    with pytest.raises(ValueError, match="t_span"):
+        control.input_output_response(ref.to_iosystem(), np.linspace(0.0, 2.0, 5))
+
+
+@settings(max_examples=20, deadline=None)
+@given(a=arrays(float, 3, elements=st.floats(-3, 3)),
+       b=arrays(float, 3, elements=st.floats(-2, 2)))
+def test_attitude_spline_property(a, b):
+    # random tumbling attitudes R(t) = exp(t a) exp(sin t b), sampled every
+    # 20 ms: the spline interpolates the samples, stays on SO(3) and is
+    # within interpolation error (|Ω| h <= 0.14 rad: ~1e-10) in between
+    def R(t):
+        return so3_exp(t[:, None] * a) @ so3_exp(np.sin(t)[:, None] * b)
+
+    ts = np.linspace(0.0, 2.0, 101)
+    X = np.hstack([R(ts).reshape(-1, 9), np.zeros((101, 3))])
+    ref = Reference.from_response((ts, X, np.zeros((101, 1))),
+                                  space=ProductSpace([SO3("R")]))
+    assert np.abs(ref.state(ts)[:, :9] - X[:, :9]).max() <= 1e-13
+    tm = 0.5 * (ts[1:] + ts[:-1])
+    x = ref.state(tm)
+    Rm = x[:, :9].reshape(-1, 3, 3)
+    assert np.abs(Rm.transpose(0, 2, 1) @ Rm - np.eye(3)).max() <= MANIFOLD_TOL
+    assert np.abs(Rm - R(tm)).max() <= 1e-7

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -237,7 +238,12 @@ class Reference:
             increasing; states ``X`` (N, n) or (n, N); inputs ``U`` (N, m),
             (m, N) or (N,) for one input.
         space : ProductSpace, optional
-            Layout of the state. Defaults to ``plant.space``.
+            Layout of the state. Defaults to ``plant.space``; without either,
+            it is inferred from the state labels of a ``TimeResponseData``
+            when they follow ltvgeo's naming (``R[0,0]`` … ``R[2,2]``
+            followed by a 3-vector velocity is SO(3); ``name[0..d-1]``
+            followed by a velocity of the same length is S² if ``d = 3`` and
+            the samples are unit vectors with orthogonal velocity, else ℝᵈ).
         plant : ManifoldSystem, optional
             If given, its space and labels are used and the fit's dynamics
             residual is computed (:attr:`fit_residual`).
@@ -287,9 +293,12 @@ class Reference:
         if plant is not None and space is None:
             space = getattr(plant, "space", None)
         if space is None:
+            space = _space_from_response(resp, tol)
+        if space is None:
             raise TypeError(
                 "from_response needs space= (a ProductSpace) or plant= (a "
-                "ManifoldSystem) to know the state layout"
+                "ManifoldSystem) to know the state layout (it can only be "
+                "inferred from a TimeResponseData with ltvgeo's state labels)"
             )
         if not isinstance(space, ProductSpace):
             raise TypeError(f"space must be a ProductSpace, got {type(space).__name__}")
@@ -315,7 +324,14 @@ class Reference:
                 f"a degree-{degree} spline needs at least {degree + 1} samples, got "
                 f"{len(t)}"
             )
-        X = space.project(space.validate(X, "resp states", tol=tol))
+        try:
+            X = space.project(space.validate(X, "resp states", tol=tol))
+        except ValueError as exc:
+            raise ValueError(
+                f"{exc}; the samples are projected on the manifold before "
+                "fitting: pass a larger tol= to accept them (or simulate with "
+                "tighter tolerances)"
+            ) from None
         fit = _SplineFit(t, X, U, space, int(degree), velocities)
         state, inp = _value_functions(fit.taylor)
         ref = cls(state, inp, (t[0], t[-1]), taylor=fit.taylor, name=name,
@@ -673,6 +689,61 @@ def _response_arrays(resp, nstates: int, ninputs: int | None):
     if ulab is not None and len(ulab) != U.shape[1]:
         ulab = None
     return t, X, U, xlab, ulab
+
+
+_VEC = re.compile(r"^(.+)\[(\d+)\]$")
+_MAT = re.compile(r"^(.+)\[(\d+),(\d+)\]$")
+
+
+def _vector_name(labels: list[str], d: int) -> str | None:
+    m = _VEC.match(labels[0]) if len(labels) == d and d > 0 else None
+    if m is None or labels != [f"{m.group(1)}[{k}]" for k in range(d)]:
+        return None
+    return m.group(1)
+
+
+def _space_from_response(resp, tol: float) -> ProductSpace | None:
+    """Infer the layout from the state labels of a TimeResponseData, or None."""
+    from .geometry import is_unit
+    from .manifolds import S2, SO3, Euclidean
+
+    labels = list(getattr(resp, "state_labels", None) or [])
+    X = getattr(resp, "x", None)
+    if not labels or X is None or np.ndim(X) != 2 or np.shape(X)[0] != len(labels):
+        return None
+    X = np.asarray(X, dtype=float).T
+    comps, i, n = [], 0, len(labels)
+    while i < n:
+        m = _MAT.match(labels[i])
+        if m is not None:
+            name = m.group(1)
+            vel = _vector_name(labels[i + 9 : i + 12], 3)
+            if vel is None or labels[i : i + 9] != [
+                    f"{name}[{a},{b}]" for a in range(3) for b in range(3)]:
+                return None
+            comps.append(SO3(name, velocity=vel))
+            i += 12
+            continue
+        m = _VEC.match(labels[i])
+        if m is None:
+            return None
+        name, d = m.group(1), 0
+        while i + d < n and labels[i + d] == f"{name}[{d}]":
+            d += 1
+        vel = _vector_name(labels[i + d : i + 2 * d], d)
+        if vel is None:
+            return None
+        q, w = X[:, i : i + 3], X[:, i + 3 : i + 6]
+        if d == 3 and np.all(is_unit(q, tol=tol)) and \
+                np.abs(np.sum(q * w, axis=-1)).max() <= tol * max(1, np.abs(w).max()):
+            comps.append(S2(name, velocity=vel))
+        else:
+            comps.append(Euclidean(name, dim=d, velocity=vel))
+        i += 2 * d
+    try:
+        return ProductSpace(comps)
+    except (TypeError, ValueError):
+        return None
 
 
 def _quaternions(R: NDArray) -> NDArray:

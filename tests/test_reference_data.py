@@ -340,3 +340,40 @@ def test_attitude_spline_property(a, b):
     Rm = x[:, :9].reshape(-1, 3, 3)
     assert np.abs(Rm.transpose(0, 2, 1) @ Rm - np.eye(3)).max() <= MANIFOLD_TOL
     assert np.abs(Rm - R(tm)).max() <= 1e-7
+
+
+def test_layout_inferred_from_response_labels():
+    # a TimeResponseData of an ltvgeo plant carries its state labels, from
+    # which the layout (R^3 x S^2 x SO(3) for the quadrotor) is inferred
+    quad = QuadrotorLoad()
+    T = np.linspace(0.0, 0.5, 51)
+    U = np.zeros((4, 51))
+    U[0] = 0.587 * 9.81
+    resp = control.input_output_response(
+        quad, T, U, _x0(quad), solve_ivp_method="DOP853",
+        solve_ivp_kwargs=dict(rtol=1e-12, atol=1e-12))
+    ref = Reference.from_response(resp)
+    assert ref.state_labels == quad.state_labels
+    assert ref.input_labels == quad.input_labels
+    tm = 0.5 * (T[1:] + T[:-1])
+    assert _manifold_error(quad.space, ref.state(tm)) <= MANIFOLD_TOL
+    # the same fit as with the plant's space
+    same = Reference.from_response(resp, quad.space)
+    assert np.abs(ref.state(tm) - same.state(tm)).max() == 0.0
+    # generic labels: no inference
+    generic = control.TimeResponseData(T, resp.x, states=resp.x, inputs=resp.u)
+    with pytest.raises(TypeError, match="space="):
+        Reference.from_response(generic)
+
+
+def test_samples_off_the_manifold_hint():
+    p = Pendulum3D()
+    sol, u_fn = _simulate(p, 1.0)
+    ts = np.linspace(0.0, 1.0, 51)
+    X = sol.sol(ts).T
+    X[:, :9] *= 1 + 1e-5  # R off SO(3) by 1e-5 (a loosely integrated response)
+    with pytest.raises(ValueError, match="larger tol="):
+        Reference.from_response((ts, X, u_fn(ts)), plant=p)
+    ref = Reference.from_response((ts, X, u_fn(ts)), plant=p, tol=1e-4,
+                                  warn_residual=None)
+    assert _manifold_error(p.space, ref.state(ts + 0.01 * (ts < 0.5))) <= MANIFOLD_TOL

@@ -57,6 +57,23 @@ class Reference:
         largest relative dynamics residual of the spline (checked between
         the samples); None otherwise.
 
+    Notes
+    -----
+    Available derivative orders (:meth:`taylor`, :meth:`derivatives`):
+
+    * flat-output references (:meth:`from_flat_outputs` and the plants'
+      ``reference`` methods): any order, exact Taylor arithmetic on the
+      flat outputs' coefficients (analytic callables: Cauchy integrals,
+      whose measured accuracy per order is tabulated in
+      :mod:`ltvgeo.taylor`; splines: exact, but orders ≥ the spline degree
+      are discontinuous at its knots);
+    * callables without a ``taylor`` hook: Cauchy integrals, as above;
+    * :meth:`from_response` / :meth:`resample`: exact derivatives of the
+      on-manifold spline; orders < ``degree`` continuous.
+
+    Linearization needs order 1 (``ẋ_d`` for ``Ċ``); LTV controllability
+    tests need a few more.
+
     Examples
     --------
     A rotation about e₃ at 1.5 rad/s for the 3D pendulum, with zero input:

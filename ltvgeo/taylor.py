@@ -17,11 +17,14 @@ lose ~3 digits per order; this module instead uses
 
 Accuracy model of the Cauchy-FFT method
 ---------------------------------------
-For a time ``t`` and a radius ``r`` the callable is evaluated at
-``z_j = t + r exp(2 pi i j / N)``, ``j = 0..N-1`` (``N = npoints``, default 64;
-the points are exact complex conjugate pairs) and
-``a = fft(f(z)) / N`` gives ``a_k = c_k r^k + sum_m c_{k+mN} r^{k+mN}``, so
-``c_k = a_k / r^k`` up to two errors:
+For a time ``t`` and a radius ``r`` the Cauchy integral on the circle
+``z_j = t + r exp(2 pi i j / N)``, ``j = 0..N-1`` (``N = npoints``, default
+64), ``a = fft(f(z)) / N``, gives ``a_k = c_k r^k + sum_m c_{k+mN} r^{k+mN}``.
+A real-analytic ``f`` satisfies ``f(conj z) = conj f(z)`` (Schwarz
+reflection), so only the upper half circle ``j = 0..N/2`` is evaluated and
+``a`` is one real inverse FFT of it (the reflection itself is verified on the
+full circles of the first time of every call).  ``c_k = a_k / r^k`` up to two
+errors:
 
 * **aliasing** ``c_{k+N} r^N``: negligible when the trailing coefficients
   ``|a_j|``, ``j >= 7N/8`` (the *tail*) have decayed to round-off.  The tail is
@@ -42,37 +45,57 @@ grows with the order (``r ~ k`` for ``exp``).  Therefore the radius is chosen
 **per time, per order and per output component**:
 
 1. ``f`` is evaluated once, vectorized, on the real times and on a geometric
-   ladder of 8 radii ``radius * 2**m``, ``m = -3..4`` (default ``radius = 1``,
+   ladder of 6 radii ``radius * 2**m``, ``m = -2..3`` (default ``radius = 1``,
    i.e. unit time scale; pass ``radius`` for other time scales).
-2. For each order the radius with the smallest error estimate (tail +
-   round-off) / ``r^k`` is taken; ``c_0`` is the real value ``f(t)`` itself.
-3. If the best radius of some order is at an end of the ladder and the
-   estimated relative error is still above ``1e-13``, or no radius has a
-   decayed tail, the ladder is extended by factors ``1/4, 1/2`` and ``2, 4``
-   for those times only (one more vectorized call per round, at most 3 rounds:
-   radii from ``radius/512`` to ``1024 radius``).
+2. A circle is *eligible* for a component if its tail is below ``1e-8
+   max|f|`` (a singularity inside the circle, or a non-analytic ``f``, shows
+   up as a large tail of negative powers).  For each order the eligible
+   radius with the smallest error estimate (tail + round-off) / ``r^k`` is
+   taken; ``c_0`` is the real value ``f(t)`` itself.
+3. If the best radius of some order is at an end of the ladder and its
+   estimated error is still above ``1e-13`` times the scale of that order
+   (``max(|c_k|, sqrt(|c_(k-1) c_(k+1)|))``), or no radius is eligible, the
+   ladder is extended by radii ``1/4, 1/2`` and ``2, 4`` times its ends, for
+   those times only (one more vectorized call per round, at most 3 rounds:
+   radii from ``radius/256`` to ``512 radius``).
 
 ``adapt=False`` uses the single circle of radius ``radius``.
 ``full_output=True`` returns the error estimates and the chosen radii.
 
-Measured accuracy (``N = 64``, default radius; max relative error over
-orders, ``rel = |err| / max(|exact|, max_j |exact_j| * 1e-3)`` per
-component; see ``tests/test_taylor.py`` and ``benchmarks/taylor_accuracy.py``):
+Measured accuracy (``N = 64``, default radius 1; maximum over 201 times of
+the relative error of ``c_k`` per group of orders; relative to
+``max(|c_k|, sqrt(|c_(k-1) c_(k+1)|))``, so that zeros of ``f^(k)`` do not
+count as failures; regenerate with ``benchmarks/taylor_accuracy.py``):
 
-=====================================  ==========  ==========  ==========
-function, time                          orders 1-6  orders 7-9  orders 10-12
-=====================================  ==========  ==========  ==========
-``cos t``, t = 0.3                      3e-15       1e-14       6e-14
-``exp t``, t = 0.3                      2e-15       4e-15       1e-14
-``sin 5t``, t = 0.3                     4e-15       7e-15       2e-14
-``1/(1+t^2)``, t = 0 (poles at +-i)     5e-15       2e-14       3e-13
-``1/(1+t^2)``, t = 0.7                  2e-14       6e-14       4e-13
-polynomial degree 5, t = 0.3            2e-15       exact 0     exact 0
-``[cos t, sin t, 0.5 t]``, t = 7        3e-15       1e-14       6e-14
-=====================================  ==========  ==========  ==========
+================================  ==========  ==========  ===========
+function, times                   orders 1-6  orders 7-9  orders 10-12
+================================  ==========  ==========  ===========
+``cos t``, t in [-3, 3]           9e-16       9e-16       1e-15
+``exp t``, t in [-3, 3]           5e-16       4e-16       6e-16
+``sin 5t``, t in [-3, 3]          3e-15       3e-15       3e-15
+polynomial of degree 5            1e-15       exact 0     exact 0
+``[cos t, sin t, t/2]``, [0, 10]  8e-16       9e-16       1e-15
+``cos t``, t in [100, 106]        8e-16       9e-16       1e-15
+``1/(1+t^2)``, poles at +-i       3e-14       2e-12       3e-11
+``sqrt(2+t)``, t in [-1, 3]       7e-13       2e-11       7e-10
+================================  ==========  ==========  ===========
 
-(The table is regenerated by ``python benchmarks/taylor_accuracy.py``; the
-tests assert ``1e-8`` for orders 1-6 and ``1e-6`` up to order 12.)
+Entire functions reach round-off at every order (the ladder offers
+``r ~ k``).  With a singularity at distance ``rho`` the usable radius is the
+largest ladder radius below ``~0.7 rho`` (the tail must decay within
+``N`` points), i.e. ``rho/2 <= r`` in the worst case, and the error grows
+like ``eps (rho / r)^k <= eps 2^k``: ~1e-12 at order 12 for a pole at unit
+distance, worse next to a branch point (last row: ``rho = 1`` at
+``t = -1``).  ``npoints=128`` admits radii up to ``~0.85 rho`` and gains about
+one digit there (``3e-11 -> 1e-12`` and ``7e-10 -> 2e-10`` at orders 10-12)
+at twice the cost.  The error estimate returned with ``full_output=True``
+was never below the true error in these cases (1.1 to ~15 times above it).  Cost: one
+vectorized call on ``M (1 + 6 (N/2 + 1))`` points (1000 times of a 3-vector:
+~0.08 s, independent of the order; ~4000 real evaluations of ``f``).
+
+The tests assert ``1e-12`` for orders 1-6 of these functions (the contract
+asks for ``1e-8``) and ``1e-10`` up to order 12 for the test functions
+above without branch points.
 
 Which callables work
 --------------------
@@ -89,8 +112,8 @@ not analytic.  Detected, with an explanatory error:
 * real-valued, non-constant output for complex input (``abs``, ``norm``,
   ``.real``) -> :class:`TypeError`;
 * a complex value at a real time (``f`` not real) -> :class:`ValueError`;
-* ``f(conj z) != conj f(z)`` on a circle whose tail has decayed ->
-  :class:`ValueError`;
+* ``f(conj z) != conj f(z)`` on a circle whose tail has decayed, checked at
+  the first time of each call -> :class:`ValueError`;
 * a tail that does not decay on any circle (non-analytic expressions such as
   ``t.real`` mixed with analytic parts, or a singularity closer than the
   smallest radius) -> :class:`ValueError`;
@@ -113,7 +136,8 @@ Derivative protocol
 2. ``numpy.polynomial`` series (``Polynomial``, ``Chebyshev``, ``Legendre``,
    ``Laguerre``, ``Hermite``, ``HermiteE``) and ``numpy.poly1d``, or a list
    or tuple of them (one per component): exact ``.deriv(k)``;
-3. scipy ``BSpline``, ``PPoly`` (``CubicSpline``, ``Akima1DInterpolator``,
+3. a real constant (number or array, e.g. ``yaw = 0.0``): derivatives 0;
+4. scipy ``BSpline``, ``PPoly`` (``CubicSpline``, ``Akima1DInterpolator``,
    ``PchipInterpolator``, ...) and ``BPoly``: ``spline(t, nu=k)``.  Orders
    above the degree are exactly 0.  A spline is only piecewise polynomial:
    derivatives of order >= its degree are discontinuous at the knots (a
@@ -174,6 +198,7 @@ _TARGET_RTOL = 1e-13  # extend the ladder while an end radius misses this
 _CONVERGED = 1e-8  # tail / max|f| below which a circle counts as converged
 _SYMMETRY_TOL = 1e-8  # |f(conj z) - conj f(z)| / max|f| allowed
 _MAX_CHUNK = 1 << 21  # complex values per vectorized call (~32 MB)
+_ROUNDING_CORRECTION = True  # remove the rounding of t + r cos(theta)
 
 _POLY_TYPES = (
     np.polynomial.Polynomial,
@@ -220,9 +245,7 @@ def _to_array(obj: Any) -> np.ndarray:
     return np.asarray(obj)
 
 
-def _match_layout(
-    y: np.ndarray, m: int, shape: tuple[int, ...]
-) -> np.ndarray | None:
+def _match_layout(y: np.ndarray, m: int, shape: tuple[int, ...]) -> np.ndarray | None:
     if y.dtype == object:
         return None
     if y.shape == shape:  # constant output
@@ -291,6 +314,7 @@ def evaluate(
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import evaluate
     >>> f = lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t])
     >>> evaluate(f, np.linspace(0.0, 1.0, 5)).shape
     (5, 3)
@@ -311,7 +335,9 @@ def evaluate(
     shape = _normalize_shape(shape)
     if shape is None:
         if tv.size == 0:
-            raise ValueError("cannot learn the output shape from zero times; pass shape")
+            raise ValueError(
+                "cannot learn the output shape from zero times; pass shape"
+            )
         shape = _to_array(f(tv[0])).shape
     out = _evaluate_vector(f, tv, shape)
     return out[0] if scalar else out
@@ -393,7 +419,27 @@ def _protocol(f: Any) -> Callable[[np.ndarray, int], np.ndarray] | None:
     splines = _spline_types()
     if splines and isinstance(f, splines):
         return lambda t, order: _spline_taylor(f, t, order)
+    if not callable(f) and _is_numeric_constant(f):
+        value = np.asarray(f, dtype=float)
+
+        def const(t: np.ndarray, order: int) -> np.ndarray:
+            out = np.zeros((t.size, order + 1) + value.shape)
+            out[:, 0] = value
+            return out
+
+        return const
     return None
+
+
+def _is_numeric_constant(f: Any) -> bool:
+    if isinstance(f, (numbers.Real, np.ndarray)) and not isinstance(f, bool):
+        return np.asarray(f).dtype.kind in "iuf"
+    if isinstance(f, (list, tuple)) and f:
+        try:
+            return np.asarray(f).dtype.kind in "iuf"
+        except ValueError:
+            return False
+    return False
 
 
 # --------------------------------------------------------------------------
@@ -421,9 +467,7 @@ def _analyticity_hint() -> str:
     )
 
 
-def _eval_complex(
-    f: Callable, z: np.ndarray, shape: tuple[int, ...]
-) -> np.ndarray:
+def _eval_complex(f: Callable, z: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     try:
         with np.errstate(all="ignore"):
             vals = evaluate(f, z, shape)
@@ -471,33 +515,42 @@ def _cauchy_round(
     shape: tuple[int, ...],
     center: bool,
 ) -> dict[str, np.ndarray]:
-    """One vectorized evaluation on circles ``radii`` (M, R) around ``t``."""
+    """One vectorized evaluation on circles ``radii`` (M, R) around ``t``.
+
+    Only the upper half circles ``j = 0..N/2`` are evaluated; the lower half
+    follows from the Schwarz reflection ``f(conj z) = conj f(z)``, which is
+    verified on the full circles of the first time when ``center`` is set.
+    """
     n = w.size
+    h = n // 2
     m, nr = radii.shape
-    x = radii[:, :, None] * w.real  # (M, R, N)
-    y = radii[:, :, None] * w.imag
+    wh = w[: h + 1]
+    x = radii[:, :, None] * wh.real  # (M, R, h + 1)
+    y = radii[:, :, None] * wh.imag
     tt = t[:, None, None]
     s = tt + x  # rounded real part; two-sum error e: tt + x = s + e exactly
     bb = s - tt
     e = (tt - (s - bb)) + (x - bb)
-    pts = (s + 1j * y).ravel()
+    parts = [(s + 1j * y).ravel()]
     if center:
-        pts = np.concatenate([t.astype(complex), pts])
-    raw = _eval_complex(f, pts, shape)
+        low = t[0] + radii[0, :, None] * w[h + 1 :]  # lower half, first time
+        parts = [t.astype(complex), parts[0], low.ravel()]
+    raw = _eval_complex(f, np.concatenate(parts), shape)
     p = raw.shape[1]
     out: dict[str, np.ndarray] = {}
     if center:
         out["center"] = raw[:m]
-        raw = raw[m:]
         _check_center(t, out["center"])
-    # layout (M, R, P, N): the circle axis last and contiguous
+        low_vals = raw[m + m * nr * (h + 1) :].reshape(nr, h - 1, p)
+        raw = raw[m : m + m * nr * (h + 1)]
+    # layout (M, R, P, h + 1): the circle axis last and contiguous
     vals = np.ascontiguousarray(
-        raw.reshape(m, nr, n, p).transpose(0, 1, 3, 2), dtype=complex
+        raw.reshape(m, nr, h + 1, p).transpose(0, 1, 3, 2), dtype=complex
     )
     finite = np.isfinite(vals).all(axis=-1)  # (M, R, P)
     if not finite.all():
         vals = np.where(finite[..., None], vals, 0.0)
-    realvalued = ~np.any(vals.imag, axis=-1) & finite
+    realvalued = ~np.any(vals.imag[..., 1:h], axis=-1) & finite
     if realvalued.any():
         dev = np.abs(vals - vals[..., :1]).max(axis=-1)
         if np.any(realvalued & (dev > 0)):
@@ -506,36 +559,42 @@ def _cauchy_round(
                 "not analytic (it probably uses abs, norm or .real); "
                 + _analyticity_hint()
             )
-    a = np.fft.fft(vals, axis=-1) / n
-    if np.any(e):
+    # a_k = (1/N) sum_j f_j w_j^-k for conjugate-symmetric f_j: a real
+    # inverse FFT of the conjugated half (numpy's irfft includes the 1/N)
+    a = np.fft.irfft(np.conj(vals), n=n, axis=-1)
+    if _ROUNDING_CORRECTION and np.any(e):
         # first-order correction for the rounding of the points' real parts:
-        # f(exact point) = f(computed point) + f'(point) e
-        fprime = np.fft.ifft(a * np.arange(n), axis=-1) * n
-        fprime /= radii[:, :, None, None] * w
+        # f(exact point) = f(computed point) + f'(point) e, with the spectral
+        # derivative f'(z_j) = sum_k k a_k w_j^(k-1) / r
+        fprime = np.fft.ifft(a * np.arange(n), axis=-1)[..., : h + 1] * n
+        fprime /= radii[:, :, None, None] * wh
         fprime *= e[:, :, None, :]
-        a += np.fft.fft(fprime, axis=-1) / n
+        a += np.fft.irfft(np.conj(fprime), n=n, axis=-1)
     absa = np.abs(a)
     fmax = np.abs(vals).max(axis=-1)  # (M, R, P)
-    ksum = absa[..., : n // 2] @ np.arange(n // 2, dtype=float)
+    ksum = absa[..., :h] @ np.arange(h, dtype=float)
     noise = _EPS * (4.0 * fmax + ksum)
     tail = absa[..., n - max(4, n // 8) :].max(axis=-1)
     converged = finite & ((tail <= _CONVERGED * fmax) | (fmax == 0))
-    # Schwarz reflection: f(conj z) = conj f(z) for a real-analytic f
-    half = n // 2
-    asym = np.abs(vals[..., 1:half] - np.conj(vals[..., :half:-1])).max(axis=-1)
-    bad = converged & (asym > _SYMMETRY_TOL * fmax + noise)
-    if np.any(bad):
-        i = np.argwhere(bad)[0]
-        raise ValueError(
-            f"the callable violates f(conj z) = conj f(z) near t={t[i[0]]:.17g} "
-            f"(radius {radii[i[0], i[1]]:.3g}), so it is not a real-analytic "
-            "function of t; " + _analyticity_hint()
-        )
+    if center:
+        # Schwarz reflection on the full circles of the first time
+        lv = np.ascontiguousarray(low_vals.transpose(0, 2, 1), dtype=complex)
+        mirror = np.conj(vals[0, :, :, h - 1 : 0 : -1])  # j = N-1 .. h+1 -> 1..h-1
+        with np.errstate(invalid="ignore"):
+            asym = np.abs(lv - mirror).max(axis=-1, initial=0.0)  # (R, P)
+        bad = converged[0] & ~(asym <= _SYMMETRY_TOL * fmax[0] + noise[0])
+        if np.any(bad):
+            i = np.argwhere(bad)[0]
+            raise ValueError(
+                f"the callable violates f(conj z) = conj f(z) near t={t[0]:.17g} "
+                f"(radius {radii[0, i[0]]:.3g}), so it is not a real-analytic "
+                "function of t; " + _analyticity_hint()
+            )
     # only circles whose tail has decayed are eligible (an enclosed
     # singularity shows up as a large tail of negative powers)
     err_a = np.where(converged, tail + noise, np.inf)[..., None]  # (M,R,P,1)
     rk = radii[:, :, None, None] ** np.arange(order + 1)  # (M, R, 1, K+1)
-    coef = a[..., : order + 1].real / rk
+    coef = a[..., : order + 1] / rk
     err = err_a / rk
     best = np.argmin(err, axis=1)[:, None]  # (M, 1, P, K+1)
     rad = np.broadcast_to(radii[:, :, None, None], err.shape)
@@ -566,7 +625,7 @@ def _cauchy(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     w = _circle(n)
     ladder = _LADDER if adapt else np.zeros(1)
-    radii = r0[:, None] * 2.0 ** ladder
+    radii = r0[:, None] * 2.0**ladder
     # one extra order so that every order has two neighbours (error scale)
     res = _cauchy_round(f, t, radii, w, order + 1, shape, center=True)
     center = res.pop("center")
@@ -590,9 +649,7 @@ def _cauchy(
         if not need.any():
             break
         idx = np.flatnonzero(need)
-        new_r = np.stack(
-            [lo[idx] / 4, lo[idx] / 2, hi[idx] * 2, hi[idx] * 4], axis=1
-        )
+        new_r = np.stack([lo[idx] / 4, lo[idx] / 2, hi[idx] * 2, hi[idx] * 4], axis=1)
         new = _cauchy_round(f, t[idx], new_r, w, order + 1, shape, center=False)
         _merge(res, new, idx)
         lo[idx] /= 4
@@ -620,6 +677,17 @@ def _cauchy(
     err[:, 0] = _EPS * (np.abs(center.real) + np.abs(t)[:, None] * slope)
     rad[:, 0] = 0.0
     return coef, err, rad
+
+
+def _probe_shape(f: Callable, t0: Any) -> tuple[int, ...]:
+    """Output shape from one call at a scalar time."""
+    try:
+        return _to_array(f(t0)).shape
+    except Exception as exc:
+        raise TypeError(
+            f"calling the flat output at the scalar time t={float(t0):.17g} failed "
+            f"({type(exc).__name__}: {exc}); make it accept scalars or pass shape="
+        ) from exc
 
 
 def _check_order(order: Any) -> int:
@@ -662,9 +730,10 @@ def taylor_coefficients(
 
     Parameters
     ----------
-    f : callable or protocol object
+    f : callable, protocol object or constant
         ``f(t)`` returning an array of shape ``shape`` per time (layouts as in
-        :func:`evaluate`), or an object with known derivatives.
+        :func:`evaluate`), an object with known derivatives, or a real
+        constant (number or array).
     t : float or array_like
         Real time or 1-D array of ``M`` real times.
     order : int
@@ -707,6 +776,7 @@ def taylor_coefficients(
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import taylor_coefficients
     >>> c = taylor_coefficients(np.exp, 0.0, 4)
     >>> np.allclose(c, [1, 1, 1 / 2, 1 / 6, 1 / 24], rtol=1e-14)
     True
@@ -743,7 +813,7 @@ def taylor_coefficients(
         if shape is None:
             if m == 0:
                 raise ValueError("cannot learn the output shape from zero times")
-            shape = _to_array(f(tv[0])).shape
+            shape = _probe_shape(f, tv[0])
         r0 = 1.0 if radius is None else radius
         r0 = np.broadcast_to(np.asarray(r0, dtype=float), tv.shape).copy()
         if not (np.isfinite(r0).all() and (r0 > 0).all()):
@@ -755,16 +825,21 @@ def taylor_coefficients(
             raise TypeError(f"npoints must be an int, got {npoints!r}")
         if n % 2 or n < 2 * (order + 1) + 8:
             raise ValueError(
-                f"npoints must be even and >= 2*(order+1)+8 = {2 * order + 10}, "
-                f"got {n}"
+                f"npoints must be even and >= 2*(order+1)+8 = {2 * order + 10}, got {n}"
             )
         p = max(1, math.prod(shape))
-        per_time = p * (1 + len(_LADDER) * n)
+        per_time = p * (1 + len(_LADDER) * (n // 2 + 1))
         step = max(1, _MAX_CHUNK // per_time)
-        parts = [
-            _cauchy(f, tv[i : i + step], order, shape, r0[i : i + step], int(n), adapt)
-            for i in range(0, max(m, 1), step)
-        ] if m else []
+        parts = (
+            [
+                _cauchy(
+                    f, tv[i : i + step], order, shape, r0[i : i + step], int(n), adapt
+                )
+                for i in range(0, max(m, 1), step)
+            ]
+            if m
+            else []
+        )
         full = (m, order + 1) + shape
         if parts:
             coef, err, rad = (
@@ -812,6 +887,7 @@ def derivatives(
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import derivatives
     >>> d = derivatives(np.sin, 0.0, 3)
     >>> np.allclose(d, [0, 1, 0, -1], atol=1e-14)
     True
@@ -856,6 +932,7 @@ class FlatOutput:
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import FlatOutput, derivatives
     >>> x = FlatOutput(np.sin, derivs=[np.cos])
     >>> d = derivatives(x, 0.0, 3)  # f, f' exact; f'', f''' via the FFT of cos
     >>> np.allclose(d, [0, 1, 0, -1], atol=1e-13)
@@ -887,14 +964,38 @@ class FlatOutput:
         self.taylor_kw = dict(taylor_kw)
 
     def __call__(self, t: Any) -> Any:
-        """Evaluate ``f(t)``."""
+        """Evaluate ``f(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time(s).
+
+        Returns
+        -------
+        Any
+            Whatever ``f`` returns.
+        """
         return self.f(t)
 
     def __repr__(self) -> str:
         return f"FlatOutput({self.f!r}, derivs={len(self.derivs)}, jet={self.jet})"
 
     def __ltvgeo_taylor__(self, t: np.ndarray, order: int) -> np.ndarray:
-        """Taylor coefficients ``(len(t), order + 1, *shape)`` at times ``t``."""
+        """Return the Taylor coefficients at times ``t`` (derivative protocol).
+
+        Parameters
+        ----------
+        t : array_like
+            1-D array of ``M`` real times.
+        order : int
+            Highest order.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(M, order + 1, *shape)``.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if self.jet:
             out = self.f(Jet.variable(t, order))
@@ -908,7 +1009,7 @@ class FlatOutput:
             return np.moveaxis(out.coeffs, 0, 1)
         shape = self.shape
         if shape is None:
-            shape = _to_array(self.f(t[0])).shape
+            shape = _probe_shape(self.f, t[0])
         nd = min(order, len(self.derivs))
         cols = [evaluate(self.f, t, shape)]
         for k in range(1, nd + 1):
@@ -944,7 +1045,9 @@ def _coef_pair(a: Jet, b: Jet) -> tuple[np.ndarray, np.ndarray]:
     return _expand(a.coeffs[: k + 1], nd), _expand(b.coeffs[: k + 1], nd)
 
 
-def _cauchy_product(a: np.ndarray, b: np.ndarray, op: Callable = np.multiply) -> np.ndarray:
+def _cauchy_product(
+    a: np.ndarray, b: np.ndarray, op: Callable = np.multiply
+) -> np.ndarray:
     k = a.shape[0]
     first = op(a[0], b[0])
     out = np.empty((k,) + first.shape, dtype=first.dtype)
@@ -1037,6 +1140,7 @@ class Jet:
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import Jet
     >>> t = Jet.variable(0.0, 4)
     >>> (1 / (1 - t)).coeffs
     array([1., 1., 1., 1., 1.])
@@ -1061,7 +1165,19 @@ class Jet:
     # ---- construction -----------------------------------------------------
     @classmethod
     def constant(cls, x: Any, order: int) -> Jet:
-        """A Jet of order ``order`` whose value is ``x`` and higher terms 0."""
+        """Make a constant Jet: value ``x``, higher coefficients 0.
+
+        Parameters
+        ----------
+        x : array_like
+            The value (its shape is the value shape).
+        order : int
+            Truncation order ``K``.
+
+        Returns
+        -------
+        Jet
+        """
         order = _check_order(order)
         x = _const(x)
         c = np.zeros((order + 1,) + x.shape, dtype=np.result_type(x, float))
@@ -1070,7 +1186,21 @@ class Jet:
 
     @classmethod
     def variable(cls, t: Any, order: int) -> Jet:
-        """The independent variable: value ``t``, first coefficient 1."""
+        """Make the independent variable: value ``t``, first coefficient 1.
+
+        Parameters
+        ----------
+        t : array_like
+            Expansion point(s), e.g. a 1-D array of times (value shape
+            ``t.shape``).
+        order : int
+            Truncation order ``K``.
+
+        Returns
+        -------
+        Jet
+            ``t + tau``; functions of it give their Taylor series in ``tau``.
+        """
         j = cls.constant(t, order)
         if order >= 1:
             j._c[1] = 1.0
@@ -1078,16 +1208,43 @@ class Jet:
 
     @classmethod
     def from_taylor(cls, coeffs: Any, axis: int = 0) -> Jet:
-        """A Jet from Taylor coefficients whose coefficient axis is ``axis``.
+        """Make a Jet from Taylor coefficients whose coefficient axis is ``axis``.
 
-        E.g. ``Jet.from_taylor(taylor_coefficients(f, t, K), axis=1)`` for an
-        array of times (value shape ``(M, *shape)``).
+        Parameters
+        ----------
+        coeffs : array_like
+            Taylor coefficients ``c_k``.
+        axis : int, default 0
+            Position of the coefficient axis in ``coeffs``; e.g. ``axis=1`` for
+            ``taylor_coefficients(f, t, K)`` at an array of times (value shape
+            ``(M, *shape)``).
+
+        Returns
+        -------
+        Jet
         """
         return cls(np.moveaxis(np.asarray(coeffs), axis, 0))
 
     @classmethod
     def from_callable(cls, f: Callable | Any, t: Any, order: int, **kwargs: Any) -> Jet:
-        """The Jet of a flat output at times ``t`` via :func:`taylor_coefficients`."""
+        """Make the Jet of a flat output at times ``t`` via :func:`taylor_coefficients`.
+
+        Parameters
+        ----------
+        f : callable or protocol object
+            The flat output.
+        t : float or array_like
+            Real time or 1-D array of ``M`` times.
+        order : int
+            Truncation order ``K``.
+        **kwargs
+            Passed to :func:`taylor_coefficients` (``shape``, ``radius``, ...).
+
+        Returns
+        -------
+        Jet
+            Value shape ``(M, *shape)`` (``shape`` for scalar ``t``).
+        """
         c = taylor_coefficients(f, t, order, **kwargs)
         return cls.from_taylor(c, axis=0 if np.ndim(t) == 0 else 1)
 
@@ -1123,19 +1280,46 @@ class Jet:
         return self._c[0]
 
     def derivatives(self) -> np.ndarray:
-        """Derivatives ``k! c[k]``, shape ``(K + 1, *shape)``."""
+        """Return the derivatives ``k! c[k]``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape ``(K + 1, *shape)``.
+        """
         fact = np.array([math.factorial(k) for k in range(self.order + 1)], dtype=float)
         return self._c * fact.reshape((-1,) + (1,) * self.ndim)
 
     def derivative(self) -> Jet:
-        """Time derivative, a Jet of order ``K - 1``: ``d[k] = (k + 1) c[k + 1]``."""
+        """Differentiate: ``d[k] = (k + 1) c[k + 1]``.
+
+        Returns
+        -------
+        Jet
+            The derivative series, of order ``K - 1``.
+
+        Raises
+        ------
+        ValueError
+            For a Jet of order 0.
+        """
         if self.order == 0:
             raise ValueError("cannot differentiate a Jet of order 0")
         k = np.arange(1, self.order + 1, dtype=float).reshape((-1,) + (1,) * self.ndim)
         return Jet(self._c[1:] * k)
 
     def truncate(self, order: int) -> Jet:
-        """The same series truncated to ``order <= K``."""
+        """Truncate the series to a lower order.
+
+        Parameters
+        ----------
+        order : int
+            New order, ``<= K``.
+
+        Returns
+        -------
+        Jet
+        """
         order = _check_order(order)
         if order > self.order:
             raise ValueError(f"order {order} exceeds the Jet's order {self.order}")
@@ -1148,6 +1332,17 @@ class Jet:
         if self.ndim == 0:
             raise TypeError("len() of a scalar Jet")
         return self.shape[0]
+
+    def __iter__(self) -> Any:
+        for i in range(len(self)):
+            yield self[i]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        raise TypeError(
+            "a Jet cannot be converted to a numpy array (np.array([jet, ...]) "
+            "would build an object array): use ltvgeo.taylor.stack([...]) to "
+            "combine Jets, or .coeffs / .value / .derivatives() for arrays"
+        )
 
     # ---- indexing and shape ----------------------------------------------
     def __getitem__(self, key: Any) -> Jet:
@@ -1162,7 +1357,17 @@ class Jet:
         return axis % nd + 1
 
     def transpose(self, *axes: Any) -> Jet:
-        """Permute value axes (reversed if none given), like ``ndarray.transpose``."""
+        """Permute value axes (reversed if none given), like ``ndarray.transpose``.
+
+        Parameters
+        ----------
+        *axes : int or tuple of int, optional
+            Permutation of the value axes.
+
+        Returns
+        -------
+        Jet
+        """
         if len(axes) == 1 and (axes[0] is None or isinstance(axes[0], (tuple, list))):
             axes = axes[0]
         if not axes:
@@ -1182,17 +1387,47 @@ class Jet:
         return self.swapaxes(-1, -2)
 
     def swapaxes(self, axis1: int, axis2: int) -> Jet:
-        """Swap two value axes."""
+        """Swap two value axes.
+
+        Parameters
+        ----------
+        axis1, axis2 : int
+            Value axes (negative counts from the end).
+
+        Returns
+        -------
+        Jet
+        """
         return Jet(self._c.swapaxes(self._axis(axis1), self._axis(axis2)))
 
     def reshape(self, *shape: Any) -> Jet:
-        """Reshape the value axes."""
+        """Reshape the value axes.
+
+        Parameters
+        ----------
+        *shape : int or tuple of int
+            New value shape (one entry may be -1).
+
+        Returns
+        -------
+        Jet
+        """
         if len(shape) == 1 and isinstance(shape[0], (tuple, list)):
             shape = tuple(shape[0])
         return Jet(self._c.reshape(self._c.shape[:1] + tuple(shape)))
 
     def sum(self, axis: int | tuple[int, ...] | None = None) -> Jet:
-        """Sum over value axes (all if ``axis`` is None)."""
+        """Sum over value axes.
+
+        Parameters
+        ----------
+        axis : int or tuple of int, optional
+            Value axes to sum over (all if None).
+
+        Returns
+        -------
+        Jet
+        """
         if axis is None:
             ax = tuple(range(1, self._c.ndim))
         elif isinstance(axis, tuple):
@@ -1233,6 +1468,9 @@ class Jet:
     def __pow__(self, p: Any) -> Jet:
         return _power(self, p)
 
+    def __rpow__(self, base: Any) -> Jet:
+        return _power(base, self)
+
     def __matmul__(self, other: Any) -> Jet:
         return matmul(self, other)
 
@@ -1240,7 +1478,9 @@ class Jet:
         return matmul(other, self)
 
     # ---- numpy interoperability -------------------------------------------
-    def __array_ufunc__(self, ufunc: Any, method: str, *inputs: Any, **kwargs: Any) -> Any:
+    def __array_ufunc__(
+        self, ufunc: Any, method: str, *inputs: Any, **kwargs: Any
+    ) -> Any:
         if method != "__call__" or kwargs:
             return NotImplemented
         handler = _UFUNCS.get(ufunc)
@@ -1270,7 +1510,9 @@ def _power(a: Any, p: Any) -> Jet:
         return out
     p = float(p) if not np.ndim(p) else np.asarray(p, dtype=float)
     c = a.coeffs
-    b = np.empty(np.broadcast_shapes(c.shape, np.shape(p)), dtype=np.result_type(c, float))
+    b = np.empty(
+        np.broadcast_shapes(c.shape, np.shape(p)), dtype=np.result_type(c, float)
+    )
     b[0] = c[0] ** p
     inv0 = 1.0 / c[0]
     i = np.arange(1, a.order + 1, dtype=float).reshape((-1,) + (1,) * a.ndim)
@@ -1285,7 +1527,19 @@ def _weights(k: int, nd: int) -> np.ndarray:
 
 
 def sqrt(a: Any) -> Any:
-    """Square root of a Jet (exact recurrence) or an array (``np.sqrt``)."""
+    """Square root of a Jet (exact recurrence) or an array (``np.sqrt``).
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     if not isinstance(a, Jet):
         return np.sqrt(a)
     c = a.coeffs
@@ -1299,14 +1553,38 @@ def sqrt(a: Any) -> Any:
 
 
 def reciprocal(a: Any) -> Any:
-    """``1 / a`` for a Jet (exact recurrence) or an array."""
+    """Compute ``1 / a`` for a Jet (exact recurrence) or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     if not isinstance(a, Jet):
         return 1.0 / np.asarray(a)
     return _div(1.0, a)
 
 
 def exp(a: Any) -> Any:
-    """Exponential of a Jet or an array."""
+    """Exponential of a Jet or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     if not isinstance(a, Jet):
         return np.exp(a)
     c = a.coeffs
@@ -1319,7 +1597,19 @@ def exp(a: Any) -> Any:
 
 
 def log(a: Any) -> Any:
-    """Natural logarithm of a Jet or an array."""
+    """Natural logarithm of a Jet or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     if not isinstance(a, Jet):
         return np.log(a)
     c = a.coeffs
@@ -1350,19 +1640,52 @@ def _sincos(a: Jet) -> tuple[Jet, Jet]:
 
 
 def sin(a: Any) -> Any:
-    """Sine of a Jet or an array."""
+    """Sine of a Jet or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     return _sincos(a)[0] if isinstance(a, Jet) else np.sin(a)
 
 
 def cos(a: Any) -> Any:
-    """Cosine of a Jet or an array."""
+    """Cosine of a Jet or an array.
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Argument; a Jet gives the exact truncated series, an array the
+        plain numpy result.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Same type and value shape as ``a``.
+    """
     return _sincos(a)[1] if isinstance(a, Jet) else np.cos(a)
 
 
 def dot(a: Any, b: Any) -> Any:
     """Inner product over the last (value) axis, with broadcasting.
 
-    For arrays this is ``(a * b).sum(-1)`` (not ``np.dot``).
+    Parameters
+    ----------
+    a, b : Jet or array_like
+        Operands; their value shapes broadcast.  For arrays this is
+        ``(a * b).sum(-1)`` (not ``np.dot``).
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        The broadcast value shape without its last axis.
     """
     if not isinstance(a, Jet) and not isinstance(b, Jet):
         return (np.asarray(a) * np.asarray(b)).sum(axis=-1)
@@ -1370,12 +1693,34 @@ def dot(a: Any, b: Any) -> Any:
 
 
 def norm(a: Any) -> Any:
-    """Euclidean norm over the last axis, ``sqrt(dot(a, a))`` (exact for Jets)."""
+    """Euclidean norm over the last axis, ``sqrt(dot(a, a))`` (exact for Jets).
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Vectors along the last axis (must not vanish for Jets of order > 0).
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Value shape of ``a`` without its last axis.
+    """
     return sqrt(dot(a, a))
 
 
 def normalize(a: Any) -> Any:
-    """``a / norm(a)`` over the last axis (exact for Jets)."""
+    """Normalize vectors, ``a / norm(a)`` over the last axis (exact for Jets).
+
+    Parameters
+    ----------
+    a : Jet or array_like
+        Non-zero vectors along the last axis.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        Unit vectors, same shape as ``a``.
+    """
     n = norm(a)
     if isinstance(n, Jet):
         return a * reciprocal(n)[..., None]
@@ -1383,7 +1728,18 @@ def normalize(a: Any) -> Any:
 
 
 def cross(a: Any, b: Any) -> Any:
-    """Cross product over the last axis (length 3) of Jets and/or arrays."""
+    """Cross product over the last axis (length 3) of Jets and/or arrays.
+
+    Parameters
+    ----------
+    a, b : Jet or array_like
+        3-vectors along the last axis; the other axes broadcast.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        ``a x b`` (a Jet if either operand is one).
+    """
     if not isinstance(a, Jet) and not isinstance(b, Jet):
         return np.cross(a, b)
     if isinstance(a, Jet) and isinstance(b, Jet):
@@ -1398,8 +1754,17 @@ def cross(a: Any, b: Any) -> Any:
 def matmul(a: Any, b: Any) -> Any:
     """Matrix product over the last two value axes (numpy ``matmul`` rules).
 
-    Either side may be a Jet or a constant array; a 1-D value shape is a
-    vector as in ``np.matmul``.  For a batch of vectors use ``v[..., None]``.
+    Parameters
+    ----------
+    a, b : Jet or array_like
+        Either side may be a Jet or a constant array; a 1-D value shape is a
+        vector as in ``np.matmul``.  For a batch of vectors use
+        ``v[..., None]``.  Leading (batch) axes broadcast.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        ``a @ b`` (a Jet if either operand is one).
     """
     ja, jb = isinstance(a, Jet), isinstance(b, Jet)
     if not ja and not jb:
@@ -1453,9 +1818,23 @@ def _as_jets(seq: Sequence[Any]) -> list[Jet]:
 def stack(arrays: Sequence[Any], axis: int = 0) -> Any:
     """Stack Jets (and constants, broadcast to a common shape) on a new value axis.
 
+    Parameters
+    ----------
+    arrays : sequence of Jet or array_like
+        Items to stack; constants and Jets of different value shapes are
+        broadcast, Jets of different orders truncated to the lowest.
+    axis : int, default 0
+        Position of the new axis among the value axes.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        A Jet if any item is one, else ``np.stack`` of the broadcast arrays.
+
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import Jet, stack
     >>> t = Jet.variable(np.zeros(4), 3)
     >>> stack([np.cos(t), np.sin(t), 0.5 * t], axis=-1).shape
     (4, 3)
@@ -1470,7 +1849,20 @@ def stack(arrays: Sequence[Any], axis: int = 0) -> Any:
 
 
 def concatenate(arrays: Sequence[Any], axis: int = 0) -> Any:
-    """Concatenate Jets (and constants) along an existing value axis."""
+    """Concatenate Jets (and constants) along an existing value axis.
+
+    Parameters
+    ----------
+    arrays : sequence of Jet or array_like
+        Items with equal value shapes except along ``axis``.
+    axis : int, default 0
+        Value axis to join along.
+
+    Returns
+    -------
+    Jet or numpy.ndarray
+        A Jet if any item is one, else ``np.concatenate(arrays, axis)``.
+    """
     arrays = list(arrays)
     if not any(isinstance(a, Jet) for a in arrays):
         return np.concatenate(arrays, axis=axis)

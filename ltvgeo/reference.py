@@ -45,6 +45,7 @@ class Reference:
         callables are computed by Cauchy integrals on a complex circle
         (:mod:`ltvgeo.taylor`), which needs callables analytic in ``t``.
     name : str, optional
+        Name shown in ``repr`` and used for :meth:`to_iosystem`.
     state_labels, input_labels : sequence of str, optional
         Names of the state and input entries (e.g. the plant's
         ``state_labels``); used by :meth:`to_iosystem`. Default ``x[i]``,
@@ -160,9 +161,11 @@ class Reference:
         orders : list of int
             Derivative orders of each output that the state and input need.
         t_span : (float, float)
+            Interval on which the reference is defined.
         shapes : list of tuple, optional
             Value shape of each flat output at one time (learned if omitted).
         name : str, optional
+            Name of the reference.
         chunk : int, optional
             Times evaluated per batch (bounds the memory of the complex
             circles).
@@ -276,6 +279,7 @@ class Reference:
         warn_residual : float or None, optional
             Warn (``UserWarning``) if the relative fit residual exceeds this.
         name : str, optional
+            Name of the reference.
 
         Returns
         -------
@@ -493,11 +497,36 @@ class Reference:
         return np.clip(t, t0, t1)
 
     def state(self, t: ArrayLike) -> NDArray:
-        """Reference state: (n,) for a scalar ``t``, (N, n) for N times."""
+        """Reference state ``x_d(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Times within ``t_span``.
+
+        Returns
+        -------
+        ndarray, shape (n,) for a scalar ``t``, (N, n) for N times
+
+        Raises
+        ------
+        ValueError
+            If a time lies outside ``t_span`` or is not finite.
+        """
         return self._state(self._times(t))
 
     def input(self, t: ArrayLike) -> NDArray:
-        """Reference input: (m,) for a scalar ``t``, (N, m) for N times."""
+        """Reference (feedforward) input ``u_d(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Times within ``t_span``.
+
+        Returns
+        -------
+        ndarray, shape (m,) for a scalar ``t``, (N, m) for N times
+        """
         return self._input(self._times(t))
 
     def taylor(self, t: ArrayLike, order: int) -> tuple[NDArray, NDArray]:
@@ -506,6 +535,7 @@ class Reference:
         Parameters
         ----------
         t : float or array_like, shape (N,)
+            Times within ``t_span``.
         order : int
             Highest order; coefficient k is the k-th derivative over k!.
 
@@ -535,14 +565,36 @@ class Reference:
     def derivatives(self, t: ArrayLike, order: int) -> tuple[NDArray, NDArray]:
         """Time derivatives ``d^k x_d/dt^k`` and ``d^k u_d/dt^k``, k = 0..order.
 
-        Same shapes as :meth:`taylor` (coefficients times k!).
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Times within ``t_span``.
+        order : int
+            Highest derivative order (see the class Notes for what is
+            available).
+
+        Returns
+        -------
+        xd : ndarray, shape (order+1, n) or (N, order+1, n)
+        ud : ndarray, shape (order+1, m) or (N, order+1, m)
+            As :meth:`taylor`, coefficients times k!.
         """
         xc, uc = self.taylor(t, order)
         fact = np.cumprod(np.r_[1.0, np.arange(1, order + 1)])
         return xc * fact[:, None], uc * fact[:, None]
 
     def rate(self, t: ArrayLike) -> NDArray:
-        """State derivative ``ẋ_d(t)`` taken from the reference itself."""
+        """State derivative ``ẋ_d(t)`` taken from the reference itself.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Times within ``t_span``.
+
+        Returns
+        -------
+        ndarray, shape (n,) or (N, n)
+        """
         xd, _ = self.derivatives(t, 1)
         return xd[..., 1, :]
 
@@ -556,7 +608,9 @@ class Reference:
         Parameters
         ----------
         plant : ManifoldSystem
+            The plant whose dynamics the reference should satisfy.
         t : float or array_like, shape (N,)
+            Times within ``t_span``.
         relative : bool, optional
             Divide by ``max(1, ‖ẋ_d‖, ‖f‖)`` (the size of the terms).
 

@@ -165,6 +165,7 @@ def yaw_trajectory(
     Parameters
     ----------
     times : array_like, shape (N,)
+        Strictly increasing times, ``N >= 2``.
     yaw : array_like, shape (N,)
         Yaw angles in radians.
     degree : int, optional

@@ -125,6 +125,13 @@ def test_attitude_interpolation_on_the_group():
     xc, _ = ref.taylor(np.array([2.345]), 1)
     fd = (ref.state(2.345 + h) - ref.state(2.345 - h)) / (2 * h)
     assert np.abs(xc[0, 1] - fd).max() <= 1e-8  # central difference ~h^2
+    # and orders 1-3 agree with the exact (flat) derivatives to interpolation
+    # error (h = 0.02, degree 7: measured 3e-14, 3e-12, 1e-10 relative)
+    tk = np.linspace(0.5, 5.5, 11)
+    xa, _ = exact.derivatives(tk, 3)
+    xb, _ = ref.derivatives(tk, 3)
+    for k, tol in [(1, 1e-11), (2, 1e-9), (3, 1e-7)]:
+        assert np.abs(xa[:, k] - xb[:, k]).max() <= tol * np.abs(xa[:, k]).max()
 
 
 def test_kinematic_velocities_are_exactly_consistent():

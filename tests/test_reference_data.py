@@ -79,7 +79,7 @@ def test_from_response_reproduces_simulation(plant, h):
     assert np.abs(x - sol.sol(te).T).max() <= REPRODUCE_TOL
     assert np.abs(ref.input(te) - u_fn(te).T).max() <= REPRODUCE_TOL
     assert _manifold_error(plant.space, x) <= MANIFOLD_TOL
-    # the data satisfy the dynamics, so must the spline (measured <= 3e-9)
+    # the data satisfy the dynamics, so must the spline (measured <= 9e-9)
     assert ref.fit_residual is not None and ref.fit_residual <= 1e-7
     assert ref.state_labels == plant.state_labels
     assert ref.t_span == (0.0, T)

@@ -47,4 +47,7 @@ exclude_patterns = ["_build", "api/generated/*.examples"]
 html_theme = "furo"
 html_title = f"ltvgeo {release}"
 
-doctest_global_setup = "import numpy as np\nimport ltvgeo\nfrom ltvgeo import *"
+doctest_global_setup = (
+    "import numpy as np\nimport ltvgeo\nfrom ltvgeo import *\n"
+    "from ltvgeo.testing import *\n"
+)

@@ -185,7 +185,7 @@ def test_order_zero_and_empty_times():
 
 
 def test_large_batch_is_chunked():
-    t = np.linspace(0, 1, 1500)
+    t = np.linspace(0, 1, 3000)
     calls = []
 
     def f(t):
@@ -193,13 +193,13 @@ def test_large_batch_is_chunked():
         return np.stack([np.cos(t + i) for i in range(9)]).reshape(3, 3, *np.shape(t))
 
     c = taylor_coefficients(f, t, 3)
-    assert c.shape == (1500, 4, 3, 3)
+    assert c.shape == (3000, 4, 3, 3)
     assert len(calls) >= 3  # scalar probe + several vectorized chunks
     k = np.arange(4)[None, :, None]
     phase = np.arange(9)[None, None, :]
     exact = np.cos(t[:, None, None] + phase + k * np.pi / 2) / FACT[:4, None]
     # unit-size values: 1e-13 absolute (measured ~1e-15)
-    assert np.max(np.abs(c.reshape(1500, 4, 9) - exact)) <= 1e-13
+    assert np.max(np.abs(c.reshape(3000, 4, 9) - exact)) <= 1e-13
 
 
 def test_matrix_valued_attitude():
@@ -934,7 +934,11 @@ def test_one_vectorized_call():
     # 100 times x (1 centre + 6 radii x 33 half-circle points) + 6 x 31
     # lower-half points for the reflection check
     assert calls[0] == ()
-    assert vector_calls == [(100 * (1 + 6 * 33) + 6 * 31,)]
+    # ladder of 3 radii: 100 times x (1 centre + 3 x 33) + 3 x 31 reflection
+    # points in the first call; extensions of the ladder (at most _MAX_ROUNDS)
+    # only for the times that need them
+    assert vector_calls[0] == (100 * (1 + 3 * 33) + 3 * 31,)
+    assert len(vector_calls) <= 1 + 4
 
 
 @settings(max_examples=50, deadline=None)

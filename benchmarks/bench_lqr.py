@@ -10,10 +10,12 @@ time ratio RK45 / ltvgeo. S_ref is ltvgeo's own Magnus solver on a very fine
 grid that contains the evaluation times (no interpolation); it is checked
 against solve_ivp DOP853 at rtol 1e-13 (printed as "ref check").
 
-Problems: (a) the paper's 3D pendulum along R_d(t) = R_z(1.5t) R_x(0.6 sin 2t)
-(closed-loop eigenvalues down to -3.1e4 s⁻¹ at t = T); (b) a random stiff LTV
-system. The spherical-pendulum and quadrotor-load problems are added to
-``PROBLEMS`` once the plants exist.
+Problems: the paper's 3D pendulum along R_d(t) = R_z(1.5t) R_x(0.6 sin 2t)
+(closed-loop eigenvalues down to -3.1e4 s⁻¹ at t = T), once from the
+corrected analytic model written out below (cheap A(t), and a hand-written
+lean RK45 right-hand side) and once from ``Pendulum3D`` +
+``variation_linearize``; the paper's spherical pendulum and quadrotor-load
+problems (Section VI, T = 10 s); a random stiff LTV system.
 """
 
 from __future__ import annotations
@@ -55,9 +57,9 @@ def _rot(axis, a):
 
 
 # ----------------------------------------------------------------------
-# (a) 3D pendulum, paper parameters
-# TODO: replace by Pendulum3D linearization (variation_linearize) once the
-# plant exists; this is the corrected analytic model (errata item 3).
+# 3D pendulum, paper parameters: the corrected analytic model (errata item 3),
+# kept as a cheap-to-evaluate copy; problem_pendulum_plant checks that the
+# Pendulum3D linearization agrees with it.
 # ----------------------------------------------------------------------
 PJ = np.diag([0.1006, 0.1006, 0.0127])
 PJi = np.linalg.inv(PJ)
@@ -195,9 +197,73 @@ def problem_random_stiff(seed=1, n=6, m=3, T=5.0):
             1e-2 * np.eye(m), 100.0 * np.eye(n), None)
 
 
-PROBLEMS = [problem_pendulum, problem_random_stiff]
-# TODO: spherical pendulum, quadrotor-load (Q = blkdiag(0.5 I6, I3, 0.75 I9),
-# R = 0.2 I4, Qf = 0.01 I18) once ltvgeo.systems provides them.
+def _pend_Rd_analytic(t):
+    # complex-analytic form of R_z(1.5t) R_x(0.6 sin 2t) for the flat map
+    t = np.asarray(t)
+    a, ph = 1.5 * t, 0.6 * np.sin(2 * t)
+    o, z = np.ones_like(t), 0 * t
+    Rz = np.stack([np.stack([np.cos(a), -np.sin(a), z], -1),
+                   np.stack([np.sin(a), np.cos(a), z], -1),
+                   np.stack([z, z, o], -1)], -2)
+    Rx = np.stack([np.stack([o, z, z], -1),
+                   np.stack([z, np.cos(ph), -np.sin(ph)], -1),
+                   np.stack([z, np.sin(ph), np.cos(ph)], -1)], -2)
+    return Rz @ Rx
+
+
+def problem_pendulum_plant():
+    from ltvgeo.linearize import variation_linearize
+    from ltvgeo.systems import Pendulum3D
+
+    p = Pendulum3D()
+    ltv = variation_linearize(p, p.reference(_pend_Rd_analytic, (0.0, 10.0)),
+                              method="analytic")
+    tt = np.linspace(0.0, 10.0, 11)
+    gap = np.abs(ltv.A(tt) - pend_A(tt)).max()
+    print(f"Pendulum3D linearization vs the analytic model above: max |dA| = "
+          f"{gap:.1e}")
+    Q = np.diag([2.0, 2, 2, 5, 5, 5])
+    R = 0.5 * np.eye(3)
+    return ("3D pendulum (Pendulum3D)", ltv, Q, R, 2.5 * np.eye(6), None)
+
+
+def problem_spherical():
+    from ltvgeo.linearize import variation_linearize
+    from ltvgeo.systems import SphericalPendulum
+
+    sp = SphericalPendulum()
+    c = np.cos(np.pi / 6)
+
+    def tension(t):  # paper Section VI-B
+        return 5 * np.stack([c * np.cos(1.5 * t), c * np.sin(1.5 * t),
+                             0.5 + 0 * t], -1)
+
+    ltv = variation_linearize(sp, sp.reference(tension, (0.0, 10.0)),
+                              method="analytic")
+    return ("spherical pendulum (paper)", ltv, np.diag([50.0] * 3 + [15.0] * 3),
+            0.25 * np.eye(3), np.eye(6), None)
+
+
+def problem_quadrotor():
+    from ltvgeo.linearize import variation_linearize
+    from ltvgeo.systems import QuadrotorLoad
+
+    q = QuadrotorLoad()
+    ref = q.reference(lambda t: np.stack([np.cos(t), np.sin(t), 0.5 * t], -1),
+                      lambda t: 0.5 * t, (0.0, 10.0))
+    ltv = variation_linearize(q, ref, method="analytic")
+    Q = np.diag([0.5] * 6 + [1.0] * 3 + [0.75] * 9)
+    return ("quadrotor-load (paper)", ltv, Q, 0.2 * np.eye(4), 0.01 * np.eye(18),
+            None)
+
+
+PROBLEMS = [problem_pendulum, problem_pendulum_plant, problem_spherical,
+            problem_quadrotor, problem_random_stiff]
+# The plant problems evaluate A(t), B(t) through the flat-output reference
+# (~0.2 ms per time point vectorized, ~2 ms per scalar call): there the
+# per-call RK45 baseline is slow and is timed once; the DOP853 check of the
+# reference is skipped for them (--dop853-all to force it).
+CHEAP = {"3D pendulum (paper)", "random stiff LTV (n=6, m=3)"}
 
 
 # ----------------------------------------------------------------------
@@ -266,6 +332,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--matched", action="store_true",
                     help="also time RK45/DOP853 at rtol 1e-10 (slow)")
+    ap.add_argument("--dop853-all", action="store_true",
+                    help="DOP853 reference check also for the plant problems")
     ap.add_argument("--no-dop853", action="store_true",
                     help="skip the (slow) DOP853 check of the reference")
     args = ap.parse_args(argv)
@@ -283,8 +351,9 @@ def main(argv=None):
         t0, t1 = sys_.t_span
         te = np.unique(np.concatenate([
             np.linspace(t0, t1, 2001), t1 - (t1 - t0) * np.logspace(-8, -1, 61)]))
+        cheap = name in CHEAP
         Sref = tight_reference(sys_, Q, R, Qf, te)
-        if not args.no_dop853:
+        if not args.no_dop853 and (cheap or args.dop853_all):
             chk = relerr(dop853(sys_, Q, R, Qf, te), Sref)
             print(f"{name:30s} ref check: DOP853 rtol 1e-13 vs reference "
                   f"{chk:.1e}")
@@ -294,11 +363,11 @@ def main(argv=None):
         rows = []
         for label, rhs, rt in base:
             t_rk, solrk = best_time(partial(rk45_full, sys_, Q, R, Qf, rhs, rt),
-                                    args.repeats)
+                                    args.repeats if cheap or rhs else 1)
             rows.append((label, t_rk, relerr(solrk(te), Sref)))
         t_ref = rows[-1][1]  # ratios against the fastest (last) baseline
         # explicit solvers at (about) ltvgeo's accuracy, for the record
-        if args.matched:
+        if args.matched and lean is not None:
             for label, meth in (("scipy RK45 rtol 1e-10", "RK45"),
                                 ("scipy DOP853 rtol 1e-10", "DOP853")):
                 t_m, solm = best_time(partial(rk45_full, sys_, Q, R, Qf, lean,

@@ -376,16 +376,41 @@ def _refine(tp: NDArray, hmax: NDArray) -> tuple[NDArray, NDArray]:
 # ----------------------------------------------------------------------
 # solvers
 # ----------------------------------------------------------------------
-def _magnus_maps(ltv, Q, Rinv, tp, n, m):
-    """Riccati maps of the intervals of ``tp`` and the Gauss-point samples of B."""
+def _gauss_hamiltonians(ltv, Q, Rinv, tp, n, m):
+    """H at the three Gauss points of each interval of ``tp`` (N, 3, 2n, 2n),
+    and the B samples there (N, 3, n, m)."""
     h = np.diff(tp)
     tg = (tp[:-1, None] + _C3[None, :] * h[:, None]).ravel()
     Ag, Bg = _sample(ltv, tg, n, m)
-    Gg = Bg @ Rinv @ _T(Bg)
-    Hg = _hamiltonian(Ag, Gg, Q).reshape(len(h), 3, 2 * n, 2 * n)
+    Hg = _hamiltonian(Ag, Bg @ Rinv @ _T(Bg), Q).reshape(len(h), 3, 2 * n, 2 * n)
+    return Hg, Bg.reshape(len(h), 3, n, m)
+
+
+def _maps_from_gauss(tp, Hg):
     with np.errstate(all="ignore"):
-        maps = _maps(_magnus_transition(h, Hg))
-    return maps, Bg.reshape(len(h), 3, n, m)
+        return _maps(_magnus_transition(np.diff(tp), Hg))
+
+
+def _magnus_maps(ltv, Q, Rinv, tp, n, m):
+    """Riccati maps of the intervals of ``tp`` and the Gauss-point samples of B."""
+    Hg, Bg = _gauss_hamiltonians(ltv, Q, Rinv, tp, n, m)
+    return _maps_from_gauss(tp, Hg), Bg
+
+
+def _coarse_weights() -> NDArray:
+    """Degree-5 Lagrange weights (3, 6): the Gauss points of an interval from
+    the Gauss points of its two halves (for the coarse pass of the error
+    control, which then needs no samples of its own)."""
+    x = np.concatenate([0.5 * _C3, 0.5 + 0.5 * _C3])
+    W = np.empty((3, 6))
+    for j, c in enumerate(_C3):
+        for i in range(6):
+            others = np.delete(x, i)
+            W[j, i] = np.prod((c - others) / (x[i] - others))
+    return W
+
+
+_WCOARSE = _coarse_weights()
 
 
 def _relnorm(X, Y):
@@ -436,18 +461,22 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
         mid = 0.5 * (tp[1:] + tp[:-1])
         half = np.empty(2 * len(mid) + 1)
         half[0::2], half[1::2] = tp, mid
-        (Eh, Gh, Wh), Bg = _magnus_maps(ltv, Q, Rinv, half, n, m)
+        Hh, Bg = _gauss_hamiltonians(ltv, Q, Rinv, half, n, m)
+        Anode, Bnode = _sample(ltv, half, n, m)
+        Eh, Gh, Wh = _maps_from_gauss(half, Hh)
         with np.errstate(all="ignore"):
             Sf = _backward(Eh, Gh, Wh, Qf)
         _check_escape(Gh, Sf, half, n)
         if it == max_iter - 1:
             break
-        (E, G, W), _ = _magnus_maps(ltv, Q, Rinv, tp, n, m)
+        Hc = np.einsum("ji,kiab->kjab", _WCOARSE,
+                       Hh.reshape(len(tp) - 1, 6, 2 * n, 2 * n))
+        E, G, W = _maps_from_gauss(tp, Hc)
         with np.errstate(all="ignore"):
             S = _backward(E, G, W, Qf)
             Smid = _apply(Eh[1::2], Gh[1::2], Wh[1::2], S[1:])
             S2 = _apply(Eh[0::2], Gh[0::2], Wh[0::2], Smid)
-            A, B = _sample(ltv, tp, n, m)
+            A, B = Anode[0::2], Bnode[0::2]
             dS = _rhs(A, B @ Rinv @ _T(B), Q, S)
             hh = np.diff(tp)[:, None, None]
             Sherm = 0.5 * (S[:-1] + S[1:]) + hh / 8.0 * (dS[:-1] - dS[1:])
@@ -473,7 +502,7 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
             f"finite_horizon_lqr: error control stopped after {max_iter} "
             f"refinements with estimated relative error {est:.2g} > rtol = "
             f"{rtol:.2g}", RuntimeWarning, stacklevel=3)
-    return half, Sf / d2, Bg, est
+    return half, Sf / d2, Bg, est, (Anode, Bnode)
 
 
 def _check_escape(G, S, tp, n):
@@ -533,10 +562,10 @@ def _solve_ivp(ltv, Q, Rinv, Qf, tp, n, m, integrator, rtol, atol):
     return S
 
 
-def _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m):
+def _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m, AB=None):
     """dS/dt, B, dB/dt at the nodes (dB from a quartic through the interval's
-    end points and Gauss points)."""
-    A, B = _sample(ltv, tp, n, m)
+    end points and Gauss points); ``AB``: A, B at the nodes if known."""
+    A, B = _sample(ltv, tp, n, m) if AB is None else AB
     G = B @ Rinv @ _T(B)
     dS = _rhs(A, G, Q, S)
     N = len(tp) - 1
@@ -566,7 +595,33 @@ def _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m):
 class FiniteHorizonLQR:
     """Gain table of a finite-horizon time-varying LQR.
 
-    Created by :func:`finite_horizon_lqr` or :meth:`load`; immutable.
+    Created by :func:`finite_horizon_lqr` or :meth:`load`; not meant to be
+    modified after construction.
+
+    Parameters
+    ----------
+    timepts : array_like (N,)
+        Strictly increasing grid.
+    S, dS : array_like (N, n, n)
+        Riccati solution and its time derivative at the nodes.
+    K, dK : array_like (N, m, n)
+        Gain and its time derivative at the nodes.
+    Q, R, Qf : array_like
+        Weights (recorded).
+    state_labels, input_labels : list of str, optional
+        Names of s and u (default ``s[i]``, ``u[i]``).
+    params : dict, optional
+        Plant parameters, JSON-compatible.
+    method : str, optional
+        How the table was computed (recorded).
+    extrapolate : {"error", "hold"}, optional
+        Policy outside ``[timepts[0], timepts[-1]]``.
+    interpolation : str, optional
+        Only ``"cubic_hermite"``.
+    plant, reference : object, optional
+        Used by :meth:`controller` (not saved).
+    info : dict, optional
+        Diagnostics (``internal_nodes``, ``error_estimate``).
 
     Attributes
     ----------
@@ -912,13 +967,13 @@ def finite_horizon_lqr(
         tp = _check_grid(timepts, t_span)
         t0, t1 = float(tp[0]), float(tp[-1])
 
-    Bg = None
+    Bg = AB = None
     if method == "magnus":
         grid = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)
         d = _balance(ltv, Q, Rinv, Qf, t0, t1, n, m)
         if tp is None:
-            fine, Sall, Bg, est = _solve_magnus(ltv, Q, Rinv, Qf, grid, n, m,
-                                                rtol, d)
+            fine, Sall, Bg, est, AB = _solve_magnus(ltv, Q, Rinv, Qf, grid, n,
+                                                    m, rtol, d)
             tp, S = fine, Sall
         else:
             # internal grid: the user nodes plus the default grid's nodes that
@@ -929,9 +984,11 @@ def finite_horizon_lqr(
             hloc = np.concatenate([hg[:1], np.minimum(hg[1:], hg[:-1]), hg[-1:]])
             keep = (gap > 0.25 * hloc) & (grid > tp[0]) & (grid < tp[-1])
             fine = np.union1d(tp, grid[keep])
-            fine, Sall, _, est = _solve_magnus(ltv, Q, Rinv, Qf, fine, n, m,
-                                               rtol, d)
-            S = Sall[np.searchsorted(fine, tp)]
+            fine, Sall, _, est, ABf = _solve_magnus(ltv, Q, Rinv, Qf, fine, n,
+                                                    m, rtol, d)
+            idx = np.searchsorted(fine, tp)
+            S = Sall[idx]
+            AB = (ABf[0][idx], ABf[1][idx])
     else:
         if tp is None:
             tp = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)
@@ -960,7 +1017,7 @@ def finite_horizon_lqr(
                 f"S(t) is not positive semidefinite at t = {tp[k]:g} "
                 f"(eigenvalue {lam[k].min():.3g}); the LTV data are inconsistent")
 
-    dS, B, dB = _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m)
+    dS, B, dB = _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m, AB)
     K = -Rinv @ _T(B) @ S
     dK = -Rinv @ (_T(dB) @ S + _T(B) @ dS)
 

@@ -366,3 +366,42 @@ def test_closed_loop_tracks_reference():
     r2 = control.input_output_response(loop, t, 0.0, x0,
                                        solve_ivp_kwargs={"rtol": 1e-9})
     assert np.allclose(r2.outputs, resp.outputs[:2], atol=1e-6)
+
+
+def test_controller_on_pendulum3d():
+    """The real plant: u = u_d + K(t) error(x, x_d) with the SO(3) error map."""
+    from ltvgeo.linearize import variation_linearize
+    from ltvgeo.systems import Pendulum3D
+
+    p = Pendulum3D()
+
+    def attitude(t):  # R_z(1.5 t), analytic in t
+        t = np.asarray(t)
+        c, s, o, z = np.cos(1.5 * t), np.sin(1.5 * t), np.ones_like(t), 0 * t
+        return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1),
+                         np.stack([z, z, o], -1)], -2)
+
+    ref = p.reference(attitude, (0.0, 2.0))
+    ltv = variation_linearize(p, ref, method="analytic")
+    lqr = finite_horizon_lqr(ltv, np.diag([2.0, 2, 2, 5, 5, 5]), 0.5 * np.eye(3),
+                             2.5 * np.eye(6))
+    assert lqr.state_labels == ltv.state_labels
+    assert lqr.params["m"] == pytest.approx(0.2827)
+    ctrl, clsys = create_tvlqr_iosystem(p, lqr)
+    assert ctrl.input_labels == p.state_labels
+    t = 0.7
+    xd = ref.state(t)
+    assert np.allclose(ctrl.output(t, [], xd), ref.input(t), atol=1e-12)
+    # perturb: rotate by 0.1 rad about x and add 0.2 rad/s
+    x = p.space.retract(xd, np.array([0.1, 0, 0, 0, 0.2, 0]))
+    s = p.space.error(x, xd)
+    assert np.allclose(ctrl.output(t, [], x), ref.input(t) + lqr.K(t) @ s,
+                       rtol=1e-13, atol=1e-13)
+    tt = np.linspace(0.0, 2.0, 101)
+    x0 = p.space.retract(ref.state(0.0), np.array([0.2, -0.1, 0.0, 0, 0, 0.3]))
+    resp = control.input_output_response(clsys, tt, 0.0, x0,
+                                         solve_ivp_kwargs={"rtol": 1e-8})
+    e0 = np.linalg.norm(p.space.error(x0, ref.state(0.0)))
+    xT = resp.outputs[:12, -1]
+    eT = np.linalg.norm(p.space.error(xT, ref.state(2.0)))
+    assert eT < 0.3 * e0  # the tracking error shrinks under feedback

@@ -1,0 +1,1089 @@
+"""Closed-loop simulation on the manifold and tracking responses.
+
+:func:`simulate` integrates a :class:`~ltvgeo.ManifoldSystem` in closed loop
+with a controller, with a fixed step, keeping the state on the manifold by
+construction, vectorized over a batch of initial conditions. It returns a
+:class:`TrackingResponse`, a :class:`control.TimeResponseData` that also
+carries the reference, the error state ``s`` and the paper's error metrics.
+
+Integrators
+-----------
+``"rkmk4"`` (default)
+    Runge–Kutta–Munthe-Kaas method of order 4 (classical RK4 tableau) on the
+    group ℝᵏ × SO(3)ʲ acting on the state: Euclidean positions and all
+    velocities additively, a direction ``q ∈ S²`` by left rotation
+    ``q ← exp(ŵ h) q``, an attitude ``R ∈ SO(3)`` by right rotation
+    ``R ← R exp(Ŵ h)``. ``dexp⁻¹`` is truncated after the second
+    commutator, ``dexp⁻¹_θ(a) ≈ a ∓ ½ θ × a + 1/12 θ × (θ × a)`` (the next
+    non-zero term is O(θ⁴), so the truncation does not lower the order;
+    the sign is − for the left action on S², + for the right action on
+    SO(3)). After every step a round-off-level clean-up is applied:
+    ``q ← q/‖q‖``, ``ω ← ω − (ω·q) q`` and one Newton–Schulz polar step
+    ``R ← R (3I − RᵀR)/2``. The rotations keep ‖q‖ = 1 and RᵀR = I exactly
+    in exact arithmetic, so the first and last only stop round-off from
+    accumulating; ``ω·q`` is conserved by the exact flow when the
+    accelerations satisfy ``ω̇·q = 0`` (``d/dt (ω·q) = ω̇·q``), and the
+    per-step deviation of the discrete flow is of the size of the local
+    truncation error, so the tangent projection does not change the order.
+``"rk4"``
+    Classical RK4 in the embedding ℝⁿ followed by :meth:`ProductSpace.project`
+    (SVD polar factor of R, unit q, ω ⊥ q) after every step. Kept for
+    comparison; same cost per step (four plant evaluations).
+
+Both take four evaluations of the plant and of the controller per step; the
+controller's stage times are known in advance, so a gain-scheduled
+controller (``FiniteHorizonLQR``) has ``x_d``, ``u_d`` and ``K`` evaluated
+at all of them in one vectorized call each before the loop.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import control
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .geometry import (
+    psi_s2,
+    psi_so3,
+    s2_error,
+    s2_transport,
+    so3_error,
+    so3_transport,
+)
+from .manifolds import ERROR_CONVENTIONS, ProductSpace
+from .plant import ManifoldSystem
+
+__all__ = ["simulate", "TrackingResponse", "INTEGRATORS"]
+
+#: Names of the available integrators (see the module docstring).
+INTEGRATORS = ("rkmk4", "rk4")
+
+# hat(w) = w[..., _HIDX] * _HSIGN  (hat(w) @ y == cross(w, y))
+_HIDX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
+_HSIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
+_I3 = np.eye(3)
+_C1 = np.array([1, 2, 0])
+_C2 = np.array([2, 0, 1])
+
+
+def _hat(w):
+    return w[..., _HIDX] * _HSIGN
+
+
+def _cross(a, b):
+    return a[..., _C1] * b[..., _C2] - a[..., _C2] * b[..., _C1]
+
+
+def _expm(th):
+    """exp(hat(th)) for th (..., 3) by Rodrigues' formula.
+
+    a = sin θ/θ and b = (1 - cos θ)/θ² = 2 (sin(θ/2)/θ)² (half-angle form, no
+    cancellation); θ is computed as sqrt(θ² + 1e-300), so θ = 0 gives the
+    limits a = 1, b = 1/2 exactly and no branch is needed.
+    """
+    t = np.sqrt(np.einsum("...i,...i->...", th, th) + 1e-300)
+    a = (np.sin(t) / t)[..., None, None]
+    b = np.sin(0.5 * t) / t
+    b = (2.0 * b * b)[..., None, None]
+    H = th[..., _HIDX] * _HSIGN
+    return _I3 + a * H + b * (H @ H)
+
+
+class _Layout:
+    """Index tables of a ProductSpace for the vectorized integrator kernels.
+
+    The kernels take states of shape (B, nstates) (the integrator always
+    works on a batch, B = 1 for a single run). The Lie-algebra increment
+    ``θ`` of a state has the layout of the variation ``s`` (per component:
+    configuration part, velocity part).
+    """
+
+    def __init__(self, space: ProductSpace):
+        self.space = space
+        n = space.nstates
+        self.n = n
+        add_y, add_th, gidx = [], [], []
+        q_idx, w_idx, qth, R_idx, W_idx, Rth = [], [], [], [], [], []
+        diff_x, diff_s, vel_x, vel_s = [], [], [], []
+        for i, c in enumerate(space.components):
+            o = space.slices(i)
+            x0, s0 = o["x"].start, o["s"].start
+            vel = list(range(o["vel"].start, o["vel"].stop))
+            svel = list(range(o["svel"].start, o["svel"].stop))
+            acc = [n + k for k in range(o["acc"].start, o["acc"].stop)]
+            sconf = list(range(s0, s0 + c.nvel))
+            gidx += vel + acc  # θ = (velocity, acceleration) per component
+            add_y += vel
+            add_th += svel
+            if c.kind == "euclidean":
+                add_y += list(range(x0, x0 + c.nconf))
+                add_th += sconf
+                diff_x += list(range(x0, x0 + c.nstates))
+                diff_s += list(range(s0, s0 + c.nerror))
+                continue
+            vel_x += vel
+            vel_s += svel
+            if c.kind == "s2":
+                q_idx.append(list(range(x0, x0 + 3)))
+                w_idx.append(vel)
+                qth.append(sconf)
+            elif c.kind == "so3":
+                R_idx.append(np.arange(x0, x0 + 9).reshape(3, 3))
+                W_idx.append(vel)
+                Rth.append(sconf)
+            else:  # pragma: no cover - all foundation components handled
+                raise TypeError(f"unsupported component kind {c.kind!r}")
+
+        def ii(v, shape):
+            return np.array(v, dtype=int).reshape(shape)
+
+        self.gidx = ii(gidx, (-1,))
+        self.add_y, self.add_th = ii(add_y, (-1,)), ii(add_th, (-1,))
+        self.ns2, self.nso3 = len(q_idx), len(R_idx)
+        self.q_idx, self.w_idx = ii(q_idx, (-1, 3)), ii(w_idx, (-1, 3))
+        self.R_idx, self.W_idx = ii(R_idx, (-1, 3, 3)), ii(W_idx, (-1, 3))
+        # rotation blocks: S² ones first, then SO(3) ones
+        self.th_idx = ii(qth + Rth, (-1, 3))
+        self.xi_s, self.eta_s = ii(qth, (-1, 3)), ii(Rth, (-1, 3))
+        self.dw_s = ii([list(range(i + 3, i + 6)) for i in self.xi_s[:, 0]], (-1, 3))
+        self.dW_s = ii([list(range(i + 3, i + 6)) for i in self.eta_s[:, 0]], (-1, 3))
+        self.nrot = len(self.th_idx)
+        half = np.array([-0.5] * self.ns2 + [0.5] * self.nso3)
+        self.half = half[:, None, None]
+        # consistent map: all velocity errors are plain differences
+        self.diff = {
+            "consistent": (ii(diff_x + vel_x, (-1,)), ii(diff_s + vel_s, (-1,))),
+            "paper": (ii(diff_x, (-1,)), ii(diff_s, (-1,))),
+        }
+        self.nerror = space.nerror
+
+    # Lie-group kernels -----------------------------------------------------
+    def algebra(self, y, acc):
+        """Algebra element of the vector field: (velocity, acceleration)."""
+        return np.concatenate([y, acc], axis=-1)[:, self.gidx]
+
+    def act(self, y0, th):
+        """Action of exp(θ) on the states y0 (B, n); θ (B, nerror)."""
+        y = np.empty_like(y0)
+        y[:, self.add_y] = y0[:, self.add_y] + th[:, self.add_th]
+        if self.nrot:
+            E = _expm(th[:, self.th_idx])
+            if self.ns2:  # q <- exp(ŵh) q
+                q = y0[:, self.q_idx][..., None]
+                y[:, self.q_idx] = (E[:, : self.ns2] @ q)[..., 0]
+            if self.nso3:  # R <- R exp(Ŵh)
+                y[:, self.R_idx] = y0[:, self.R_idx] @ E[:, self.ns2 :]
+        return y
+
+    def dexpinv(self, th, F):
+        """Truncated dexp⁻¹_θ(F) on the rotation blocks (identity elsewhere).
+
+        dexp⁻¹_θ(a) = a − ½[θ, a] + 1/12 [θ, [θ, a]] + O(θ⁴) for the left
+        action (S²); the right action (SO(3)) has + ½.
+        """
+        if not self.nrot:
+            return F
+        H = _hat(th[:, self.th_idx])
+        M = _I3 + self.half * H + (1.0 / 12.0) * (H @ H)
+        F = F.copy()
+        F[:, self.th_idx] = (M @ F[:, self.th_idx][..., None])[..., 0]
+        return F
+
+    def clean(self, y):
+        """Round-off-level re-normalization (unit q, ω ⊥ q, polar R), in place."""
+        if self.ns2:
+            q = y[:, self.q_idx]
+            q = q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
+            w = y[:, self.w_idx]
+            y[:, self.q_idx] = q
+            y[:, self.w_idx] = w - np.einsum("...i,...i->...", w, q)[..., None] * q
+        if self.nso3:  # one Newton–Schulz step towards the polar factor
+            R = y[:, self.R_idx]
+            y[:, self.R_idx] = 1.5 * R - 0.5 * (R @ (np.swapaxes(R, -1, -2) @ R))
+        return y
+
+    # error map -------------------------------------------------------------
+    def error(self, x, xd, convention="consistent"):
+        """Fast ``space.error(x, xd, convention=...)`` for x of shape (B, n)."""
+        s = np.empty((len(x), self.nerror))
+        dx, ds = self.diff[convention]
+        s[:, ds] = x[:, dx] - xd[..., dx]
+        paper = convention == "paper"
+        if self.ns2:
+            q, qd = x[:, self.q_idx], xd[..., self.q_idx]
+            s[:, self.xi_s] = _cross(qd, q)  # e_q = q_d × q, eq. (4)
+            if paper:  # e_ω = ω + q̂²ω_d = ω − ω_d + (q·ω_d) q, eq. (4)
+                w, wd = x[:, self.w_idx], xd[..., self.w_idx]
+                s[:, self.dw_s] = w - wd + np.sum(q * wd, axis=-1,
+                                                  keepdims=True) * q
+        if self.nso3:
+            R, Rd = x[:, self.R_idx], xd[..., self.R_idx]
+            E = np.swapaxes(Rd, -1, -2) @ R
+            # e_R = ½ (R_dᵀR − RᵀR_d)^∨, eq. (2)
+            s[:, self.eta_s] = 0.5 * (E[..., _C2, _C1] - E[..., _C1, _C2])
+            if paper:  # e_Ω = Ω − RᵀR_dΩ_d, eq. (2)
+                W, Wd = x[:, self.W_idx], xd[..., self.W_idx]
+                s[:, self.dW_s] = W - (np.swapaxes(E, -1, -2) @ Wd[..., None])[..., 0]
+        return s
+
+
+# ----------------------------------------------------------------------------
+# control laws
+# ----------------------------------------------------------------------------
+class _Law:
+    """Control law evaluated at stage ``j`` of the precomputed stage times."""
+
+    uses_error = False  # whether __call__ uses the error s of the state
+
+    def prepare(self, tau: NDArray) -> None:
+        """Precompute what is known at the stage times ``tau``."""
+
+    def __call__(self, j: int, t: float, y: NDArray, s: NDArray | None) -> NDArray:
+        raise NotImplementedError
+
+
+class _FeedforwardLaw(_Law):
+    """No controller: u = u_d(t) if there is a reference, else 0."""
+
+    def __init__(self, m, reference):
+        self.m, self.reference = m, reference
+
+    def prepare(self, tau):
+        if self.reference is None:
+            self.ud = np.zeros((len(tau), self.m))
+        else:
+            self.ud = np.asarray(self.reference.input(tau), dtype=float).reshape(
+                len(tau), self.m)
+
+    def __call__(self, j, t, y, s):
+        return np.broadcast_to(self.ud[j], (len(y), self.m))
+
+
+class _GainLaw(_Law):
+    """u = u_d(t) + K(t) error(x, x_d(t)), K, x_d, u_d precomputed."""
+
+    uses_error = True
+
+    def __init__(self, K, reference, m, n_err):
+        self.Kfun, self.reference, self.m, self.nerr = K, reference, m, n_err
+
+    def prepare(self, tau):
+        K = np.asarray(self.Kfun(tau), dtype=float)
+        if K.shape != (len(tau), self.m, self.nerr):
+            raise ValueError(
+                f"controller.K(t) must return shape (N, {self.m}, {self.nerr}) for "
+                f"N times, got {K.shape}")
+        self.K = K
+        self.ud = np.asarray(self.reference.input(tau), dtype=float).reshape(
+            len(tau), self.m)
+        xd = np.asarray(self.reference.state(tau), dtype=float)
+        self.xd = xd.reshape(len(tau), xd.shape[-1])
+
+    def __call__(self, j, t, y, s):
+        return self.ud[j] + s @ self.K[j].T
+
+
+class _CallableLaw(_Law):
+    """Any callable u(t, x); batched if it supports it (probed), else looped."""
+
+    def __init__(self, fn, m, vectorized=None, name="controller"):
+        self.fn, self.m, self.vectorized, self.name = fn, m, vectorized, name
+
+    def _one(self, t, x):
+        u = np.asarray(self.fn(t, x), dtype=float)
+        if u.size != self.m:
+            raise ValueError(
+                f"{self.name}(t, x) must return {self.m} inputs, got shape {u.shape}")
+        return u.reshape(self.m)
+
+    def _loop(self, t, y):
+        return np.stack([self._one(t, yi) for yi in y])
+
+    def __call__(self, j, t, y, s):
+        if len(y) == 1 and not self.vectorized:
+            return self._one(t, y[0])[None]
+        if self.vectorized is None:  # probe once: batched call == loop?
+            ref = self._loop(t, y)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    ub = np.asarray(self.fn(t, y), dtype=float)
+                self.vectorized = bool(ub.shape == ref.shape and np.allclose(
+                    ub, ref, rtol=1e-12, atol=1e-12, equal_nan=True))
+            except Exception:  # noqa: BLE001 - any failure means "not batched"
+                self.vectorized = False
+            return ref
+        if self.vectorized:
+            u = np.asarray(self.fn(t, y), dtype=float)
+            if u.shape != (len(y), self.m):
+                raise ValueError(
+                    f"batched {self.name}(t, x) must return shape ({len(y)}, "
+                    f"{self.m}), got {u.shape}")
+            return u
+        return self._loop(t, y)
+
+
+def _iosystem_law(sys, plant):
+    if sys.nstates != 0:
+        raise ValueError(
+            f"controller IOSystem {sys.name!r} must have no states (a static "
+            f"state feedback), got {sys.nstates}")
+    if sys.ninputs != plant.nstates or sys.noutputs != plant.ninputs:
+        raise ValueError(
+            f"controller IOSystem {sys.name!r} must map the {plant.nstates} plant "
+            f"states to the {plant.ninputs} plant inputs, got {sys.ninputs} inputs "
+            f"and {sys.noutputs} outputs")
+    empty = np.zeros(0)
+
+    def fn(t, x):
+        return sys.output(t, empty, x)
+
+    return _CallableLaw(fn, plant.ninputs, vectorized=False, name="controller.output")
+
+
+def _lqr_parts(controller):
+    """(K, reference) of a FiniteHorizonLQR-like object, else None.
+
+    Duck-typed: an object with a callable ``K(t)`` (vectorized, (N, m, n))
+    and a reference as ``.reference`` or ``.ltv.reference``. The IOSystem of
+    ``FiniteHorizonLQR.controller()`` takes the same fast path when it
+    carries the LQR as an attribute ``lqr``.
+    """
+    lqr = controller
+    if isinstance(controller, control.InputOutputSystem):
+        lqr = getattr(controller, "lqr", None)
+        if lqr is None:
+            return None
+    K = getattr(lqr, "K", None)
+    if not callable(K):
+        return None
+    ref = getattr(lqr, "reference", None)
+    if ref is None:
+        ref = getattr(getattr(lqr, "ltv", None), "reference", None)
+    if ref is None:
+        raise ValueError(
+            "controller has a gain K(t) but no reference (expected .reference or "
+            ".ltv.reference) to compute the error state from")
+    return K, ref
+
+
+def _controller_span(controller):
+    """Horizon of a controller if it has one (timepts or t_span), else None."""
+    for obj in (controller, getattr(controller, "lqr", None),
+                getattr(controller, "ltv", None)):
+        if obj is None:
+            continue
+        tp = getattr(obj, "timepts", None)
+        if tp is not None and np.ndim(tp) == 1 and len(tp) >= 2:
+            return float(tp[0]), float(tp[-1])
+        ts = getattr(obj, "t_span", None)
+        if ts is not None and np.all(np.isfinite(ts)):
+            return float(ts[0]), float(ts[1])
+    return None
+
+
+def _as_control_law(controller, plant, reference, *, vectorized=None):
+    """Turn ``controller`` into a :class:`_Law` and the reference it tracks.
+
+    Returns
+    -------
+    law : _Law
+    reference : Reference-like or None
+        ``reference`` if given, else the controller's own.
+    """
+    m = plant.ninputs
+    if controller is None:
+        return _FeedforwardLaw(m, reference), reference
+    parts = _lqr_parts(controller)
+    if parts is not None:
+        K, ref = parts
+        return _GainLaw(K, ref, m, plant.space.nerror), (
+            reference if reference is not None else ref)
+    if isinstance(controller, control.NonlinearIOSystem):
+        return _iosystem_law(controller, plant), reference
+    if isinstance(controller, control.InputOutputSystem):
+        raise TypeError(
+            f"controller must be a static NonlinearIOSystem, got "
+            f"{type(controller).__name__}")
+    if callable(controller):
+        return _CallableLaw(controller, m, vectorized=vectorized), reference
+    raise TypeError(
+        "controller must be None, a callable u(t, x), a NonlinearIOSystem with no "
+        f"states, or a FiniteHorizonLQR; got {type(controller).__name__}")
+
+
+# ----------------------------------------------------------------------------
+# response
+# ----------------------------------------------------------------------------
+_METRIC_NAMES = {
+    "so3": ("e_R", "e_Omega", "psi_R"),
+    "s2": ("e_q", "e_omega", "psi_q"),
+    "euclidean": ("e_x", "e_v"),
+}
+
+
+def _metric_keys(space: ProductSpace) -> list[tuple[int, str, str]]:
+    """(component index, generic key, public key) of the paper's metrics."""
+    kinds = [c.kind for c in space.components]
+    out = []
+    for i, c in enumerate(space.components):
+        several = kinds.count(c.kind) > 1
+        for key in _METRIC_NAMES[c.kind]:
+            out.append((i, key, f"{key}_{c.name}" if several else key))
+    return out
+
+
+def _metrics(space: ProductSpace, x: NDArray, xd: NDArray) -> dict[str, NDArray]:
+    """Paper metrics; x, xd of shape (..., nstates); results (..., 3) or (...)."""
+    per = {}
+    for i, c in enumerate(space.components):
+        sl = space.slices(i)["x"]
+        xs, xds = x[..., sl], xd[..., sl]
+        if c.kind == "so3":
+            R, Rd = c.rotation(xs), c.rotation(xds)
+            per[i] = {"e_R": so3_error(R, Rd),  # eq. (2)
+                      "e_Omega": xs[..., 9:] - so3_transport(R, Rd, xds[..., 9:]),
+                      "psi_R": psi_so3(R, Rd)}
+        elif c.kind == "s2":
+            q, qd = xs[..., :3], xds[..., :3]
+            per[i] = {"e_q": s2_error(q, qd),  # eq. (4)
+                      "e_omega": xs[..., 3:] - s2_transport(q, xds[..., 3:]),
+                      "psi_q": psi_s2(q, qd)}
+        else:
+            d = xs - xds
+            per[i] = {"e_x": d[..., : c.dim], "e_v": d[..., c.dim :]}
+    return {pub: per[i][key] for i, key, pub in _metric_keys(space)}
+
+
+class TrackingResponse(control.TimeResponseData):
+    """Closed-loop response on the manifold with its tracking errors.
+
+    A :class:`control.TimeResponseData` whose outputs and states are the
+    plant state and whose inputs are the applied inputs, labelled with the
+    plant's signal names. For a batch of ``B`` initial conditions it is a
+    multi-trace response (arrays indexed by signal, trace, time).
+
+    Attributes
+    ----------
+    reference : control.TimeResponseData or None
+        The reference sampled on :attr:`time` (``.states`` = x_d, ``.inputs``
+        = u_d); its attribute ``source`` is the reference object.
+    s : ndarray, shape (nerror, N) or (nerror, B, N), or None
+        Error state ``space.error(x, x_d, convention=...)``.
+    error_labels : list of str
+        Names of the rows of ``s``.
+    metrics : dict of str to ndarray
+        The paper's errors: ``e_R``, ``e_Omega`` (eq. (2): ``Ω − RᵀR_dΩ_d``),
+        ``psi_R`` for SO(3) components; ``e_q``, ``e_omega`` (eq. (4):
+        ``ω + q̂²ω_d``), ``psi_q`` for S²; ``e_x``, ``e_v`` for ℝⁿ. Vectors
+        have shape (3, N) (or (3, B, N)), Ψ shape (N,) (or (B, N)). If the
+        space has several components of one kind, the keys get the
+        component name appended, e.g. ``e_q_q1``, ``psi_q_q2``.
+    diverged : bool or ndarray of bool, shape (B,)
+        Whether the run (each member) stopped early.
+    diverged_time : float or ndarray
+        Time at which divergence was detected (NaN if it was not).
+    diverged_cause : str or list of str
+        Readable cause ('' if the run did not diverge).
+    space : ProductSpace
+    convention : str
+        Error map used for ``s`` and by gain-scheduled controllers.
+    method, dt, sample_time : str, float, float or None
+        Integrator settings actually used.
+    """
+
+    def __init__(self, time, states, inputs, *, plant, reference=None,
+                 reference_states=None, reference_inputs=None, s=None,
+                 metrics=None, diverged=False, diverged_time=np.nan,
+                 diverged_cause="", convention="consistent", method="rkmk4",
+                 dt=None, sample_time=None, nsteps=None, batch=False, title=None):
+        super().__init__(
+            time, states, states=states, inputs=inputs,
+            output_labels=plant.state_labels, state_labels=plant.state_labels,
+            input_labels=plant.input_labels, issiso=False, multi_trace=batch,
+            sysname=plant.name, params=dict(plant.params or {}), title=title,
+            success=not np.any(diverged),
+            message=None if not np.any(diverged) else "; ".join(
+                c for c in np.atleast_1d(diverged_cause) if c),
+        )
+        self.space = plant.space
+        self.batch = bool(batch)
+        self.error_labels = plant.space.error_labels
+        self.s = s
+        self.metrics = metrics if metrics is not None else {}
+        self.diverged = diverged
+        self.diverged_time = diverged_time
+        self.diverged_cause = diverged_cause
+        self.convention = convention
+        self.method = method
+        self.dt = dt
+        self.sample_time = sample_time
+        self.nsteps = nsteps
+        if reference_states is not None:
+            self.reference = control.TimeResponseData(
+                time, reference_states, states=reference_states,
+                inputs=reference_inputs, output_labels=plant.state_labels,
+                state_labels=plant.state_labels, input_labels=plant.input_labels,
+                issiso=False, sysname="reference")
+            self.reference.source = reference
+        else:
+            self.reference = None
+
+    # -----------------------------------------------------------------------
+    @property
+    def x_d(self) -> NDArray | None:
+        """Reference states on :attr:`time`, shape (nstates, N)."""
+        return None if self.reference is None else self.reference.x
+
+    @property
+    def u_d(self) -> NDArray | None:
+        """Reference inputs on :attr:`time`, shape (ninputs, N)."""
+        return None if self.reference is None else self.reference.u
+
+    def metric_norm(self, metric: str) -> NDArray:
+        """Magnitude of a metric over time: the Euclidean norm of a vector
+        metric (or of ``"s"``), the value of a Ψ.
+
+        Parameters
+        ----------
+        metric : str
+            A key of :attr:`metrics`, or ``"s"`` for the whole error state.
+
+        Returns
+        -------
+        ndarray, shape (N,) or (B, N)
+        """
+        if metric == "s":
+            if self.s is None:
+                raise ValueError("this response has no reference, hence no s")
+            val = self.s
+        elif metric in self.metrics:
+            val = self.metrics[metric]
+        else:
+            raise KeyError(f"unknown metric {metric!r}; have "
+                           f"{sorted(self.metrics) + ['s']}")
+        if metric.startswith("psi"):
+            return np.abs(val)
+        with np.errstate(invalid="ignore"):
+            return np.sqrt(np.sum(val * val, axis=0))
+
+    def settling_time(self, metric: str, below: float) -> float | NDArray:
+        """Time after which a metric's magnitude stays below a threshold.
+
+        Parameters
+        ----------
+        metric : str
+            A key of :attr:`metrics` (vector metrics use their Euclidean
+            norm), or ``"s"`` for the error state.
+        below : float
+            Threshold.
+
+        Returns
+        -------
+        float or ndarray, shape (B,)
+            The first sample time from which on all samples are below
+            ``below``; ``inf`` if the last sample is not (never settled
+            within the simulated horizon, or the run diverged).
+        """
+        v = self.metric_norm(metric)
+        with np.errstate(invalid="ignore"):
+            ok = v < below  # NaN (after divergence) counts as not below
+        # index of the first sample of the final all-True run
+        rev = np.flip(ok, axis=-1)
+        nbad_tail = np.argmin(rev, axis=-1)  # number of trailing True samples
+        all_ok = rev.all(axis=-1)
+        ntrue = np.where(all_ok, ok.shape[-1], nbad_tail)
+        idx = ok.shape[-1] - ntrue
+        t = np.where(ntrue > 0, self.t[np.minimum(idx, len(self.t) - 1)], np.inf)
+        return float(t) if np.ndim(t) == 0 else t
+
+    def final_errors(self) -> dict[str, float | NDArray]:
+        """Magnitude of every metric at the last sample (per member)."""
+        return {k: self.metric_norm(k)[..., -1] for k in self.metrics}
+
+    def plot(self, kind: str = "errors", **kwargs):
+        """Plot the response.
+
+        Parameters
+        ----------
+        kind : {"errors", "states"}, optional
+            ``"errors"``: the paper's error components and Ψ versus time
+            (:func:`ltvgeo.plotting.plot_errors`); ``"states"``:
+            python-control's time-response plot of states and inputs.
+        **kwargs
+            Passed on to the plotting function.
+
+        Returns
+        -------
+        matplotlib.figure.Figure or control.ControlPlot
+        """
+        if kind == "errors":
+            from .plotting import plot_errors
+
+            return plot_errors(self, **kwargs)
+        if kind == "states":
+            return super().plot(**kwargs)
+        raise ValueError(f"kind must be 'errors' or 'states', got {kind!r}")
+
+    def __str__(self) -> str:
+        t0, t1 = (self.t[0], self.t[-1]) if len(self.t) else (np.nan, np.nan)
+        B = f", {self.ntraces} members" if self.batch else ""
+        lines = [
+            f"TrackingResponse of {self.sysname!r} on {self.space}{B}",
+            f"  t in [{t0:g}, {t1:g}], {len(self.t)} samples, method={self.method}, "
+            f"dt={self.dt:g}" + (f", sample_time={self.sample_time:g}"
+                                 if self.sample_time else "")
+            + f", error map: {self.convention}",
+        ]
+        if self.batch:
+            nd = int(np.sum(self.diverged))
+            lines.append(f"  diverged: {nd} of {self.ntraces}")
+        elif self.diverged:
+            lines.append(f"  DIVERGED at t = {self.diverged_time:g}: "
+                         f"{self.diverged_cause}")
+        if self.metrics:
+            lines.append(f"  {'metric':<12} {'initial':>11} {'final':>11} "
+                         f"{'max':>11}")
+            for k in self.metrics:
+                v = self.metric_norm(k)
+                with np.errstate(invalid="ignore"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    if self.batch:  # worst member
+                        v = np.nanmax(v, axis=0)
+                    vmax = np.nanmax(v) if np.isfinite(v).any() else np.nan
+                lines.append(f"  {k:<12} {v[0]:11.4g} {v[-1]:11.4g} {vmax:11.4g}")
+        return "\n".join(lines)
+
+    __repr__ = object.__repr__
+
+
+# ----------------------------------------------------------------------------
+# simulate
+# ----------------------------------------------------------------------------
+def _check_reference_span(reference, t0, t1, what):
+    span = getattr(reference, "t_span", None)
+    if span is None:
+        return
+    r0, r1 = float(span[0]), float(span[1])
+    tol = 1e-9 * max(1.0, abs(r0), abs(r1))
+    if t0 < r0 - tol or t1 > r1 + tol:
+        raise ValueError(
+            f"t_span = ({t0:g}, {t1:g}) must lie inside the {what}'s t_span = "
+            f"({r0:g}, {r1:g})")
+
+
+def _plant_accel(plant, params):
+    """A fast acceleration callable acc(t, y (B, n), u (B, m)) -> (B, nvel)."""
+    merged = plant._params(params)
+    fast = type(plant).acceleration is ManifoldSystem.acceleration
+    fn = plant._accelerations
+    if not fast:
+        def acc(t, y, u):
+            return np.asarray(plant.acceleration(np.full(len(y), t), y, u, params))
+        return acc
+    if plant.vectorized:
+        def acc(t, y, u):
+            if len(y) == 1:
+                return np.asarray(fn(t, y[0], u[0], merged))[None]
+            return np.asarray(fn(np.full(len(y), t), y, u, merged))
+        return acc
+
+    def acc(t, y, u):
+        if len(y) == 1:
+            return np.asarray(fn(t, y[0], u[0], merged))[None]
+        return np.stack([np.asarray(fn(t, yi, ui, merged)) for yi, ui in zip(y, u)])
+
+    return acc
+
+
+def simulate(
+    plant: ManifoldSystem,
+    controller: Any,
+    x0: ArrayLike,
+    t_span: tuple[float, float] | None = None,
+    *,
+    reference: Any = None,
+    dt: float = 1e-3,
+    method: str = "rkmk4",
+    sample_time: float | None = None,
+    convention: str = "consistent",
+    max_error: float = 1e6,
+    save_every: int = 1,
+    params: dict | None = None,
+    vectorized: bool | None = None,
+    progress: bool = False,
+    x0_tol: float = 1e-9,
+) -> TrackingResponse:
+    """Simulate a plant in closed loop on its manifold with a fixed step.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+        The plant (it may have other parameters than the controller was
+        designed for: robustness studies simulate a perturbed plant).
+    controller : FiniteHorizonLQR, NonlinearIOSystem, callable or None
+        * a ``FiniteHorizonLQR`` (anything with a vectorized ``K(t)`` and a
+          reference): ``u = u_d(t) + K(t) s`` with
+          ``s = space.error(x, x_d(t), convention=convention)``; ``x_d``,
+          ``u_d`` and ``K`` are evaluated at all stage times at once;
+        * a static ``control.NonlinearIOSystem`` (no states) with the plant
+          state as inputs and the plant input as outputs (called once per
+          member and stage);
+        * a callable ``u(t, x)``: called with ``x`` of shape (B, n) if it
+          supports batches (probed once by comparing with member-by-member
+          calls, or set ``vectorized``), else with ``x`` of shape (n,);
+        * ``None``: open loop, ``u = u_d(t)`` (or 0 without a reference).
+    x0 : array_like, shape (nstates,) or (B, nstates)
+        Initial state(s); each must be on the manifold within ``x0_tol``
+        (it is then projected exactly onto it). With shape (B, nstates),
+        B initial conditions are simulated at once (vectorized).
+    t_span : (float, float), optional
+        Time interval. Default: the reference's ``t_span``, else the
+        controller's horizon.
+    reference : Reference-like, optional
+        Duck-typed: ``state(t)``, ``input(t)`` for scalar or 1-D array ``t``
+        and ``t_span``. Default: the controller's reference. Needed for
+        ``s``, the metrics and the ``max_error`` test.
+    dt : float, optional
+        Step size (reduced so that the steps fit ``t_span`` and
+        ``sample_time`` exactly).
+    method : {"rkmk4", "rk4"}, optional
+        Integrator (see the module docstring).
+    sample_time : float, optional
+        If given, the controller runs at this fixed rate with zero-order
+        hold: it is evaluated at ``t0 + k*sample_time`` on the state at that
+        time and its output is held until the next sample (the step is
+        reduced to ``sample_time / ceil(sample_time / dt)``, so the
+        integrator never steps across a sample instant).
+    convention : {"consistent", "paper"}, optional
+        Error map of ``s`` (and of gain-scheduled controllers).
+    max_error : float, optional
+        Divergence threshold on ‖s‖ (on the largest velocity magnitude when
+        there is no reference). A non-finite state always counts as
+        divergence.
+    save_every : int, optional
+        Keep every ``save_every``-th step in the response (the last time is
+        always kept).
+    params : dict, optional
+        Parameters overriding the plant's for its accelerations.
+    vectorized : bool, optional
+        Whether a callable controller accepts a batch (default: probe).
+    progress : bool, optional
+        Show a tqdm progress bar if tqdm is installed (ignored otherwise).
+    x0_tol : float, optional
+        Tolerance of the manifold check of ``x0``.
+
+    Returns
+    -------
+    TrackingResponse
+        If the run diverges (non-finite state or ‖s‖ > ``max_error``), it
+        stops there: a single run is truncated at the last valid state (no
+        NaN in the data); in a batch the diverged members' samples after
+        their last valid state are NaN and the others go on.
+        ``diverged``, ``diverged_time``, ``diverged_cause`` report it.
+
+    Raises
+    ------
+    TypeError
+        Wrong types of ``plant`` or ``controller``.
+    ValueError
+        ``x0`` off the manifold or of the wrong shape, ``dt <= 0``,
+        ``t_span`` empty or outside the reference's, unknown ``method`` or
+        ``convention``.
+
+    Examples
+    --------
+    A free rigid body spinning about a principal axis, open loop:
+
+    >>> from ltvgeo.simulate import simulate
+    >>> space = ProductSpace([SO3("R")])
+    >>> J = np.diag([1.0, 2.0, 3.0])
+    >>> def acc(t, x, u, params):
+    ...     W = x[..., 9:12]
+    ...     return np.linalg.solve(J, (u - np.cross(W, W @ J))[..., None])[..., 0]
+    >>> body = ManifoldSystem(space, acc, inputs=3, vectorized=True)
+    >>> x0 = np.concatenate([np.eye(3).ravel(), [0.0, 0.0, 1.0]])
+    >>> resp = simulate(body, None, x0, (0.0, 1.0), dt=0.01)
+    >>> R1 = resp.states[:9, -1].reshape(3, 3)
+    >>> bool(np.allclose(R1, so3_exp([0.0, 0.0, 1.0]), atol=1e-12))
+    True
+    """
+    if not isinstance(plant, ManifoldSystem):
+        raise TypeError(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
+    if method not in INTEGRATORS:
+        raise ValueError(f"method must be one of {INTEGRATORS}, got {method!r}")
+    if convention not in ERROR_CONVENTIONS:
+        raise ValueError(
+            f"convention must be one of {ERROR_CONVENTIONS}, got {convention!r}")
+    if not (isinstance(dt, (int, float, np.floating, np.integer))
+            and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive finite number, got {dt!r}")
+    if sample_time is not None and not (np.isfinite(sample_time) and sample_time > 0):
+        raise ValueError(f"sample_time must be positive, got {sample_time!r}")
+    if isinstance(save_every, bool) or not isinstance(save_every, (int, np.integer)) \
+            or save_every < 1:
+        raise ValueError(f"save_every must be a positive integer, got {save_every!r}")
+    if not (max_error > 0):
+        raise ValueError(f"max_error must be positive, got {max_error!r}")
+    space = plant.space
+    n, m = plant.nstates, plant.ninputs
+
+    law, reference = _as_control_law(controller, plant, reference,
+                                     vectorized=vectorized)
+
+    # time grid ---------------------------------------------------------------
+    if t_span is None:
+        span = getattr(reference, "t_span", None) if reference is not None else None
+        if span is None:
+            span = _controller_span(controller)
+        if span is None:
+            raise ValueError("t_span is required when neither a reference nor the "
+                             "controller defines a horizon")
+        t_span = span
+    try:
+        t0, t1 = (float(v) for v in t_span)
+    except (TypeError, ValueError):
+        raise ValueError(f"t_span must be a pair (t0, t1), got {t_span!r}") from None
+    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
+        raise ValueError(f"t_span must satisfy t0 < t1 (finite), got {t_span!r}")
+    if reference is not None:
+        _check_reference_span(reference, t0, t1, "reference")
+    if isinstance(law, _GainLaw) and reference is not law.reference:
+        _check_reference_span(law.reference, t0, t1, "controller's reference")
+    hold = 0
+    if sample_time is not None:
+        hold = max(1, math.ceil(sample_time / dt - 1e-9))
+        dt = sample_time / hold
+    nsteps = max(1, math.ceil((t1 - t0) / dt - 1e-9))
+    tgrid = t0 + dt * np.arange(nsteps + 1)
+    tgrid[-1] = t1
+    if nsteps > 1 and tgrid[-2] >= t1:  # pragma: no cover - round-off guard
+        tgrid = np.linspace(t0, t1, nsteps + 1)
+    hs = np.diff(tgrid)
+    tau = np.empty(2 * nsteps + 1)  # stage times: t_n, t_n + h/2, ...
+    tau[0::2] = tgrid
+    tau[1::2] = tgrid[:-1] + 0.5 * hs
+
+    # initial states ----------------------------------------------------------
+    x0 = np.asarray(x0)
+    if x0.ndim not in (1, 2) or x0.shape[-1] != n:
+        raise ValueError(
+            f"x0 must have shape ({n},) or (B, {n}) (state of {space}), got "
+            f"{x0.shape}")
+    batch = x0.ndim == 2
+    if batch and len(x0) == 0:
+        raise ValueError("x0 must contain at least one initial state")
+    x0 = space.validate(x0, "x0", tol=x0_tol)
+    Y = np.atleast_2d(space.project(x0))
+    B = len(Y)
+
+    law.prepare(tau)
+    xd_steps = None
+    if reference is not None:
+        xd_steps = np.asarray(reference.state(tgrid), dtype=float).reshape(
+            nsteps + 1, n)
+    acc_fn = _plant_accel(plant, params)
+    lay = _Layout(space)
+    # validate the plant's output shape once through the public method
+    a_chk = np.asarray(plant.acceleration(t0, Y[0], np.zeros(m), params))
+    if a_chk.shape != (space.nvel,):  # pragma: no cover - plant checks this
+        raise ValueError(f"plant accelerations must have shape ({space.nvel},)")
+
+    save_steps = np.unique(np.r_[np.arange(0, nsteps + 1, save_every), nsteps])
+    save_pos = np.full(nsteps + 1, -1)
+    save_pos[save_steps] = np.arange(len(save_steps))
+    Ns = len(save_steps)
+    X_out = np.full((B, Ns, n), np.nan)
+    U_out = np.full((B, Ns, m), np.nan)
+    last_t = np.full(B, t1)  # time, state, input of the last valid state
+    last_x = np.full((B, n), np.nan)
+    last_u = np.full((B, m), np.nan)
+    div = np.zeros(B, bool)
+    div_t = np.full(B, np.nan)
+    div_cause = [""] * B
+    active = np.arange(B)
+
+    bar = None
+    if progress:
+        try:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=nsteps, desc="simulate", unit="step", leave=False)
+        except ImportError:  # optional dependency
+            bar = None
+    bar_every = max(1, nsteps // 200)
+
+    need_s = reference is not None
+    rkmk = method == "rkmk4"
+    labels_x, labels_s = space.state_labels, space.error_labels
+    # the error computed for the divergence test is reused by a gain law
+    # tracking the same reference (same point, same time)
+    reuse_s = isinstance(law, _GainLaw) and law.reference is reference
+
+    def law_u(j, t, y, s=None):
+        if law.uses_error and s is None:
+            s = lay.error(y, law.xd[j], convention)
+        return law(j, t, y, s)
+
+    def F(j, t, y, u):
+        a = acc_fn(t, y, u)
+        if rkmk:
+            return lay.algebra(y, a)
+        return space.vector_field(y, a)
+
+    def check(k, y):
+        """Rows of ``y`` (active members) diverged at step k, and s(y)."""
+        bad = ~np.isfinite(y).all(axis=1)
+        s = None
+        if need_s:
+            s = lay.error(y, xd_steps[k], convention)
+            big = np.sqrt(np.sum(s * s, axis=1)) > max_error
+        else:
+            big = np.abs(y[:, space.velocity_indices]).max(axis=1) > max_error
+        big &= ~bad
+        if not (bad.any() or big.any()):
+            return None, s
+        out = []
+        for r in np.flatnonzero(bad | big):
+            b = active[r]
+            tk = tgrid[k]
+            if bad[r]:
+                col = int(np.flatnonzero(~np.isfinite(y[r]))[0])
+                cause = (f"state became non-finite at t = {tk:.6g}: {labels_x[col]!r}"
+                         f" = {y[r, col]}; last finite state at t = {prev[0]:.6g}")
+                last_t[b], last_x[b], last_u[b] = prev[0], prev[1][r], prev[2][r]
+            elif need_s:
+                col = int(np.argmax(np.abs(s[r])))
+                cause = (f"error norm ||s|| = {np.linalg.norm(s[r]):.4g} exceeded "
+                         f"max_error = {max_error:g} at t = {tk:.6g} (largest entry "
+                         f"{labels_s[col]!r} = {s[r, col]:.4g})")
+            else:
+                vi = space.velocity_indices
+                col = int(vi[np.argmax(np.abs(y[r, vi]))])
+                cause = (f"velocity {labels_x[col]!r} = {y[r, col]:.4g} exceeded "
+                         f"max_error = {max_error:g} at t = {tk:.6g}")
+            if batch:
+                cause = f"member {b}: {cause}"
+            div[b], div_t[b], div_cause[b] = True, tk, cause
+            if big[r]:  # the state itself is finite: it is the last valid one
+                last_t[b], last_x[b] = tk, y[r]
+                last_u[b] = prev[2][r]  # u at tk not computed: hold the last
+            out.append(r)
+        return np.array(out, dtype=int), s
+
+    u_hold = None
+    prev = (t0, Y, np.full((B, m), np.nan))
+    with np.errstate(all="ignore"):
+        for k in range(nsteps + 1):
+            t = tgrid[k]
+            gone, s0 = check(k, Y)
+            if gone is not None:
+                keep = np.setdiff1d(np.arange(len(Y)), gone)
+                Y, active = Y[keep], active[keep]
+                s0 = None if s0 is None else s0[keep]
+                if u_hold is not None:
+                    u_hold = u_hold[keep]
+                if not len(Y):
+                    break
+            j = 2 * k
+            s_law = s0 if reuse_s else None
+            if hold:
+                if k % hold == 0 and k < nsteps:  # sample instant: update the hold
+                    u_hold = law_u(j, t, Y, s_law)
+                u0 = u_hold
+            else:
+                u0 = law_u(j, t, Y, s_law)
+            p = save_pos[k]
+            if p >= 0:
+                if len(active) == B:
+                    X_out[:, p], U_out[:, p] = Y, u0
+                else:
+                    X_out[active, p], U_out[active, p] = Y, u0
+            prev = (t, Y, u0)
+            if k == nsteps:
+                break
+            h = hs[k]
+            tm = t + 0.5 * h
+            y0 = Y
+            k1 = F(j, t, y0, u0)
+            th = (0.5 * h) * k1
+            if rkmk:
+                y = lay.act(y0, th)
+                k2 = lay.dexpinv(th, F(j + 1, tm, y, u_hold if hold else
+                                       law_u(j + 1, tm, y)))
+                th = (0.5 * h) * k2
+                y = lay.act(y0, th)
+                k3 = lay.dexpinv(th, F(j + 1, tm, y, u_hold if hold else
+                                       law_u(j + 1, tm, y)))
+                th = h * k3
+                y = lay.act(y0, th)
+                k4 = lay.dexpinv(th, F(j + 2, t + h, y, u_hold if hold else
+                                       law_u(j + 2, t + h, y)))
+                th = (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+                Y = lay.clean(lay.act(y0, th))
+            else:
+                y = y0 + th
+                k2 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))
+                y = y0 + (0.5 * h) * k2
+                k3 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))
+                y = y0 + h * k3
+                k4 = F(j + 2, t + h, y, u_hold if hold else law_u(j + 2, t + h, y))
+                Y = space.project(y0 + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4))
+            if bar is not None and (k + 1) % bar_every == 0:
+                bar.update(bar_every)
+    if bar is not None:
+        bar.close()
+
+    # assemble ------------------------------------------------------------------
+    t_out = tgrid[save_steps]
+    if not batch:
+        if div[0]:
+            # truncate at the last valid state, appended if not on the save grid
+            keep = t_out <= last_t[0] + 1e-12 * max(1.0, abs(t1))
+            keep &= np.isfinite(X_out[0]).all(axis=1)
+            t_out, X_o, U_o = t_out[keep], X_out[0, keep], U_out[0, keep]
+            if not len(t_out) or t_out[-1] < last_t[0]:
+                t_out = np.r_[t_out, last_t[0]]
+                X_o = np.vstack([X_o, last_x[0]])
+                u_last = last_u[0] if np.isfinite(last_u[0]).all() else (
+                    U_o[-1] if len(U_o) else np.zeros(m))
+                U_o = np.vstack([U_o, u_last])
+            if not np.isfinite(U_o).all():  # u at the detection step not computed
+                U_o = np.where(np.isfinite(U_o), U_o, 0.0)
+            X_out, U_out = X_o[None], U_o[None]
+        states = X_out[0].T
+        inputs = U_out[0].T
+    else:
+        if div.all():  # nothing ran to the end: cut the time axis
+            alive = np.isfinite(X_out).all(axis=2).any(axis=0)
+            cut = int(np.flatnonzero(alive)[-1]) + 1
+            t_out, X_out, U_out = t_out[:cut], X_out[:, :cut], U_out[:, :cut]
+        states = np.moveaxis(X_out, 2, 0)  # (n, B, N)
+        inputs = np.moveaxis(U_out, 2, 0)
+
+    xr = ur = s_out = metrics = None
+    if reference is not None:
+        xr = np.asarray(reference.state(t_out), dtype=float).reshape(len(t_out), n)
+        ur = np.asarray(reference.input(t_out), dtype=float).reshape(len(t_out), m)
+        xs = np.moveaxis(states, 0, -1)  # (..., N, n)
+        with np.errstate(invalid="ignore"):
+            s_out = np.moveaxis(space.error(xs, xr, convention=convention), -1, 0)
+            metrics = {k: (np.moveaxis(v, -1, 0) if v.ndim == xs.ndim else v)
+                       for k, v in _metrics(space, xs, xr).items()}
+        xr, ur = xr.T, ur.T
+
+    if batch:
+        dv, dvt, dvc = div.copy(), div_t, div_cause
+    else:
+        dv, dvt, dvc = bool(div[0]), float(div_t[0]), div_cause[0]
+    return TrackingResponse(
+        t_out, states, inputs, plant=plant, reference=reference,
+        reference_states=xr, reference_inputs=ur, s=s_out, metrics=metrics,
+        diverged=dv, diverged_time=dvt, diverged_cause=dvc, convention=convention,
+        method=method, dt=float(dt), sample_time=sample_time, nsteps=nsteps,
+        batch=batch,
+    )

@@ -260,6 +260,8 @@ class _FeedforwardLaw(_Law):
                 len(tau), self.m)
 
     def __call__(self, j, t, y, s):
+        if len(y) == 1:
+            return self.ud[j : j + 1]
         return np.broadcast_to(self.ud[j], (len(y), self.m))
 
 
@@ -918,6 +920,7 @@ def simulate(
     bar_every = max(1, nsteps // 200)
 
     need_s = reference is not None
+    vel_idx = space.velocity_indices
     rkmk = method == "rkmk4"
     labels_x, labels_s = space.state_labels, space.error_labels
     # the error computed for the divergence test is reused by a gain law
@@ -943,7 +946,7 @@ def simulate(
             s = lay.error(y, xd_steps[k], convention)
             big = np.sqrt(np.sum(s * s, axis=1)) > max_error
         else:
-            big = np.abs(y[:, space.velocity_indices]).max(axis=1) > max_error
+            big = np.abs(y[:, vel_idx]).max(axis=1) > max_error
         big &= ~bad
         if not (bad.any() or big.any()):
             return None, s
@@ -962,8 +965,7 @@ def simulate(
                          f"max_error = {max_error:g} at t = {tk:.6g} (largest entry "
                          f"{labels_s[col]!r} = {s[r, col]:.4g})")
             else:
-                vi = space.velocity_indices
-                col = int(vi[np.argmax(np.abs(y[r, vi]))])
+                col = int(vel_idx[np.argmax(np.abs(y[r, vel_idx]))])
                 cause = (f"velocity {labels_x[col]!r} = {y[r, col]:.4g} exceeded "
                          f"max_error = {max_error:g} at t = {tk:.6g}")
             if batch:

@@ -167,28 +167,39 @@ class _Layout:
         return np.concatenate([y, acc], axis=-1)[:, self.gidx]
 
     def act(self, y0, th):
-        """Action of exp(θ) on the states y0 (B, n); θ (B, nerror)."""
+        """Action of exp(θ) on the states y0 (B, n); θ (B, nerror).
+
+        Returns the new states and hat(θ) of the rotation blocks (reused by
+        :meth:`dexpinv` at the same θ), or None without rotation blocks.
+        """
         y = np.empty_like(y0)
         y[:, self.add_y] = y0[:, self.add_y] + th[:, self.add_th]
-        if self.nrot:
-            E = _expm(th[:, self.th_idx])
-            if self.ns2:  # q <- exp(ŵh) q
-                q = y0[:, self.q_idx][..., None]
-                y[:, self.q_idx] = (E[:, : self.ns2] @ q)[..., 0]
-            if self.nso3:  # R <- R exp(Ŵh)
-                y[:, self.R_idx] = y0[:, self.R_idx] @ E[:, self.ns2 :]
-        return y
+        if not self.nrot:
+            return y, None
+        t = th[:, self.th_idx]
+        H = t[..., _HIDX] * _HSIGN
+        # Rodrigues: a = sin θ/θ, b = (1 − cos θ)/θ² = 2 (sin(θ/2)/θ)²; θ is
+        # sqrt(θ² + 1e-300) so θ = 0 gives a = 1, b = 1/2 without a branch
+        n = np.sqrt(np.einsum("...i,...i->...", t, t) + 1e-300)[..., None, None]
+        b = np.sin(0.5 * n) / n
+        E = _I3 + H @ ((np.sin(n) / n) * _I3 + (2.0 * b * b) * H)
+        if self.ns2:  # q <- exp(ŵh) q
+            q = y0[:, self.q_idx][..., None]
+            y[:, self.q_idx] = (E[:, : self.ns2] @ q)[..., 0]
+        if self.nso3:  # R <- R exp(Ŵh)
+            y[:, self.R_idx] = y0[:, self.R_idx] @ E[:, self.ns2 :]
+        return y, H
 
-    def dexpinv(self, th, F):
+    def dexpinv(self, H, F):
         """Truncated dexp⁻¹_θ(F) on the rotation blocks (identity elsewhere).
 
+        ``H`` is hat(θ) of the rotation blocks (from :meth:`act`).
         dexp⁻¹_θ(a) = a − ½[θ, a] + 1/12 [θ, [θ, a]] + O(θ⁴) for the left
         action (S²); the right action (SO(3)) has + ½.
         """
-        if not self.nrot:
+        if H is None:
             return F
-        H = _hat(th[:, self.th_idx])
-        M = _I3 + self.half * H + (1.0 / 12.0) * (H @ H)
+        M = _I3 + H @ (self.half * _I3 + (1.0 / 12.0) * H)
         F = F.copy()
         F[:, self.th_idx] = (M @ F[:, self.th_idx][..., None])[..., 0]
         return F
@@ -1014,19 +1025,19 @@ def simulate(
             k1 = F(j, t, y0, u0)
             th = (0.5 * h) * k1
             if rkmk:
-                y = lay.act(y0, th)
-                k2 = lay.dexpinv(th, F(j + 1, tm, y, u_hold if hold else
-                                       law_u(j + 1, tm, y)))
+                y, H = lay.act(y0, th)
+                k2 = lay.dexpinv(H, F(j + 1, tm, y, u_hold if hold else
+                                      law_u(j + 1, tm, y)))
                 th = (0.5 * h) * k2
-                y = lay.act(y0, th)
-                k3 = lay.dexpinv(th, F(j + 1, tm, y, u_hold if hold else
-                                       law_u(j + 1, tm, y)))
+                y, H = lay.act(y0, th)
+                k3 = lay.dexpinv(H, F(j + 1, tm, y, u_hold if hold else
+                                      law_u(j + 1, tm, y)))
                 th = h * k3
-                y = lay.act(y0, th)
-                k4 = lay.dexpinv(th, F(j + 2, t + h, y, u_hold if hold else
-                                       law_u(j + 2, t + h, y)))
+                y, H = lay.act(y0, th)
+                k4 = lay.dexpinv(H, F(j + 2, t + h, y, u_hold if hold else
+                                      law_u(j + 2, t + h, y)))
                 th = (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-                Y = lay.clean(lay.act(y0, th))
+                Y = lay.clean(lay.act(y0, th)[0])
             else:
                 y = y0 + th
                 k2 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))

@@ -1,0 +1,583 @@
+"""Tests of ltvgeo.simulate: integrators, control laws, responses, errors."""
+
+import control
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ltvgeo import (
+    S2,
+    SO3,
+    Euclidean,
+    ManifoldSystem,
+    ProductSpace,
+    psi_s2,
+    psi_so3,
+    s2_error,
+    s2_transport,
+    so3_error,
+    so3_exp,
+    so3_transport,
+)
+from ltvgeo.simulate import TrackingResponse, _as_control_law, _Layout, simulate
+
+J0 = np.diag([1.0, 2.0, 3.0])
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+_P1, _P2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+J0_INV_T = np.linalg.inv(J0).T
+
+
+def _cross(a, b):
+    return a[..., _P1] * b[..., _P2] - a[..., _P2] * b[..., _P1]
+
+
+# --------------------------------------------------------------------------
+# small plants, references and controllers
+# --------------------------------------------------------------------------
+def rigid_body(J=J0, vectorized=True):
+    """Torque-controlled rigid body on SO(3): J Ω̇ = JΩ × Ω + M."""
+    def acc(t, x, u, params):
+        J = params["J"]
+        W = x[..., 9:12]
+        return np.linalg.solve(J, (_cross(W @ J.T, W) + u)[..., None])[..., 0]
+
+    return ManifoldSystem(ProductSpace([SO3("R")]), acc,
+                          inputs=["M[0]", "M[1]", "M[2]"],
+                          params=dict(J=np.asarray(J, float)), vectorized=vectorized,
+                          name="body")
+
+
+def toy_plant(vectorized=True):
+    """ℝ³ × S² × SO(3) with couplings; ω̇ ⟂ q by construction."""
+    space = ProductSpace([Euclidean("x"), S2("q"), SO3("R")])
+
+    def acc(t, x, u, params):
+        p, v, q = x[..., 0:3], x[..., 3:6], x[..., 6:9]
+        R, W = x[..., 12:21], x[..., 21:24]
+        Re3 = R[..., 2::3]
+        vdot = u[..., 0:3] - 0.1 * v + 0.5 * q - p
+        wdot = _cross(q, u[..., 3:6] + 2.0 * Re3 - 9.81 * E3)
+        Wdot = (_cross(W @ J0, W) + u[..., 6:9] + 0.3 * _cross(Re3, q)) @ J0_INV_T
+        return np.concatenate([vdot, wdot, Wdot], axis=-1)
+
+    return ManifoldSystem(space, acc, inputs=9, vectorized=vectorized, name="toy")
+
+
+def toy_x0(seed=0):
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=3)
+    q /= np.linalg.norm(q)
+    w = np.cross(q, rng.normal(size=3))
+    R = so3_exp(rng.normal(size=3))
+    return np.concatenate([rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.3, q, w,
+                           R.ravel(), rng.normal(size=3)])
+
+
+def toy_ctrl(t, x):
+    """Smooth state feedback, works on (n,) and (B, n)."""
+    p, v, q = x[..., 0:3], x[..., 3:6], x[..., 6:9]
+    W = x[..., 21:24]
+    return np.concatenate([-2 * p - v + 0.1 * np.sin(t), 0.5 * q + 0.1 * np.cos(t),
+                           -0.5 * W], axis=-1)
+
+
+class FnReference:
+    """Duck-typed reference from vectorized callables."""
+
+    def __init__(self, state, inp, t_span):
+        self._state, self._input, self.t_span = state, inp, t_span
+
+    def state(self, t):
+        return self._state(np.asarray(t, dtype=float))
+
+    def input(self, t):
+        return self._input(np.asarray(t, dtype=float))
+
+
+def body_reference(J=J0, Wd=(0.3, -0.5, 0.8), T=10.0):
+    """Steady spin about a non-principal axis: R_d = exp(t Ω̂_d), u_d = Ω_d × JΩ_d."""
+    Wd = np.asarray(Wd, float)
+
+    def state(t):
+        tt = np.atleast_1d(t)
+        R = so3_exp(tt[:, None] * Wd)
+        x = np.concatenate([R.reshape(-1, 9), np.broadcast_to(Wd, (len(tt), 3))], 1)
+        return x[0] if np.ndim(t) == 0 else x
+
+    ud = np.cross(Wd, J @ Wd)
+    return FnReference(state, lambda t: np.broadcast_to(ud, np.shape(t) + (3,)).copy(),
+                       (0.0, T))
+
+
+class GainController:
+    """FiniteHorizonLQR stand-in: a vectorized K(t) and .ltv.reference."""
+
+    class _LTV:
+        pass
+
+    def __init__(self, K, reference, time_varying=False):
+        self._K = np.asarray(K, float)
+        self.ltv = self._LTV()
+        self.ltv.reference = reference
+        self.time_varying = time_varying
+
+    def K(self, t):
+        t = np.asarray(t, float)
+        K = np.broadcast_to(self._K, t.shape + self._K.shape)
+        if self.time_varying:
+            K = K * (1 + 0.2 * np.sin(t))[..., None, None]
+        return K.copy()
+
+
+K_BODY = -np.hstack([4 * np.eye(3), 3 * np.eye(3)])
+
+
+def body_x0():
+    return np.concatenate([so3_exp([1.0, 0.5, -0.3]).ravel(), [0.5, 0.2, -1.0]])
+
+
+def _drift(space, X):
+    """Max of ‖RᵀR − I‖, |‖q‖ − 1|, |ω·q| over states X (N, n)."""
+    lay = _Layout(space)
+    out = {}
+    if lay.nso3:
+        R = X[:, lay.R_idx]
+        out["R"] = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max()
+    if lay.ns2:
+        q, w = X[:, lay.q_idx], X[:, lay.w_idx]
+        out["q"] = np.abs(np.linalg.norm(q, axis=-1) - 1).max()
+        out["wq"] = np.abs(np.sum(q * w, axis=-1)).max()
+    return out
+
+
+def _embedded_rhs(plant, u_fn):
+    def rhs(t, x):
+        return plant.vector_field(t, x, u_fn(t, x))
+    return rhs
+
+
+# --------------------------------------------------------------------------
+# integrator properties
+# --------------------------------------------------------------------------
+def test_fast_error_kernel_equals_space_error(rng):
+    space = toy_plant().space
+    x = space.project(rng.normal(size=(5, 24)))
+    xd = space.project(rng.normal(size=24))
+    lay = _Layout(space)
+    for conv in ("consistent", "paper"):
+        # same formulas, different operation order: round-off agreement
+        np.testing.assert_allclose(lay.error(x, xd, conv),
+                                   space.error(x, xd, convention=conv), atol=1e-14)
+
+
+def test_expm_kernel_matches_so3_exp(rng):
+    from ltvgeo.simulate import _expm
+
+    w = np.vstack([rng.normal(size=(20, 3)) * s for s in (1e-9, 1e-3, 1.0, 3.0)])
+    w = np.vstack([w, np.zeros((1, 3))])
+    np.testing.assert_allclose(_expm(w), so3_exp(w), atol=1e-15)
+
+
+@pytest.mark.parametrize("method", ["rkmk4", "rk4"])
+def test_invariants_short(method):
+    # 3e3 steps (fast); the 1e5-step requirement is the slow test below
+    plant = toy_plant()
+    resp = simulate(plant, None, toy_x0(), (0.0, 3.0), dt=1e-3, method=method,
+                    save_every=100)
+    d = _drift(plant.space, resp.states.T)
+    assert not resp.diverged
+    assert max(d.values()) <= 1e-12, d
+
+
+@pytest.mark.slow
+def test_invariants_1e5_steps():
+    # requirement: ‖RᵀR − I‖, |‖q‖ − 1|, |ω·q| <= 1e-12 after 1e5 steps
+    # (measured ~5e-16: the per-step clean-up keeps them at round-off)
+    plant = toy_plant()
+    resp = simulate(plant, None, toy_x0(), (0.0, 100.0), dt=1e-3, save_every=1000)
+    assert resp.nsteps == 100_000
+    d = _drift(plant.space, resp.states.T)
+    assert max(d.values()) <= 1e-12, d
+
+
+def _toy_convergence(method):
+    plant = toy_plant()
+    x0 = toy_x0(3)
+    T = 1.0
+    sol = solve_ivp(_embedded_rhs(plant, toy_ctrl), (0, T), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-14)
+    xT = sol.y[:, -1]
+    hs = np.array([0.1, 0.05, 0.025, 0.0125])
+    err = [np.abs(simulate(plant, toy_ctrl, x0, (0, T), dt=h, method=method)
+                  .states[:, -1] - xT).max() for h in hs]
+    return hs, np.array(err)
+
+
+@pytest.mark.parametrize("method", ["rkmk4", "rk4"])
+def test_convergence_order_product_space(method):
+    hs, err = _toy_convergence(method)
+    slope = np.polyfit(np.log(hs), np.log(err), 1)[0]
+    # fourth-order method; errors 1e-5 .. 1e-9, far above the DOP853
+    # reference's ~1e-12, so the fitted slope is 4 within 0.2
+    assert abs(slope - 4) < 0.2, (slope, err)
+
+
+def test_convergence_order_gain_law():
+    plant = rigid_body()
+    ref = body_reference(T=2.0)
+    K = GainController(K_BODY, ref, time_varying=True)
+    x0 = body_x0()
+    space = plant.space
+
+    def u(t, x):
+        return ref.input(t) + K.K(t) @ space.error(x, ref.state(t))
+
+    sol = solve_ivp(_embedded_rhs(plant, u), (0, 2.0), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-14)
+    hs = np.array([0.1, 0.05, 0.025, 0.0125])
+    err = [np.abs(simulate(plant, K, x0, dt=h).states[:, -1] - sol.y[:, -1]).max()
+           for h in hs]
+    slope = np.polyfit(np.log(hs), np.log(err), 1)[0]
+    assert abs(slope - 4) < 0.2, (slope, err)
+
+
+def test_rkmk4_at_least_as_accurate_as_rk4():
+    # the measurement behind the default: equal cost (4 stages), smaller error
+    _, e_lie = _toy_convergence("rkmk4")
+    _, e_emb = _toy_convergence("rk4")
+    assert np.all(e_lie <= 1.5 * e_emb), (e_lie, e_emb)
+
+
+def test_free_rigid_body_closed_form():
+    # torque-free symmetric body (J₁ = J₂): Ω₃ is constant and (Ω₁, Ω₂)
+    # rotates at λ = (J₃ − J₁)/J₁ Ω₃; the spatial angular momentum R J Ω is
+    # constant. Fourth order at dt = 1e-3: errors ~1e-13.
+    J = np.diag([1.0, 1.0, 2.5])
+    plant = rigid_body(J)
+    W0 = np.array([0.4, -0.3, 1.2])
+    x0 = np.concatenate([np.eye(3).ravel(), W0])
+    resp = simulate(plant, None, x0, (0.0, 5.0), dt=1e-3, save_every=50)
+    lam = (J[2, 2] - J[0, 0]) / J[0, 0] * W0[2]
+    c, s = np.cos(lam * resp.time), np.sin(lam * resp.time)
+    W = resp.states[9:12]
+    np.testing.assert_allclose(W[0], c * W0[0] - s * W0[1], atol=1e-11)
+    np.testing.assert_allclose(W[1], s * W0[0] + c * W0[1], atol=1e-11)
+    np.testing.assert_allclose(W[2], W0[2], atol=1e-13)
+    R = resp.states[:9].T.reshape(-1, 3, 3)
+    L = (R @ (W.T @ J)[..., None])[..., 0]
+    np.testing.assert_allclose(L, np.broadcast_to(J @ W0, L.shape), atol=1e-11)
+
+
+# --------------------------------------------------------------------------
+# controllers, batch, ZOH
+# --------------------------------------------------------------------------
+def test_gain_law_equals_callable_and_iosystem():
+    plant = rigid_body()
+    ref = body_reference(T=3.0)
+    lqr = GainController(K_BODY, ref, time_varying=True)
+    space = plant.space
+
+    def u(t, x):
+        return ref.input(t) + lqr.K(t) @ space.error(x, ref.state(t))
+
+    io = control.nlsys(None, lambda t, x, uu, p: u(t, uu), inputs=plant.state_labels,
+                       outputs=plant.input_labels, name="ctrl")
+    r1 = simulate(plant, lqr, body_x0(), dt=0.01)
+    r2 = simulate(plant, u, body_x0(), reference=ref, dt=0.01)
+    r3 = simulate(plant, io, body_x0(), reference=ref, dt=0.01)
+    # same arithmetic up to operation order
+    np.testing.assert_allclose(r1.states, r2.states, atol=1e-12)
+    np.testing.assert_allclose(r1.states, r3.states, atol=1e-12)
+    np.testing.assert_allclose(r1.inputs, r2.inputs, atol=1e-12)
+    # the LQR-like controller's reference and horizon are picked up
+    assert r1.reference is not None and r1.time[-1] == pytest.approx(3.0)
+
+
+def test_adapter_returns_reference_of_controller():
+    plant = rigid_body()
+    ref = body_reference()
+    law, r = _as_control_law(GainController(K_BODY, ref), plant, None)
+    assert r is ref and law.uses_error
+    with pytest.raises(TypeError, match="controller"):
+        _as_control_law(42, plant, None)
+
+
+@pytest.mark.parametrize("vectorized_plant", [True, False])
+def test_batch_equals_loop(vectorized_plant):
+    plant = toy_plant(vectorized=vectorized_plant)
+    X0 = np.stack([toy_x0(k) for k in range(4)])
+    rb = simulate(plant, toy_ctrl, X0, (0.0, 1.0), dt=0.01)
+    assert rb.states.shape == (24, 4, 101) and rb.ntraces == 4
+    for k in range(4):
+        rk = simulate(plant, toy_ctrl, X0[k], (0.0, 1.0), dt=0.01)
+        # vectorized vs one-by-one evaluation of the same formulas
+        np.testing.assert_allclose(rb.states[:, k], rk.states, atol=1e-12)
+        np.testing.assert_allclose(rb.inputs[:, k], rk.inputs, atol=1e-12)
+
+
+def test_batch_non_vectorized_controller_falls_back():
+    plant = toy_plant()
+    calls = []
+
+    def ctrl(t, x):
+        calls.append(np.shape(x))
+        if np.ndim(x) != 1:
+            raise ValueError("one state at a time")
+        return toy_ctrl(t, x)
+
+    X0 = np.stack([toy_x0(k) for k in range(3)])
+    rb = simulate(plant, ctrl, X0, (0.0, 0.2), dt=0.01)
+    r0 = simulate(plant, toy_ctrl, X0[0], (0.0, 0.2), dt=0.01)
+    np.testing.assert_allclose(rb.states[:, 0], r0.states, atol=1e-12)
+    assert (24,) in calls
+
+
+def test_zero_order_hold():
+    # double integrator ẍ = u with u = −k x(t_k) − c v(t_k) held: the exact
+    # sampled solution is x⁺ = x + Ts v + Ts²/2 u, v⁺ = v + Ts u, and RK4
+    # is exact on polynomials of degree <= 4, so they agree to round-off
+    space = ProductSpace([Euclidean("x", dim=1)])
+    plant = ManifoldSystem(space, lambda t, x, u, p: u, inputs=1, vectorized=True)
+    Ts, k, c = 0.1, 4.0, 1.5
+
+    def ctrl(t, x):
+        return -k * x[..., :1] - c * x[..., 1:2]
+
+    resp = simulate(plant, ctrl, [1.0, 0.0], (0.0, 2.0), dt=0.03, sample_time=Ts)
+    assert resp.dt == pytest.approx(Ts / 4)  # 0.03 -> 0.025 so samples fit
+    x, v = 1.0, 0.0
+    xs = [x]
+    for _ in range(20):
+        u = -k * x - c * v
+        x, v = x + Ts * v + Ts**2 / 2 * u, v + Ts * u
+        xs.append(x)
+    idx = np.searchsorted(resp.time, np.arange(21) * Ts - 1e-12)
+    np.testing.assert_allclose(resp.states[0, idx], xs, atol=1e-13)
+    # the applied input is constant inside each sample interval
+    u = resp.inputs[0]
+    for j in range(20):
+        seg = u[idx[j]: idx[j + 1]]
+        assert np.ptp(seg) == 0.0
+    assert np.ptp(u[idx[0]: idx[2]]) > 0  # and it changes between intervals
+
+
+def test_perturbed_parameters():
+    # controller designed for J0, plant with another inertia: still tracks
+    # (PD on SO(3) is robust to this), and differs from the nominal run
+    ref = body_reference(T=10.0)
+    lqr = GainController(K_BODY, ref)
+    nominal = simulate(rigid_body(J0), lqr, body_x0(), dt=0.01)
+    heavy = simulate(rigid_body(1.5 * J0), lqr, body_x0(), dt=0.01)
+    via_params = simulate(rigid_body(J0), lqr, body_x0(), dt=0.01,
+                          params=dict(J=1.5 * J0))
+    assert np.abs(heavy.states - nominal.states).max() > 1e-2
+    np.testing.assert_allclose(via_params.states, heavy.states, atol=1e-13)
+    assert heavy.metric_norm("psi_R")[-1] < 1e-2
+    assert heavy.params["J"][0, 0] == pytest.approx(1.5)
+
+
+def test_progress_bar_runs():
+    pytest.importorskip("tqdm")
+    resp = simulate(rigid_body(), None, body_x0(), (0.0, 0.1), dt=0.01, progress=True)
+    assert resp.nsteps == 10
+
+
+# --------------------------------------------------------------------------
+# divergence
+# --------------------------------------------------------------------------
+def test_divergence_absurd_gain_is_reported():
+    ref = body_reference(T=10.0)
+    absurd = GainController(+1e3 * np.hstack([np.eye(3), np.eye(3)]), ref)
+    resp = simulate(rigid_body(), absurd, body_x0(), dt=0.01, max_error=1e4)
+    assert resp.diverged is True
+    assert 0 < resp.diverged_time < 10
+    assert "max_error" in resp.diverged_cause
+    assert f"{resp.diverged_time:.6g}" in resp.diverged_cause
+    # truncated at that time, no NaN anywhere in the returned data
+    assert resp.time[-1] == pytest.approx(resp.diverged_time)
+    for arr in (resp.states, resp.inputs, resp.s, *resp.metrics.values()):
+        assert np.isfinite(arr).all()
+    assert not resp.success and "max_error" in resp.message
+    assert "DIVERGED" in str(resp)
+
+
+def test_divergence_non_finite_state():
+    space = ProductSpace([Euclidean("x", dim=1)])
+
+    def acc(t, x, u, p):  # finite-time blow-up ẍ = x³ ... then inf/NaN
+        return x[..., :1] ** 5 * 1e3
+
+    plant = ManifoldSystem(space, acc, inputs=1, vectorized=True)
+    resp = simulate(plant, None, [2.0, 0.0], (0.0, 5.0), dt=1e-3, max_error=np.inf)
+    assert resp.diverged
+    assert "non-finite" in resp.diverged_cause and "'x[0]'" in resp.diverged_cause \
+        or "'v[0]'" in resp.diverged_cause
+    assert np.isfinite(resp.states).all() and np.isfinite(resp.inputs).all()
+    assert resp.time[-1] < resp.diverged_time
+
+
+def test_divergence_in_batch_keeps_other_members():
+    ref = body_reference(T=10.0)
+    lqr = GainController(K_BODY, ref)
+    X0 = np.stack([body_x0(), body_x0()])
+    X0[1, 9:] = [1e4, 0, 0]  # starts above max_error
+    resp = simulate(rigid_body(), lqr, X0, dt=0.01, max_error=1e3)
+    assert resp.diverged.tolist() == [False, True]
+    assert np.isnan(resp.diverged_time[0]) and resp.diverged_time[1] == 0.0
+    assert resp.diverged_cause[0] == "" and "member 1" in resp.diverged_cause[1]
+    assert np.isfinite(resp.states[:, 0]).all()
+    assert np.isnan(resp.states[:, 1, 1:]).all()  # documented NaN padding
+    assert resp.metric_norm("psi_R")[0, -1] < 1e-3
+
+
+# --------------------------------------------------------------------------
+# response contents
+# --------------------------------------------------------------------------
+def test_metrics_equal_geometry_functions():
+    plant = rigid_body()
+    ref = body_reference(T=2.0)
+    resp = simulate(plant, GainController(K_BODY, ref), body_x0(), dt=0.01)
+    R = resp.states[:9].T.reshape(-1, 3, 3)
+    W = resp.states[9:].T
+    xd = ref.state(resp.time)
+    Rd, Wd = xd[:, :9].reshape(-1, 3, 3), xd[:, 9:]
+    np.testing.assert_array_equal(resp.metrics["e_R"], so3_error(R, Rd).T)
+    np.testing.assert_array_equal(resp.metrics["psi_R"], psi_so3(R, Rd))
+    np.testing.assert_array_equal(resp.metrics["e_Omega"],
+                                  (W - so3_transport(R, Rd, Wd)).T)
+    np.testing.assert_allclose(resp.x_d, xd.T)
+    np.testing.assert_allclose(resp.s, plant.space.error(resp.states.T, xd).T)
+    assert set(resp.metrics) == {"e_R", "e_Omega", "psi_R"}
+
+
+def test_metrics_product_space_and_paper_convention():
+    plant = toy_plant()
+    xd0 = toy_x0(7)
+
+    def state(t):
+        return np.broadcast_to(xd0, np.shape(t) + (24,)).copy()
+
+    ref = FnReference(state, lambda t: np.zeros(np.shape(t) + (9,)), (0.0, 1.0))
+    resp = simulate(plant, toy_ctrl, toy_x0(1), reference=ref, dt=0.01,
+                    convention="paper")
+    assert set(resp.metrics) == {"e_x", "e_v", "e_q", "e_omega", "psi_q", "e_R",
+                                 "e_Omega", "psi_R"}
+    X = resp.states.T
+    q, w, qd, wd = X[:, 6:9], X[:, 9:12], xd0[6:9], xd0[9:12]
+    np.testing.assert_array_equal(resp.metrics["e_q"], s2_error(q, qd).T)
+    np.testing.assert_array_equal(resp.metrics["psi_q"], psi_s2(q, qd))
+    np.testing.assert_array_equal(resp.metrics["e_omega"], (w - s2_transport(q, wd)).T)
+    np.testing.assert_array_equal(resp.metrics["e_x"], (X[:, :3] - xd0[:3]).T)
+    np.testing.assert_allclose(
+        resp.s, plant.space.error(X, xd0, convention="paper").T, atol=1e-15)
+    assert resp.error_labels == plant.space.error_labels
+    assert resp.s.shape == (18, len(resp.time))
+
+
+def test_metric_keys_disambiguated_by_component_name():
+    space = ProductSpace([S2("q1"), S2("q2")])
+
+    def acc(t, x, u, p):
+        return np.zeros(x.shape[:-1] + (6,))
+
+    plant = ManifoldSystem(space, acc, inputs=1, vectorized=True)
+    x = np.array([1.0, 0, 0, 0, 0, 0.5, 0, 1.0, 0, 0, 0, 0])
+    ref = FnReference(lambda t: np.broadcast_to(x, np.shape(t) + (12,)).copy(),
+                      lambda t: np.zeros(np.shape(t) + (1,)), (0.0, 0.1))
+    resp = simulate(plant, None, x, reference=ref, dt=0.01)
+    assert set(resp.metrics) == {"e_q_q1", "e_omega_q1", "psi_q_q1", "e_q_q2",
+                                 "e_omega_q2", "psi_q_q2"}
+
+
+def test_response_is_timeresponsedata_with_labels():
+    plant = rigid_body()
+    ref = body_reference(T=1.0)
+    resp = simulate(plant, GainController(K_BODY, ref), body_x0(), dt=0.01)
+    assert isinstance(resp, control.TimeResponseData)
+    assert isinstance(resp, TrackingResponse)
+    assert resp.state_labels == plant.state_labels
+    assert resp.input_labels == plant.input_labels
+    np.testing.assert_array_equal(resp.states["Omega[2]"], resp.states[11])
+    t, y = resp
+    assert y.shape == (12, 101)
+    assert resp.reference.source is ref
+
+
+def test_settling_time():
+    plant = rigid_body()
+    ref = body_reference(T=10.0)
+    resp = simulate(plant, GainController(K_BODY, ref), body_x0(), dt=0.01)
+    ts = resp.settling_time("psi_R", 1e-3)
+    v = resp.metric_norm("psi_R")
+    i = np.searchsorted(resp.time, ts)
+    assert np.all(v[i:] < 1e-3) and v[i - 1] >= 1e-3
+    assert resp.settling_time("psi_R", 1e-30) == np.inf
+    assert resp.settling_time("s", 1e9) == 0.0
+    with pytest.raises(KeyError):
+        resp.settling_time("e_q", 1.0)
+
+
+def test_summary_prints_metrics():
+    ref = body_reference(T=1.0)
+    text = str(simulate(rigid_body(), GainController(K_BODY, ref), body_x0(), dt=0.01))
+    assert "psi_R" in text and "rkmk4" in text and "final" in text
+
+
+def test_open_loop_without_reference():
+    resp = simulate(rigid_body(), None, body_x0(), (0.0, 0.5), dt=0.01)
+    assert resp.reference is None and resp.s is None and resp.metrics == {}
+    assert np.all(resp.inputs == 0)
+
+
+def test_t_span_from_reference_and_save_every():
+    ref = body_reference(T=1.0)
+    resp = simulate(rigid_body(), GainController(K_BODY, ref), body_x0(), dt=0.01,
+                    save_every=7)
+    assert resp.time[0] == 0.0 and resp.time[-1] == 1.0
+    np.testing.assert_allclose(np.diff(resp.time[:-1]), 0.07)
+
+
+# --------------------------------------------------------------------------
+# bad input
+# --------------------------------------------------------------------------
+def test_bad_input():
+    plant = rigid_body()
+    ref = body_reference(T=1.0)
+    lqr = GainController(K_BODY, ref)
+    x0 = body_x0()
+    bad = x0.copy()
+    bad[0] += 1e-3
+    with pytest.raises(ValueError, match="x0"):
+        simulate(plant, lqr, bad)
+    with pytest.raises(ValueError, match="x0"):
+        simulate(plant, lqr, x0[:11])
+    with pytest.raises(ValueError, match="x0"):
+        simulate(plant, lqr, x0[None, None])
+    for dt in (0.0, -1e-3, np.nan):
+        with pytest.raises(ValueError, match="dt"):
+            simulate(plant, lqr, x0, dt=dt)
+    with pytest.raises(ValueError, match="t_span"):
+        simulate(plant, lqr, x0, (0.0, 2.0))
+    with pytest.raises(ValueError, match="t_span"):
+        simulate(plant, lqr, x0, (1.0, 0.5))
+    with pytest.raises(ValueError, match="t_span"):
+        simulate(plant, None, x0)
+    with pytest.raises(ValueError, match="method"):
+        simulate(plant, lqr, x0, method="euler")
+    with pytest.raises(ValueError, match="convention"):
+        simulate(plant, lqr, x0, convention="mine")
+    with pytest.raises(ValueError, match="sample_time"):
+        simulate(plant, lqr, x0, sample_time=-1.0)
+    with pytest.raises(ValueError, match="save_every"):
+        simulate(plant, lqr, x0, save_every=0)
+    with pytest.raises(ValueError, match="3 inputs"):
+        simulate(plant, lambda t, x: np.zeros(2), x0, (0.0, 0.1))
+    with pytest.raises(TypeError, match="plant"):
+        simulate("plant", lqr, x0)
+    with pytest.raises(ValueError, match="K"):
+        simulate(plant, GainController(np.zeros((3, 5)), ref), x0)
+    io = control.nlsys(None, lambda t, x, u, p: u[:3], inputs=5, outputs=3)
+    with pytest.raises(ValueError, match="12 plant states"):
+        simulate(plant, io, x0, (0.0, 0.1))

@@ -87,19 +87,33 @@ def plot_errors(resp, metrics: Sequence[str] | None = None, *, logy: bool = Fals
         have one line per component (labelled ``[0]``, ``[1]``, ``[2]``).
     """
     _check_response(resp)
-    keys = list(resp.metrics) if metrics is None else list(metrics)
-    for k in keys:
-        if k not in resp.metrics:
-            raise ValueError(f"unknown metric {k!r}; have {list(resp.metrics)}")
-    if not keys:
-        raise ValueError("metrics must name at least one metric")
-    ncol = min(3, len(keys))
-    nrow = int(np.ceil(len(keys) / ncol))
-    fig = _new_figure(fig, (4.0 * ncol, 2.6 * nrow))
-    axes = fig.subplots(nrow, ncol, squeeze=False, sharex=True)
+    if metrics is None:  # one row per component, as in the paper's figures
+        rows, row = [], []
+        comp = None
+        for k in resp.metrics:
+            c = resp.metric_component(k)
+            if row and c != comp:
+                rows.append(row)
+                row = []
+            row.append(k)
+            comp = c
+        rows.append(row)
+    else:
+        keys = list(metrics)
+        if not keys:
+            raise ValueError("metrics must name at least one metric")
+        for k in keys:
+            if k not in resp.metrics:
+                raise ValueError(f"unknown metric {k!r}; have {list(resp.metrics)}")
+        rows = [keys[i:i + 3] for i in range(0, len(keys), 3)]
+    keys = [k for r in rows for k in r]
+    ncol = max(len(r) for r in rows)
+    fig = _new_figure(fig, (4.0 * ncol, 2.6 * len(rows)))
+    axes = fig.subplots(len(rows), ncol, squeeze=False)
+    grid = [(axes[i, j], k) for i, r in enumerate(rows) for j, k in enumerate(r)]
     t = resp.time
     lw = 1.4 if not resp.batch else 0.8
-    for ax, key in zip(axes.flat, keys):
+    for ax, key in grid:
         traces = _traces(resp.metrics[key], resp.batch)
         for b, tr in enumerate(traces):
             for i, comp in enumerate(tr):
@@ -108,15 +122,16 @@ def plot_errors(resp, metrics: Sequence[str] | None = None, *, logy: bool = Fals
                         label=(f"[{i}]" if tr.shape[0] > 1 else None) if b == 0
                         else None)
         ax.set_ylabel(_label(key))
+        ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
         if key.startswith("psi") and logy:
             ax.set_yscale("log")
         if traces[0].shape[0] > 1:
-            ax.legend(loc="upper right", fontsize="small", ncol=3)
-    for ax in axes.flat[len(keys):]:
-        ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
+            ax.legend(loc="best", fontsize="small", ncol=3)
+    used = {id(ax) for ax, _ in grid}
+    for ax in axes.flat:
+        if id(ax) not in used:
+            ax.set_visible(False)
     if title is None:
         title = f"Tracking errors: {resp.sysname}"
     fig.suptitle(title)

@@ -557,6 +557,13 @@ class TrackingResponse(control.TimeResponseData):
         """Reference inputs on :attr:`time`, shape (ninputs, N)."""
         return None if self.reference is None else self.reference.u
 
+    def metric_component(self, metric: str) -> str:
+        """Name of the space component a metric belongs to."""
+        for i, _key, pub in _metric_keys(self.space):
+            if pub == metric:
+                return self.space.components[i].name
+        raise KeyError(f"unknown metric {metric!r}; have {sorted(self.metrics)}")
+
     def metric_norm(self, metric: str) -> NDArray:
         """Magnitude of a metric over time: the Euclidean norm of a vector
         metric (or of ``"s"``), the value of a Ψ.

@@ -209,7 +209,7 @@ def _toy_convergence(method):
     sol = solve_ivp(_embedded_rhs(plant, toy_ctrl), (0, T), x0, method="DOP853",
                     rtol=1e-13, atol=1e-14)
     xT = sol.y[:, -1]
-    hs = np.array([0.1, 0.05, 0.025, 0.0125])
+    hs = np.array([0.025, 0.0125, 0.00625, 0.003125])  # asymptotic range
     err = [np.abs(simulate(plant, toy_ctrl, x0, (0, T), dt=h, method=method)
                   .states[:, -1] - xT).max() for h in hs]
     return hs, np.array(err)
@@ -219,8 +219,9 @@ def _toy_convergence(method):
 def test_convergence_order_product_space(method):
     hs, err = _toy_convergence(method)
     slope = np.polyfit(np.log(hs), np.log(err), 1)[0]
-    # fourth-order method; errors 1e-5 .. 1e-9, far above the DOP853
-    # reference's ~1e-12, so the fitted slope is 4 within 0.2
+    # fourth-order method; errors 1e-6 .. 1e-10 (rkmk4), far above the
+    # DOP853 reference's ~1e-12, so the fitted slope is 4 within 0.2
+    # (measured 3.95 and 3.98; at h = 0.1 the local slope is still 3.7)
     assert abs(slope - 4) < 0.2, (slope, err)
 
 

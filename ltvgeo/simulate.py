@@ -362,7 +362,8 @@ def _lqr_parts(controller):
     """(K, reference) of a FiniteHorizonLQR-like object, else None.
 
     Duck-typed: an object with a callable ``K(t)`` (vectorized, (N, m, n))
-    and a reference as ``.reference`` or ``.ltv.reference``. The IOSystem of
+    and a reference as ``.reference`` or ``.ltv.reference`` (None if it has
+    none: then the reference passed to :func:`simulate` is used). The IOSystem of
     ``FiniteHorizonLQR.controller()`` takes the same fast path when it
     carries the LQR as an attribute ``lqr``.
     """
@@ -377,10 +378,6 @@ def _lqr_parts(controller):
     ref = getattr(lqr, "reference", None)
     if ref is None:
         ref = getattr(getattr(lqr, "ltv", None), "reference", None)
-    if ref is None:
-        raise ValueError(
-            "controller has a gain K(t) but no reference (expected .reference or "
-            ".ltv.reference) to compute the error state from")
     return K, ref
 
 
@@ -414,6 +411,12 @@ def _as_control_law(controller, plant, reference, *, vectorized=None):
     parts = _lqr_parts(controller)
     if parts is not None:
         K, ref = parts
+        if ref is None:
+            ref = reference
+        if ref is None:
+            raise ValueError(
+                "controller has a gain K(t) but no reference (expected .reference "
+                "or .ltv.reference, or pass reference=) to compute the error from")
         return _GainLaw(K, ref, m, plant.space.nerror), (
             reference if reference is not None else ref)
     if isinstance(controller, control.NonlinearIOSystem):
@@ -902,10 +905,17 @@ def simulate(
     B = len(Y)
 
     law.prepare(tau)
-    xd_steps = None
+    # the reference is evaluated once per time point (it may be expensive):
+    # a law tracking the same reference already has it at the stage times
+    xd_steps = ud_steps = None
     if reference is not None:
-        xd_steps = np.asarray(reference.state(tgrid), dtype=float).reshape(
-            nsteps + 1, n)
+        if getattr(law, "reference", None) is reference and hasattr(law, "xd"):
+            xd_steps = law.xd[0::2]
+        else:
+            xd_steps = np.asarray(reference.state(tgrid), dtype=float).reshape(
+                nsteps + 1, n)
+        if getattr(law, "reference", None) is reference:
+            ud_steps = law.ud[0::2]
     acc_fn = _plant_accel(plant, params)
     lay = _Layout(space)
     # validate the plant's output shape once through the public method
@@ -1087,8 +1097,14 @@ def simulate(
 
     xr = ur = s_out = metrics = None
     if reference is not None:
-        xr = np.asarray(reference.state(t_out), dtype=float).reshape(len(t_out), n)
-        ur = np.asarray(reference.input(t_out), dtype=float).reshape(len(t_out), m)
+        # every output time is a grid time (truncation happens at steps)
+        idx = np.clip(np.searchsorted(tgrid, t_out), 0, nsteps)
+        xr = xd_steps[idx]
+        if ud_steps is not None:
+            ur = ud_steps[idx]
+        else:
+            ur = np.asarray(reference.input(t_out), dtype=float).reshape(
+                len(t_out), m)
         xs = np.moveaxis(states, 0, -1)  # (..., N, n)
         with np.errstate(invalid="ignore"):
             s_out = np.moveaxis(space.error(xs, xr, convention=convention), -1, 0)

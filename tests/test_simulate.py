@@ -582,3 +582,62 @@ def test_bad_input():
     io = control.nlsys(None, lambda t, x, u, p: u[:3], inputs=5, outputs=3)
     with pytest.raises(ValueError, match="12 plant states"):
         simulate(plant, io, x0, (0.0, 0.1))
+
+
+# --------------------------------------------------------------------------
+# the paper's plants with their flat-output references
+# --------------------------------------------------------------------------
+def _paper_cases():
+    from ltvgeo import Pendulum3D, QuadrotorLoad, SphericalPendulum
+
+    def R_d(t):
+        c, s, z = np.cos(1.5 * t), np.sin(1.5 * t), 0 * t
+        return np.array([[c, -s, z], [s, c, z], [z, z, 1 + z]])
+
+    def T_d(t):
+        return 5 * np.array([np.cos(np.pi / 6) * np.cos(1.5 * t),
+                             np.cos(np.pi / 6) * np.sin(1.5 * t),
+                             np.sin(np.pi / 6) + 0 * t])
+
+    def x_L(t):
+        return np.array([np.cos(t), np.sin(t), 0.5 * t])
+
+    p3, sp, quad = Pendulum3D(), SphericalPendulum(), QuadrotorLoad()
+    return [(p3, p3.reference(R_d, (0.0, 1.0))),
+            (sp, sp.reference(T_d, (0.0, 1.0))),
+            (quad, quad.reference(x_L, 0.0, (0.0, 1.0)))]
+
+
+@pytest.mark.parametrize("case", [0, 1, 2], ids=["pendulum3d", "spherical", "quad"])
+def test_paper_plants_feedforward_follows_reference(case):
+    # open loop from x_d(0) with u = u_d(t): the state stays on the reference
+    # up to the integration error (4th order, dt = 5e-3 over 1 s; the
+    # unstable references amplify it at most moderately on this horizon)
+    plant, ref = _paper_cases()[case]
+    resp = simulate(plant, None, ref.state(0.0), reference=ref, dt=5e-3)
+    assert not resp.diverged
+    assert np.abs(resp.s).max() < 1e-9  # measured 4e-16, 4e-11, 4e-12
+    d = _drift(plant.space, resp.states.T)
+    assert max(d.values()) <= 1e-12
+    np.testing.assert_allclose(resp.inputs, resp.u_d, atol=0)
+
+
+def test_agrees_with_input_output_response():
+    # the same closed loop through python-control (interconnected plant and
+    # static controller, RK45 at rtol 1e-10): agreement to its tolerance
+    plant = rigid_body()
+    ref = body_reference(T=2.0)
+    lqr = GainController(K_BODY, ref, time_varying=True)
+    space = plant.space
+
+    def out(t, x, u, params):
+        return ref.input(t) + lqr.K(t) @ space.error(u, ref.state(t))
+
+    ctrl = control.nlsys(None, out, inputs=plant.state_labels,
+                         outputs=plant.input_labels, name="ctrl")
+    cl = control.interconnect([plant, ctrl], inputs=[], outputs=plant.state_labels)
+    resp = simulate(plant, lqr, body_x0(), dt=0.01)
+    ct = control.input_output_response(
+        cl, resp.time, X0=body_x0(), solve_ivp_method="RK45",
+        solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
+    np.testing.assert_allclose(ct.states, resp.states, atol=1e-7)

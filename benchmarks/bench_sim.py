@@ -97,24 +97,23 @@ def closed_loop(plant, gains, reference):
                                 outputs=plant.state_labels, name="cl")
 
 
-def tight_solution(plant, gains, reference, x0, T):
+def tight_solution(plant, make, x0, T, tsample):
+    gains, reference = make()
     space = plant.space
 
     def rhs(t, x):
         u = reference.input(t) + gains.K(t) @ space.error(x, reference.state(t))
         return plant.vector_field(t, x, u)
 
-    sol = solve_ivp(rhs, (0.0, T), x0, method="DOP853", rtol=1e-12, atol=1e-13)
-    return sol.y[:, -1]
+    sol = solve_ivp(rhs, (0.0, T), x0, method="DOP853", rtol=1e-12, atol=1e-13,
+                    t_eval=tsample)
+    return sol.y
 
 
-def timed(fn, repeat=1):
-    best, out = np.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
 
 
 def initial_states(plant, reference, B, seed=0):
@@ -125,18 +124,37 @@ def initial_states(plant, reference, B, seed=0):
     return plant.space.retract(reference.state(0.0), s)
 
 
-def compare(name, plant, gains, reference, x0, T, dt, rtols, repeat):
-    x_true = tight_solution(plant, gains, reference, x0, T)
-    t_sim, r = timed(lambda: simulate(plant, gains, x0, (0.0, T), reference=reference,
-                                      dt=dt), repeat)
-    e_sim = np.abs(r.states[:, -1] - x_true).max()
-    cl = closed_loop(plant, gains, reference)
+def _on(time_grid, tsample):
+    return np.searchsorted(time_grid, tsample - 1e-9)
+
+
+def compare(name, plant, make, x0, T, dt, rtols):
+    """Time both integrators; accuracy = max state error over the sample
+    times against DOP853."""
+    tsample = np.linspace(0.0, T, int(round(T / 0.1)) + 1)
+    x_true = tight_solution(plant, make, x0, T, tsample)
+
+    def run_sim():
+        gains, reference = make()
+        return simulate(plant, gains, x0, (0.0, T), reference=reference, dt=dt)
+
+    t_sim, r = timed(run_sim)
+    if r.diverged:
+        print(f"{name:<22} simulate dt={dt:<6g} numerically unstable at this step "
+              f"({r.diverged_cause}); skipped")
+        return None, None
+    e_sim = np.abs(r.states[:, _on(r.time, tsample)] - x_true).max()
     t_ct = e_ct = rtol_used = None
     for rtol in rtols:  # loosest tolerance at least as accurate as simulate
-        t_c, rc = timed(lambda rtol=rtol: control.input_output_response(
-            cl, [0.0, T], X0=x0, solve_ivp_method="RK45",
-            solve_ivp_kwargs=dict(rtol=rtol, atol=rtol * 1e-2)), 1)
-        e_c = np.abs(rc.states[:, -1] - x_true).max()
+        def run_ct(rtol=rtol):
+            gains, reference = make()
+            cl = closed_loop(plant, gains, reference)
+            return control.input_output_response(
+                cl, tsample, X0=x0, solve_ivp_method="RK45",
+                solve_ivp_kwargs=dict(rtol=rtol, atol=rtol * 1e-2))
+
+        t_c, rc = timed(run_ct)
+        e_c = np.abs(rc.states - x_true).max()
         t_ct, e_ct, rtol_used = t_c, e_c, rtol
         if e_c <= e_sim:
             break
@@ -146,9 +164,10 @@ def compare(name, plant, gains, reference, x0, T, dt, rtols, repeat):
     return t_ct / t_sim, rtol_used
 
 
-def compare_batch(plant, gains, reference, X0, T, dt, rtol):
-    t_sim, rb = timed(lambda: simulate(plant, gains, X0, (0.0, T), reference=reference,
-                                       dt=dt))
+def compare_batch(plant, make, X0, T, dt, rtol):
+    gains, reference = make()
+    t_sim, rb = timed(lambda: simulate(plant, gains, X0, (0.0, T),
+                                       reference=reference, dt=dt))
     cl = closed_loop(plant, gains, reference)
 
     def loop():
@@ -171,30 +190,47 @@ def main(argv=None):
     args = ap.parse_args(argv)
     T = 2.0 if args.quick else 5.0
     B = 8 if args.quick else 32
-    repeat = 1 if args.quick else 2
     plant = Pendulum3D()
-    flat = plant.reference(R_d, (0.0, T))
-    analytic = analytic_reference(plant, T)
-    x0 = initial_states(plant, analytic, 1)[0]
-    rtols = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11]
-
+    x0 = initial_states(plant, analytic_reference(plant, T), 1)[0]
+    rtols = [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11]
     print(f"python-control {control.__version__}, numpy {np.__version__}; "
           f"horizon T = {T:g} s")
-    g_flat, how = make_gains(plant, flat, T)
-    print(f"gains: {how}")
+
+    flat_ref = plant.reference(R_d, (0.0, T))
+    flat_gains = make_gains(plant, flat_ref, T)[0]  # built once, not timed
+
+    def make_flat():
+        # the Reference caches only its last sample array, and no two timed
+        # runs evaluate it at the same times, so sharing it is fair
+        return flat_gains, flat_ref
+
+    def make_analytic():
+        ref = analytic_reference(plant, T)
+        return GainTable(ref, T), ref
+
+    print(f"gains: {make_gains_kind(plant, T)}")
     ratios = {}
-    ratios["flat"], _ = compare("pendulum3d/flat", plant, g_flat, flat, x0, T, 0.02,
-                                rtols, repeat)
-    g_an = GainTable(analytic, T) if how != "finite_horizon_lqr" else g_flat
-    for dt in (0.05, 0.02, 0.01):
+    for dt in (0.02, 0.01):
+        ratios[f"flat dt={dt:g}"], _ = compare("pendulum3d/flat", plant, make_flat,
+                                               x0, T, dt, rtols)
+    rtol_batch = 1e-8
+    for dt in (0.02, 0.01, 0.005):
         ratios[f"analytic dt={dt:g}"], rtol = compare(
-            "pendulum3d/analytic", plant, g_an, analytic, x0, T, dt, rtols, repeat)
-        if dt == 0.02:
+            "pendulum3d/analytic", plant, make_analytic, x0, T, dt, rtols)
+        if dt == 0.01 and rtol is not None:
             rtol_batch = rtol
-    X0 = initial_states(plant, analytic, B, seed=1)
-    ratios["batch"] = compare_batch(plant, g_an, analytic, X0, T, 0.02, rtol_batch)
+    X0 = initial_states(plant, analytic_reference(plant, T), B, seed=1)
+    ratios["batch"] = compare_batch(plant, make_analytic, X0, T, 0.01, rtol_batch)
     print("ratios (input_output_response time / simulate time): "
-          + ", ".join(f"{k} {v:.1f}x" for k, v in ratios.items()))
+          + ", ".join(f"{k} {v:.1f}x" for k, v in ratios.items() if v is not None))
+
+
+def make_gains_kind(plant, T):
+    try:
+        from ltvgeo import finite_horizon_lqr  # noqa: F401
+    except ImportError:
+        return "spline-tabulated time-varying PD gain (no finite_horizon_lqr yet)"
+    return "finite_horizon_lqr(Q = I, R = 0.1 I, Qf = I)"
 
 
 if __name__ == "__main__":

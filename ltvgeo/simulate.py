@@ -30,6 +30,15 @@ Integrators
     (SVD polar factor of R, unit q, ω ⊥ q) after every step. Kept for
     comparison; same cost per step (four plant evaluations).
 
+Choice of the default, by measurement (tests/test_simulate.py): both are
+of order 4 (fitted slopes 3.94 and 3.98 on ℝ³ × S² × SO(3) in closed loop,
+against DOP853 at rtol 1e-13); at equal cost ``"rkmk4"`` is about 10×
+more accurate there (7e-8 against 6e-7 at h = 0.0125) and exact on
+rotations at constant angular velocity (the 3D pendulum's reference is
+followed to 1e-15); both keep the invariants at round-off (≈ 5e-16 after
+1e5 steps). Without the 1/12 term of ``dexp⁻¹`` the order drops to 3, and
+without ``dexp⁻¹`` (Lie–Euler-type stages) to 2.
+
 Both take four evaluations of the plant and of the controller per step; the
 controller's stage times are known in advance, so a gain-scheduled
 controller (``FiniteHorizonLQR``) has ``x_d``, ``u_d`` and ``K`` evaluated
@@ -481,7 +490,27 @@ class TrackingResponse(control.TimeResponseData):
     A :class:`control.TimeResponseData` whose outputs and states are the
     plant state and whose inputs are the applied inputs, labelled with the
     plant's signal names. For a batch of ``B`` initial conditions it is a
-    multi-trace response (arrays indexed by signal, trace, time).
+    multi-trace response (arrays indexed by signal, trace, time). Built by
+    :func:`simulate`.
+
+    Parameters
+    ----------
+    time : ndarray, shape (N,)
+    states : ndarray, shape (nstates, N) or (nstates, B, N)
+    inputs : ndarray, shape (ninputs, N) or (ninputs, B, N)
+    plant : ManifoldSystem
+        Source of the labels, the space and the parameters.
+    reference : Reference-like, optional
+    reference_states, reference_inputs : ndarray, optional
+        x_d, u_d sampled on ``time``, shapes (nstates, N), (ninputs, N).
+    s : ndarray, optional
+    metrics : dict, optional
+    diverged, diverged_time, diverged_cause : optional
+    convention, method, dt, sample_time, nsteps : optional
+        Settings of the run.
+    batch : bool, optional
+        Whether the data are multi-trace.
+    title : str, optional
 
     Attributes
     ----------
@@ -1039,30 +1068,44 @@ def simulate(
             h = hs[k]
             tm = t + 0.5 * h
             y0 = Y
-            k1 = F(j, t, y0, u0)
-            th = (0.5 * h) * k1
-            if rkmk:
-                y, H = lay.act(y0, th)
-                k2 = lay.dexpinv(H, F(j + 1, tm, y, u_hold if hold else
-                                      law_u(j + 1, tm, y)))
-                th = (0.5 * h) * k2
-                y, H = lay.act(y0, th)
-                k3 = lay.dexpinv(H, F(j + 1, tm, y, u_hold if hold else
-                                      law_u(j + 1, tm, y)))
-                th = h * k3
-                y, H = lay.act(y0, th)
-                k4 = lay.dexpinv(H, F(j + 2, t + h, y, u_hold if hold else
-                                      law_u(j + 2, t + h, y)))
-                th = (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-                Y = lay.clean(lay.act(y0, th)[0])
-            else:
-                y = y0 + th
-                k2 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))
-                y = y0 + (0.5 * h) * k2
-                k3 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))
-                y = y0 + h * k3
-                k4 = F(j + 2, t + h, y, u_hold if hold else law_u(j + 2, t + h, y))
-                Y = space.project(y0 + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4))
+            y = y0
+            try:
+                k1 = F(j, t, y0, u0)
+                th = (0.5 * h) * k1
+                if rkmk:
+                    y, H = lay.act(y0, th)
+                    k2 = lay.dexpinv(H, F(j + 1, tm, y, u_hold if hold else
+                                          law_u(j + 1, tm, y)))
+                    th = (0.5 * h) * k2
+                    y, H = lay.act(y0, th)
+                    k3 = lay.dexpinv(H, F(j + 1, tm, y, u_hold if hold else
+                                          law_u(j + 1, tm, y)))
+                    th = h * k3
+                    y, H = lay.act(y0, th)
+                    k4 = lay.dexpinv(H, F(j + 2, t + h, y, u_hold if hold else
+                                          law_u(j + 2, t + h, y)))
+                    th = (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+                    Y = lay.clean(lay.act(y0, th)[0])
+                else:
+                    y = y0 + th
+                    k2 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))
+                    y = y0 + (0.5 * h) * k2
+                    k3 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))
+                    y = y0 + h * k3
+                    k4 = F(j + 2, t + h, y, u_hold if hold else law_u(j + 2, t + h, y))
+                    Y = space.project(y0 + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4))
+            except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
+                # only a failure on a non-finite stage state is divergence
+                if np.isfinite(y).all():
+                    raise
+                cause = (f"{type(exc).__name__} in the plant or controller at a "
+                         f"non-finite stage state during the step from t = {t:.6g}"
+                         f": {exc}; last finite state at t = {t:.6g}")
+                for r, b in enumerate(active):
+                    div[b], div_t[b] = True, t + h
+                    div_cause[b] = f"member {b}: {cause}" if batch else cause
+                    last_t[b], last_x[b], last_u[b] = t, Y[r], u0[r]
+                break
             if bar is not None and (k + 1) % bar_every == 0:
                 bar.update(bar_every)
     if bar is not None:

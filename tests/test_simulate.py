@@ -641,3 +641,50 @@ def test_agrees_with_input_output_response():
         cl, resp.time, X0=body_x0(), solve_ivp_method="RK45",
         solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
     np.testing.assert_allclose(ct.states, resp.states, atol=1e-7)
+
+
+def test_exception_at_non_finite_stage_is_divergence():
+    space = ProductSpace([Euclidean("x", dim=1)])
+
+    def acc(t, x, u, p):
+        x = np.asarray(x)
+        if not np.isfinite(x).all():
+            raise np.linalg.LinAlgError("singular at a NaN state")
+        return np.where(t > 0.5, np.inf, 0.0) + 0 * x[..., :1]
+
+    plant = ManifoldSystem(space, acc, inputs=1, vectorized=True)
+    resp = simulate(plant, None, [0.0, 0.0], (0.0, 1.0), dt=0.01, max_error=np.inf)
+    assert resp.diverged and "LinAlgError" in resp.diverged_cause
+    assert np.isfinite(resp.states).all() and resp.time[-1] <= 0.52
+
+    def broken(t, x, u, p):
+        raise ValueError("a bug, not a divergence")
+
+    plant = ManifoldSystem(space, broken, inputs=1, vectorized=True)
+    with pytest.raises(ValueError, match="a bug"):
+        simulate(plant, None, [0.0, 0.0], (0.0, 1.0), dt=0.01)
+
+
+def test_zero_order_hold_with_gain_law():
+    ref = body_reference(T=3.0)
+    lqr = GainController(K_BODY, ref, time_varying=True)
+    fast = simulate(rigid_body(), lqr, body_x0(), dt=0.01)
+    held = simulate(rigid_body(), lqr, body_x0(), dt=0.01, sample_time=0.05)
+    u = held.inputs
+    # constant over each 0.05 s interval (5 steps), different between them
+    for j in range(0, 300, 5):
+        assert np.ptp(u[:, j:j + 5], axis=1).max() == 0.0
+    assert np.abs(u[:, 5] - u[:, 0]).max() > 0
+    # a 20 Hz hold on this slow loop still tracks, a little worse
+    assert held.metric_norm("psi_R")[-1] < 10 * fast.metric_norm("psi_R")[-1] + 1e-6
+    assert held.metric_norm("psi_R")[-1] != fast.metric_norm("psi_R")[-1]
+
+
+def test_x0_within_tolerance_is_projected():
+    x0 = body_x0()
+    x0[:9] += 1e-11  # off SO(3) by round-off-sized noise, inside x0_tol
+    resp = simulate(rigid_body(), None, x0, (0.0, 0.01), dt=0.01)
+    R = resp.states[:9, 0].reshape(3, 3)
+    assert np.abs(R.T @ R - np.eye(3)).max() < 1e-15
+    with pytest.raises(ValueError, match="x0"):
+        simulate(rigid_body(), None, x0, (0.0, 0.01), dt=0.01, x0_tol=1e-13)

@@ -799,7 +799,11 @@ def simulate(
     reference : Reference-like, optional
         Duck-typed: ``state(t)``, ``input(t)`` for scalar or 1-D array ``t``
         and ``t_span``. Default: the controller's reference. Needed for
-        ``s``, the metrics and the ``max_error`` test.
+        ``s``, the metrics and the ``max_error`` test. A gain-scheduled
+        controller with a reference of its own keeps using that one for its
+        feedback; ``reference`` then only sets what the response is measured
+        against. It is evaluated once per time point, vectorized (the stage
+        times of the integrator), so its cost is paid once per run.
     dt : float, optional
         Step size (reduced so that the steps fit ``t_span`` and
         ``sample_time`` exactly).
@@ -832,11 +836,13 @@ def simulate(
     Returns
     -------
     TrackingResponse
-        If the run diverges (non-finite state or ‖s‖ > ``max_error``), it
-        stops there: a single run is truncated at the last valid state (no
-        NaN in the data); in a batch the diverged members' samples after
-        their last valid state are NaN and the others go on.
-        ``diverged``, ``diverged_time``, ``diverged_cause`` report it.
+        If the run diverges (non-finite state, ‖s‖ > ``max_error``, or an
+        arithmetic/linear-algebra error raised by the plant or controller at
+        a non-finite stage state), it stops there: a single run is truncated
+        at the last valid state (no NaN in the data); in a batch the
+        diverged members' samples after their last valid state are NaN and
+        the others go on. ``diverged``, ``diverged_time``,
+        ``diverged_cause`` report it (per member in a batch).
 
     Raises
     ------
@@ -978,6 +984,8 @@ def simulate(
 
     need_s = reference is not None
     vel_idx = space.velocity_indices
+    max_error2 = float(max_error) ** 2
+    finite_max = bool(np.isfinite(max_error))
     rkmk = method == "rkmk4"
     labels_x, labels_s = space.state_labels, space.error_labels
     # the error computed for the divergence test is reused by a gain law
@@ -997,16 +1005,22 @@ def simulate(
 
     def check(k, y):
         """Rows of ``y`` (active members) diverged at step k, and s(y)."""
-        bad = ~np.isfinite(y).all(axis=1)
         s = None
         if need_s:
+            # fast path: every state entry enters s, so a NaN/inf anywhere
+            # makes ‖s‖² non-finite and the comparison False
             s = lay.error(y, xd_steps[k], convention)
-            big = np.sqrt(np.sum(s * s, axis=1)) > max_error
-        else:
-            big = np.abs(y[:, vel_idx]).max(axis=1) > max_error
-        big &= ~bad
-        if not (bad.any() or big.any()):
+            n2 = np.einsum("bi,bi->b", s, s)
+            if np.all(n2 <= max_error2) and (finite_max or np.isfinite(n2).all()):
+                return None, s
+        elif np.isfinite(y).all() and np.all(np.abs(y[:, vel_idx]) <= max_error):
             return None, s
+        bad = ~np.isfinite(y).all(axis=1)
+        if need_s:
+            big = ~(np.sqrt(np.sum(s * s, axis=1)) <= max_error)
+        else:
+            big = ~(np.abs(y[:, vel_idx]).max(axis=1) <= max_error)
+        big &= ~bad
         out = []
         for r in np.flatnonzero(bad | big):
             b = active[r]

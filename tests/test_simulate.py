@@ -688,3 +688,22 @@ def test_x0_within_tolerance_is_projected():
     assert np.abs(R.T @ R - np.eye(3)).max() < 1e-15
     with pytest.raises(ValueError, match="x0"):
         simulate(rigid_body(), None, x0, (0.0, 0.01), dt=0.01, x0_tol=1e-13)
+
+
+def test_group_action_matches_exponential_formulas(rng):
+    # the integrator's action of θ on R³ × S² × SO(3): positions and
+    # velocities additively, q <- exp(ŵ) q, R <- R exp(Ŵ)
+    space = toy_plant().space
+    lay = _Layout(space)
+    y0 = np.stack([toy_x0(k) for k in range(3)])
+    th = rng.normal(size=(3, 18)) * np.array([1e-8, 1e-2, 1.0])[:, None]
+    y, _ = lay.act(y0, th)
+    np.testing.assert_allclose(y[:, 0:6], y0[:, 0:6] + th[:, 0:6], atol=1e-15)
+    np.testing.assert_allclose(
+        y[:, 6:9], np.einsum("bij,bj->bi", so3_exp(th[:, 6:9]), y0[:, 6:9]),
+        atol=1e-15)
+    np.testing.assert_allclose(y[:, 9:12], y0[:, 9:12] + th[:, 9:12], atol=1e-15)
+    R0 = y0[:, 12:21].reshape(-1, 3, 3)
+    np.testing.assert_allclose(y[:, 12:21].reshape(-1, 3, 3),
+                               R0 @ so3_exp(th[:, 12:15]), atol=1e-15)
+    np.testing.assert_allclose(y[:, 21:24], y0[:, 21:24] + th[:, 15:18], atol=1e-15)

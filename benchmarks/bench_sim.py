@@ -59,11 +59,17 @@ def analytic_reference(plant, T):
 
 
 class GainTable:
-    """K(t) tabulated on a grid and splined (what an LQR gain table costs)."""
+    """K(t) tabulated on a grid and splined (what an LQR gain table costs).
 
-    def __init__(self, reference, T):
+    A PD gain scaled by the inertia, K = -J [25 I, 10 I] (1 + 0.2 sin t):
+    the same closed-loop bandwidth about every axis, so the loop is not
+    stiff (an unscaled gain on the thin pendulum's J₃ = 0.0127 would be).
+    """
+
+    def __init__(self, reference, T, J=None):
+        J = Pendulum3D().params["J"] if J is None else J
         tp = np.linspace(0.0, T, 201)
-        K0 = -np.hstack([3.0 * np.eye(3), 1.0 * np.eye(3)])
+        K0 = -np.hstack([25.0 * J, 10.0 * J])
         K = K0 * (1 + 0.2 * np.sin(tp))[:, None, None]
         self._sp = CubicSpline(tp, K, axis=0)
         self.reference = reference

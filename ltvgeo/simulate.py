@@ -716,16 +716,14 @@ class TrackingResponse(control.TimeResponseData):
 # ----------------------------------------------------------------------------
 # simulate
 # ----------------------------------------------------------------------------
-def _check_reference_span(reference, t0, t1, what):
-    span = getattr(reference, "t_span", None)
+def _check_span(span, t0, t1, what):
     if span is None:
         return
     r0, r1 = float(span[0]), float(span[1])
     tol = 1e-9 * max(1.0, abs(r0), abs(r1))
     if t0 < r0 - tol or t1 > r1 + tol:
         raise ValueError(
-            f"t_span = ({t0:g}, {t1:g}) must lie inside the {what}'s t_span = "
-            f"({r0:g}, {r1:g})")
+            f"t_span = ({t0:g}, {t1:g}) must lie inside {what} ({r0:g}, {r1:g})")
 
 
 def _plant_accel(plant, params):
@@ -794,8 +792,9 @@ def simulate(
         (it is then projected exactly onto it). With shape (B, nstates),
         B initial conditions are simulated at once (vectorized).
     t_span : (float, float), optional
-        Time interval. Default: the reference's ``t_span``, else the
-        controller's horizon.
+        Time interval. Default: the controller's horizon (``timepts`` or
+        ``t_span`` of a ``FiniteHorizonLQR``), else the reference's
+        ``t_span``. It must lie inside both.
     reference : Reference-like, optional
         Duck-typed: ``state(t)``, ``input(t)`` for scalar or 1-D array ``t``
         and ``t_span``. Default: the controller's reference. Needed for
@@ -894,10 +893,13 @@ def simulate(
                                      vectorized=vectorized)
 
     # time grid ---------------------------------------------------------------
+    ctrl_span = _controller_span(controller)
     if t_span is None:
-        span = getattr(reference, "t_span", None) if reference is not None else None
-        if span is None:
-            span = _controller_span(controller)
+        # the controller's horizon binds first (gains may end before the
+        # reference does), then the reference's span
+        span = ctrl_span
+        if span is None and reference is not None:
+            span = getattr(reference, "t_span", None)
         if span is None:
             raise ValueError("t_span is required when neither a reference nor the "
                              "controller defines a horizon")
@@ -909,9 +911,12 @@ def simulate(
     if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
         raise ValueError(f"t_span must satisfy t0 < t1 (finite), got {t_span!r}")
     if reference is not None:
-        _check_reference_span(reference, t0, t1, "reference")
+        _check_span(getattr(reference, "t_span", None), t0, t1,
+                    "the reference's t_span")
     if isinstance(law, _GainLaw) and reference is not law.reference:
-        _check_reference_span(law.reference, t0, t1, "controller's reference")
+        _check_span(getattr(law.reference, "t_span", None), t0, t1,
+                    "the controller's reference's t_span")
+    _check_span(ctrl_span, t0, t1, "the controller's horizon")
     hold = 0
     if sample_time is not None:
         hold = max(1, math.ceil(sample_time / dt - 1e-9))

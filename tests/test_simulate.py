@@ -707,3 +707,13 @@ def test_group_action_matches_exponential_formulas(rng):
     np.testing.assert_allclose(y[:, 12:21].reshape(-1, 3, 3),
                                R0 @ so3_exp(th[:, 12:15]), atol=1e-15)
     np.testing.assert_allclose(y[:, 21:24], y0[:, 21:24] + th[:, 15:18], atol=1e-15)
+
+
+def test_default_t_span_is_controller_horizon():
+    ref = body_reference(T=10.0)
+    lqr = GainController(K_BODY, ref)
+    lqr.timepts = np.linspace(0.0, 4.0, 9)  # gains end before the reference
+    resp = simulate(rigid_body(), lqr, body_x0(), dt=0.01)
+    assert resp.time[-1] == pytest.approx(4.0)
+    with pytest.raises(ValueError, match="horizon"):
+        simulate(rigid_body(), lqr, body_x0(), (0.0, 5.0), dt=0.01)

@@ -550,6 +550,9 @@ class TrackingResponse(control.TimeResponseData):
             time, states, states=states, inputs=inputs,
             output_labels=plant.state_labels, state_labels=plant.state_labels,
             input_labels=plant.input_labels, issiso=False, multi_trace=batch,
+            trace_labels=[f"x0[{b}]" for b in range(np.shape(states)[1])]
+            if batch else None,
+            trace_types=[None] * np.shape(states)[1] if batch else None,
             sysname=plant.name, params=dict(plant.params or {}), title=title,
             success=not np.any(diverged),
             message=None if not np.any(diverged) else "; ".join(

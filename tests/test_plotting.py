@@ -142,3 +142,14 @@ def test_plot_needs_reference():
         plot_errors(resp)
     with pytest.raises(TypeError, match="TrackingResponse"):
         plot_errors(np.zeros(3))
+
+
+def test_states_plot_through_python_control(body_resp, toy_batch):
+    cp = body_resp.plot(kind="states")
+    assert len(cp.figure.axes) == 12 + 3  # states and inputs
+    cp = toy_batch.plot(kind="states")  # one column per member
+    assert len(cp.figure.axes) == (24 + 9) * 2
+    line = cp.figure.axes[1].get_lines()[0]  # first state, second member
+    np.testing.assert_array_equal(line.get_ydata(), toy_batch.states[0, 1])
+    with pytest.raises(ValueError, match="kind"):
+        body_resp.plot(kind="bode")

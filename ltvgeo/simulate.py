@@ -169,6 +169,18 @@ class _Layout:
             "paper": (ii(diff_x, (-1,)), ii(diff_s, (-1,))),
         }
         self.nerror = space.nerror
+        # per component: kind, state offset, variation offset, rotation block
+        # (kernels work on basic slices: much cheaper than fancy indexing on
+        # the small arrays of a single run)
+        self.blocks = []
+        nr = {"s2": 0, "so3": self.ns2}
+        for i, c in enumerate(space.components):
+            o = space.slices(i)
+            r = None
+            if c.kind in nr:
+                r = nr[c.kind]
+                nr[c.kind] += 1
+            self.blocks.append((c.kind, o["x"].start, o["s"].start, c.nstates, r))
 
     # Lie-group kernels -----------------------------------------------------
     def algebra(self, y, acc):
@@ -181,22 +193,29 @@ class _Layout:
         Returns the new states and hat(θ) of the rotation blocks (reused by
         :meth:`dexpinv` at the same θ), or None without rotation blocks.
         """
+        B = len(y0)
         y = np.empty_like(y0)
-        y[:, self.add_y] = y0[:, self.add_y] + th[:, self.add_th]
-        if not self.nrot:
-            return y, None
-        t = th[:, self.th_idx]
-        H = t[..., _HIDX] * _HSIGN
-        # Rodrigues: a = sin θ/θ, b = (1 − cos θ)/θ² = 2 (sin(θ/2)/θ)²; θ is
-        # sqrt(θ² + 1e-300) so θ = 0 gives a = 1, b = 1/2 without a branch
-        n = np.sqrt(np.einsum("...i,...i->...", t, t) + 1e-300)[..., None, None]
-        b = np.sin(0.5 * n) / n
-        E = _I3 + H @ ((np.sin(n) / n) * _I3 + (2.0 * b * b) * H)
-        if self.ns2:  # q <- exp(ŵh) q
-            q = y0[:, self.q_idx][..., None]
-            y[:, self.q_idx] = (E[:, : self.ns2] @ q)[..., 0]
-        if self.nso3:  # R <- R exp(Ŵh)
-            y[:, self.R_idx] = y0[:, self.R_idx] @ E[:, self.ns2 :]
+        H = E = None
+        if self.nrot:
+            t = th[:, self.th_idx]
+            H = t[..., _HIDX] * _HSIGN
+            # Rodrigues: a = sin θ/θ, b = (1 − cos θ)/θ² = 2 (sin(θ/2)/θ)²; θ
+            # is sqrt(θ² + 1e-300), so θ = 0 gives a = 1, b = 1/2, no branch
+            n = np.sqrt((t * t).sum(axis=-1) + 1e-300)[..., None, None]
+            b = np.sin(0.5 * n) / n
+            E = _I3 + H @ ((np.sin(n) / n) * _I3 + (2.0 * b * b) * H)
+        for kind, x0, s0, ns, r in self.blocks:
+            if kind == "euclidean":
+                y[:, x0 : x0 + ns] = y0[:, x0 : x0 + ns] + th[:, s0 : s0 + ns]
+            elif kind == "s2":  # q <- exp(ŵh) q, ω additively
+                y[:, x0 : x0 + 3] = (E[:, r] @ y0[:, x0 : x0 + 3, None])[..., 0]
+                y[:, x0 + 3 : x0 + 6] = (y0[:, x0 + 3 : x0 + 6]
+                                         + th[:, s0 + 3 : s0 + 6])
+            else:  # R <- R exp(Ŵh), Ω additively
+                R = y0[:, x0 : x0 + 9].reshape(B, 3, 3)
+                y[:, x0 : x0 + 9] = (R @ E[:, r]).reshape(B, 9)
+                y[:, x0 + 9 : x0 + 12] = (y0[:, x0 + 9 : x0 + 12]
+                                          + th[:, s0 + 3 : s0 + 6])
         return y, H
 
     def dexpinv(self, H, F):
@@ -209,45 +228,61 @@ class _Layout:
         if H is None:
             return F
         M = _I3 + H @ (self.half * _I3 + (1.0 / 12.0) * H)
+        rot = (M @ F[:, self.th_idx][..., None])[..., 0]
         F = F.copy()
-        F[:, self.th_idx] = (M @ F[:, self.th_idx][..., None])[..., 0]
+        if self.nrot == 1:
+            s0 = self.th_idx[0, 0]
+            F[:, s0 : s0 + 3] = rot[:, 0]
+        else:
+            F[:, self.th_idx] = rot
         return F
 
     def clean(self, y):
         """Round-off-level re-normalization (unit q, ω ⊥ q, polar R), in place."""
-        if self.ns2:
-            q = y[:, self.q_idx]
-            q = q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
-            w = y[:, self.w_idx]
-            y[:, self.q_idx] = q
-            y[:, self.w_idx] = w - np.einsum("...i,...i->...", w, q)[..., None] * q
-        if self.nso3:  # one Newton–Schulz step towards the polar factor
-            R = y[:, self.R_idx]
-            y[:, self.R_idx] = 1.5 * R - 0.5 * (R @ (np.swapaxes(R, -1, -2) @ R))
+        B = len(y)
+        for kind, x0, _s0, _ns, _r in self.blocks:
+            if kind == "s2":
+                q = y[:, x0 : x0 + 3]
+                q = q / np.sqrt((q * q).sum(axis=1))[:, None]
+                w = y[:, x0 + 3 : x0 + 6]
+                y[:, x0 : x0 + 3] = q
+                y[:, x0 + 3 : x0 + 6] = w - (w * q).sum(axis=1)[:, None] * q
+            elif kind == "so3":  # one Newton–Schulz step towards the polar factor
+                R = y[:, x0 : x0 + 9].reshape(B, 3, 3)
+                R = 1.5 * R - 0.5 * (R @ (np.swapaxes(R, -1, -2) @ R))
+                y[:, x0 : x0 + 9] = R.reshape(B, 9)
         return y
 
     # error map -------------------------------------------------------------
     def error(self, x, xd, convention="consistent"):
-        """Fast ``space.error(x, xd, convention=...)`` for x of shape (B, n)."""
-        s = np.empty((len(x), self.nerror))
-        dx, ds = self.diff[convention]
-        s[:, ds] = x[:, dx] - xd[..., dx]
+        """Fast ``space.error(x, xd, convention)``; x (B, n), xd (n,) or (B, n)."""
+        B = len(x)
+        s = np.empty((B, self.nerror))
         paper = convention == "paper"
-        if self.ns2:
-            q, qd = x[:, self.q_idx], xd[..., self.q_idx]
-            s[:, self.xi_s] = _cross(qd, q)  # e_q = q_d × q, eq. (4)
-            if paper:  # e_ω = ω + q̂²ω_d = ω − ω_d + (q·ω_d) q, eq. (4)
-                w, wd = x[:, self.w_idx], xd[..., self.w_idx]
-                s[:, self.dw_s] = w - wd + np.sum(q * wd, axis=-1,
-                                                  keepdims=True) * q
-        if self.nso3:
-            R, Rd = x[:, self.R_idx], xd[..., self.R_idx]
-            E = np.swapaxes(Rd, -1, -2) @ R
-            # e_R = ½ (R_dᵀR − RᵀR_d)^∨, eq. (2)
-            s[:, self.eta_s] = 0.5 * (E[..., _C2, _C1] - E[..., _C1, _C2])
-            if paper:  # e_Ω = Ω − RᵀR_dΩ_d, eq. (2)
-                W, Wd = x[:, self.W_idx], xd[..., self.W_idx]
-                s[:, self.dW_s] = W - (np.swapaxes(E, -1, -2) @ Wd[..., None])[..., 0]
+        for kind, x0, s0, ns, _r in self.blocks:
+            if kind == "euclidean":
+                s[:, s0 : s0 + ns] = x[:, x0 : x0 + ns] - xd[..., x0 : x0 + ns]
+                continue
+            nc = 3 if kind == "s2" else 9
+            w, wd = x[:, x0 + nc : x0 + nc + 3], xd[..., x0 + nc : x0 + nc + 3]
+            if kind == "s2":
+                q, qd = x[:, x0 : x0 + 3], xd[..., x0 : x0 + 3]
+                s[:, s0 : s0 + 3] = _cross(qd, q)  # e_q = q_d × q, eq. (4)
+                if paper:  # e_ω = ω + q̂²ω_d = ω − ω_d + (q·ω_d) q, eq. (4)
+                    s[:, s0 + 3 : s0 + 6] = w - wd + (q * wd).sum(axis=1)[:, None] * q
+                else:
+                    s[:, s0 + 3 : s0 + 6] = w - wd
+            else:
+                R = x[:, x0 : x0 + 9].reshape(B, 3, 3)
+                Rd = xd[..., x0 : x0 + 9].reshape(xd.shape[:-1] + (3, 3))
+                E = np.swapaxes(Rd, -1, -2) @ R
+                # e_R = ½ (R_dᵀR − RᵀR_d)^∨, eq. (2)
+                s[:, s0 : s0 + 3] = 0.5 * (E[:, _C2, _C1] - E[:, _C1, _C2])
+                if paper:  # e_Ω = Ω − RᵀR_dΩ_d, eq. (2)
+                    s[:, s0 + 3 : s0 + 6] = w - (np.swapaxes(E, -1, -2)
+                                                 @ wd[..., None])[..., 0]
+                else:
+                    s[:, s0 + 3 : s0 + 6] = w - wd
         return s
 
 
@@ -1107,7 +1142,7 @@ def simulate(
                     k4 = lay.dexpinv(H, F(j + 2, t + h, y, u_hold if hold else
                                           law_u(j + 2, t + h, y)))
                     th = (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-                    Y = lay.clean(lay.act(y0, th)[0])
+                    Y = lay.clean(lay.act(y0, th)[0])  # fresh array: in place is safe
                 else:
                     y = y0 + th
                     k2 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))

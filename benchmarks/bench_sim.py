@@ -215,6 +215,11 @@ def main(argv=None):
         return GainTable(ref, T), ref
 
     print(f"gains: {make_gains_kind(plant, T)}")
+    # warm-up (first-call costs of the reference machinery and numpy) so that
+    # neither side pays them inside its timing
+    flat_ref.state(np.linspace(0.0, T, 7))
+    flat_ref.state(0.123)
+    simulate(plant, flat_gains, x0, (0.0, 0.1), reference=flat_ref, dt=0.05)
     ratios = {}
     for dt in (0.02, 0.01):
         ratios[f"flat dt={dt:g}"], _ = compare("pendulum3d/flat", plant, make_flat,

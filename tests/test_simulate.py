@@ -717,3 +717,54 @@ def test_default_t_span_is_controller_horizon():
     assert resp.time[-1] == pytest.approx(4.0)
     with pytest.raises(ValueError, match="horizon"):
         simulate(rigid_body(), lqr, body_x0(), (0.0, 5.0), dt=0.01)
+
+
+def _random_space(kinds):
+    comps = []
+    for i, k in enumerate(kinds):
+        if k == "e":
+            comps.append(Euclidean(f"p{i}", dim=1 + i % 3, velocity=f"v{i}"))
+        elif k == "s":
+            comps.append(S2(f"q{i}"))
+        else:
+            comps.append(SO3(f"R{i}"))
+    return ProductSpace(comps)
+
+
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@given(kinds=st.lists(st.sampled_from("esr"), min_size=1, max_size=4),
+       seed=st.integers(0, 2**32 - 1))
+def test_kernels_on_random_product_spaces(kinds, seed):
+    # the slice-based kernels against the space's own maps, any layout
+    space = _random_space(kinds)
+    lay = _Layout(space)
+    rng = np.random.default_rng(seed)
+    x = space.project(rng.normal(size=(3, space.nstates)))
+    xd = space.project(rng.normal(size=space.nstates))
+    for conv in ("consistent", "paper"):
+        np.testing.assert_allclose(lay.error(x, xd, conv),
+                                   space.error(x, xd, convention=conv), atol=1e-14)
+    # the action along θ equals the retraction-like exponential formulas
+    th = rng.normal(size=(3, space.nerror)) * 0.3
+    y, _ = lay.act(x, th)
+    for i, c in enumerate(space.components):
+        xs, ss = space.slices(i)["x"], space.slices(i)["s"]
+        a, b = x[:, xs], th[:, ss]
+        got = y[:, xs]
+        if c.kind == "euclidean":
+            np.testing.assert_allclose(got, a + b, atol=1e-15)
+        elif c.kind == "s2":
+            np.testing.assert_allclose(
+                got[:, :3], np.einsum("bij,bj->bi", so3_exp(b[:, :3]), a[:, :3]),
+                atol=1e-15)
+            np.testing.assert_allclose(got[:, 3:], a[:, 3:] + b[:, 3:], atol=1e-15)
+        else:
+            np.testing.assert_allclose(
+                got[:, :9].reshape(-1, 3, 3),
+                a[:, :9].reshape(-1, 3, 3) @ so3_exp(b[:, :3]), atol=1e-15)
+            np.testing.assert_allclose(got[:, 9:], a[:, 9:] + b[:, 3:], atol=1e-15)
+    # clean-up leaves valid states unchanged up to round-off
+    np.testing.assert_allclose(lay.clean(x.copy()), x, atol=1e-15)

@@ -6,8 +6,8 @@ construction, vectorized over a batch of initial conditions. It returns a
 :class:`TrackingResponse`, a :class:`control.TimeResponseData` that also
 carries the reference, the error state ``s`` and the paper's error metrics.
 
-Integrators
------------
+**Integrators** (``method=``):
+
 ``"rkmk4"`` (default)
     Runge–Kutta–Munthe-Kaas method of order 4 (classical RK4 tableau) on the
     group ℝᵏ × SO(3)ʲ acting on the state: Euclidean positions and all
@@ -36,7 +36,7 @@ against DOP853 at rtol 1e-13); at equal cost ``"rkmk4"`` is about 9×
 more accurate there (7e-8 against 6e-7 at h = 0.0125), 2× on SO(3) alone,
 and exact on rotations at constant angular velocity (the 3D pendulum's
 reference is followed to 1e-15); both keep the invariants at round-off
-(‖RᵀR − I‖, |‖q‖ − 1|, |ω·q| ≤ 1e-15 after 1e5 steps). Without the
+(``‖RᵀR − I‖``, ``|‖q‖ − 1|``, ``|ω·q|`` ≤ 1e-15 after 1e5 steps). Without the
 1/12 term of ``dexp⁻¹`` the order drops to 3, and without ``dexp⁻¹``
 (Lie–Euler-type stages) to 2.
 

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "cross",
     "hat",
     "vee",
     "so3_exp",
@@ -29,9 +30,15 @@ __all__ = [
     "check_unit",
 ]
 
-# Below this value of theta**2 the Rodrigues coefficients use their Taylor
-# series (truncation error ~ theta**8/9! < 1e-20 relative).
+# Below this value of theta**2, log uses the Taylor series of theta/sin(theta)
+# (truncation error ~ theta**6/5040 < 1e-20 relative).
 _SMALL_THETA2 = 1e-6
+
+# hat(v) = v[..., _HAT_INDEX] * _HAT_SIGN: one gather, no per-entry writes.
+_HAT_INDEX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
+_HAT_SIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
+_CROSS_1 = np.array([1, 2, 0])
+_CROSS_2 = np.array([2, 0, 1])
 
 
 def _vectors(v: ArrayLike, name: str) -> NDArray:
@@ -72,15 +79,31 @@ def hat(v: ArrayLike) -> NDArray:
            [-2.,  1.,  0.]])
     """
     v = _vectors(v, "v")
-    out = np.zeros(v.shape + (3,), dtype=np.result_type(v.dtype, float))
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    out[..., 0, 1] = -z
-    out[..., 0, 2] = y
-    out[..., 1, 0] = z
-    out[..., 1, 2] = -x
-    out[..., 2, 0] = -y
-    out[..., 2, 1] = x
-    return out
+    return v[..., _HAT_INDEX] * _HAT_SIGN
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> NDArray:
+    """Cross product over the last axis, ``a × b`` (fast for small arrays).
+
+    Same result as :func:`numpy.cross` for 3-vectors with broadcasting of the
+    leading axes, a few times faster on single vectors; analytic, so complex
+    arguments pass through.
+
+    Parameters
+    ----------
+    a, b : array_like, shape (..., 3)
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+
+    Examples
+    --------
+    >>> cross([1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    array([0., 0., 1.])
+    """
+    a, b = np.asarray(a), np.asarray(b)
+    return a[..., _CROSS_1] * b[..., _CROSS_2] - a[..., _CROSS_2] * b[..., _CROSS_1]
 
 
 def vee(M: ArrayLike) -> NDArray:
@@ -107,27 +130,15 @@ def vee(M: ArrayLike) -> NDArray:
     return np.stack([M[..., 2, 1], M[..., 0, 2], M[..., 1, 0]], axis=-1)
 
 
-def _rodrigues_coefficients(theta2):
-    """Return (sin θ/θ, (1 - cos θ)/θ²) as functions of θ², branch-free near 0."""
-    theta2 = np.asarray(theta2)
-    small = np.abs(theta2) < _SMALL_THETA2
-    # Taylor series at θ = 0 (standard; e.g. Murray, Li & Sastry 1994, §2.2).
-    a_series = 1 - theta2 / 6 + theta2**2 / 120 - theta2**3 / 5040
-    b_series = 0.5 - theta2 / 24 + theta2**2 / 720 - theta2**3 / 40320
-    safe = np.where(small, 1.0, theta2)
-    theta = np.sqrt(safe)
-    a = np.where(small, a_series, np.sin(theta) / theta)
-    b = np.where(small, b_series, (1 - np.cos(theta)) / safe)
-    return a, b
-
-
 def so3_exp(w: ArrayLike) -> NDArray:
     """Rotation matrix ``exp(hat(w))`` by Rodrigues' formula.
 
-    ``exp(ŵ) = I + (sin θ/θ) ŵ + ((1 - cos θ)/θ²) ŵ²`` with ``θ² = w·w``; the
-    coefficients switch to their Taylor series for ``θ² < 1e-6``, so the
-    result is accurate to round-off at and near ``w = 0``. Written with
-    ``w·w`` (not ``|w|²``), so it is analytic and accepts complex ``w``.
+    ``exp(ŵ) = I + (sin θ/θ) ŵ + ((1 - cos θ)/θ²) ŵ²`` with ``θ² = w·w``,
+    the second coefficient in the half-angle form ``2 (sin(θ/2)/θ)²`` (no
+    cancellation at small θ) and ``θ = sqrt(θ² + 1e-300)``, so ``w = 0``
+    gives the limits 1 and 1/2 exactly without a branch. Both coefficients
+    are even in θ and written with ``w·w`` (not ``|w|²``): the formula is
+    analytic and accepts complex ``w``.
 
     Parameters
     ----------
@@ -146,9 +157,11 @@ def so3_exp(w: ArrayLike) -> NDArray:
     """
     w = _vectors(w, "w")
     W = hat(w)
-    a, b = _rodrigues_coefficients(np.sum(w * w, axis=-1))
-    eye = np.broadcast_to(np.eye(3), W.shape)
-    return eye + a[..., None, None] * W + b[..., None, None] * (W @ W)
+    theta = np.sqrt(np.einsum("...i,...i->...", w, w) + 1e-300)
+    a = np.sin(theta) / theta
+    b = np.sin(0.5 * theta) / theta
+    b = 2.0 * b * b
+    return np.eye(3) + a[..., None, None] * W + b[..., None, None] * (W @ W)
 
 
 def so3_log(R: ArrayLike) -> NDArray:

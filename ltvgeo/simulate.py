@@ -57,12 +57,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .geometry import (
+    cross,
+    hat,
     psi_s2,
     psi_so3,
     s2_error,
     s2_transport,
     so3_error,
+    so3_exp,
     so3_transport,
+    vee,
 )
 from .manifolds import ERROR_CONVENTIONS, ProductSpace
 from .plant import ManifoldSystem
@@ -72,35 +76,7 @@ __all__ = ["simulate", "TrackingResponse", "INTEGRATORS"]
 #: Names of the available integrators (see the module docstring).
 INTEGRATORS = ("rkmk4", "rk4")
 
-# hat(w) = w[..., _HIDX] * _HSIGN  (hat(w) @ y == cross(w, y))
-_HIDX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
-_HSIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
 _I3 = np.eye(3)
-_C1 = np.array([1, 2, 0])
-_C2 = np.array([2, 0, 1])
-
-
-def _hat(w):
-    return w[..., _HIDX] * _HSIGN
-
-
-def _cross(a, b):
-    return a[..., _C1] * b[..., _C2] - a[..., _C2] * b[..., _C1]
-
-
-def _expm(th):
-    """exp(hat(th)) for th (..., 3) by Rodrigues' formula.
-
-    a = sin θ/θ and b = (1 - cos θ)/θ² = 2 (sin(θ/2)/θ)² (half-angle form, no
-    cancellation); θ is computed as sqrt(θ² + 1e-300), so θ = 0 gives the
-    limits a = 1, b = 1/2 exactly and no branch is needed.
-    """
-    t = np.sqrt(np.einsum("...i,...i->...", th, th) + 1e-300)
-    a = (np.sin(t) / t)[..., None, None]
-    b = np.sin(0.5 * t) / t
-    b = (2.0 * b * b)[..., None, None]
-    H = th[..., _HIDX] * _HSIGN
-    return _I3 + a * H + b * (H @ H)
 
 
 class _Layout:
@@ -199,12 +175,8 @@ class _Layout:
         H = E = None
         if self.nrot:
             t = th[:, self.th_idx]
-            H = t[..., _HIDX] * _HSIGN
-            # Rodrigues: a = sin θ/θ, b = (1 − cos θ)/θ² = 2 (sin(θ/2)/θ)²; θ
-            # is sqrt(θ² + 1e-300), so θ = 0 gives a = 1, b = 1/2, no branch
-            n = np.sqrt((t * t).sum(axis=-1) + 1e-300)[..., None, None]
-            b = np.sin(0.5 * n) / n
-            E = _I3 + H @ ((np.sin(n) / n) * _I3 + (2.0 * b * b) * H)
+            H = hat(t)
+            E = so3_exp(t)
         for kind, x0, s0, ns, r in self.blocks:
             if kind == "euclidean":
                 y[:, x0 : x0 + ns] = y0[:, x0 : x0 + ns] + th[:, s0 : s0 + ns]
@@ -268,7 +240,7 @@ class _Layout:
             w, wd = x[:, x0 + nc : x0 + nc + 3], xd[..., x0 + nc : x0 + nc + 3]
             if kind == "s2":
                 q, qd = x[:, x0 : x0 + 3], xd[..., x0 : x0 + 3]
-                s[:, s0 : s0 + 3] = _cross(qd, q)  # e_q = q_d × q, eq. (4)
+                s[:, s0 : s0 + 3] = cross(qd, q)  # e_q = q_d × q, eq. (4)
                 if paper:  # e_ω = ω + q̂²ω_d = ω − ω_d + (q·ω_d) q, eq. (4)
                     s[:, s0 + 3 : s0 + 6] = w - wd + (q * wd).sum(axis=1)[:, None] * q
                 else:
@@ -278,7 +250,7 @@ class _Layout:
                 Rd = xd[..., x0 : x0 + 9].reshape(xd.shape[:-1] + (3, 3))
                 E = np.swapaxes(Rd, -1, -2) @ R
                 # e_R = ½ (R_dᵀR − RᵀR_d)^∨, eq. (2)
-                s[:, s0 : s0 + 3] = 0.5 * (E[:, _C2, _C1] - E[:, _C1, _C2])
+                s[:, s0 : s0 + 3] = 0.5 * vee(E - np.swapaxes(E, -1, -2))
                 if paper:  # e_Ω = Ω − RᵀR_dΩ_d, eq. (2)
                     s[:, s0 + 3 : s0 + 6] = w - (np.swapaxes(E, -1, -2)
                                                  @ wd[..., None])[..., 0]

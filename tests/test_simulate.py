@@ -172,14 +172,6 @@ def test_fast_error_kernel_equals_space_error(rng):
                                    space.error(x, xd, convention=conv), atol=1e-14)
 
 
-def test_expm_kernel_matches_so3_exp(rng):
-    from ltvgeo.simulate import _expm
-
-    w = np.vstack([rng.normal(size=(20, 3)) * s for s in (1e-9, 1e-3, 1.0, 3.0)])
-    w = np.vstack([w, np.zeros((1, 3))])
-    np.testing.assert_allclose(_expm(w), so3_exp(w), atol=1e-15)
-
-
 @pytest.mark.parametrize("method", ["rkmk4", "rk4"])
 def test_invariants_short(method):
     # 3e3 steps (fast); the 1e5-step requirement is the slow test below

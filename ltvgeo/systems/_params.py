@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 
@@ -56,3 +58,18 @@ def vector3(v, name: str) -> np.ndarray:
     if v.shape != (3,) or not np.isfinite(v).all():
         raise ValueError(f"{name} must be a finite 3-vector, got {v!r}")
     return v
+
+
+@lru_cache(maxsize=64)
+def _inv3_cached(key: bytes) -> np.ndarray:
+    return np.linalg.inv(np.frombuffer(key).reshape(3, 3))
+
+
+def inv3(J: np.ndarray) -> np.ndarray:
+    """Inverse of a 3x3 inertia, cached on its value (hot path of accelerations).
+
+    Keyed by the matrix bytes, so parameters changed through ``params`` are
+    never served a stale inverse.
+    """
+    J = np.ascontiguousarray(J, dtype=float)
+    return _inv3_cached(J.tobytes())

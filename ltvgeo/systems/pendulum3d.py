@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import check_rotation, hat
+from ..geometry import check_rotation, cross, hat
 from ..manifolds import SO3, ProductSpace
 from ..plant import ManifoldSystem
 from ..reference import Reference
-from ._params import nonnegative, positive, spd_matrix, vector3
+from ._params import inv3, nonnegative, positive, spd_matrix, vector3
 
 __all__ = ["Pendulum3D"]
 
@@ -56,8 +56,8 @@ class Pendulum3D(ManifoldSystem):
         J, m, rho, g = params["J"], params["m"], params["rho"], params["g"]
         W = x[..., 9:12]
         Rt_e3 = x[..., 6:9]  # third row of R = Rᵀ e₃
-        rhs = (-np.cross(W, W @ J.T) - m * g * np.cross(rho, Rt_e3) + u)
-        return rhs @ np.linalg.inv(J).T
+        rhs = (-cross(W, W @ J.T) - m * g * cross(rho, Rt_e3) + u)
+        return rhs @ inv3(J).T
 
     def reference(self, attitude, t_span: tuple[float, float], *,
                   name: str | None = None) -> Reference:

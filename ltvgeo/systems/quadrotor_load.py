@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import hat
+from ..geometry import cross, hat
 from ..manifolds import S2, SO3, Euclidean, ProductSpace
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
-from ._params import nonnegative, positive, spd_matrix
+from ._params import inv3, nonnegative, positive, spd_matrix
 
 __all__ = ["QuadrotorLoad"]
 
@@ -67,12 +67,12 @@ class QuadrotorLoad(ManifoldSystem):
         W = x[..., 21:24]
         f, M = u[..., 0:1], u[..., 1:4]
         F = f * b3
-        qdot = np.cross(w, q)
+        qdot = cross(w, q)
         qF = np.sum(q * F, axis=-1, keepdims=True)
         qq = np.sum(qdot * qdot, axis=-1, keepdims=True)
         vdot = (qF - mQ * L * qq) * q / (mQ + mL) - g * E3
-        wdot = -np.cross(q, F) / (mQ * L)
-        Wdot = (M - np.cross(W, W @ J.T)) @ np.linalg.inv(J).T
+        wdot = -cross(q, F) / (mQ * L)
+        Wdot = (M - cross(W, W @ J.T)) @ inv3(J).T
         return np.concatenate([vdot, wdot, Wdot], axis=-1)
 
     def reference(self, load_position, yaw, t_span: tuple[float, float], *,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import hat
+from ..geometry import cross, hat
 from ..manifolds import S2, ProductSpace
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
@@ -50,7 +50,7 @@ class SphericalPendulum(ManifoldSystem):
     def _accelerations(t, x, u, params):
         m, l, g = params["m"], params["l"], params["g"]
         q = x[..., :3]
-        return np.cross(q, u - m * g * E3) / (m * l)
+        return cross(q, u - m * g * E3) / (m * l)
 
     def reference(self, tension, t_span: tuple[float, float], *,
                   name: str | None = None) -> Reference:

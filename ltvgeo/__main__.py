@@ -1,4 +1,10 @@
-"""Command line: ``python -m ltvgeo demo ...``."""
+"""Command line: ``python -m ltvgeo demo ...`` and ``python -m ltvgeo reproduce``.
+
+``python -m ltvgeo reproduce --out DIR [--fast]`` writes the paper's
+figures 3–7 as PNG, ``reproduce.json`` (final errors and settling times
+per trial, error map, horizon and parameter set, attraction fractions) and
+prints the table (:func:`ltvgeo.demos.reproduce`).
+"""
 
 from __future__ import annotations
 
@@ -53,7 +59,18 @@ def main(argv: list[str] | None = None) -> int:
     demo = sub.add_parser("demo", help="run the full pipeline on a paper system")
     demo.add_argument("system", choices=["pendulum3d", "spherical", "quadload"])
     demo.add_argument("--out", default="results", help="output directory")
+    rep = sub.add_parser(
+        "reproduce", help="reproduce the paper's figures 3-7 (PNG, reproduce.json)")
+    rep.add_argument("--out", default="reproduce", help="output directory")
+    rep.add_argument("--fast", action="store_true",
+                     help="short horizons and coarse steps (smoke test, ~1 min)")
     args = parser.parse_args(argv)
+
+    if args.command == "reproduce":
+        from .demos import reproduce
+
+        reproduce(args.out, fast=True if args.fast else None)
+        return 0
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -735,14 +735,16 @@ def attraction_fraction(case, lqr, x0, error_map="consistent", *, reference,
 
 
 def _path_panel(ax, responses, labels, title, *, box=3.0):
-    """Load paths near the reference (truncated where ‖e_x‖ exceeds
-    ``box`` or 1.5× its initial value, whichever is larger)."""
+    """Load paths near the reference; a run that leaves it is drawn up to
+    where ‖e_x‖ exceeds ``box`` or 1.5× its initial value (marked ✕)."""
     ref = responses[0].reference.x[0:3]
     ax.plot(*ref, "--", color="k", lw=1.6, label="desired")
     for k, (r, name) in enumerate(zip(responses, labels)):
         x = np.asarray(r.states[0:3], dtype=float)
         ex = np.asarray(r.metric_norm("e_x"), dtype=float)
-        far = np.flatnonzero(~(ex <= max(box, 1.5 * ex[0])))
+        last = ex[np.isfinite(ex)][-1]
+        leaves = last > max(1.0, ex[0]) or not np.isfinite(ex[-1])
+        far = np.flatnonzero(~(ex <= max(box, 1.5 * ex[0]))) if leaves else []
         end = far[0] if len(far) else x.shape[1]
         lab = name + ("" if not len(far) else " (leaves, ✕)")
         ax.plot(*x[:, :end], color=f"C{k}", lw=1.3, label=lab)
@@ -839,6 +841,8 @@ def reproduce_quadload(out=None, *, fast: bool | None = None,
                 metrics=["e_x", "e_R", "e_q"], labels=names, logy=True,
                 title=f"Fig. 6: error magnitudes, {_params_label(pname)}, "
                       f"{maps[0]} error map")
+            for ax in fig.axes:  # exact zeros at t = 0 would set the scale
+                ax.set_ylim(bottom=1e-6)
             _savefig(fig, out, f"fig6{suffix}.png", files)
     return dict(rows=rows, attraction=attr, files=files, responses=responses,
                 lqr=lqr, case=case, reference=ref)

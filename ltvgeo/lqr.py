@@ -319,7 +319,7 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     open-loop motion and of the closed loop), c = 1.5 (rtol/1e-9)^(1/6); the
     second term grades the grid geometrically (ratio 1 + c_end) towards T
     where S relaxes from Qf on the scale τ0 = 1/(‖G(T) Qf‖ + ‖A(T)‖),
-    and h ‖H‖ ≤ 10 everywhere (conditioning of the interval maps),
+    and h max|Re λ(H(t))| ≤ 8 everywhere (conditioning of the interval maps),
     c_end = 0.028 (rtol/1e-9)^(1/4) for the cubic Hermite interpolation. This
     is the coarse grid of the error control in ``_solve_magnus`` (the table is
     stored on the grid with its midpoints added).
@@ -334,10 +334,10 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     nG = np.linalg.norm(G, axis=(1, 2))
     rho = 2.0 * nA + 0.2 * np.sqrt(nG * np.linalg.norm(Q)) + 1.0 / L
     c = 1.5 * (rtol / 1e-9) ** (1.0 / 6.0)
-    # keep h ‖H_balanced‖ ≤ 10 so that the interval maps stay well conditioned
-    # (Φ₂₂ of an interval has condition number up to e^(2 h ‖H‖))
-    nH = nA + 2.0 * np.sqrt(nG * max(np.linalg.norm(Q), np.linalg.norm(Qf) / L))
-    rho = np.maximum(rho, nH * c / 10.0)
+    # keep h max|Re λ(H)| ≤ 8 so that the interval maps stay well conditioned
+    # (Φ₂₂ of an interval has condition number ~ e^(2 h max|Re λ(H)|))
+    lam = np.abs(np.linalg.eigvals(_hamiltonian(A, G, Q)).real).max(axis=1)
+    rho = np.maximum(rho, lam * c / 8.0)
     c_end = 0.028 * (rtol / 1e-9) ** 0.25
     lam_end = np.linalg.norm(G[-1] @ Qf, 2) + nA[-1]
     tau0 = min(L, 1.0 / max(lam_end, 1e-300))

@@ -332,13 +332,15 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--matched", action="store_true",
                     help="also time RK45/DOP853 at rtol 1e-10 (slow)")
+    ap.add_argument("--only", default="",
+                    help="run only problems whose name contains this string")
     ap.add_argument("--dop853-all", action="store_true",
                     help="DOP853 reference check also for the plant problems")
     ap.add_argument("--no-dop853", action="store_true",
                     help="skip the (slow) DOP853 check of the reference")
     args = ap.parse_args(argv)
 
-    fd, fd_printed = check_pendulum_model()
+    fd, fd_printed = check_pendulum_model()  # cheap
     print(f"3D pendulum A(t) vs finite differences of the nonlinear error "
           f"dynamics: max rel. mismatch {fd:.1e} (printed paper model: "
           f"{fd_printed:.1e})\n")
@@ -347,6 +349,8 @@ def main(argv=None):
     print(hdr)
     print("-" * len(hdr))
     for make in PROBLEMS:
+        if args.only and args.only not in make.__name__:
+            continue
         name, sys_, Q, R, Qf, lean = make()
         t0, t1 = sys_.t_span
         te = np.unique(np.concatenate([

@@ -1,69 +1,40 @@
-"""Command line: ``python -m ltvgeo demo ...``."""
+"""Command line: ``python -m ltvgeo demo SYSTEM [--out DIR]``."""
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import time
-from pathlib import Path
-
-import numpy as np
-
-
-def _demo_rigid_body(out: Path) -> dict:
-    """Torque-free tumbling rigid body on SO(3): invariants after simulation."""
-    import control
-
-    from . import SO3, ManifoldSystem, ProductSpace, is_rotation
-
-    J = np.diag([0.1006, 0.1006, 0.0127])
-
-    def acc(t, x, u, params):
-        W = x[9:12]
-        return np.linalg.solve(J, u - np.cross(W, J @ W))
-
-    body = ManifoldSystem(ProductSpace([SO3("R")]), acc, inputs=3, name="body")
-    x0 = np.r_[np.eye(3).ravel(), -1.5, 0.8, 1.0]
-    T = np.linspace(0.0, 10.0, 1001)
-    t0 = time.perf_counter()
-    resp = control.input_output_response(
-        body, T, 0.0, x0, solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12)
-    )
-    wall = time.perf_counter() - t0
-    R = resp.states[:9].T.reshape(-1, 3, 3)
-    W = resp.states[9:].T
-    energy = 0.5 * np.einsum("ni,ij,nj->n", W, J, W)
-    return {
-        "system": "torque-free rigid body (3D pendulum inertia)",
-        "horizon_s": float(T[-1]),
-        "simulation_wall_s": wall,
-        "max_orthogonality_error": float(
-            np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)).max()
-        ),
-        "all_rotations": bool(np.all(is_rotation(R, tol=1e-6))),
-        "energy_drift_rel": float(np.abs(energy / energy[0] - 1).max()),
-    }
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``python -m ltvgeo``."""
-    parser = argparse.ArgumentParser(prog="python -m ltvgeo")
+    """Entry point of ``python -m ltvgeo`` (and the ``ltvgeo`` script)."""
+    from .demos import SYSTEMS
+
+    parser = argparse.ArgumentParser(
+        prog="python -m ltvgeo",
+        description="Variation-based linearization, LQR and simulation on the "
+                    "paper's systems.",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run the full pipeline on a paper system")
-    demo.add_argument("system", choices=["pendulum3d", "spherical", "quadload"])
-    demo.add_argument("--out", default="results", help="output directory")
+    demo = sub.add_parser(
+        "demo", help="full pipeline on a paper system: reference, linearization, "
+                     "controllability, LQR, closed-loop simulation")
+    demo.add_argument("system", choices=SYSTEMS)
+    demo.add_argument("--out", default="results", help="output directory "
+                      "(summary.json and PNG figures; default: results)")
+    demo.add_argument("--fast", action="store_true",
+                      help="short horizon and coarse step (smoke test)")
+    demo.add_argument("--convention", choices=["consistent", "paper"],
+                      default="consistent",
+                      help="error map of the feedback (default: consistent)")
+    demo.add_argument("--no-figures", action="store_true", help="skip the PNGs")
     args = parser.parse_args(argv)
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = {"requested": args.system, **_demo_rigid_body(out)}
-    width = max(len(k) for k in summary)
-    for key, value in summary.items():
-        shown = f"{value:.3e}" if isinstance(value, float) else value
-        print(f"{key:<{width}}  {shown}")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    print(f"wrote {out / 'summary.json'}")
+    if args.command == "demo":
+        from .demos import run_demo
+
+        run_demo(args.system, args.out, fast=args.fast, convention=args.convention,
+                 figures=not args.no_figures)
     return 0
 
 

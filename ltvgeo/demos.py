@@ -331,7 +331,8 @@ def format_summary(summary: dict) -> str:
     """A readable table of a :func:`run_demo` summary."""
     lines = [f"ltvgeo demo: {summary['system']} (horizon {summary['horizon_s']:g} s, "
              f"error map {summary['convention']})",
-             f"  reference residual (relative)   {summary['reference_residual_rel']:.2e}"]
+             "  reference residual (relative)   "
+             f"{summary['reference_residual_rel']:.2e}"]
     lin = summary["linearization"]
     diff = lin["analytic_vs_auto"]
     diff_s = f", analytic vs auto {max(diff.values()):.1e}" if diff else ""

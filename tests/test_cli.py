@@ -30,7 +30,8 @@ def test_bad_system_is_rejected():
 
 def test_module_entry_point_help():
     root = str(Path(__file__).resolve().parents[1])
-    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    path = root + os.pathsep + os.environ.get("PYTHONPATH", "")
+    env = dict(os.environ, PYTHONPATH=path)
     res = subprocess.run([sys.executable, "-m", "ltvgeo", "--help"],
                          capture_output=True, text=True, check=True, env=env)
     assert "demo" in res.stdout

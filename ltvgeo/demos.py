@@ -255,7 +255,9 @@ def run_demo(system: str, out: str | Path = "results", *, fast: bool = False,
     timings["controllability_s"] = time.perf_counter() - tic
 
     tic = time.perf_counter()
-    lqr = finite_horizon_lqr(ltv, case.Q, case.R, case.Qf)
+    # rtol 1e-6 on S: gains accurate far beyond what the feedback needs,
+    # ~5x cheaper than the default 1e-9 (benchmarks/bench_lqr.py)
+    lqr = finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-6)
     timings["lqr_s"] = time.perf_counter() - tic
 
     # the exact flat reference costs ~0.1 ms per time point; the simulation
@@ -279,7 +281,7 @@ def run_demo(system: str, out: str | Path = "results", *, fast: bool = False,
                            analytic_vs_auto=check.analytic_difference),
         controllability=ctrb,
         state_constrained_controllable=all(r["controllable"] for r in ctrb),
-        lqr=dict(nodes=int(len(lqr.timepts)), method="magnus"),
+        lqr=dict(nodes=int(len(lqr.timepts)), method="magnus", rtol=1e-6),
         trials=trials, timings_s=timings,
     )
     if figures:

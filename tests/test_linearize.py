@@ -22,6 +22,7 @@ from ltvgeo import (
     variation_matrices,
     verify_linearization,
 )
+from ltvgeo.testing import strategies as lst
 
 from ._refs import random_state, simulated_reference
 
@@ -48,12 +49,12 @@ KINDS = ["pendulum3d", "spherical", "quadload"]
 
 
 @pytest.mark.parametrize("kind", KINDS)
-@given(seed=st.integers(0, 2**31 - 1))
+@given(seed=st.integers(0, 2**31 - 1), data=st.data())
 @settings(max_examples=25)
-def test_auto_equals_analytic_at_random_states(kind, seed):
+def test_auto_equals_analytic_at_random_states(kind, seed, data):
     plant = random_plant(kind, seed)
     rng = np.random.default_rng(seed + 1)
-    X = np.stack([random_state(plant.space, rng) for _ in range(8)])
+    X = np.stack([data.draw(lst.states(plant.space, speed=2.0)) for _ in range(8)])
     U = rng.normal(size=(8, plant.ninputs)) * 3
     Aa, Ba, Ca = plant.variation_matrices(X, U)
     Au, Bu, Cu = variation_matrices(plant, X, U)

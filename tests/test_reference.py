@@ -9,10 +9,10 @@ from ltvgeo import (
     Reference,
     SphericalPendulum,
     hat,
-    is_rotation,
     so3_exp,
 )
 from ltvgeo.reference import FlatSingularityError
+from ltvgeo.testing import assert_on_manifold
 
 T = np.linspace(0.0, 10.0, 201)
 # A feasible reference satisfies the dynamics to round-off: 1e-8 relative is
@@ -52,7 +52,7 @@ def test_pendulum_references_are_feasible(attitude):
     p = Pendulum3D(J=[[0.1, 0.01, 0.0], [0.01, 0.12, 0.0], [0.0, 0.0, 0.02]])
     ref = p.reference(attitude, (0.0, 10.0))
     assert ref.residual(p, T, relative=True).max() <= RESIDUAL_TOL
-    assert np.all(is_rotation(ref.state(T)[:, :9].reshape(-1, 3, 3), tol=1e-12))
+    assert_on_manifold(ref.state(T), p.space, atol=1e-12)
 
 
 def test_paper_pendulum_reference_values():
@@ -72,7 +72,7 @@ def test_spherical_references_are_feasible(tension):
     sp = SphericalPendulum(m=0.7, l=1.3)
     ref = sp.reference(tension, (0.0, 10.0))
     assert ref.residual(sp, T, relative=True).max() <= RESIDUAL_TOL
-    sp.space.validate(ref.state(T), tol=1e-12)
+    assert_on_manifold(ref.state(T), sp.space, atol=1e-12)
 
 
 def test_spherical_paper_reference_is_hanging():
@@ -95,7 +95,7 @@ def test_quadrotor_references_are_feasible(xL, yaw):
     quad = QuadrotorLoad()
     ref = quad.reference(xL, yaw, (0.0, 10.0))
     assert ref.residual(quad, T, relative=True).max() <= RESIDUAL_TOL
-    quad.space.validate(ref.state(T), tol=1e-12)
+    assert_on_manifold(ref.state(T), quad.space, atol=1e-12)
 
 
 def test_quadrotor_reference_geometry():

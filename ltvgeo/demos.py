@@ -415,7 +415,7 @@ def geodesic_error(space, x, x_d) -> np.ndarray:
     >>> from ltvgeo.systems import SphericalPendulum
     >>> sp = SphericalPendulum().space
     >>> xd = np.r_[0, 0, -1.0, 0, 0, 0]
-    >>> s = np.r_[2.5, 0, 0, 0, 0.3, 0]
+    >>> s = np.r_[2.5, 0, 0, 0.3, 0, 0]  # 143° off, ω ⊥ q
     >>> bool(np.allclose(geodesic_error(sp, sp.retract(xd, s), xd), s))
     True
     """

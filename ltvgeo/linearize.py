@@ -252,6 +252,22 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
 class LinearizationReport:
     """Result of :func:`verify_linearization` (printable).
 
+    Built by :func:`verify_linearization`; its constructor arguments are the
+    attributes of the same names.
+
+    Parameters
+    ----------
+    eps : array_like
+        Perturbation sizes ε.
+    mismatch : dict of str to ndarray
+        Mismatch per model and ε.
+    analytic_difference : dict or None
+        Analytic-vs-automatic differences.
+    slope_tol, match_tol : float
+        Tolerances of the verdict ``ok``.
+    horizon : float
+        Length of the simulated interval.
+
     Attributes
     ----------
     eps : ndarray

@@ -49,6 +49,10 @@ class LTVSystem(control.NonlinearIOSystem):
         ``constraint(t)`` returning (N, k, n); ``None`` for no constraint.
     t_span : (float, float), optional
         Interval on which the model is defined (default: the whole line).
+    nstates, ninputs : int
+        Dimensions n of ``s`` and m of ``u`` (keyword-only).
+    nconstraint : int, optional
+        Number k of constraint rows (default 0).
     states, inputs : int, str or list of str, optional
         Signal names (default ``s[i]``, ``u[i]``).
     name : str, optional
@@ -123,19 +127,64 @@ class LTVSystem(control.NonlinearIOSystem):
         return t
 
     def A(self, t: ArrayLike) -> NDArray:
-        """State matrix: (n, n) for a scalar ``t``, (N, n, n) for N times."""
+        """State matrix ``A(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in ``t_span``.
+
+        Returns
+        -------
+        ndarray, shape (n, n) or (N, n, n)
+            ``A`` at each time.
+        """
         return self._A(self._check_t(t))
 
     def B(self, t: ArrayLike) -> NDArray:
-        """Input matrix: (n, m) for a scalar ``t``, (N, n, m) for N times."""
+        """Input matrix ``B(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in ``t_span``.
+
+        Returns
+        -------
+        ndarray, shape (n, m) or (N, n, m)
+            ``B`` at each time.
+        """
         return self._B(self._check_t(t))
 
     def constraint(self, t: ArrayLike) -> NDArray:
-        """Constraint matrix of ``C(t) s = 0``: (k, n) or (N, k, n); k may be 0."""
+        """Constraint matrix of ``C(t) s = 0`` (the paper's C).
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in ``t_span``.
+
+        Returns
+        -------
+        ndarray, shape (k, n) or (N, k, n)
+            The constraint rows; k may be 0.
+        """
         return self._Ccon(self._check_t(t))
 
     def sample(self, timepts: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
-        """``(A, B, C)`` sampled on ``timepts``: (N, n, n), (N, n, m), (N, k, n)."""
+        """``(A, B, C)`` sampled on a grid of times.
+
+        Parameters
+        ----------
+        timepts : array_like, shape (N,)
+            Times in ``t_span``.
+
+        Returns
+        -------
+        A : ndarray, shape (N, n, n)
+        B : ndarray, shape (N, n, m)
+        C : ndarray, shape (N, k, n)
+        """
         t = np.atleast_1d(np.asarray(timepts, dtype=float))
         return self.A(t), self.B(t), self.constraint(t)
 
@@ -146,6 +195,16 @@ class LTVSystem(control.NonlinearIOSystem):
         """The system frozen at time ``t`` as a :class:`control.StateSpace`.
 
         Outputs are the states (C = I, D = 0); signal names are copied.
+
+        Parameters
+        ----------
+        t : float
+            Time in ``t_span``.
+
+        Returns
+        -------
+        control.StateSpace
+            ``StateSpace(A(t), B(t), I, 0)``.
         """
         t = float(t)
         n, m = self.nstates, self.ninputs
@@ -160,6 +219,22 @@ class LTVSystem(control.NonlinearIOSystem):
 
         The system is linear, so ``x0`` and ``u0`` are ignored (accepted for
         python-control compatibility).
+
+        Parameters
+        ----------
+        x0, u0 : array_like, optional
+            Ignored.
+        t : float, optional
+            Time in ``t_span``.
+        params : dict, optional
+            Ignored (the system has no parameters).
+        **kwargs
+            Ignored (accepted for python-control compatibility).
+
+        Returns
+        -------
+        control.StateSpace
+            The same as :meth:`at`.
         """
         return self.at(t)
 

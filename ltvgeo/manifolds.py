@@ -56,6 +56,13 @@ class Component:
     Subclasses define the sizes and the geometric maps; all maps work on the
     component's own slice of the state (``nstates`` entries) and of the
     variation (``nerror`` entries), with any leading batch axes.
+
+    Parameters
+    ----------
+    name : str
+        Configuration name, e.g. ``"q"``.
+    velocity : str, optional
+        Velocity name (default: chosen by the subclass).
     """
 
     name: str
@@ -123,7 +130,18 @@ class Component:
 
     # helpers ---------------------------------------------------------------
     def split(self, x: NDArray) -> tuple[NDArray, NDArray]:
-        """Split a state slice into configuration and velocity."""
+        """Split a state slice into configuration and velocity.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., nstates)
+            State slice of this component.
+
+        Returns
+        -------
+        conf : ndarray, shape (..., nconf)
+        vel : ndarray, shape (..., nvel)
+        """
         return x[..., : self.nconf], x[..., self.nconf :]
 
     def _split_error(self, s: NDArray) -> tuple[NDArray, NDArray]:
@@ -131,37 +149,132 @@ class Component:
 
     # geometric maps (overridden) -------------------------------------------
     def retract(self, x_d: NDArray, s: NDArray) -> NDArray:
-        """Point on the manifold reached from ``x_d`` along variation ``s``."""
+        """Point on the manifold reached from ``x_d`` along variation ``s``.
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (..., nstates)
+            Reference state slice.
+        s : ndarray, shape (..., nerror)
+            Variation.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The retracted state: ``x_d + δx``, ``exp(ξ̂) q_d`` or
+            ``R_d exp(η̂)``, with the velocity shifted by its variation.
+        """
         raise NotImplementedError
 
     def error(
         self, x: NDArray, x_d: NDArray, convention: str = "consistent"
     ) -> NDArray:
-        """Error coordinates of ``x`` relative to ``x_d`` (≈ variation)."""
+        """Error coordinates of ``x`` relative to ``x_d`` (≈ variation).
+
+        Parameters
+        ----------
+        x, x_d : ndarray, shape (..., nstates)
+            State and reference state slices.
+        convention : {"consistent", "paper"}, optional
+            ``"consistent"`` agrees with the variation to first order;
+            ``"paper"`` uses the paper's printed eqs. (2) and (4).
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+            The error coordinates.
+        """
         raise NotImplementedError
 
     def tangent(self, x_d: NDArray, s: NDArray) -> NDArray:
-        """``d/dε retract(x_d, ε s)`` at ε = 0, in flattened state coordinates."""
+        """``d/dε retract(x_d, ε s)`` at ε = 0, in flattened state coordinates.
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (..., nstates)
+            Reference state slice.
+        s : ndarray, shape (..., nerror)
+            Variation.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The push-forward of ``s`` (linear in ``s``).
+        """
         raise NotImplementedError
 
     def kinematics(self, x: NDArray) -> NDArray:
-        """Time derivative of the configuration, given the state."""
+        """Time derivative of the configuration, given the state.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., nstates)
+            State slice.
+
+        Returns
+        -------
+        ndarray, shape (..., nconf)
+            ``ẋ = v``, ``q̇ = ω × q`` or ``Ṙ = RΩ̂`` (flattened).
+        """
         raise NotImplementedError
 
     def linear_kinematics(self, x_d: NDArray) -> NDArray:
-        """Rows of ``A`` for the configuration variation, shape (..., nvel, nerror)."""
+        """Rows of ``A`` for the configuration variation.
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (..., nstates)
+            Reference state slice.
+
+        Returns
+        -------
+        ndarray, shape (..., nvel, nerror)
+            The linearized kinematics, e.g. ``η̇ = −Ω̂_d η + δΩ``.
+        """
         raise NotImplementedError
 
     def constraint(self, x_d: NDArray) -> NDArray:
-        """Constraint rows, shape (..., nconstraint, nerror)."""
+        """Constraint rows of this component.
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (..., nstates)
+            Reference state slice.
+
+        Returns
+        -------
+        ndarray, shape (..., nconstraint, nerror)
+            Rows of ``C(x_d)`` (none for ℝⁿ and SO(3)).
+        """
         return np.zeros(x_d.shape[:-1] + (0, self.nerror))
 
     def project(self, x: NDArray) -> NDArray:
-        """Nearest point of the manifold (for states perturbed by round-off)."""
+        """Nearest point of the manifold (for states perturbed by round-off).
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., nstates)
+            State slice.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The projected state.
+        """
         return np.array(x, dtype=float)
 
     def validate(self, x: NDArray, name: str = "x", *, tol: float = 1e-9) -> None:
-        """Raise ``ValueError`` if ``x`` is not a valid state of this component."""
+        """Raise ``ValueError`` if ``x`` is not a valid state of this component.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., nstates)
+            State slice.
+        name : str, optional
+            Argument name used in error messages.
+        tol : float, optional
+            Tolerance of the manifold checks.
+        """
 
 
 @dataclass(frozen=True)
@@ -386,7 +499,18 @@ class SO3(Component):
         return eta, "d" + self.velocity_name
 
     def rotation(self, x: NDArray) -> NDArray:
-        """The rotation matrix of a state slice, shape (..., 3, 3)."""
+        """The rotation matrix of a state slice.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., 12)
+            State slice of this component.
+
+        Returns
+        -------
+        ndarray, shape (..., 3, 3)
+            ``R`` (the first 9 entries, row-major).
+        """
         return x[..., :9].reshape(x.shape[:-1] + (3, 3))
 
     def retract(self, x_d, s):
@@ -530,13 +654,40 @@ class ProductSpace:
                                for o in self._offsets])
 
     def slices(self, i: int) -> dict:
-        """Slices of component ``i`` in ``x`` ('x'), ``s`` ('s'), the velocity
-        part of ``x`` ('vel'), of ``s`` ('svel'), the accelerations ('acc') and
-        the constraint rows ('con')."""
+        """Slices of component ``i`` in the stacked arrays.
+
+        Parameters
+        ----------
+        i : int
+            Component index.
+
+        Returns
+        -------
+        dict
+            Slices in ``x`` ('x'), ``s`` ('s'), the velocity part of ``x``
+            ('vel'), of ``s`` ('svel'), the accelerations ('acc') and the
+            constraint rows ('con').
+        """
         return dict(self._offsets[i])
 
     def component(self, name: str) -> tuple[int, Component]:
-        """Index and component with the given configuration name."""
+        """Index and component with the given configuration name.
+
+        Parameters
+        ----------
+        name : str
+            Configuration name, e.g. ``"q"``.
+
+        Returns
+        -------
+        index : int
+        component : Component
+
+        Raises
+        ------
+        KeyError
+            If no component has that name.
+        """
         for i, c in enumerate(self.components):
             if c.name == name:
                 return i, c
@@ -644,7 +795,18 @@ class ProductSpace:
         )
 
     def kinematics(self, x: ArrayLike) -> list[NDArray]:
-        """Configuration derivatives (ẋ = v, q̇ = ω × q, Ṙ = RΩ̂) per component."""
+        """Configuration derivatives (ẋ = v, q̇ = ω × q, Ṙ = RΩ̂) per component.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+            State.
+
+        Returns
+        -------
+        list of ndarray
+            One array of shape (..., nconf) per component.
+        """
         x = self._x(x, "x")
         return self._per_component(lambda c, a: c.kinematics(a), (x, "x"),
                                    out_key=False)
@@ -676,6 +838,16 @@ class ProductSpace:
         Rows of configuration variations hold the closed-form linearized
         kinematics; rows of velocity variations are zero (the dynamics part
         comes from the accelerations).
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+            Reference state.
+
+        Returns
+        -------
+        ndarray, shape (..., nerror, nerror)
+            The kinematic part of ``A(x_d)``.
         """
         x_d = self._x(x_d, "x_d")
         A = np.zeros(x_d.shape[:-1] + (self.nerror, self.nerror),
@@ -689,6 +861,16 @@ class ProductSpace:
         """Constraint matrix ``C(x_d)``: shape (..., nconstraint, nerror).
 
         Zero rows when the space has no S² component.
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+            Reference state.
+
+        Returns
+        -------
+        ndarray, shape (..., nconstraint, nerror)
+            The stacked constraint rows (paper eq. (3) for each S²).
         """
         x_d = self._x(x_d, "x_d")
         C = np.zeros(x_d.shape[:-1] + (self.nconstraint, self.nerror),
@@ -699,7 +881,18 @@ class ProductSpace:
         return C
 
     def project(self, x: ArrayLike) -> NDArray:
-        """Nearest valid state (polar factor of R, unit q, ω ⊥ q)."""
+        """Nearest valid state (polar factor of R, unit q, ω ⊥ q).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+            State, e.g. perturbed by integration round-off.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The projected state.
+        """
         x = self._x(x, "x")
         return self._per_component(lambda c, a: c.project(a), (x, "x"), out_key=True)
 

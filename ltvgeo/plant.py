@@ -43,6 +43,8 @@ class ManifoldSystem(control.NonlinearIOSystem):
         Set if ``accelerations`` accepts a leading batch axis (``t`` of shape
         (...), ``x`` (..., nstates), ``u`` (..., ninputs), returning
         (..., nvel)); batched evaluations then take one call.
+    **kwargs
+        Passed to :class:`control.NonlinearIOSystem` (e.g. ``dt``).
 
     Examples
     --------

@@ -47,7 +47,18 @@ def _vec(n, scale=1.0):
 
 @st.composite
 def rotations(draw, max_angle: float = np.pi):
-    """Rotation matrices ``exp(ŵ)``, ``|w| <= max_angle`` (shrinks to I)."""
+    """Rotation matrices ``exp(ŵ)``, ``|w| <= max_angle`` (shrinks to I).
+
+    Parameters
+    ----------
+    max_angle : float, optional
+        Largest rotation angle (default π: all of SO(3)).
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Strategy of (3, 3) rotation matrices.
+    """
     w = draw(_vec(3))
     n = np.linalg.norm(w)
     if n > 1:
@@ -57,14 +68,33 @@ def rotations(draw, max_angle: float = np.pi):
 
 @st.composite
 def unit_vectors(draw):
-    """Unit 3-vectors (shrinks toward e₃)."""
+    """Unit 3-vectors (shrinks toward e₃).
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Strategy of (3,) unit vectors.
+    """
     v = draw(_vec(3)) + np.array([0.0, 0.0, 1.5])
     return v / np.linalg.norm(v)
 
 
 @st.composite
 def tangent_vectors(draw, q, scale: float = 1.0):
-    """Vectors orthogonal to the unit vector ``q`` (shrinks to 0)."""
+    """Vectors orthogonal to the unit vector ``q`` (shrinks to 0).
+
+    Parameters
+    ----------
+    q : array_like, shape (3,)
+        Unit vector.
+    scale : float, optional
+        Largest entry before the projection onto ``q``'s tangent plane.
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Strategy of (3,) vectors ``v`` with ``v · q = 0``.
+    """
     q = np.asarray(q, dtype=float)
     v = draw(_vec(3, scale))
     return v - (v @ q) * q
@@ -72,7 +102,20 @@ def tangent_vectors(draw, q, scale: float = 1.0):
 
 @st.composite
 def spd_matrices(draw, n: int = 3, min_eig: float = 1e-2, max_eig: float = 10.0):
-    """Symmetric positive definite n×n matrices with eigenvalues in [min, max]."""
+    """Symmetric positive definite n×n matrices with eigenvalues in [min, max].
+
+    Parameters
+    ----------
+    n : int, optional
+        Size (default 3, e.g. an inertia matrix).
+    min_eig, max_eig : float, optional
+        Range of the eigenvalues.
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Strategy of (n, n) SPD matrices.
+    """
     eig = np.array(draw(st.lists(st.floats(min_eig, max_eig), min_size=n,
                                  max_size=n)))
     M = draw(_vec(n * n)).reshape(n, n)
@@ -82,7 +125,20 @@ def spd_matrices(draw, n: int = 3, min_eig: float = 1e-2, max_eig: float = 10.0)
 
 @st.composite
 def states(draw, space, speed: float = 1.0):
-    """Valid states of ``space``: R ∈ SO(3), unit q with ω ⊥ q, any x, v."""
+    """Valid states of ``space``: R ∈ SO(3), unit q with ω ⊥ q, any x, v.
+
+    Parameters
+    ----------
+    space : ProductSpace
+        The configuration space.
+    speed : float, optional
+        Largest velocity entry (and Euclidean position entry).
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Strategy of flattened states, shape (space.nstates,).
+    """
     parts = []
     for c in space.components:
         if c.kind == "euclidean":
@@ -99,8 +155,17 @@ def states(draw, space, speed: float = 1.0):
 def smooth_attitudes(draw, rate: float = 1.5):
     """Analytic attitude flat outputs ``R(t) = exp(t â) exp(sin(ωt) b̂)``.
 
-    Returns a callable of ``t`` (vectorized), usable with
-    :meth:`ltvgeo.Pendulum3D.reference`.
+    Parameters
+    ----------
+    rate : float, optional
+        Largest entry of the spin axis ``a``.
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Strategy of vectorized callables ``R(t)``, usable with
+        :meth:`ltvgeo.Pendulum3D.reference`; their ``params`` attribute
+        holds ``a``, ``b`` and ``omega``.
     """
     a = draw(_vec(3, rate))
     b = draw(_vec(3, 0.8))
@@ -116,7 +181,24 @@ def smooth_attitudes(draw, rate: float = 1.5):
 
 @st.composite
 def smooth_paths(draw, dim: int = 3, amplitude: float = 1.0, harmonics: int = 2):
-    """Analytic paths ``x(t) = c + v t + Σ_k a_k sin(ω_k t + φ_k)`` (callables)."""
+    """Analytic paths ``x(t) = c + v t + Σ_k a_k sin(ω_k t + φ_k)``.
+
+    Parameters
+    ----------
+    dim : int, optional
+        Dimension of ``x``.
+    amplitude : float, optional
+        Largest entry of the amplitudes ``a_k``.
+    harmonics : int, optional
+        Number of sine terms.
+
+    Returns
+    -------
+    hypothesis.strategies.SearchStrategy
+        Strategy of vectorized callables ``x(t)`` (e.g. load positions for
+        :meth:`ltvgeo.QuadrotorLoad.reference`); their ``params`` attribute
+        holds the coefficients.
+    """
     c = draw(_vec(dim))
     v = draw(_vec(dim, 0.5))
     terms = [(draw(_vec(dim, amplitude)), draw(st.floats(0.2, 2.0)),

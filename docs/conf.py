@@ -20,6 +20,7 @@ extensions = [
     "sphinx.ext.mathjax",
     "sphinx.ext.doctest",
     "numpydoc",
+    "sphinx_gallery.gen_gallery",
 ]
 
 autosummary_generate = True
@@ -42,8 +43,35 @@ intersphinx_mapping = {
 if os.environ.get("LTVGEO_DOCS_INTERSPHINX") != "1":
     intersphinx_mapping = {}
 
+# Executed tutorials and how-to guides (sphinx-gallery): every
+# ``examples/tutorial_*.py`` and ``examples/howto/howto_*.py`` script runs
+# during the build and its figures are embedded; an exception in a script
+# fails the build. sphinx-gallery was chosen over notebook tools because the
+# examples are plain scripts that also run with ``python examples/...``, from
+# pytest and from the command line, and diff cleanly in review.
+#
+# LTVGEO_FAST=1 (set by .ci/run) makes the scripts use shorter horizons and
+# coarser tolerances; each script still runs its whole pipeline.
+sphinx_gallery_conf = {
+    "examples_dirs": ["../examples"],
+    "gallery_dirs": ["tutorials"],
+    "filename_pattern": r"/(tutorial|howto)_",
+    # plain helper scripts and the user test file are not gallery pages
+    "ignore_pattern": r"(byo_cart_pendulum|test_\w+|conftest|__init__)\.py$",
+    "within_subsection_order": "FileNameSortKey",
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "reset_modules": ("matplotlib",),
+    "min_reported_time": 1,
+    "abort_on_example_error": False,  # run them all, then fail listing each
+    "only_warn_on_example_error": False,
+    "capture_repr": ("_repr_html_", "__repr__"),
+}
+
 templates_path = []
-exclude_patterns = ["_build", "api/generated/*.examples"]
+exclude_patterns = ["_build", "api/generated/*.examples", "tutorials/*.ipynb",
+                    "tutorials/**/*.ipynb", "tutorials/*.py", "tutorials/**/*.py",
+                    "tutorials/*.zip"]
 html_theme = "furo"
 html_title = f"ltvgeo {release}"
 

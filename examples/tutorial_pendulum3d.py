@@ -92,7 +92,7 @@ print(f"rank {ctrb.rank} of {ctrb.dim}, controllable: {ctrb.controllable}")
 
 lqr = ltvgeo.finite_horizon_lqr(ltv, np.diag([2.0, 2, 2, 5, 5, 5]),
                                 0.5 * np.eye(3), 2.5 * np.eye(6),
-                                rtol=1e-4 if FAST else 1e-9)
+                                rtol=1e-6 if FAST else 1e-9)
 print(lqr)
 
 # %%

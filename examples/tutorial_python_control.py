@@ -68,7 +68,7 @@ print(lin.states["xi[0]"][:3])
 
 # %%
 # The tracking controller as an I/O system: ``create_tvlqr_iosystem``
-# ------------------------------------------------------------------
+# --------------------------------------------------------------------
 # :func:`~ltvgeo.create_tvlqr_iosystem` mirrors
 # :func:`control.create_statefbk_iosystem`: it returns the controller
 # ``u = u_d(t) + K(t) e(x, x_d(t))`` — with the *manifold* error ``e``, not

@@ -41,6 +41,7 @@ def assert_on_manifold(x: ArrayLike, space, atol: float = 1e-9) -> None:
     Examples
     --------
     >>> from ltvgeo import ProductSpace, S2
+    >>> from ltvgeo.testing import assert_on_manifold
     >>> assert_on_manifold([0.0, 0.0, 1.0, 0.5, 0.0, 0.0], ProductSpace([S2("q")]))
     """
     x = np.asarray(x, dtype=float)

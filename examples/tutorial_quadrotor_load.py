@@ -57,7 +57,7 @@ print("load passes the waypoints:",
 # %%
 # A path that asks the load to fall faster than gravity would make the
 # cable slack (``ẍ_L + g e₃ = 0``); the flat map then raises
-# :class:`ltvgeo.taylor.FlatSingularityError` naming the time instead of
+# :class:`ltvgeo.FlatSingularityError` naming the time instead of
 # returning a bad reference.
 #
 # Linear model and its checks

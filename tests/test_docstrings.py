@@ -110,13 +110,10 @@ def _collect():
 
 PUBLIC = _collect()
 
-#: Known failures in modules owned by other work in progress: name -> owner.
+#: Known failures in modules owned by other work in progress, keyed by where
+#: the object is defined (``module.qualname``), whatever name exports it.
 #: (non-strict xfail; delete an entry when its docstring is fixed)
 PENDING = {
-    "ltvgeo.Reference.derivatives": "reference.py",
-    "ltvgeo.Reference.input": "reference.py",
-    "ltvgeo.Reference.rate": "reference.py",
-    "ltvgeo.Reference.state": "reference.py",
     "ltvgeo.controllability.ConstrainedCtrbResult": "controllability.py",
     "ltvgeo.controllability.CtrbResult": "controllability.py",
     "ltvgeo.lqr.FiniteHorizonLQR": "lqr.py",
@@ -131,11 +128,16 @@ PENDING = {
 }
 
 
+def _defined_at(obj):
+    return f"{getattr(obj, '__module__', '')}.{getattr(obj, '__qualname__', '')}"
+
+
 def _param(name, obj):
     marks = ()
-    if name in PENDING:
+    where = _defined_at(obj)
+    if where in PENDING:
         marks = pytest.mark.xfail(
-            reason=f"docstring of {name} pending in {PENDING[name]}", strict=False)
+            reason=f"docstring of {where} pending in {PENDING[where]}", strict=False)
     return pytest.param(obj, id=name, marks=marks)
 
 

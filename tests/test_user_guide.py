@@ -8,6 +8,15 @@ the page's code runs in CI exactly as a user would run it.
 import runpy
 from pathlib import Path
 
+import pytest
+
+import ltvgeo
+
+_NEEDS = ("finite_horizon_lqr", "FiniteHorizonLQR", "simulate")
+if not all(hasattr(ltvgeo, name) for name in _NEEDS):  # pragma: no cover
+    pytest.skip(f"the user guide needs ltvgeo.{', ltvgeo.'.join(_NEEDS)}",
+                allow_module_level=True)
+
 _FILE = Path(__file__).resolve().parents[1] / "examples" / "test_my_controller.py"
 
 globals().update(

@@ -116,13 +116,11 @@ PUBLIC = _collect()
 PENDING = {
     "ltvgeo.controllability.ConstrainedCtrbResult": "controllability.py",
     "ltvgeo.controllability.CtrbResult": "controllability.py",
-    "ltvgeo.lqr.FiniteHorizonLQR": "lqr.py",
     "ltvgeo.lqr.FiniteHorizonLQR.K": "lqr.py",
     "ltvgeo.lqr.FiniteHorizonLQR.S": "lqr.py",
     "ltvgeo.lqr.FiniteHorizonLQR.cost_to_go": "lqr.py",
     "ltvgeo.lqr.FiniteHorizonLQR.load": "lqr.py",
     "ltvgeo.lqr.FiniteHorizonLQR.save": "lqr.py",
-    "ltvgeo.simulate.TrackingResponse": "simulate.py",
     "ltvgeo.simulate.TrackingResponse.final_errors": "simulate.py",
     "ltvgeo.simulate.TrackingResponse.metric_component": "simulate.py",
 }

@@ -239,10 +239,20 @@ def _keyword_calls():
             ltv, np.eye(6), np.eye(3), np.eye(6), **kw),
         "simulate": lambda kw: ltvgeo.simulate(
             plant, lambda t, x: ref.input(t), x, (0.0, 0.1), **kw),
+        "ctrb_gramian": lambda kw: ltvgeo.ctrb_gramian(ltv, 0.0, 0.5, **kw),
+        "waypoint_trajectory": lambda kw: ltvgeo.waypoint_trajectory(
+            [0.0, 1.0, 2.0], [[0.0, 0, 0], [1, 0, 0], [1, 1, 0]], **kw),
     }
     for name, call in optional.items():
         if hasattr(ltvgeo, name):
             calls[name] = call
+    if hasattr(ltvgeo, "finite_horizon_lqr"):
+        lqr = ltvgeo.finite_horizon_lqr(ltv, np.eye(6), np.eye(3), np.eye(6),
+                                        rtol=1e-4)
+        calls["FiniteHorizonLQR.controller"] = lambda kw: lqr.controller(**kw)
+        if hasattr(ltvgeo, "create_tvlqr_iosystem"):
+            calls["create_tvlqr_iosystem"] = lambda kw: ltvgeo.create_tvlqr_iosystem(
+                plant, lqr, **kw)
     return calls
 
 
@@ -252,6 +262,8 @@ _KEYWORD_NAMES = [
     "SphericalPendulum", "QuadrotorLoad", "Pendulum3D.reference", "Reference",
     "ltvsys", "variation_linearize", "verify_linearization", "taylor_coefficients",
     "ltv_ctrb", "constrained_controllability", "finite_horizon_lqr", "simulate",
+    "ctrb_gramian", "waypoint_trajectory", "FiniteHorizonLQR.controller",
+    "create_tvlqr_iosystem",
 ]
 
 

@@ -5,6 +5,8 @@ import sys
 
 sys.path.insert(0, os.path.abspath(".."))
 
+from sphinx_gallery.sorting import ExplicitOrder  # noqa: E402
+
 import ltvgeo  # noqa: E402
 
 project = "ltvgeo"
@@ -58,7 +60,11 @@ sphinx_gallery_conf = {
     "filename_pattern": r"/(tutorial|howto)_",
     # plain helper scripts and the user test file are not gallery pages
     "ignore_pattern": r"(byo_cart_pendulum|test_\w+|conftest|__init__)\.py$",
-    "within_subsection_order": "FileNameSortKey",
+    # tutorials in reading order, then the rest (e.g. the how-to guides) by name
+    "within_subsection_order": ExplicitOrder([
+        "tutorial_pendulum3d.py", "tutorial_spherical_pendulum.py",
+        "tutorial_quadrotor_load.py", "tutorial_byo_system.py",
+        "tutorial_python_control.py", "*"]),
     "download_all_examples": False,
     "remove_config_comments": True,
     "reset_modules": ("matplotlib",),

@@ -60,11 +60,12 @@ sphinx_gallery_conf = {
     "filename_pattern": r"/(tutorial|howto)_",
     # plain helper scripts and the user test file are not gallery pages
     "ignore_pattern": r"(byo_cart_pendulum|test_\w+|conftest|__init__)\.py$",
-    # tutorials in reading order, then the rest (e.g. the how-to guides) by name
+    # reading order; new scripts not listed here go last
     "within_subsection_order": ExplicitOrder([
         "tutorial_pendulum3d.py", "tutorial_spherical_pendulum.py",
         "tutorial_quadrotor_load.py", "tutorial_byo_system.py",
-        "tutorial_python_control.py", "*"]),
+        "tutorial_python_control.py", "howto_check_controllability.py",
+        "howto_save_load_gains.py", "howto_robustness_sweep.py", "*"]),
     "download_all_examples": False,
     "remove_config_comments": True,
     "reset_modules": ("matplotlib",),

@@ -1,0 +1,393 @@
+"""Benchmark of ltvgeo.finite_horizon_lqr against plain solve_ivp RK45.
+
+Run on demand:  python benchmarks/bench_lqr.py [--repeats 3]
+
+For each problem it prints the wall time (best of ``--repeats``), the maximal
+relative error max_t ‖S(t) - S_ref(t)‖_F / ‖S_ref(t)‖_F on a common set of
+evaluation times (2001 uniform points plus 61 points clustered geometrically
+at the end of the horizon, where S leaves Qf on the fast time scale), and the
+time ratio RK45 / ltvgeo. S_ref is ltvgeo's own Magnus solver on a very fine
+grid that contains the evaluation times (no interpolation); it is checked
+against solve_ivp DOP853 at rtol 1e-13 (printed as "ref check").
+
+Problems: the paper's 3D pendulum along R_d(t) = R_z(1.5t) R_x(0.6 sin 2t)
+(closed-loop eigenvalues down to -3.1e4 s⁻¹ at t = T), once from the
+corrected analytic model written out below (cheap A(t), and a hand-written
+lean RK45 right-hand side) and once from ``Pendulum3D`` +
+``variation_linearize``; the paper's spherical pendulum and quadrotor-load
+problems (Section VI, T = 10 s); a random stiff LTV system.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.spatial.transform import Rotation
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ltvgeo import lqr as lqrmod  # noqa: E402
+from ltvgeo.lqr import finite_horizon_lqr  # noqa: E402
+from ltvgeo.ltv import ltvsys  # noqa: E402
+
+
+def hat(v):
+    v = np.asarray(v, dtype=float)
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def _rot(axis, a):
+    c, s = np.cos(a), np.sin(a)
+    o, z = np.ones_like(a), np.zeros_like(a)
+    if axis == "z":
+        rows = [[c, -s, z], [s, c, z], [z, z, o]]
+    else:
+        rows = [[o, z, z], [z, c, -s], [z, s, c]]
+    return np.stack([np.stack(r, -1) for r in rows], -2)
+
+
+# ----------------------------------------------------------------------
+# 3D pendulum, paper parameters: the corrected analytic model (errata item 3),
+# kept as a cheap-to-evaluate copy; problem_pendulum_plant checks that the
+# Pendulum3D linearization agrees with it.
+# ----------------------------------------------------------------------
+PJ = np.diag([0.1006, 0.1006, 0.0127])
+PJi = np.linalg.inv(PJ)
+PM, PG = 0.2827, 9.81
+PRHO = np.array([0.0, 0.0, 0.5])
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+def pend_Rd(t):
+    t = np.asarray(t, dtype=float)
+    return _rot("z", 1.5 * t) @ _rot("x", 0.6 * np.sin(2 * t))
+
+
+def pend_Omd(t):
+    # R_dᵀ Ṙ_d = R_xᵀ (1.5 e3)^ R_x + (φ̇ e1)^, φ = 0.6 sin 2t
+    t = np.asarray(t, dtype=float)
+    RxT = np.swapaxes(_rot("x", 0.6 * np.sin(2 * t)), -1, -2)
+    return 1.5 * RxT @ E3 + (1.2 * np.cos(2 * t))[..., None] * np.array([1.0, 0, 0])
+
+
+def pend_A(t, printed=False):
+    t = np.asarray(t, dtype=float)
+    W = pend_Omd(t)
+    q = np.swapaxes(pend_Rd(t), -1, -2) @ E3
+    A = np.zeros(t.shape + (6, 6))
+    A[..., :3, :3] = -hat(W)
+    A[..., :3, 3:] = np.eye(3)
+    grav = -PM * PG * hat(PRHO) @ hat(q)
+    A[..., 3:, :3] = grav if printed else PJi @ grav
+    A[..., 3:, 3:] = PJi @ (hat(W @ PJ) - hat(W) @ PJ)
+    return A
+
+
+def pend_B(t):
+    t = np.asarray(t, dtype=float)
+    B = np.zeros(t.shape + (6, 3))
+    B[..., 3:, :] = PJi
+    return B
+
+
+def pend_error_rate(t, s, dt=1e-6):
+    """ṡ of the nonlinear 3D pendulum at x = retract(x_d(t), s), u = u_d(t),
+    with η = log(R_dᵀ R), δΩ = Ω - Ω_d (central difference in time)."""
+    Rd, Wd = pend_Rd(t), pend_Omd(t)
+    R = Rd @ Rotation.from_rotvec(s[:3]).as_matrix()
+    W = Wd + s[3:]
+    dWd = (pend_Omd(t + dt) - pend_Omd(t - dt)) / (2 * dt)
+    ud = PJ @ dWd + np.cross(Wd, PJ @ Wd) + PM * PG * np.cross(PRHO, Rd.T @ E3)
+    dW = PJi @ (-np.cross(W, PJ @ W) - PM * PG * np.cross(PRHO, R.T @ E3) + ud)
+
+    def err(tau):
+        Rt = R @ Rotation.from_rotvec(tau * W).as_matrix()
+        Wt = W + tau * dW
+        eta = Rotation.from_matrix(pend_Rd(t + tau).T @ Rt).as_rotvec()
+        return np.concatenate([eta, Wt - pend_Omd(t + tau)])
+
+    return (err(dt) - err(-dt)) / (2 * dt)
+
+
+def check_pendulum_model():
+    """Finite-difference Jacobian of the nonlinear error dynamics vs A(t)."""
+    worst, worst_printed = 0.0, 0.0
+    eps = 1e-4
+    for t in (0.3, 2.1, 5.0, 7.7):
+        Afd = np.empty((6, 6))
+        for j in range(6):
+            e = np.zeros(6)
+            e[j] = eps
+            Afd[:, j] = (pend_error_rate(t, e) - pend_error_rate(t, -e)) / (2 * eps)
+        scale = np.abs(Afd).max()
+        worst = max(worst, np.abs(Afd - pend_A(t)).max() / scale)
+        worst_printed = max(worst_printed,
+                            np.abs(Afd - pend_A(t, printed=True)).max() / scale)
+    return worst, worst_printed
+
+
+def pend_lean_rhs(Q, R):
+    """Hand-written scalar Riccati right-hand side of the 3D pendulum (the
+    kind of lean baseline a user would write: A(t) assembled in place)."""
+    G = np.zeros((6, 6))
+    G[3:, 3:] = PJi @ np.linalg.inv(R) @ PJi
+    A = np.zeros((6, 6))
+    A[:3, 3:] = np.eye(3)
+    Jd = np.diag(PJ)
+    Jid = 1.0 / Jd
+    mgr = PM * PG * PRHO[2]
+
+    def rhs(t, y):
+        S = y.reshape(6, 6)
+        ph = 0.6 * math.sin(2 * t)
+        c, s = math.cos(ph), math.sin(ph)
+        w0, w1, w2 = 1.2 * math.cos(2 * t), 1.5 * s, 1.5 * c  # Ω_d
+        A[0, 1], A[0, 2], A[1, 0], A[1, 2], A[2, 0], A[2, 1] = (
+            w2, -w1, -w2, w0, w1, -w0)                             # -Ω̂_d
+        # -m g J⁻¹ ρ̂ q̂, ρ = ρ3 e3, q = R_dᵀ e3 = (0, s, c)
+        A[3, 0], A[3, 1], A[3, 2] = mgr * Jid[0] * c, 0.0, 0.0
+        A[4, 0], A[4, 1], A[4, 2] = 0.0, mgr * Jid[1] * c, -mgr * Jid[1] * s
+        A[5, 0:3] = 0.0
+        # J⁻¹ ((J Ω_d)^ - Ω̂_d J)
+        jw = Jd * (w0, w1, w2)
+        M = np.array([[0.0, -jw[2], jw[1]], [jw[2], 0.0, -jw[0]],
+                      [-jw[1], jw[0], 0.0]])
+        M -= np.array([[0.0, -w2, w1], [w2, 0.0, -w0], [-w1, w0, 0.0]]) * Jd
+        A[3:, 3:] = Jid[:, None] * M
+        AtS = A.T @ S
+        return -(Q + AtS + AtS.T - S @ G @ S).ravel()
+
+    return rhs
+
+
+def problem_pendulum():
+    sys_ = ltvsys(pend_A, pend_B, t_span=(0.0, 10.0))
+    Q = np.diag([2.0, 2, 2, 5, 5, 5])
+    R = 0.5 * np.eye(3)
+    return ("3D pendulum (paper)", sys_, Q, R, 2.5 * np.eye(6),
+            pend_lean_rhs(Q, R))
+
+
+def problem_random_stiff(seed=1, n=6, m=3, T=5.0):
+    rng = np.random.default_rng(seed)
+    A0, A1 = rng.normal(size=(2, n, n))
+    B0, B1 = rng.normal(size=(2, n, m))
+
+    def A(t):
+        t = np.asarray(t)[..., None, None]
+        return A0 + A1 * np.sin(1.3 * t)
+
+    def B(t):
+        t = np.asarray(t)[..., None, None]
+        return 10.0 * (B0 + 0.5 * B1 * np.cos(0.7 * t))
+
+    L = rng.normal(size=(n, n))
+    Q = L @ L.T / n + 0.1 * np.eye(n)
+    return ("random stiff LTV (n=6, m=3)", ltvsys(A, B, t_span=(0.0, T)), Q,
+            1e-2 * np.eye(m), 100.0 * np.eye(n), None)
+
+
+def _pend_Rd_analytic(t):
+    # complex-analytic form of R_z(1.5t) R_x(0.6 sin 2t) for the flat map
+    t = np.asarray(t)
+    a, ph = 1.5 * t, 0.6 * np.sin(2 * t)
+    o, z = np.ones_like(t), 0 * t
+    Rz = np.stack([np.stack([np.cos(a), -np.sin(a), z], -1),
+                   np.stack([np.sin(a), np.cos(a), z], -1),
+                   np.stack([z, z, o], -1)], -2)
+    Rx = np.stack([np.stack([o, z, z], -1),
+                   np.stack([z, np.cos(ph), -np.sin(ph)], -1),
+                   np.stack([z, np.sin(ph), np.cos(ph)], -1)], -2)
+    return Rz @ Rx
+
+
+def problem_pendulum_plant():
+    from ltvgeo.linearize import variation_linearize
+    from ltvgeo.systems import Pendulum3D
+
+    p = Pendulum3D()
+    ltv = variation_linearize(p, p.reference(_pend_Rd_analytic, (0.0, 10.0)),
+                              method="analytic")
+    tt = np.linspace(0.0, 10.0, 11)
+    gap = np.abs(ltv.A(tt) - pend_A(tt)).max()
+    print(f"Pendulum3D linearization vs the analytic model above: max |dA| = "
+          f"{gap:.1e}")
+    Q = np.diag([2.0, 2, 2, 5, 5, 5])
+    R = 0.5 * np.eye(3)
+    return ("3D pendulum (Pendulum3D)", ltv, Q, R, 2.5 * np.eye(6), None)
+
+
+def problem_spherical():
+    from ltvgeo.linearize import variation_linearize
+    from ltvgeo.systems import SphericalPendulum
+
+    sp = SphericalPendulum()
+    c = np.cos(np.pi / 6)
+
+    def tension(t):  # paper Section VI-B
+        return 5 * np.stack([c * np.cos(1.5 * t), c * np.sin(1.5 * t),
+                             0.5 + 0 * t], -1)
+
+    ltv = variation_linearize(sp, sp.reference(tension, (0.0, 10.0)),
+                              method="analytic")
+    return ("spherical pendulum (paper)", ltv, np.diag([50.0] * 3 + [15.0] * 3),
+            0.25 * np.eye(3), np.eye(6), None)
+
+
+def problem_quadrotor():
+    from ltvgeo.linearize import variation_linearize
+    from ltvgeo.systems import QuadrotorLoad
+
+    q = QuadrotorLoad()
+    ref = q.reference(lambda t: np.stack([np.cos(t), np.sin(t), 0.5 * t], -1),
+                      lambda t: 0.5 * t, (0.0, 10.0))
+    ltv = variation_linearize(q, ref, method="analytic")
+    Q = np.diag([0.5] * 6 + [1.0] * 3 + [0.75] * 9)
+    return ("quadrotor-load (paper)", ltv, Q, 0.2 * np.eye(4), 0.01 * np.eye(18),
+            None)
+
+
+PROBLEMS = [problem_pendulum, problem_pendulum_plant, problem_spherical,
+            problem_quadrotor, problem_random_stiff]
+# The plant problems evaluate A(t), B(t) through the flat-output reference
+# (~0.2 ms per time point vectorized, ~2 ms per scalar call): there the
+# per-call RK45 baseline is slow and is timed once; the DOP853 check of the
+# reference is skipped for them (--dop853-all to force it).
+CHEAP = {"3D pendulum (paper)", "random stiff LTV (n=6, m=3)"}
+
+
+# ----------------------------------------------------------------------
+def rk45_full(sys_, Q, R, Qf, rhs=None, rtol=1e-6, method="RK45", atol=1e-6):
+    """Plain baseline: solve_ivp RK45 on the full vectorized S (n² states),
+    calling sys.A(t), sys.B(t) at every right-hand-side evaluation (or the
+    given hand-written ``rhs``)."""
+    n = Q.shape[0]
+    Ri = np.linalg.inv(R)
+
+    def ltv_rhs(t, y):
+        S = y.reshape(n, n)
+        A, B = sys_.A(t), sys_.B(t)
+        AtS = A.T @ S
+        return -(Q + AtS + AtS.T - S @ B @ Ri @ B.T @ S).ravel()
+
+    rhs = rhs or ltv_rhs
+
+    t0, t1 = sys_.t_span
+    sol = solve_ivp(rhs, (t1, t0), Qf.ravel(), method=method, rtol=rtol,
+                    atol=atol, dense_output=True)
+    return lambda t: sol.sol(t).T.reshape(-1, n, n)
+
+
+def tight_reference(sys_, Q, R, Qf, te):
+    grid = finite_horizon_lqr(sys_, Q, R, Qf, rtol=1e-12).timepts
+    fine = np.unique(np.concatenate([grid, te, 0.5 * (grid[1:] + grid[:-1])]))
+    Rinv = np.linalg.inv(R)
+    n, m = Q.shape[0], R.shape[0]
+    (E, G, W), _ = lqrmod._magnus_maps(sys_, Q, Rinv, fine, n, m)
+    S = lqrmod._backward(E, G, W, Qf)
+    return S[np.searchsorted(fine, te)]
+
+
+def dop853(sys_, Q, R, Qf, te):
+    n = Q.shape[0]
+    Ri = np.linalg.inv(R)
+
+    def rhs(t, y):
+        S = y.reshape(n, n)
+        A, B = sys_.A(t), sys_.B(t)
+        return -(Q + A.T @ S + S @ A - S @ B @ Ri @ B.T @ S).ravel()
+
+    t0, t1 = sys_.t_span
+    sol = solve_ivp(rhs, (t1, t0), Qf.ravel(), method="DOP853", rtol=1e-13,
+                    atol=1e-14, dense_output=True)
+    return sol.sol(te).T.reshape(-1, n, n)
+
+
+def relerr(S, Sref):
+    return np.max(np.linalg.norm(S - Sref, axis=(1, 2))
+                  / np.linalg.norm(Sref, axis=(1, 2)))
+
+
+def best_time(f, repeats):
+    best, out = np.inf, None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = f()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--matched", action="store_true",
+                    help="also time RK45/DOP853 at rtol 1e-10 (slow)")
+    ap.add_argument("--only", default="",
+                    help="run only problems whose name contains this string")
+    ap.add_argument("--dop853-all", action="store_true",
+                    help="DOP853 reference check also for the plant problems")
+    ap.add_argument("--no-dop853", action="store_true",
+                    help="skip the (slow) DOP853 check of the reference")
+    args = ap.parse_args(argv)
+
+    fd, fd_printed = check_pendulum_model()  # cheap
+    print(f"3D pendulum A(t) vs finite differences of the nonlinear error "
+          f"dynamics: max rel. mismatch {fd:.1e} (printed paper model: "
+          f"{fd_printed:.1e})\n")
+    hdr = (f"{'problem':30s} {'method [nodes]':32s} {'time [s]':>9s} "
+           f"{'max rel err':>12s} {'RK45/this':>9s}")
+    print(hdr)
+    print("-" * len(hdr))
+    for make in PROBLEMS:
+        if args.only and args.only not in make.__name__:
+            continue
+        name, sys_, Q, R, Qf, lean = make()
+        t0, t1 = sys_.t_span
+        te = np.unique(np.concatenate([
+            np.linspace(t0, t1, 2001), t1 - (t1 - t0) * np.logspace(-8, -1, 61)]))
+        cheap = name in CHEAP
+        Sref = tight_reference(sys_, Q, R, Qf, te)
+        if not args.no_dop853 and (cheap or args.dop853_all):
+            chk = relerr(dop853(sys_, Q, R, Qf, te), Sref)
+            print(f"{name:30s} ref check: DOP853 rtol 1e-13 vs reference "
+                  f"{chk:.1e}")
+        base = [("scipy RK45 rtol 1e-6, ltv.A(t)", None, 1e-6)]
+        if lean is not None:
+            base.append(("scipy RK45 rtol 1e-6, lean rhs", lean, 1e-6))
+        rows = []
+        for label, rhs, rt in base:
+            t_rk, solrk = best_time(partial(rk45_full, sys_, Q, R, Qf, rhs, rt),
+                                    args.repeats if cheap or rhs else 1)
+            rows.append((label, t_rk, relerr(solrk(te), Sref)))
+        t_ref = rows[-1][1]  # ratios against the fastest (last) baseline
+        # explicit solvers at (about) ltvgeo's accuracy, for the record
+        if args.matched and lean is not None:
+            for label, meth in (("scipy RK45 rtol 1e-10", "RK45"),
+                                ("scipy DOP853 rtol 1e-10", "DOP853")):
+                t_m, solm = best_time(partial(rk45_full, sys_, Q, R, Qf, lean,
+                                              1e-10, meth, 1e-16), 1)
+                rows.append((label, t_m, relerr(solm(te), Sref)))
+        for label, kw in (("ltvgeo magnus (default 1e-9)", {}),
+                          ("ltvgeo magnus rtol=1e-8", {"rtol": 1e-8}),
+                          ("ltvgeo magnus rtol=1e-6", {"rtol": 1e-6})):
+            t_l, lqr = best_time(partial(finite_horizon_lqr, sys_, Q, R, Qf, **kw),
+                                 args.repeats)
+            rows.append((f"{label} [{len(lqr.timepts)}]", t_l,
+                         relerr(lqr.S(te), Sref)))
+        for label, t, e in rows:
+            print(f"{name:30s} {label:32s} {t:9.3f} {e:12.2e} {t_ref / t:9.2f}")
+        print()
+
+
+if __name__ == "__main__":
+    main()

@@ -6,7 +6,8 @@ covered without editing this file) -- numpydoc's validator must find
 
 * a docstring with a one-line summary (GL08, SS01),
 * every signature parameter documented and no documented parameter missing
-  from the signature (PR01, PR02),
+  from the signature (PR01, PR02) -- for dataclasses, fields documented
+  under Attributes count,
 * a Returns (or Yields) section when the function returns a value (RT01,
   YD01).
 
@@ -17,6 +18,7 @@ checks the other half of the policy: unknown keyword arguments raise
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 import pkgutil
@@ -159,9 +161,30 @@ class _Validator(numpydoc_validate.Validator):
         return super().method_returns_something
 
 
+def _names(section):
+    """Documented names of a numpydoc section (``"Q, R, Qf : ndarray"`` → 3)."""
+    return {n.strip().lstrip("*") for item in section for n in item.name.split(",")}
+
+
+def _dataclass_missing(obj):
+    """Constructor arguments of a dataclass documented in neither Parameters
+    nor Attributes (a dataclass's fields *are* its attributes)."""
+    doc = get_doc_object(obj)
+    documented = _names(doc["Parameters"]) | _names(doc["Attributes"])
+    params = [n.lstrip("*") for n in inspect.signature(obj).parameters]
+    return sorted(set(params) - documented)
+
+
 def _errors(obj):
     report = numpydoc_validate.validate(obj, validator_cls=_Validator)
-    return [(code, msg) for code, msg in report["errors"] if code in CHECKED]
+    errors = [(code, msg) for code, msg in report["errors"] if code in CHECKED]
+    if inspect.isclass(obj) and dataclasses.is_dataclass(obj):
+        errors = [(c, m) for c, m in errors if c != "PR01"]
+        missing = _dataclass_missing(obj)
+        if missing:
+            errors.append(("PR01", f"Parameters {missing} not documented "
+                                   "(in Parameters or Attributes)"))
+    return errors
 
 
 @pytest.mark.parametrize("obj", [_param(n, o) for n, o in PUBLIC])
@@ -280,3 +303,38 @@ def test_unknown_keyword_raises_type_error(name, keyword_calls):
     call({})  # the call itself is valid ...
     with pytest.raises(TypeError, match="no_such_option|unexpected keyword|unrecog"):
         call({"no_such_option": 1})  # ... and a misspelt option is refused
+
+
+def test_policy_catches_bad_docstrings():
+    """The checker fails on what it should fail on (and names the problem)."""
+
+    def undocumented(x, y=1):
+        """Do something.
+
+        Parameters
+        ----------
+        x : float
+            Documented.
+        z : int
+            Not in the signature.
+        """
+        return x
+
+    codes = dict(_errors(undocumented))
+    assert "'y'" in codes["PR01"] and "'z'" in codes["PR02"] and "RT01" in codes
+
+    @dataclasses.dataclass
+    class Fields:
+        """Fields half documented.
+
+        Attributes
+        ----------
+        a : float
+            Documented as an attribute.
+        """
+
+        a: float
+        b: float = 0.0
+
+    assert dict(_errors(Fields)) == {
+        "PR01": "Parameters ['b'] not documented (in Parameters or Attributes)"}

@@ -16,9 +16,9 @@ import os
 
 import matplotlib.pyplot as plt
 import numpy as np
-from ltvgeo.plotting import plot_path_3d
 
 import ltvgeo
+from ltvgeo.plotting import plot_path_3d
 
 FAST = os.environ.get("LTVGEO_FAST") == "1"  # shorter horizon for CI builds
 
@@ -106,6 +106,7 @@ print(f"load position error: {e_x[0]:.3f} m at t = 0, {e_x[-1]:.1e} m at "
 # %%
 # The load path against the waypoint spline, and the tracking errors:
 
+# sphinx_gallery_multi_image = "single"
 fig = plt.figure(figsize=(6, 5), layout="constrained")
 plot_path_3d([resp], fig=fig)
 ax = fig.axes[0]

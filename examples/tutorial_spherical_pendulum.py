@@ -13,9 +13,9 @@ import os
 
 import matplotlib.pyplot as plt
 import numpy as np
-from ltvgeo.plotting import plot_sphere
 
 import ltvgeo
+from ltvgeo.plotting import plot_sphere
 
 FAST = os.environ.get("LTVGEO_FAST") == "1"  # shorter horizon for CI builds
 
@@ -91,6 +91,7 @@ print("max | |q| - 1 | along the run:", np.abs(np.linalg.norm(q, axis=1) - 1).ma
 # %%
 # Tracking errors and the path on the sphere (the paper's Fig. 4):
 
+# sphinx_gallery_multi_image = "single"
 resp.plot(fig=plt.figure(figsize=(10, 4), layout="constrained"))
 plot_sphere(resp, fig=plt.figure(figsize=(5, 5), layout="constrained"))
 plt.show()

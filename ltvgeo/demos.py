@@ -114,6 +114,7 @@ def paper_case(system: str, *, horizon: float | None = None,
 
     Examples
     --------
+    >>> from ltvgeo.demos import paper_case
     >>> case = paper_case("spherical")
     >>> case.plant.name, case.t_span, sorted(case.initial_states)
     ('spherical_pendulum', (0.0, 10.0), ['paper'])

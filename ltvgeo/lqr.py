@@ -1024,7 +1024,7 @@ def finite_horizon_lqr(
     plant = getattr(ltv, "plant", None)
     params = _json_params(getattr(plant, "params", None)) if plant is not None \
         else {}
-    return FiniteHorizonLQR(
+    lqr = FiniteHorizonLQR(
         tp, S, dS, K, dK, Q, R, Qf,
         state_labels=getattr(ltv, "state_labels", None),
         input_labels=getattr(ltv, "input_labels", None), params=params,
@@ -1032,6 +1032,28 @@ def finite_horizon_lqr(
         extrapolate=extrapolate, plant=plant,
         reference=getattr(ltv, "reference", None),
         info={"internal_nodes": len(fine), "error_estimate": est})
+    if len(fine) > len(tp):
+        _check_user_grid(lqr, fine, Sall, rtol)
+    return lqr
+
+
+def _check_user_grid(lqr, fine, Sall, rtol):
+    """Warn when a user grid is too coarse to interpolate S between its nodes.
+
+    The values at the user's nodes are exact (intervals are subdivided
+    internally), but the table interpolates between them; near the stiff end
+    of the horizon a coarse grid cannot follow S(t). The internal nodes give
+    the interpolation error for free.
+    """
+    err = np.abs(lqr.S(fine) - Sall).max(axis=(1, 2))
+    scale = np.abs(Sall).max()
+    k = int(np.argmax(err))
+    if err[k] > max(1e3 * rtol, 1e-6) * scale:
+        warnings.warn(
+            f"timepts is too coarse for the gain table: interpolating S between "
+            f"the given nodes is off by {err[k] / scale:.2e} (relative) at t = "
+            f"{fine[k]:g}; refine timepts there or pass timepts=None (adaptive "
+            f"grid)", RuntimeWarning, stacklevel=3)
 
 
 def _json_params(params) -> dict:

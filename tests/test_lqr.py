@@ -405,3 +405,22 @@ def test_controller_on_pendulum3d():
     xT = resp.outputs[:12, -1]
     eT = np.linalg.norm(p.space.error(xT, ref.state(2.0)))
     assert eT < 0.3 * e0  # the tracking error shrinks under feedback
+
+
+def test_coarse_user_grid_warns_where_interpolation_fails():
+    # Near T the Riccati solution of the 3D pendulum changes on a 1e-4 s scale;
+    # a uniform 0.05 s user grid is exact at its nodes but cannot be
+    # interpolated between them: the table must say so, naming the time.
+    from ltvgeo import Pendulum3D, variation_linearize
+
+    plant = Pendulum3D()
+
+    def attitude(t):
+        c, s, z = np.cos(1.5 * t), np.sin(1.5 * t), 0 * t
+        return np.array([[c, s, z], [-s, c, z], [z, z, 1 + z]])
+
+    ref = plant.reference(attitude, (0.0, 5.0)).resample(plant, dt=0.01)
+    ltv = variation_linearize(plant, ref)
+    eye = np.eye(6)
+    with pytest.warns(RuntimeWarning, match=r"too coarse.*at t = 4\.9"):
+        finite_horizon_lqr(ltv, eye, np.eye(3), eye, timepts=np.linspace(0, 5, 101))

@@ -13,9 +13,9 @@ import os
 
 import matplotlib.pyplot as plt
 import numpy as np
-from ltvgeo.plotting import plot_overlay
 
 import ltvgeo
+from ltvgeo.plotting import plot_overlay
 
 FAST = os.environ.get("LTVGEO_FAST") == "1"  # shorter horizon for CI builds
 T = 4.0 if FAST else 10.0

@@ -176,6 +176,14 @@ def _rank_of(mat: NDArray, rtol: float) -> tuple[int, NDArray, float]:
 class CtrbResult:
     """Result of :func:`ltv_ctrb` with ``full_output=True`` (printable).
 
+    Built by :func:`ltv_ctrb`; the constructor arguments are the attributes
+    below.
+
+    Parameters
+    ----------
+    t, matrix, order, rank, n, ranks, singular_values, tol, rtol, timescale, sign
+        See Attributes.
+
     Attributes
     ----------
     t : float
@@ -350,6 +358,17 @@ def ltv_ctrb(
 # ----------------------------------------------------------------------
 class ConstrainedCtrbResult:
     """Result of :func:`constrained_controllability` (printable).
+
+    Built by :func:`constrained_controllability`.
+
+    Parameters
+    ----------
+    t, N, N_perp, leak, ctrb
+        See Attributes.
+    res, rel : dict
+        The absolute and relative invariance residuals.
+    inv_tol : float
+        Tolerance on the relative residuals for ``invariant``.
 
     Attributes
     ----------

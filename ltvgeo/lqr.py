@@ -715,18 +715,50 @@ class FiniteHorizonLQR:
         return np.clip(t, t0, t1)
 
     def S(self, t: ArrayLike) -> NDArray:
-        """Riccati solution: (n, n) for a scalar ``t``, (N, n, n) for N times."""
+        """Riccati solution ``S(t)``, interpolated from the table.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in the horizon (see ``extrapolate`` beyond it).
+
+        Returns
+        -------
+        ndarray, shape (n, n) or (N, n, n)
+            Symmetric positive semidefinite.
+        """
         t = self._t(t)
         n = self.nstates
         return _sym(self._Ssp(t).reshape(t.shape + (n, n)))
 
     def K(self, t: ArrayLike) -> NDArray:
-        """Gain ``-R⁻¹ Bᵀ S``: (m, n) for a scalar ``t``, (N, m, n) for N times."""
+        """Gain ``K(t) = -R⁻¹ B(t)ᵀ S(t)``, interpolated from the table.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in the horizon (see ``extrapolate`` beyond it).
+
+        Returns
+        -------
+        ndarray, shape (m, n) or (N, m, n)
+        """
         t = self._t(t)
         return self._Ksp(t).reshape(t.shape + (self.ninputs, self.nstates))
 
     def cost_to_go(self, t: ArrayLike, s: ArrayLike) -> NDArray:
-        """``sᵀ S(t) s`` for a scalar t and s (n,), or N times and s (N, n)."""
+        """Cost to go ``sᵀ S(t) s`` from error state ``s`` at time ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+        s : array_like, shape (n,) or (N, n)
+            Error state(s), one per time.
+
+        Returns
+        -------
+        float or ndarray, shape (N,)
+        """
         s = np.asarray(s, dtype=float)
         S = self.S(t)
         if s.shape != S.shape[:-1]:
@@ -777,6 +809,11 @@ class FiniteHorizonLQR:
         weights, the interpolation rule, the state and input names and the
         plant's parameters. ``.npz`` files need no pickle; JSON stores floats
         in round-trip ``repr`` form, so both reproduce ``K(t)`` bit for bit.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            File name; ``.json`` selects JSON, anything else ``.npz``.
         """
         path = str(path)
         meta = self._record()
@@ -792,7 +829,18 @@ class FiniteHorizonLQR:
 
     @classmethod
     def load(cls, path) -> FiniteHorizonLQR:
-        """Read a table written by :meth:`save` (``.npz`` or ``.json``)."""
+        """Read a table written by :meth:`save` (``.npz`` or ``.json``).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            File written by :meth:`save`.
+
+        Returns
+        -------
+        FiniteHorizonLQR
+            The table (without the LTV model; gains need none).
+        """
         path = str(path)
         if path.endswith(".json"):
             with open(path, encoding="utf-8") as f:

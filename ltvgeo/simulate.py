@@ -601,7 +601,18 @@ class TrackingResponse(control.TimeResponseData):
         return None if self.reference is None else self.reference.u
 
     def metric_component(self, metric: str) -> str:
-        """Name of the space component a metric belongs to."""
+        """Name of the space component a metric belongs to.
+
+        Parameters
+        ----------
+        metric : str
+            A key of :attr:`metrics`.
+
+        Returns
+        -------
+        str
+            The component's configuration name (e.g. ``"q"``, ``"R"``).
+        """
         for i, _key, pub in _metric_keys(self.space):
             if pub == metric:
                 return self.space.components[i].name
@@ -665,7 +676,14 @@ class TrackingResponse(control.TimeResponseData):
         return float(t) if np.ndim(t) == 0 else t
 
     def final_errors(self) -> dict[str, float | NDArray]:
-        """Magnitude of every metric at the last sample (per member)."""
+        """Magnitude of every metric at the last sample (per member).
+
+        Returns
+        -------
+        dict of str to float or ndarray
+            Metric name → final magnitude (Euclidean norm for vector
+            metrics); arrays of shape (B,) for a batch.
+        """
         return {k: self.metric_norm(k)[..., -1] for k in self.metrics}
 
     def plot(self, kind: str = "errors", **kwargs):

@@ -115,16 +115,7 @@ PUBLIC = _collect()
 #: Known failures in modules owned by other work in progress, keyed by where
 #: the object is defined (``module.qualname``), whatever name exports it.
 #: (non-strict xfail; delete an entry when its docstring is fixed)
-PENDING = {
-    "ltvgeo.controllability.ConstrainedCtrbResult": "controllability.py",
-    "ltvgeo.controllability.CtrbResult": "controllability.py",
-    "ltvgeo.lqr.FiniteHorizonLQR.K": "lqr.py",
-    "ltvgeo.lqr.FiniteHorizonLQR.S": "lqr.py",
-    "ltvgeo.lqr.FiniteHorizonLQR.cost_to_go": "lqr.py",
-    "ltvgeo.lqr.FiniteHorizonLQR.load": "lqr.py",
-    "ltvgeo.lqr.FiniteHorizonLQR.save": "lqr.py",
-    "ltvgeo.simulate.TrackingResponse.final_errors": "simulate.py",
-    "ltvgeo.simulate.TrackingResponse.metric_component": "simulate.py",
+PENDING: dict[str, str] = {
 }
 
 

@@ -108,3 +108,42 @@ def test_assert_gain_table_equal():
                                              r"\d*e-15 at t = 0\.75"):
         assert_gain_table_equal(fake_table(K), fake_table(K2))
     assert_gain_table_equal(fake_table(K), fake_table(K2), atol=1e-14)
+
+
+def test_assert_state_constrained_controllable():
+    from ltvgeo import SphericalPendulum, ltvsys, variation_linearize
+    from ltvgeo.testing import assert_state_constrained_controllable
+
+    sp = SphericalPendulum()
+
+    def tension(t):
+        c = np.cos(np.pi / 6)
+        return 5 * np.array([c * np.cos(1.5 * t), c * np.sin(1.5 * t),
+                             np.sin(np.pi / 6) + 0 * t])
+
+    ltv = variation_linearize(sp, sp.reference(tension, (0.0, 5.0)))
+    assert_state_constrained_controllable(ltv, [0.0, 2.5])
+    # x3 is constrained to 0 and invariant, but x2 is not reachable
+    bad = ltvsys(np.zeros((3, 3)), [[1.0], [0.0], [0.0]], constraint=[[0, 0, 1.0]],
+                 t_span=(0, 1))
+    with pytest.raises(AssertionError, match=r"not state-constrained controllable "
+                                             r"at t = 0\.5"):
+        assert_state_constrained_controllable(bad, [0.5])
+
+
+def test_assertions_on_real_lqr_and_response(tmp_path):
+    from ltvgeo import finite_horizon_lqr, simulate, variation_linearize
+    from ltvgeo.lqr import FiniteHorizonLQR
+
+    plant = Pendulum3D()
+    ref = paper_spinning_reference()
+    ltv = variation_linearize(plant, ref)
+    lqr = finite_horizon_lqr(ltv, np.eye(6), np.eye(3), np.eye(6), rtol=1e-6)
+    lqr.save(tmp_path / "gains.npz")
+    assert_gain_table_equal(lqr, FiniteHorizonLQR.load(tmp_path / "gains.npz"))
+    x0 = ref.state(0.0)
+    x0[9:] += [0.3, -0.2, 0.1]
+    resp = simulate(plant, lqr, x0, t_span=(0.0, 4.0), dt=2e-3)
+    assert_tracks(resp, "psi_R", below=1e-6, after=3.0)
+    with pytest.raises(AssertionError, match=r"e_Omega = .* exceeds 1\.000e-12"):
+        assert_tracks(resp, "e_Omega", below=1e-12, after=0.0)

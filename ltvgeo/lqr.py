@@ -715,18 +715,50 @@ class FiniteHorizonLQR:
         return np.clip(t, t0, t1)
 
     def S(self, t: ArrayLike) -> NDArray:
-        """Riccati solution: (n, n) for a scalar ``t``, (N, n, n) for N times."""
+        """Riccati solution ``S(t)``, interpolated from the table.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in the horizon (see ``extrapolate`` beyond it).
+
+        Returns
+        -------
+        ndarray, shape (n, n) or (N, n, n)
+            Symmetric positive semidefinite.
+        """
         t = self._t(t)
         n = self.nstates
         return _sym(self._Ssp(t).reshape(t.shape + (n, n)))
 
     def K(self, t: ArrayLike) -> NDArray:
-        """Gain ``-R⁻¹ Bᵀ S``: (m, n) for a scalar ``t``, (N, m, n) for N times."""
+        """Gain ``K(t) = -R⁻¹ B(t)ᵀ S(t)``, interpolated from the table.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+            Time(s) in the horizon (see ``extrapolate`` beyond it).
+
+        Returns
+        -------
+        ndarray, shape (m, n) or (N, m, n)
+        """
         t = self._t(t)
         return self._Ksp(t).reshape(t.shape + (self.ninputs, self.nstates))
 
     def cost_to_go(self, t: ArrayLike, s: ArrayLike) -> NDArray:
-        """``sᵀ S(t) s`` for a scalar t and s (n,), or N times and s (N, n)."""
+        """Cost to go ``sᵀ S(t) s`` from error state ``s`` at time ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+        s : array_like, shape (n,) or (N, n)
+            Error state(s), one per time.
+
+        Returns
+        -------
+        float or ndarray, shape (N,)
+        """
         s = np.asarray(s, dtype=float)
         S = self.S(t)
         if s.shape != S.shape[:-1]:
@@ -777,6 +809,11 @@ class FiniteHorizonLQR:
         weights, the interpolation rule, the state and input names and the
         plant's parameters. ``.npz`` files need no pickle; JSON stores floats
         in round-trip ``repr`` form, so both reproduce ``K(t)`` bit for bit.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            File name; ``.json`` selects JSON, anything else ``.npz``.
         """
         path = str(path)
         meta = self._record()
@@ -792,7 +829,18 @@ class FiniteHorizonLQR:
 
     @classmethod
     def load(cls, path) -> FiniteHorizonLQR:
-        """Read a table written by :meth:`save` (``.npz`` or ``.json``)."""
+        """Read a table written by :meth:`save` (``.npz`` or ``.json``).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            File written by :meth:`save`.
+
+        Returns
+        -------
+        FiniteHorizonLQR
+            The table (without the LTV model; gains need none).
+        """
         path = str(path)
         if path.endswith(".json"):
             with open(path, encoding="utf-8") as f:
@@ -1024,7 +1072,7 @@ def finite_horizon_lqr(
     plant = getattr(ltv, "plant", None)
     params = _json_params(getattr(plant, "params", None)) if plant is not None \
         else {}
-    return FiniteHorizonLQR(
+    lqr = FiniteHorizonLQR(
         tp, S, dS, K, dK, Q, R, Qf,
         state_labels=getattr(ltv, "state_labels", None),
         input_labels=getattr(ltv, "input_labels", None), params=params,
@@ -1032,6 +1080,28 @@ def finite_horizon_lqr(
         extrapolate=extrapolate, plant=plant,
         reference=getattr(ltv, "reference", None),
         info={"internal_nodes": len(fine), "error_estimate": est})
+    if len(fine) > len(tp):
+        _check_user_grid(lqr, fine, Sall, rtol)
+    return lqr
+
+
+def _check_user_grid(lqr, fine, Sall, rtol):
+    """Warn when a user grid is too coarse to interpolate S between its nodes.
+
+    The values at the user's nodes are exact (intervals are subdivided
+    internally), but the table interpolates between them; near the stiff end
+    of the horizon a coarse grid cannot follow S(t). The internal nodes give
+    the interpolation error for free.
+    """
+    err = np.abs(lqr.S(fine) - Sall).max(axis=(1, 2))
+    scale = np.abs(Sall).max()
+    k = int(np.argmax(err))
+    if err[k] > max(1e3 * rtol, 1e-6) * scale:
+        warnings.warn(
+            f"timepts is too coarse for the gain table: interpolating S between "
+            f"the given nodes is off by {err[k] / scale:.2e} (relative) at t = "
+            f"{fine[k]:g}; refine timepts there or pass timepts=None (adaptive "
+            f"grid)", RuntimeWarning, stacklevel=3)
 
 
 def _json_params(params) -> dict:

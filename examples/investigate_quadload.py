@@ -1,4 +1,8 @@
-"""Why Table I's trials 2 and 3 do not converge with the default parameters.
+"""
+Why Table I's trials 2 and 3 do not converge
+============================================
+
+Why Table I's trials 2 and 3 do not converge with the default parameters.
 
 With the default quadrotor-load parameters (m_Q = 0.5, m_L = 0.087, L = 1;
 the paper gives none) trial 1 converges, trials 2 and 3 leave the reference

@@ -1,4 +1,8 @@
-"""Reproduce the paper's simulations (Section VI, figures 3–7).
+"""
+Reproducing the paper's simulations (figures 3–7)
+=================================================
+
+Section VI of Wu & Sreenath.
 
 One function per figure; each prints a table of final errors and the time
 after which they stay small, for the package's consistent error map and

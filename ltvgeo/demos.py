@@ -655,8 +655,22 @@ def reproduce_fig4(out=None, *, fast: bool | None = None,
     """Fig 4: the spherical pendulum from q₀ = [−√2/2, 0, −√2/2].
 
     Writes ``fig4_errors.png`` and ``fig4_sphere.png`` (consistent map) if
-    ``out`` is given. Parameters and return value as in
-    :func:`reproduce_fig3` (the horizon is 10 s, 3 s when fast).
+    ``out`` is given.
+
+    Parameters
+    ----------
+    out : str or Path, optional
+        Directory for the PNG files; none written if omitted.
+    fast : bool, optional
+        Horizon 3 s and a coarse step instead of 10 s. Default: the
+        environment variable ``LTVGEO_FAST``.
+    maps : tuple of str, optional
+        Error maps, among :data:`REPRO_MAPS`.
+
+    Returns
+    -------
+    dict
+        ``rows``, ``files``, ``responses`` as in :func:`reproduce_fig3`.
     """
     fast = _fast() if fast is None else fast
     T, dt = (3.0, 5e-3) if fast else (10.0, 1e-3)

@@ -952,3 +952,24 @@ class _SplineFit:
         self._last.clear()
         self._last[key] = out
         return out
+
+
+def body_angular_velocity(R):
+    """Body angular velocity ``Ω = (RᵀṘ)^∨`` of a rotation-matrix Jet.
+
+    Takes the skew part of ``RᵀṘ`` (exactly skew for an exact rotation), so
+    round-off in ``R`` does not leak into ``Ω``.
+
+    Parameters
+    ----------
+    R : Jet
+        Value shape (..., 3, 3); order K.
+
+    Returns
+    -------
+    Jet
+        Value shape (..., 3); order K - 1.
+    """
+    S = R.swapaxes(-1, -2) @ R.derivative()
+    return np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0],
+                     S[..., 1, 0] - S[..., 0, 1]], axis=-1) * 0.5

@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..geometry import check_rotation, cross, hat
 from ..manifolds import SO3, ProductSpace
 from ..plant import ManifoldSystem
-from ..reference import Reference
+from ..reference import Reference, body_angular_velocity
 from ._params import inv3, nonnegative, positive, spd_matrix, vector3
 
 __all__ = ["Pendulum3D"]
@@ -104,9 +104,7 @@ class Pendulum3D(ManifoldSystem):
         def flat_map(t, R):
             check_rotation(R.value, "attitude(t)", tol=1e-8)
             Rt = R.swapaxes(-1, -2)
-            S = Rt @ R.derivative()  # Ω̂_d = R_dᵀ Ṙ_d
-            W = np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0],
-                          S[..., 1, 0] - S[..., 0, 1]], axis=-1) * 0.5
+            W = body_angular_velocity(R)  # Ω̂_d = R_dᵀ Ṙ_d
             Wdot = W.derivative()
             u = (Wdot @ J.T + np.cross(W, W @ J.T)
                  + m * g * np.cross(np.broadcast_to(rho, W.shape), Rt[..., :, 2]))

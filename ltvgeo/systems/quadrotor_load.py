@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..geometry import cross, hat
 from ..manifolds import S2, SO3, Euclidean, ProductSpace
 from ..plant import ManifoldSystem
-from ..reference import Reference, require_nonzero
+from ..reference import Reference, body_angular_velocity, require_nonzero
 from ._params import inv3, nonnegative, positive, spd_matrix
 
 __all__ = ["QuadrotorLoad"]
@@ -151,9 +151,7 @@ class QuadrotorLoad(ManifoldSystem):
             b2 = c / nc[..., None]
             b1 = np.cross(b2, b3)
             R = np.stack([b1, b2, b3], axis=-1)  # columns b1, b2, b3
-            S = R.swapaxes(-1, -2) @ R.derivative()
-            W = np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0],
-                          S[..., 1, 0] - S[..., 0, 1]], axis=-1) * 0.5
+            W = body_angular_velocity(R)  # Ω̂ = RᵀṘ
             M = W.derivative() @ J.T + np.cross(W, W @ J.T)
             n = len(t)
             x = np.concatenate([xL, vL, q, w, R.reshape(n, 9), W], axis=-1)

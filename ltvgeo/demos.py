@@ -413,6 +413,7 @@ def geodesic_error(space, x, x_d) -> np.ndarray:
 
     Examples
     --------
+    >>> from ltvgeo.demos import geodesic_error
     >>> from ltvgeo.systems import SphericalPendulum
     >>> sp = SphericalPendulum().space
     >>> xd = np.r_[0, 0, -1.0, 0, 0, 0]

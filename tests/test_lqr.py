@@ -148,7 +148,9 @@ def test_methods_agree(integrator):
 def test_user_grid_nodes_accurate():
     sys, Q, R, Qf = random_problem(5)
     tp = np.linspace(0.0, 2.0, 11)  # coarse: subdivided internally
-    lqr = finite_horizon_lqr(sys, Q, R, Qf, tp)
+    # exact at the nodes; the table says it cannot be interpolated between them
+    with pytest.warns(RuntimeWarning, match="too coarse"):
+        lqr = finite_horizon_lqr(sys, Q, R, Qf, tp)
     assert np.array_equal(lqr.timepts, tp)
     Sref = reference_S(sys, Q, R, Qf, tp, "DOP853")
     assert relerr(lqr.S_table, Sref) < 1e-8

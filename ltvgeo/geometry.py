@@ -43,7 +43,7 @@ _CROSS_2 = np.array([2, 0, 1])
 
 def _vectors(v: ArrayLike, name: str) -> NDArray:
     v = np.asarray(v)
-    if v.dtype == object or not np.issubdtype(v.dtype, np.number):
+    if v.dtype.kind not in "biufc":  # (cheaper than np.issubdtype: hot path)
         raise TypeError(f"{name} must be a numeric array, got dtype {v.dtype}")
     if v.ndim < 1 or v.shape[-1] != 3:
         raise ValueError(f"{name} must have shape (..., 3), got {v.shape}")
@@ -52,7 +52,7 @@ def _vectors(v: ArrayLike, name: str) -> NDArray:
 
 def _matrices(m: ArrayLike, name: str) -> NDArray:
     m = np.asarray(m)
-    if m.dtype == object or not np.issubdtype(m.dtype, np.number):
+    if m.dtype.kind not in "biufc":
         raise TypeError(f"{name} must be a numeric array, got dtype {m.dtype}")
     if m.ndim < 2 or m.shape[-2:] != (3, 3):
         raise ValueError(f"{name} must have shape (..., 3, 3), got {m.shape}")

@@ -4,6 +4,36 @@ from __future__ import annotations
 
 import numpy as np
 
+# Times may exceed a span by this relative amount (round-off in grids).
+SPAN_RTOL = 1e-12
+
+
+def check_times(t, t_span, what: str = "t_span", *, clip: bool = False):
+    """Return ``t`` as a float array, or raise unless finite and inside ``t_span``.
+
+    Parameters
+    ----------
+    t : float or array_like
+    t_span : (float, float)
+        May be unbounded (``±inf``).
+    what : str
+        Name of the span in the message (e.g. "the reference's t_span").
+    clip : bool
+        Clip times within the round-off tolerance back onto the span.
+    """
+    t = np.asarray(t, dtype=float)
+    if not np.all(np.isfinite(t)):
+        raise ValueError("t must be finite")
+    t0, t1 = t_span
+    bounded = np.isfinite(t0) and np.isfinite(t1)
+    tol = SPAN_RTOL * max(1.0, abs(t0), abs(t1)) if bounded else 0.0
+    if np.any(t < t0 - tol) or np.any(t > t1 + tol):
+        raise ValueError(
+            f"t must lie in {what} = [{t0:g}, {t1:g}], got "
+            f"[{np.min(t):g}, {np.max(t):g}]"
+        )
+    return np.clip(t, t0, t1) if clip else t
+
 
 class TimeFunction:
     """An array-valued function of time, vectorized over a leading time axis.

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import make_interp_spline
 
-from ._timefn import TimeFunction
+from ._timefn import TimeFunction, check_times
 
 __all__ = ["LTVSystem", "ltvsys"]
 
@@ -124,17 +124,7 @@ class LTVSystem(control.NonlinearIOSystem):
 
     # ------------------------------------------------------------------
     def _check_t(self, t):
-        t = np.asarray(t, dtype=float)
-        if not np.all(np.isfinite(t)):
-            raise ValueError("t must be finite")
-        t0, t1 = self.t_span
-        tol = 1e-12 * max(1.0, abs(t0), abs(t1)) if np.isfinite(t1 - t0) else 0.0
-        if np.any(t < t0 - tol) or np.any(t > t1 + tol):
-            raise ValueError(
-                f"t must lie in t_span = [{t0:g}, {t1:g}], got "
-                f"[{np.min(t):g}, {np.max(t):g}]"
-            )
-        return t
+        return check_times(t, self.t_span)
 
     def A(self, t: ArrayLike) -> NDArray:
         """State matrix ``A(t)``.

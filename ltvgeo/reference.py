@@ -11,7 +11,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._timefn import TimeFunction
+from ._timefn import TimeFunction, check_times
 from .manifolds import ProductSpace
 
 __all__ = ["Reference", "FlatSingularityError"]
@@ -20,8 +20,6 @@ __all__ = ["Reference", "FlatSingularityError"]
 class FlatSingularityError(ValueError):
     """A flat map is singular at some time (zero tension, free fall, ...)."""
 
-# Times may exceed the span by this relative amount (round-off in grids).
-_SPAN_RTOL = 1e-12
 
 
 class Reference:
@@ -487,16 +485,7 @@ class Reference:
         t = np.asarray(t, dtype=float)
         if t.ndim > 1:
             raise ValueError(f"t must be a scalar or a 1-D array, got shape {t.shape}")
-        if not np.all(np.isfinite(t)):
-            raise ValueError("t must be finite")
-        t0, t1 = self.t_span
-        tol = _SPAN_RTOL * max(1.0, abs(t0), abs(t1))
-        if np.any(t < t0 - tol) or np.any(t > t1 + tol):
-            raise ValueError(
-                f"t must lie in the reference's t_span [{t0:g}, {t1:g}], got "
-                f"[{np.min(t):g}, {np.max(t):g}]"
-            )
-        return np.clip(t, t0, t1)
+        return check_times(t, self.t_span, "the reference's t_span", clip=True)
 
     def state(self, t: ArrayLike) -> NDArray:
         """Reference state ``x_d(t)``.

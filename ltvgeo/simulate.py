@@ -71,10 +71,13 @@ from .geometry import (
 from .manifolds import ERROR_CONVENTIONS, ProductSpace
 from .plant import ManifoldSystem
 
-__all__ = ["simulate", "TrackingResponse", "INTEGRATORS"]
+__all__ = ["simulate", "TrackingResponse", "INTEGRATORS", "ADAPTIVE"]
 
 #: Names of the available integrators (see the module docstring).
-INTEGRATORS = ("rkmk4", "rk4")
+INTEGRATORS = ("rkmk4", "rk4", "rkmk45", "rkmk853")
+
+#: The adaptive (embedded, error-controlled) integrators among them.
+ADAPTIVE = ("rkmk45", "rkmk853")
 
 _I3 = np.eye(3)
 
@@ -146,6 +149,21 @@ class _Layout:
             "paper": (ii(diff_x, (-1,)), ii(diff_s, (-1,))),
         }
         self.nerror = space.nerror
+        # state index giving each entry of s its magnitude (size()); the
+        # rotation configuration entries are overwritten with 1
+        size_idx = np.zeros(space.nerror, dtype=int)
+        rot_conf = []
+        for i, c in enumerate(space.components):
+            o = space.slices(i)
+            x0, s0 = o["x"].start, o["s"].start
+            if c.kind == "euclidean":
+                size_idx[s0 : s0 + c.nstates] = np.arange(x0, x0 + c.nstates)
+            else:
+                size_idx[s0 + 3 : s0 + 6] = np.arange(o["vel"].start,
+                                                       o["vel"].stop)
+                rot_conf += list(range(s0, s0 + 3))
+        self.size_idx = size_idx
+        self.rot_conf = ii(rot_conf, (-1,))
         # per component: kind, state offset, variation offset, rotation block
         # (kernels work on basic slices: much cheaper than fancy indexing on
         # the small arrays of a single run)
@@ -164,7 +182,7 @@ class _Layout:
         """Algebra element of the vector field: (velocity, acceleration)."""
         return np.concatenate([y, acc], axis=-1)[:, self.gidx]
 
-    def act(self, y0, th):
+    def act(self, y0, th, need_hat=True):
         """Action of exp(θ) on the states y0 (B, n); θ (B, nerror).
 
         Returns the new states and hat(θ) of the rotation blocks (reused by
@@ -175,7 +193,7 @@ class _Layout:
         H = E = None
         if self.nrot:
             t = th[:, self.th_idx]
-            H = hat(t)
+            H = hat(t) if need_hat else None
             E = so3_exp(t)
         for kind, x0, s0, ns, r in self.blocks:
             if kind == "euclidean":
@@ -209,6 +227,55 @@ class _Layout:
         else:
             F[:, self.th_idx] = rot
         return F
+
+    def dexpinv_exact(self, th, F):
+        """Closed-form dexp⁻¹_θ(F) on the rotation blocks (identity elsewhere).
+
+        ``dexp⁻¹_θ(a) = a ∓ ½ θ × a + c(|θ|) θ × (θ × a)`` with
+        ``c(φ) = (1 − (φ/2) cot(φ/2)) / φ²`` (− for the left action on S²,
+        + for the right action on SO(3)); ``c`` by its Taylor series
+        ``1/12 + φ²/720 + φ⁴/30240 + φ⁶/1209600`` for ``φ² < 1e-2``
+        (truncation < 1e-16 relative there). Exact, so any Runge–Kutta
+        tableau keeps its classical order.
+        """
+        if not self.nrot:
+            return F
+        if self.nrot == 1:
+            s0 = self.th_idx[0, 0]
+            t, a = th[:, s0 : s0 + 3], F[:, s0 : s0 + 3]
+        else:
+            t, a = th[:, self.th_idx], F[:, self.th_idx]
+        p2 = (t * t).sum(axis=-1)[..., None]
+        if np.all(p2 < 1e-2):
+            c = 1.0 / 12.0 + p2 * (1.0 / 720.0 + p2 * (1.0 / 30240.0
+                                                      + p2 * (1.0 / 1209600.0)))
+        else:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ph = np.sqrt(p2)
+                c = np.where(p2 < 1e-2,
+                             1.0 / 12.0 + p2 * (1.0 / 720.0 + p2 * (
+                                 1.0 / 30240.0 + p2 * (1.0 / 1209600.0))),
+                             (1.0 - 0.5 * ph / np.tan(0.5 * ph)) / p2)
+        ta = cross(t, a)
+        half = self.half[:, :, 0] if self.nrot > 1 else self.half[0, 0, 0]
+        rot = a + half * ta + c * cross(t, ta)
+        F = F.copy()
+        if self.nrot == 1:
+            F[:, s0 : s0 + 3] = rot
+        else:
+            F[:, self.th_idx] = rot
+        return F
+
+    def size(self, y):
+        """Magnitudes in the layout of ``s`` for the step-size control.
+
+        |entries| of Euclidean components and of velocities; 1 for the
+        rotation (configuration) part of S² and SO(3) components.
+        """
+        out = np.abs(y[:, self.size_idx])
+        if self.nrot:
+            out[:, self.rot_conf] = 1.0
+        return out
 
     def clean(self, y):
         """Round-off-level re-normalization (unit q, ω ⊥ q, polar R), in place."""
@@ -553,7 +620,8 @@ class TrackingResponse(control.TimeResponseData):
                  reference_states=None, reference_inputs=None, s=None,
                  metrics=None, diverged=False, diverged_time=np.nan,
                  diverged_cause="", convention="consistent", method="rkmk4",
-                 dt=None, sample_time=None, nsteps=None, batch=False, title=None):
+                 dt=None, sample_time=None, nsteps=None, batch=False, title=None,
+                 stats=None):
         super().__init__(
             time, states, states=states, inputs=inputs,
             output_labels=plant.state_labels, state_labels=plant.state_labels,
@@ -579,6 +647,7 @@ class TrackingResponse(control.TimeResponseData):
         self.dt = dt
         self.sample_time = sample_time
         self.nsteps = nsteps
+        self.stats = dict(stats) if stats is not None else {}
         if reference_states is not None:
             self.reference = control.TimeResponseData(
                 time, reference_states, states=reference_states,
@@ -778,6 +847,338 @@ def _plant_accel(plant, params):
 
     return acc
 
+# ----------------------------------------------------------------------------
+# adaptive Runge–Kutta–Munthe-Kaas
+# ----------------------------------------------------------------------------
+_TABLEAUS: dict[str, tuple] = {}
+
+
+def _tableau(method):
+    """(A, b, c, E, E3, order, error order) of an embedded pair.
+
+    The coefficients are those of scipy's explicit Runge–Kutta classes
+    (``RK45``: Dormand–Prince 5(4); ``DOP853``: Dormand–Prince 8(5,3));
+    ``E`` (and ``E3`` for DOP853) weight the ``n_stages + 1`` stages, the
+    last one being the derivative at the new point (FSAL).
+    """
+    if method not in _TABLEAUS:
+        from scipy.integrate import DOP853, RK45
+
+        cls = RK45 if method == "rkmk45" else DOP853
+        ns = cls.n_stages
+        A0 = np.asarray(cls.A, dtype=float)[:ns, :ns]
+        A = np.zeros((ns, ns))  # RK45 stores the strictly lower part only
+        A[: A0.shape[0], : A0.shape[1]] = A0
+        b = np.asarray(cls.B, dtype=float)[:ns]
+        c = np.asarray(cls.C, dtype=float)[:ns]
+        if method == "rkmk45":
+            E, E3 = np.asarray(cls.E, dtype=float), None
+        else:
+            E, E3 = np.asarray(cls.E5, dtype=float), np.asarray(cls.E3, dtype=float)
+        if E.shape != (ns + 1,) or A.shape != (ns, ns):  # pragma: no cover
+            raise RuntimeError(f"unexpected {cls.__name__} tableau shapes")
+        _TABLEAUS[method] = (A, b, c, E, E3, cls.order, cls.error_estimator_order)
+    return _TABLEAUS[method]
+
+
+def _check_adaptive_args(rtol, atol, max_step, max_steps, t_eval, t0, t1):
+    for name, v in (("rtol", rtol), ("atol", atol)):
+        if isinstance(v, bool) or not isinstance(
+                v, (int, float, np.floating, np.integer)) or not (
+                np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+    if rtol < 1e-14:
+        raise ValueError(f"rtol must be >= 1e-14 (round-off), got {rtol!r}")
+    if not (max_step > 0):
+        raise ValueError(f"max_step must be positive, got {max_step!r}")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) \
+            or max_steps < 1:
+        raise ValueError(f"max_steps must be a positive integer, got {max_steps!r}")
+    if t_eval is None:
+        return None
+    te = np.asarray(t_eval, dtype=float)
+    tol = 1e-12 * max(1.0, abs(t0), abs(t1))
+    if te.ndim != 1 or not len(te) or not np.all(np.isfinite(te)) \
+            or np.any(np.diff(te) <= 0) or te[0] < t0 - tol or te[-1] > t1 + tol:
+        raise ValueError(
+            f"t_eval must be a non-empty, strictly increasing 1-D array inside "
+            f"t_span = ({t0:g}, {t1:g})")
+    return np.clip(te, t0, t1)
+
+
+class _AdaptiveRun:
+    """One run of an embedded RKMK pair with step-size control.
+
+    The stages are those of the Munthe-Kaas method on the algebra: with
+    ``θ_i = h Σ_j a_ij k_j``, ``k_i = dexp⁻¹_{θ_i}(f(exp(θ_i)·y₀))`` (closed
+    form, :meth:`_Layout.dexpinv_exact`), the new point ``exp(h Σ b_i k_i)·y₀``
+    and the error estimate ``h Σ e_i k_i`` in the algebra, the last stage
+    being ``dexp⁻¹_θ(f(y₁))`` at the new point; ``f(y₁)`` itself is the
+    first stage of the next step (FSAL). Reference, inputs and gains are
+    evaluated per attempted step, once, vectorized over its stage times.
+    One step size for the whole batch (the largest member error decides).
+    """
+
+    SAFETY, MIN_FAC, MAX_FAC, BETA = 0.9, 0.2, 10.0, 0.04
+
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+        self.failed: dict[int, tuple[float, str]] = {}
+        self.last: dict[int, tuple] = {}
+
+    # ------------------------------------------------------------------
+    def run(self):
+        A, bw, c, E, E3, order, qerr = _tableau(self.method)
+        ns = len(bw)
+        cc = np.r_[c[1:], 1.0]  # stage times of one step (stage 0 is FSAL)
+        lay, law, conv = self.lay, self.law, self.convention
+        acc_fn, check, ref = self.acc_fn, self.check, self.reference
+        t0, t1, B, n, m = self.t0, self.t1, self.B, self.n, self.m
+        rtol, atol = float(self.rtol), float(self.atol)
+        need_s, reuse_s = self.need_s, self.reuse_s
+        gain_xd = isinstance(law, _GainLaw) and law.reference is ref
+        scale_t = max(1.0, abs(t0), abs(t1))
+        snap = 1e-12 * scale_t
+        hold = self.sample_time is not None
+        samples = np.zeros(0)
+        if hold:
+            k = np.arange(1, int(np.floor((t1 - t0) / self.sample_time + 1e-9)) + 1)
+            samples = t0 + self.sample_time * k
+            samples = samples[samples < t1 - snap]
+        parts = [samples, [t1]]
+        if self.t_eval is not None:
+            parts.append(self.t_eval[self.t_eval > t0 + snap])
+        breaks = np.unique(np.concatenate(parts))
+        if len(breaks) > 1:  # merge breakpoints closer than the snap tolerance
+            breaks = breaks[np.r_[np.diff(breaks) > snap, True]]
+        is_sample = np.zeros(len(breaks), bool)
+        if len(samples):
+            pos = np.searchsorted(breaks, samples - snap)
+            is_sample[np.clip(pos, 0, len(breaks) - 1)] = True
+        te = self.t_eval
+        ts, xs, us = [], [], []
+        active = np.arange(B)
+        self.active = active
+
+        def save(t, Y, u):
+            if len(active) == B:
+                xs.append(Y)
+                us.append(u)
+            else:
+                X = np.full((B, n), np.nan)
+                U = np.full((B, m), np.nan)
+                X[active], U[active] = Y, u
+                xs.append(X)
+                us.append(U)
+            ts.append(t)
+
+        def law_u(j, t, y, s=None):
+            if law.uses_error and s is None:
+                s = lay.error(y, law.xd[j], conv)
+            return law(j, t, y, s)
+
+        def F(t, y, u):
+            return lay.algebra(y, acc_fn(t, y, u))
+
+        def xd_at(j, t):
+            if not need_s:
+                return None
+            if gain_xd:
+                return law.xd[j]
+            return np.asarray(ref.state(t), dtype=float).reshape(n)
+
+        nfev = 0
+        t = t0
+        Y = self.Y
+        law.prepare(np.array([t0]))
+        prv = (t0, Y, np.full((B, m), np.nan))
+        xd0 = xd_at(0, t0)
+        gone, s0 = check(t0, xd0, Y, act=active, prv=prv)
+        if gone is not None:
+            keep = np.setdiff1d(np.arange(len(Y)), gone)
+            Y, active = Y[keep], active[keep]
+            s0 = None if s0 is None else s0[keep]
+        self.active = active
+        stats = dict(nsteps=0, nrejected=0, nfev=0, min_step=np.nan,
+                     max_step=np.nan)
+        self.stats = stats
+        if not len(Y):
+            self._finish(ts, xs, us, n, m, B)
+            return
+        u = law_u(0, t0, Y, s0 if reuse_s else None)
+        u_hold = u if hold else None
+        save_now = te is None or abs(te[0] - t0) <= snap
+        if save_now:
+            save(t0, Y, u)
+        f = F(t0, Y, u)
+        nfev += 1
+
+        # initial step (Hairer–Nørsett–Wanner II.4), or the given dt
+        span = t1 - t0
+        max_step = min(float(self.max_step), span)
+        if self.h0 is not None:
+            h = min(float(self.h0), max_step)
+        else:
+            sc0 = atol + rtol * lay.size(Y)
+            d0 = np.sqrt(np.mean((lay.size(Y) / sc0) ** 2, axis=1)).max()
+            d1 = np.sqrt(np.mean((f / sc0) ** 2, axis=1)).max()
+            h = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+            h = min(h, max_step)
+            law.prepare(np.array([t0 + h]))
+            y1 = lay.act(Y, h * f, need_hat=False)[0]
+            f1 = F(t0 + h, y1, u_hold if hold else law_u(0, t0 + h, y1))
+            nfev += 1
+            if np.isfinite(f1).all():
+                d2 = np.sqrt(np.mean(((f1 - f) / sc0) ** 2, axis=1)).max() / h
+                dm = max(d1, d2)
+                h1 = (max(1e-6, h * 1e-3) if dm <= 1e-15
+                      else (0.01 / dm) ** (1.0 / (order + 1)))
+                h = min(100 * h, h1, max_step)
+        k_exp = 1.0 / (qerr + 1)
+        alpha = k_exp - 0.75 * self.BETA
+        err_old = 1e-4
+        ib = 0  # next breakpoint
+        nrej = nacc = attempts = 0
+        hmin_taken, hmax_taken = np.inf, 0.0
+        bar, bar_pos = self.bar, 0
+        save_every = self.save_every
+        while True:
+            tb = breaks[ib]
+            rejected = False
+            while True:  # attempts of one step
+                attempts += 1
+                hmin = 16 * np.finfo(float).eps * max(abs(t), 1.0)
+                hit = t + h >= tb - snap
+                if hit:
+                    h = tb - t
+                if h < hmin or attempts > self.max_steps:
+                    why = (f"adaptive step size {h:.3g} fell below the minimum "
+                           f"{hmin:.3g} at t = {t:.6g} (stiffness, a singularity or "
+                           f"a non-finite right-hand side; rtol = {rtol:g})"
+                           if h < hmin else
+                           f"max_steps = {self.max_steps} step attempts exceeded at "
+                           f"t = {t:.6g} (the loop is very stiff or rtol = {rtol:g} "
+                           "is too tight; raise max_steps or use a fixed-step "
+                           "method)")
+                    for r, b in enumerate(active):
+                        self.failed[int(b)] = (t, why)
+                        self.last[int(b)] = (t, Y[r], u[r])
+                    self.active = active[:0]
+                    stats.update(nsteps=nacc, nrejected=nrej, nfev=nfev,
+                                 min_step=hmin_taken, max_step=hmax_taken)
+                    self._finish(ts, xs, us, n, m, B)
+                    return
+                tn = tb if hit else t + h
+                law.prepare(t + h * cc)
+                Kst = np.empty((ns + 1, f.size))
+                Kst[0] = f.ravel()
+                shape = f.shape
+                y = Y
+                try:
+                    for i in range(1, ns):
+                        th = ((h * A[i, :i]) @ Kst[:i]).reshape(shape)
+                        y = lay.act(Y, th, need_hat=False)[0]
+                        ti = t + c[i] * h
+                        ui = u_hold if hold else law_u(i - 1, ti, y)
+                        Kst[i] = lay.dexpinv_exact(th, F(ti, y, ui)).ravel()
+                    th = ((h * bw) @ Kst[:ns]).reshape(shape)
+                    y = Yn = lay.clean(lay.act(Y, th, need_hat=False)[0])
+                    xdn = xd_at(ns - 1, tn)
+                    sn = lay.error(Yn, xdn, conv) if need_s else None
+                    un = u_hold if hold else law_u(ns - 1, tn, Yn,
+                                                   sn if reuse_s else None)
+                    fn = F(tn, Yn, un)
+                    Kst[ns] = lay.dexpinv_exact(th, fn).ravel()
+                    nfev += ns
+                    err = self._error_norm(Kst, E, E3, h, Y, Yn, shape, atol, rtol)
+                except (ArithmeticError, np.linalg.LinAlgError, ValueError):
+                    # only a failure at a non-finite stage state means "step
+                    # too large"; anything else is the caller's error
+                    if np.isfinite(y).all():
+                        raise
+                    err = np.inf
+                if err <= 1.0:
+                    break
+                rejected = True
+                nrej += 1
+                fac = (self.MIN_FAC if not np.isfinite(err)
+                       else max(self.MIN_FAC, self.SAFETY * err ** -k_exp))
+                h *= fac
+            # accepted ----------------------------------------------------
+            nacc += 1
+            hmin_taken, hmax_taken = min(hmin_taken, h), max(hmax_taken, h)
+            if err == 0.0:
+                fac = self.MAX_FAC
+            else:
+                fac = self.SAFETY * err ** -alpha * err_old ** self.BETA
+                fac = min(self.MAX_FAC, max(self.MIN_FAC, fac))
+            if rejected:
+                fac = min(1.0, fac)
+            err_old = max(err, 1e-4)
+            prv = (t, Y, u)
+            t, Y, u, f = tn, Yn, un, fn
+            gone, sn = check(tn, xdn, Yn, s=sn, act=active, prv=prv)
+            if gone is not None:
+                keep = np.setdiff1d(np.arange(len(Y)), gone)
+                Y, active, u, f = Y[keep], active[keep], u[keep], f[keep]
+                sn = None if sn is None else sn[keep]
+                if hold:
+                    u_hold = u_hold[keep]
+                self.active = active
+                if not len(Y):
+                    break
+            if hit and is_sample[ib]:  # sample instant: new held input
+                u_hold = u = law_u(ns - 1, t, Y, sn if reuse_s else None)
+                f = F(t, Y, u)
+                nfev += 1
+            last = hit and ib == len(breaks) - 1
+            if te is None:
+                if nacc % save_every == 0 or last:
+                    save(t, Y, u)
+            elif hit and np.searchsorted(te, t - snap) < len(te) and abs(
+                    te[np.searchsorted(te, t - snap)] - t) <= snap:
+                save(t, Y, u)
+            if bar is not None:
+                p = int(1000 * (t - t0) / span)
+                if p > bar_pos:
+                    bar.update(p - bar_pos)
+                    bar_pos = p
+            if last:
+                break
+            if hit:
+                ib += 1
+            h = min(h * fac, max_step)
+        stats.update(nsteps=nacc, nrejected=nrej, nfev=nfev, min_step=hmin_taken,
+                     max_step=hmax_taken)
+        self.active = active
+        self._finish(ts, xs, us, n, m, B)
+
+    def _error_norm(self, Kst, E, E3, h, Y, Yn, shape, atol, rtol):
+        lay = self.lay
+        sc = atol + rtol * np.maximum(lay.size(Y), lay.size(Yn))
+        e = (E @ Kst).reshape(shape) / sc
+        if E3 is None:  # RMS norm of h Σ e_i k_i / scale
+            en = abs(h) * np.sqrt(np.mean(e * e, axis=1))
+        else:  # DOP853: the 5th- and 3rd-order estimates combined (Hairer)
+            e3 = (E3 @ Kst).reshape(shape) / sc
+            n5, n3 = (e * e).sum(axis=1), (e3 * e3).sum(axis=1)
+            den = n5 + 0.01 * n3
+            with np.errstate(divide="ignore", invalid="ignore"):
+                en = np.where(den > 0, abs(h) * n5 / np.sqrt(den * shape[1]), 0.0)
+        en = float(en.max())
+        return en if np.isfinite(en) else np.inf
+
+    def _finish(self, ts, xs, us, n, m, B):
+        if ts:
+            self.t_out = np.asarray(ts, dtype=float)
+            self.X_out = np.stack(xs, axis=1)
+            self.U_out = np.stack(us, axis=1)
+        else:
+            self.t_out = np.zeros(0)
+            self.X_out = np.zeros((B, 0, n))
+            self.U_out = np.zeros((B, 0, m))
+
+
 
 def simulate(
     plant: ManifoldSystem,
@@ -786,8 +1187,13 @@ def simulate(
     t_span: tuple[float, float] | None = None,
     *,
     reference: Any = None,
-    dt: float = 1e-3,
+    dt: float | None = None,
     method: str = "rkmk4",
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    t_eval: ArrayLike | None = None,
+    max_step: float = np.inf,
+    max_steps: int = 100_000,
     sample_time: float | None = None,
     convention: str = "consistent",
     max_error: float = 1e6,
@@ -905,8 +1311,8 @@ def simulate(
     if convention not in ERROR_CONVENTIONS:
         raise ValueError(
             f"convention must be one of {ERROR_CONVENTIONS}, got {convention!r}")
-    if not (isinstance(dt, (int, float, np.floating, np.integer))
-            and np.isfinite(dt) and dt > 0):
+    if dt is not None and not (isinstance(dt, (int, float, np.floating, np.integer))
+                               and np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive finite number, got {dt!r}")
     if sample_time is not None and not (np.isfinite(sample_time) and sample_time > 0):
         raise ValueError(f"sample_time must be positive, got {sample_time!r}")
@@ -946,19 +1352,30 @@ def simulate(
         _check_span(getattr(law.reference, "t_span", None), t0, t1,
                     "the controller's reference's t_span")
     _check_span(ctrl_span, t0, t1, "the controller's horizon")
+    adaptive = method in ADAPTIVE
     hold = 0
-    if sample_time is not None:
-        hold = max(1, math.ceil(sample_time / dt - 1e-9))
-        dt = sample_time / hold
-    nsteps = max(1, math.ceil((t1 - t0) / dt - 1e-9))
-    tgrid = t0 + dt * np.arange(nsteps + 1)
-    tgrid[-1] = t1
-    if nsteps > 1 and tgrid[-2] >= t1:  # pragma: no cover - round-off guard
-        tgrid = np.linspace(t0, t1, nsteps + 1)
-    hs = np.diff(tgrid)
-    tau = np.empty(2 * nsteps + 1)  # stage times: t_n, t_n + h/2, ...
-    tau[0::2] = tgrid
-    tau[1::2] = tgrid[:-1] + 0.5 * hs
+    if adaptive:
+        t_eval = _check_adaptive_args(rtol, atol, max_step, max_steps, t_eval,
+                                      t0, t1)
+    else:
+        if dt is None:
+            dt = 1e-3
+        if t_eval is not None:
+            raise ValueError(
+                f"t_eval is for the adaptive methods {ADAPTIVE}; method "
+                f"{method!r} saves on its step grid (use save_every)")
+        if sample_time is not None:
+            hold = max(1, math.ceil(sample_time / dt - 1e-9))
+            dt = sample_time / hold
+        nsteps = max(1, math.ceil((t1 - t0) / dt - 1e-9))
+        tgrid = t0 + dt * np.arange(nsteps + 1)
+        tgrid[-1] = t1
+        if nsteps > 1 and tgrid[-2] >= t1:  # pragma: no cover - round-off guard
+            tgrid = np.linspace(t0, t1, nsteps + 1)
+        hs = np.diff(tgrid)
+        tau = np.empty(2 * nsteps + 1)  # stage times: t_n, t_n + h/2, ...
+        tau[0::2] = tgrid
+        tau[1::2] = tgrid[:-1] + 0.5 * hs
 
     # initial states ----------------------------------------------------------
     x0 = np.asarray(x0)
@@ -973,11 +1390,12 @@ def simulate(
     Y = np.atleast_2d(space.project(x0))
     B = len(Y)
 
-    law.prepare(tau)
+    xd_steps = ud_steps = None
+    if not adaptive:
+        law.prepare(tau)
     # the reference is evaluated once per time point (it may be expensive):
     # a law tracking the same reference already has it at the stage times
-    xd_steps = ud_steps = None
-    if reference is not None:
+    if reference is not None and not adaptive:
         if getattr(law, "reference", None) is reference and hasattr(law, "xd"):
             xd_steps = law.xd[0::2]
         else:
@@ -992,12 +1410,13 @@ def simulate(
     if a_chk.shape != (space.nvel,):  # pragma: no cover - plant checks this
         raise ValueError(f"plant accelerations must have shape ({space.nvel},)")
 
-    save_steps = np.unique(np.r_[np.arange(0, nsteps + 1, save_every), nsteps])
-    save_pos = np.full(nsteps + 1, -1)
-    save_pos[save_steps] = np.arange(len(save_steps))
-    Ns = len(save_steps)
-    X_out = np.full((B, Ns, n), np.nan)
-    U_out = np.full((B, Ns, m), np.nan)
+    if not adaptive:
+        save_steps = np.unique(np.r_[np.arange(0, nsteps + 1, save_every), nsteps])
+        save_pos = np.full(nsteps + 1, -1)
+        save_pos[save_steps] = np.arange(len(save_steps))
+        Ns = len(save_steps)
+        X_out = np.full((B, Ns, n), np.nan)
+        U_out = np.full((B, Ns, m), np.nan)
     last_t = np.full(B, t1)  # time, state, input of the last valid state
     last_x = np.full((B, n), np.nan)
     last_u = np.full((B, m), np.nan)
@@ -1011,16 +1430,17 @@ def simulate(
         try:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=nsteps, desc="simulate", unit="step", leave=False)
+            bar = tqdm(total=1000 if adaptive else nsteps, desc="simulate",
+                       unit="‰" if adaptive else "step", leave=False)
         except ImportError:  # optional dependency
             bar = None
-    bar_every = max(1, nsteps // 200)
+    bar_every = 1 if adaptive else max(1, nsteps // 200)
 
     need_s = reference is not None
     vel_idx = space.velocity_indices
     max_error2 = float(max_error) ** 2
     finite_max = bool(np.isfinite(max_error))
-    rkmk = method == "rkmk4"
+    rkmk = method != "rk4"
     labels_x, labels_s = space.state_labels, space.error_labels
     # the error computed for the divergence test is reused by a gain law
     # tracking the same reference (same point, same time)
@@ -1037,13 +1457,21 @@ def simulate(
             return lay.algebra(y, a)
         return space.vector_field(y, a)
 
-    def check(k, y):
-        """Rows of ``y`` (active members) diverged at step k, and s(y)."""
-        s = None
+    def check(tk, xdk, y, s=None, act=None, prv=None):
+        """Rows of ``y`` (active members) diverged at time tk, and s(y).
+
+        ``xdk`` is x_d(tk) (None without a reference); ``s`` the error of
+        ``y`` if already computed; ``act``, ``prv``: the members the rows
+        belong to and the last (t, Y, u) (default: those of the fixed-step
+        loop).
+        """
+        act = active if act is None else act
+        prev = prev_ref[0] if prv is None else prv
         if need_s:
             # fast path: every state entry enters s, so a NaN/inf anywhere
             # makes ‖s‖² non-finite and the comparison False
-            s = lay.error(y, xd_steps[k], convention)
+            if s is None:
+                s = lay.error(y, xdk, convention)
             n2 = np.einsum("bi,bi->b", s, s)
             if np.all(n2 <= max_error2) and (finite_max or np.isfinite(n2).all()):
                 return None, s
@@ -1057,8 +1485,7 @@ def simulate(
         big &= ~bad
         out = []
         for r in np.flatnonzero(bad | big):
-            b = active[r]
-            tk = tgrid[k]
+            b = act[r]
             if bad[r]:
                 col = int(np.flatnonzero(~np.isfinite(y[r]))[0])
                 cause = (f"state became non-finite at t = {tk:.6g}: {labels_x[col]!r}"
@@ -1083,11 +1510,32 @@ def simulate(
         return np.array(out, dtype=int), s
 
     u_hold = None
-    prev = (t0, Y, np.full((B, m), np.nan))
+    prev_ref = [(t0, Y, np.full((B, m), np.nan))]
+    if adaptive:
+        with np.errstate(all="ignore"):
+            run = _AdaptiveRun(
+                method=method, lay=lay, law=law, acc_fn=acc_fn, check=check,
+                reference=reference, need_s=need_s, reuse_s=reuse_s,
+                convention=convention, t0=t0, t1=t1, Y=Y, B=B, n=n, m=m,
+                rtol=rtol, atol=atol, h0=dt, max_step=max_step,
+                max_steps=max_steps, t_eval=t_eval, sample_time=sample_time,
+                save_every=save_every, bar=bar)
+            run.run()
+        active = run.active
+        t_out, X_out, U_out = run.t_out, run.X_out, run.U_out
+        nsteps = run.stats["nsteps"]
+        dt = (t_out[-1] - t0) / max(1, nsteps) if len(t_out) else np.nan
+        for b, (t_b, cause) in run.failed.items():  # step-size failures
+            div[b], div_t[b] = True, t_b
+            div_cause[b] = f"member {b}: {cause}" if batch else cause
+            last_t[b], last_x[b], last_u[b] = run.last[b]
+        stats = run.stats
+    else:
+        stats = None
     with np.errstate(all="ignore"):
-        for k in range(nsteps + 1):
+        for k in range(nsteps + 1 if not adaptive else 0):
             t = tgrid[k]
-            gone, s0 = check(k, Y)
+            gone, s0 = check(t, xd_steps[k] if need_s else None, Y)
             if gone is not None:
                 keep = np.setdiff1d(np.arange(len(Y)), gone)
                 Y, active = Y[keep], active[keep]
@@ -1110,7 +1558,7 @@ def simulate(
                     X_out[:, p], U_out[:, p] = Y, u0
                 else:
                     X_out[active, p], U_out[active, p] = Y, u0
-            prev = (t, Y, u0)
+            prev_ref[0] = (t, Y, u0)
             if k == nsteps:
                 break
             h = hs[k]
@@ -1160,7 +1608,8 @@ def simulate(
         bar.close()
 
     # assemble ------------------------------------------------------------------
-    t_out = tgrid[save_steps]
+    if not adaptive:
+        t_out = tgrid[save_steps]
     if not batch:
         if div[0]:
             # truncate at the last valid state, appended if not on the save grid
@@ -1188,9 +1637,13 @@ def simulate(
 
     xr = ur = s_out = metrics = None
     if reference is not None:
-        # every output time is a grid time (truncation happens at steps)
-        idx = np.clip(np.searchsorted(tgrid, t_out), 0, nsteps)
-        xr = xd_steps[idx]
+        if adaptive:  # one vectorized evaluation at the output times
+            xr = np.asarray(reference.state(t_out), dtype=float).reshape(
+                len(t_out), n)
+        else:
+            # every output time is a grid time (truncation happens at steps)
+            idx = np.clip(np.searchsorted(tgrid, t_out), 0, nsteps)
+            xr = xd_steps[idx]
         if ud_steps is not None:
             ur = ud_steps[idx]
         else:
@@ -1212,5 +1665,5 @@ def simulate(
         reference_states=xr, reference_inputs=ur, s=s_out, metrics=metrics,
         diverged=dv, diverged_time=dvt, diverged_cause=dvc, convention=convention,
         method=method, dt=float(dt), sample_time=sample_time, nsteps=nsteps,
-        batch=batch,
+        batch=batch, stats=stats,
     )

@@ -873,11 +873,16 @@ def _tableau(method):
         c = np.asarray(cls.C, dtype=float)[:ns]
         if method == "rkmk45":
             E, E3 = np.asarray(cls.E, dtype=float), None
+            dense = (np.asarray(cls.P, dtype=float),)  # (ns + 1, 4)
         else:
             E, E3 = np.asarray(cls.E5, dtype=float), np.asarray(cls.E3, dtype=float)
+            dense = (np.asarray(cls.A_EXTRA, dtype=float),
+                     np.asarray(cls.C_EXTRA, dtype=float),
+                     np.asarray(cls.D, dtype=float))
         if E.shape != (ns + 1,) or A.shape != (ns, ns):  # pragma: no cover
             raise RuntimeError(f"unexpected {cls.__name__} tableau shapes")
-        _TABLEAUS[method] = (A, b, c, E, E3, cls.order, cls.error_estimator_order)
+        _TABLEAUS[method] = (A, b, c, E, E3, cls.order, cls.error_estimator_order,
+                             dense)
     return _TABLEAUS[method]
 
 
@@ -928,7 +933,7 @@ class _AdaptiveRun:
 
     # ------------------------------------------------------------------
     def run(self):
-        A, bw, c, E, E3, order, qerr = _tableau(self.method)
+        A, bw, c, E, E3, order, qerr, dense = _tableau(self.method)
         ns = len(bw)
         cc = np.r_[c[1:], 1.0]  # stage times of one step (stage 0 is FSAL)
         lay, law, conv = self.lay, self.law, self.convention
@@ -945,10 +950,7 @@ class _AdaptiveRun:
             k = np.arange(1, int(np.floor((t1 - t0) / self.sample_time + 1e-9)) + 1)
             samples = t0 + self.sample_time * k
             samples = samples[samples < t1 - snap]
-        parts = [samples, [t1]]
-        if self.t_eval is not None:
-            parts.append(self.t_eval[self.t_eval > t0 + snap])
-        breaks = np.unique(np.concatenate(parts))
+        breaks = np.unique(np.r_[samples, t1])
         if len(breaks) > 1:  # merge breakpoints closer than the snap tolerance
             breaks = breaks[np.r_[np.diff(breaks) > snap, True]]
         is_sample = np.zeros(len(breaks), bool)
@@ -987,6 +989,53 @@ class _AdaptiveRun:
                 return law.xd[j]
             return np.asarray(ref.state(t), dtype=float).reshape(n)
 
+        def dense_out(t, h, Y, Kst, th1, touts, shape, u_hold):
+            """Save the continuous extension at ``touts`` inside (t, t + h).
+
+            The classical dense output of the pair, applied to the algebra
+            coordinates θ(σ) of the step (θ(0) = 0, θ(1) = th1), mapped
+            by exp(θ(σ))·y₀. Returns the number of extra evaluations.
+            """
+            sig = (touts - t) / h
+            if E3 is None:  # RK45: θ(σ) = h Σ_i k_i P_i(σ), P of degree 4
+                (P,) = dense
+                law.prepare(touts)
+                Q = P.T @ Kst  # (4, size)
+                pw = np.cumprod(np.repeat(sig[:, None], P.shape[1], axis=1), axis=1)
+                thetas = h * (pw @ Q)
+                j0, nf = 0, 0
+            else:  # DOP853: three extra stages, interpolant of degree 7
+                AE, CE, D = dense
+                law.prepare(np.r_[t + CE * h, touts])
+                nx = ns + 1 + len(CE)
+                Kx = np.empty((nx, Kst.shape[1]))
+                Kx[: ns + 1] = Kst
+                for sidx in range(ns + 1, nx):
+                    a = AE[sidx - ns - 1]
+                    th = ((h * a[:sidx]) @ Kx[:sidx]).reshape(shape)
+                    y = lay.act(Y, th, need_hat=False)[0]
+                    ts_ = t + CE[sidx - ns - 1] * h
+                    ui = u_hold if hold else law_u(sidx - ns - 1, ts_, y)
+                    Kx[sidx] = lay.dexpinv_exact(th, F(ts_, y, ui)).ravel()
+                d = th1.ravel()
+                Fp = np.empty((3 + len(D), d.size))
+                Fp[0] = d
+                Fp[1] = h * Kst[0] - d
+                Fp[2] = 2.0 * d - h * (Kst[ns] + Kst[0])
+                Fp[3:] = h * (D @ Kx)
+                x = sig[:, None]
+                thetas = np.zeros((len(sig), d.size))
+                for i, fi in enumerate(Fp[::-1]):
+                    thetas += fi
+                    thetas *= x if i % 2 == 0 else 1.0 - x
+                j0, nf = len(CE), len(CE)
+            for k, to in enumerate(touts):
+                yo = lay.clean(lay.act(Y, thetas[k].reshape(shape),
+                                       need_hat=False)[0])
+                uo = u_hold if hold else law_u(j0 + k, to, yo)
+                save(to, yo, uo)
+            return nf
+
         nfev = 0
         t = t0
         Y = self.Y
@@ -1007,9 +1056,10 @@ class _AdaptiveRun:
             return
         u = law_u(0, t0, Y, s0 if reuse_s else None)
         u_hold = u if hold else None
-        save_now = te is None or abs(te[0] - t0) <= snap
-        if save_now:
+        ie = 0  # next output time of t_eval
+        if te is None or abs(te[0] - t0) <= snap:
             save(t0, Y, u)
+            ie = 1
         f = F(t0, Y, u)
         nfev += 1
 
@@ -1105,6 +1155,11 @@ class _AdaptiveRun:
                        else max(self.MIN_FAC, self.SAFETY * err ** -k_exp))
                 h *= fac
             # accepted ----------------------------------------------------
+            if te is not None:  # dense output strictly inside the step
+                hi = int(np.searchsorted(te, tn - snap))
+                if hi > ie:
+                    nfev += dense_out(t, h, Y, Kst, th, te[ie:hi], shape, u_hold)
+                    ie = hi
             nacc += 1
             hmin_taken, hmax_taken = min(hmin_taken, h), max(hmax_taken, h)
             if err == 0.0:
@@ -1135,9 +1190,9 @@ class _AdaptiveRun:
             if te is None:
                 if nacc % save_every == 0 or last:
                     save(t, Y, u)
-            elif hit and np.searchsorted(te, t - snap) < len(te) and abs(
-                    te[np.searchsorted(te, t - snap)] - t) <= snap:
+            elif ie < len(te) and abs(te[ie] - t) <= snap:
                 save(t, Y, u)
+                ie += 1
             if bar is not None:
                 p = int(1000 * (t - t0) / span)
                 if p > bar_pos:

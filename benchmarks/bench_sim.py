@@ -1,25 +1,45 @@
 """Benchmark: ``ltvgeo.simulate`` vs ``control.input_output_response``.
 
 The same closed loop (plant, controller u = u_d(t) + K(t) e(x, x_d(t)),
-reference) is integrated both ways; both final states are compared against
-a tight solution (``solve_ivp`` DOP853, rtol 1e-12, in the embedding), and
-python-control's tolerance is chosen as the loosest one of a ladder that is
-at least as accurate as ``simulate`` at its step size ("equal accuracy").
-Wall times and their ratio are printed in the same run.
+reference) is integrated both ways; both are sampled every 0.1 s and
+compared against a tight solution (``solve_ivp`` DOP853, rtol 1e-12, in
+the embedding, with the exact reference). Accuracy is the largest state
+error over the samples.
+
+Equal accuracy: python-control's tolerance is the *loosest* rung of the
+ladder rtol = 1e-3, 1e-4, ..., 1e-12 (atol = rtol/100) whose error is at
+most ``simulate``'s. Two cases have no equal-accuracy comparison and are
+reported as such, with the ratio marked as a bound:
+
+* even python-control's loosest rung is more accurate than ``simulate``
+  (``simulate`` is inaccurate at that setting): the ratio would flatter
+  ``simulate``; it is printed as an upper bound ``<=``;
+* even the tightest rung is less accurate than ``simulate``: python-control
+  would need more work still; the ratio is a lower bound ``>=``.
+
+Wall times are the best of ``--repeat`` runs (each side; the reference's
+one-entry sample cache is flushed before every timed run), and all ratios
+are printed in the same run.
 
 Cases
 -----
 1. ``pendulum3d/flat``: the 3D pendulum with its flat-output
-   :class:`ltvgeo.Reference` (derivatives by the package), gains K(t) from
-   ``finite_horizon_lqr`` when available, else a spline-tabulated
-   time-varying PD gain. ``simulate`` evaluates the reference and the gains
-   once at all stage times; python-control at every right-hand-side call.
-2. ``pendulum3d/analytic``: the same loop with a closed-form reference
-   (cheap to evaluate; the integrators' own overhead dominates).
+   :class:`ltvgeo.Reference` (derivatives by the package, ~1 ms per call)
+   and gains from ``finite_horizon_lqr`` (closed-loop eigenvalue -249 1/s
+   over the whole horizon and down to ~-6e4 1/s in the last milliseconds,
+   where the gains grow towards Qf). ``"rkmk4"`` evaluates the reference
+   once at all stage times; ``"rkmk853"`` (adaptive) with
+   ``reference_dt=0.05`` evaluates a spline copy built inside the timed
+   call; python-control evaluates the flat reference at every call.
+2. ``pendulum3d/analytic``: the same loop with a closed-form reference and
+   a spline-tabulated PD gain (cheap to evaluate; the integrators' own
+   overhead dominates).
 3. ``batch``: B initial conditions of case 2, one vectorized ``simulate``
-   call against B ``input_output_response`` calls.
+   call against B ``input_output_response`` calls at the rtol found for the
+   single run at the same setting.
 
-Run ``python benchmarks/bench_sim.py [--quick]`` from the repository root.
+Run ``python benchmarks/bench_sim.py [--quick] [--repeat N]`` from the
+repository root.
 """
 
 from __future__ import annotations
@@ -40,6 +60,7 @@ from ltvgeo import Pendulum3D, Reference, so3_exp  # noqa: E402
 from ltvgeo.simulate import simulate  # noqa: E402
 
 W_D = np.array([0.0, 0.0, 1.5])  # spin of the inverted reference (paper VI-A)
+LADDER = [10.0 ** -k for k in range(3, 13)]  # python-control rtol, loose first
 
 
 def R_d(t):
@@ -86,7 +107,7 @@ def make_gains(plant, reference, T):
         return GainTable(reference, T), "spline-tabulated PD gain"
     ltv = variation_linearize(plant, reference)
     lqr = finite_horizon_lqr(ltv, np.eye(6), 0.1 * np.eye(3), np.eye(6))
-    return lqr, "finite_horizon_lqr"
+    return lqr, "finite_horizon_lqr(Q = I, R = 0.1 I, Qf = I)"
 
 
 def closed_loop(plant, gains, reference):
@@ -116,10 +137,15 @@ def tight_solution(plant, make, x0, T, tsample):
     return sol.y
 
 
-def timed(fn):
-    t0 = time.perf_counter()
-    out = fn()
-    return time.perf_counter() - t0, out
+def best_time(fn, repeat, flush):
+    """Best wall time of ``repeat`` calls (``flush()`` untimed before each)."""
+    best, out = np.inf, None
+    for _ in range(repeat):
+        flush()
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
 
 
 def initial_states(plant, reference, B, seed=0):
@@ -130,50 +156,79 @@ def initial_states(plant, reference, B, seed=0):
     return plant.space.retract(reference.state(0.0), s)
 
 
-def _on(time_grid, tsample):
-    return np.searchsorted(time_grid, tsample - 1e-9)
+def _label(kw):
+    if kw.get("method", "rkmk4") in ("rkmk4", "rk4"):
+        return f"{kw.get('method', 'rkmk4')} dt={kw['dt']:g}"
+    extra = f" ref_dt={kw['reference_dt']:g}" if kw.get("reference_dt") else ""
+    return f"{kw['method']} rtol={kw['rtol']:g}{extra}"
 
 
-def compare(name, plant, make, x0, T, dt, rtols):
-    """Time both integrators; accuracy = max state error over the sample
-    times against DOP853."""
-    tsample = np.linspace(0.0, T, int(round(T / 0.1)) + 1)
-    x_true = tight_solution(plant, make, x0, T, tsample)
+def sim_kwargs(kw, tsample):
+    kw = dict(kw)
+    if kw.get("method", "rkmk4") not in ("rkmk4", "rk4"):
+        kw.setdefault("atol", kw["rtol"] * 1e-2)
+        kw["t_eval"] = tsample
+    return kw
+
+
+def compare(name, plant, make, x0, T, kw, x_true, tsample, repeat, flush, rows):
+    """One row: ``simulate`` with settings ``kw`` against the ladder."""
+    label = _label(kw)
 
     def run_sim():
         gains, reference = make()
-        return simulate(plant, gains, x0, (0.0, T), reference=reference, dt=dt)
+        return simulate(plant, gains, x0, (0.0, T), reference=reference,
+                        **sim_kwargs(kw, tsample))
 
-    t_sim, r = timed(run_sim)
+    t_sim, r = best_time(run_sim, repeat, flush)
     if r.diverged:
-        print(f"{name:<22} simulate dt={dt:<6g} numerically unstable at this step "
-              f"({r.diverged_cause}); skipped")
-        return None, None
-    e_sim = np.abs(r.states[:, _on(r.time, tsample)] - x_true).max()
-    t_ct = e_ct = rtol_used = None
-    for rtol in rtols:  # loosest tolerance at least as accurate as simulate
-        def run_ct(rtol=rtol):
-            gains, reference = make()
-            cl = closed_loop(plant, gains, reference)
-            return control.input_output_response(
-                cl, tsample, X0=x0, solve_ivp_method="RK45",
-                solve_ivp_kwargs=dict(rtol=rtol, atol=rtol * 1e-2))
+        print(f"{name:<20} {label:<28} numerically unstable at this setting "
+              f"({r.diverged_cause}); skipped", flush=True)
+        return None
+    if kw.get("method", "rkmk4") in ("rkmk4", "rk4"):
+        r_s = r.states[:, np.searchsorted(r.time, tsample - 1e-9)]
+    else:
+        r_s = r.states
+    e_sim = np.abs(r_s - x_true).max()
 
-        t_c, rc = timed(run_ct)
+    def run_ct(rtol):
+        gains, reference = make()
+        cl = closed_loop(plant, gains, reference)
+        return control.input_output_response(
+            cl, tsample, X0=x0, solve_ivp_method="RK45",
+            solve_ivp_kwargs=dict(rtol=rtol, atol=rtol * 1e-2))
+
+    chosen = None
+    for i, rtol in enumerate(LADDER):  # loosest rung at least as accurate
+        t_c, rc = best_time(lambda rtol=rtol: run_ct(rtol), 1, flush)
         e_c = np.abs(rc.states - x_true).max()
-        t_ct, e_ct, rtol_used = t_c, e_c, rtol
         if e_c <= e_sim:
+            chosen = (rtol, t_c, e_c, "<=" if i == 0 else "=")
             break
-    print(f"{name:<22} simulate dt={dt:<6g} {t_sim:8.3f} s  err {e_sim:8.1e} | "
-          f"input_output_response RK45 rtol={rtol_used:<6g} {t_ct:8.3f} s  "
-          f"err {e_ct:8.1e} | ratio {t_ct / t_sim:6.1f}x")
-    return t_ct / t_sim, rtol_used
+    if chosen is None:  # even the tightest rung is less accurate
+        chosen = (rtol, t_c, e_c, ">=")
+    rtol, t_c, e_c, rel = chosen
+    if repeat > 1:
+        t_c = min(t_c, best_time(lambda: run_ct(rtol), repeat - 1, flush)[0])
+    ratio = t_c / t_sim
+    note = {"=": "", "<=": "  (no equal-accuracy point: python-control's "
+            "loosest rtol is already more accurate; upper bound)",
+            ">=": "  (no equal-accuracy point: python-control's tightest rtol "
+            "is less accurate; lower bound)"}[rel]
+    shown = "" if rel == "=" else rel
+    print(f"{name:<20} {label:<28} {t_sim:7.3f} s err {e_sim:7.1e} "
+          f"nfev {r.stats.get('nfev', 4 * r.nsteps):5d} | RK45 rtol={rtol:<6g} "
+          f"{t_c:7.3f} s err {e_c:7.1e} | ratio {shown}{ratio:.1f}x{note}",
+          flush=True)
+    rows.append((name, label, t_sim, e_sim, rtol, t_c, e_c, rel, ratio))
+    return rtol
 
 
-def compare_batch(plant, make, X0, T, dt, rtol):
+def compare_batch(plant, make, X0, T, kw, rtol, repeat, rows):
     gains, reference = make()
-    t_sim, rb = timed(lambda: simulate(plant, gains, X0, (0.0, T),
-                                       reference=reference, dt=dt))
+    t_sim, rb = best_time(lambda: simulate(plant, gains, X0, (0.0, T),
+                                           reference=reference, **kw),
+                          repeat, lambda: None)
     cl = closed_loop(plant, gains, reference)
 
     def loop():
@@ -182,66 +237,84 @@ def compare_batch(plant, make, X0, T, dt, rtol):
             solve_ivp_kwargs=dict(rtol=rtol, atol=rtol * 1e-2)).states[:, -1]
             for x0 in X0]
 
-    t_ct, xs = timed(loop)
+    t_ct, xs = best_time(loop, 1, lambda: None)
     diff = np.abs(np.array(xs).T - rb.states[:, :, -1]).max()
-    print(f"{'batch B=' + str(len(X0)):<22} simulate dt={dt:<6g} {t_sim:8.3f} s  "
-          f"| {len(X0)} x input_output_response rtol={rtol:g} {t_ct:8.3f} s  "
-          f"(max diff {diff:.1e}) | ratio {t_ct / t_sim:6.1f}x")
-    return t_ct / t_sim
+    name = f"batch B={len(X0)}"
+    label = _label(kw)
+    print(f"{name:<20} {label:<28} {t_sim:7.3f} s                          | "
+          f"{len(X0)} x RK45 rtol={rtol:g} {t_ct:7.3f} s (max diff {diff:.1e}) | "
+          f"ratio {t_ct / t_sim:.1f}x", flush=True)
+    rows.append((name, label, t_sim, np.nan, rtol, t_ct, diff, "=", t_ct / t_sim))
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="shorter horizon")
+    ap.add_argument("--quick", action="store_true", help="shorter horizon, fewer rows")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="timed runs per measurement, best taken (default 3)")
     args = ap.parse_args(argv)
     T = 2.0 if args.quick else 5.0
     B = 8 if args.quick else 32
+    repeat = 1 if args.quick else max(1, args.repeat)
     plant = Pendulum3D()
     x0 = initial_states(plant, analytic_reference(plant, T), 1)[0]
-    rtols = [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11]
+    tsample = np.linspace(0.0, T, int(round(T / 0.1)) + 1)
     print(f"python-control {control.__version__}, numpy {np.__version__}; "
-          f"horizon T = {T:g} s")
+          f"horizon T = {T:g} s; best of {repeat}")
 
     flat_ref = plant.reference(R_d, (0.0, T))
-    flat_gains = make_gains(plant, flat_ref, T)[0]  # built once, not timed
+    flat_gains, kind = make_gains(plant, flat_ref, T)  # built once, not timed
+    print(f"gains (flat case): {kind}")
 
     def make_flat():
-        # the Reference caches only its last sample array, and no two timed
-        # runs evaluate it at the same times, so sharing it is fair
         return flat_gains, flat_ref
 
     def make_analytic():
         ref = analytic_reference(plant, T)
         return GainTable(ref, T), ref
 
-    print(f"gains: {make_gains_kind(plant, T)}")
+    def flush():
+        # the Reference caches its last sample array: a repeated run must not
+        # find its own first evaluation there
+        flat_ref.state(0.123456)
+
     # warm-up (first-call costs of the reference machinery and numpy) so that
     # neither side pays them inside its timing
     flat_ref.state(np.linspace(0.0, T, 7))
     flat_ref.state(0.123)
     simulate(plant, flat_gains, x0, (0.0, 0.1), reference=flat_ref, dt=0.05)
-    ratios = {}
-    for dt in (0.02, 0.01):
-        ratios[f"flat dt={dt:g}"], _ = compare("pendulum3d/flat", plant, make_flat,
-                                               x0, T, dt, rtols)
-    rtol_batch = 1e-8
-    for dt in (0.02, 0.01, 0.005):
-        ratios[f"analytic dt={dt:g}"], rtol = compare(
-            "pendulum3d/analytic", plant, make_analytic, x0, T, dt, rtols)
-        if dt == 0.01 and rtol is not None:
-            rtol_batch = rtol
+    simulate(plant, flat_gains, x0, (0.0, 0.1), reference=flat_ref,
+             method="rkmk853", reference_dt=0.05)
+    rows = []
+    x_flat = tight_solution(plant, make_flat, x0, T, tsample)
+    flat_cases = [dict(dt=0.02), dict(dt=0.01), dict(dt=0.005),
+                  dict(method="rkmk853", rtol=1e-6),
+                  dict(method="rkmk853", rtol=1e-6, reference_dt=0.05),
+                  dict(method="rkmk853", rtol=1e-8, reference_dt=0.05)]
+    if args.quick:
+        flat_cases = flat_cases[1:2] + flat_cases[4:5]
+    for kw in flat_cases:
+        compare("pendulum3d/flat", plant, make_flat, x0, T, kw, x_flat, tsample,
+                repeat, flush, rows)
+    x_an = tight_solution(plant, make_analytic, x0, T, tsample)
+    an_cases = [dict(dt=0.02), dict(dt=0.01), dict(dt=0.005),
+                dict(method="rkmk45", rtol=1e-7),
+                dict(method="rkmk853", rtol=1e-5), dict(method="rkmk853", rtol=1e-7),
+                dict(method="rkmk853", rtol=1e-9)]
+    if args.quick:
+        an_cases = an_cases[1:2] + an_cases[5:6]
+    found = {}
+    for kw in an_cases:
+        found[_label(kw)] = compare("pendulum3d/analytic", plant, make_analytic,
+                                    x0, T, kw, x_an, tsample, repeat, flush, rows)
     X0 = initial_states(plant, analytic_reference(plant, T), B, seed=1)
-    ratios["batch"] = compare_batch(plant, make_analytic, X0, T, 0.01, rtol_batch)
-    print("ratios (input_output_response time / simulate time): "
-          + ", ".join(f"{k} {v:.1f}x" for k, v in ratios.items() if v is not None))
-
-
-def make_gains_kind(plant, T):
-    try:
-        from ltvgeo import finite_horizon_lqr  # noqa: F401
-    except ImportError:
-        return "spline-tabulated time-varying PD gain (no finite_horizon_lqr yet)"
-    return "finite_horizon_lqr(Q = I, R = 0.1 I, Qf = I)"
+    for kw in (dict(dt=0.01), dict(method="rkmk853", rtol=1e-7)):
+        rtol = found.get(_label(kw)) or 1e-8
+        compare_batch(plant, make_analytic, X0, T, kw, rtol, repeat, rows)
+    print("\nratios (input_output_response time / simulate time), same run:")
+    for name, label, *_, rel, ratio in rows:
+        shown = "" if rel == "=" else rel
+        print(f"  {name:<20} {label:<28} {shown}{ratio:.1f}x")
 
 
 if __name__ == "__main__":

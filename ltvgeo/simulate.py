@@ -82,6 +82,52 @@ ADAPTIVE = ("rkmk45", "rkmk853")
 _I3 = np.eye(3)
 
 
+# single-state kernels on Python floats: for one state (B = 1) a 3×3 product
+# in plain arithmetic is several times cheaper than the numpy call overhead
+def _rodrigues(w0, w1, w2):
+    """Row-major entries of exp(ŵ) (same half-angle form as so3_exp)."""
+    p2 = w0 * w0 + w1 * w1 + w2 * w2
+    if p2 == 0.0:
+        return [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    p = math.sqrt(p2)
+    a = math.sin(p) / p
+    b = math.sin(0.5 * p) / p
+    b = 2.0 * b * b
+    # exp(ŵ) = I + a ŵ + b ŵ², ŵ² = w wᵀ − |w|² I
+    return [1.0 + b * (w0 * w0 - p2), -a * w2 + b * w0 * w1, a * w1 + b * w0 * w2,
+            a * w2 + b * w0 * w1, 1.0 + b * (w1 * w1 - p2), -a * w0 + b * w1 * w2,
+            -a * w1 + b * w0 * w2, a * w0 + b * w1 * w2, 1.0 + b * (w2 * w2 - p2)]
+
+
+def _matmul3(A, B):
+    """Row-major 3×3 product of two 9-lists."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return [a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7,
+            a0 * b2 + a1 * b5 + a2 * b8,
+            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7,
+            a3 * b2 + a4 * b5 + a5 * b8,
+            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7,
+            a6 * b2 + a7 * b5 + a8 * b8]
+
+
+def _dexpinv3(t0, t1, t2, a0, a1, a2, half, exact):
+    """dexp⁻¹_t(a) = a + half t × a + c t × (t × a) on floats."""
+    p2 = t0 * t0 + t1 * t1 + t2 * t2
+    if not exact:
+        c = 1.0 / 12.0
+    elif p2 < 1e-2:
+        c = 1.0 / 12.0 + p2 * (1.0 / 720.0 + p2 * (1.0 / 30240.0
+                                                  + p2 * (1.0 / 1209600.0)))
+    else:
+        p = math.sqrt(p2)
+        c = (1.0 - 0.5 * p / math.tan(0.5 * p)) / p2
+    x0, x1, x2 = t1 * a2 - t2 * a1, t2 * a0 - t0 * a2, t0 * a1 - t1 * a0
+    y0, y1, y2 = t1 * x2 - t2 * x1, t2 * x0 - t0 * x2, t0 * x1 - t1 * x0
+    return (a0 + half * x0 + c * y0, a1 + half * x1 + c * y1,
+            a2 + half * x2 + c * y2)
+
+
 class _Layout:
     """Index tables of a ProductSpace for the vectorized integrator kernels.
 
@@ -189,6 +235,8 @@ class _Layout:
         :meth:`dexpinv` at the same θ), or None without rotation blocks.
         """
         B = len(y0)
+        if B == 1 and not need_hat:
+            return self._act1(y0, th), None
         y = np.empty_like(y0)
         H = E = None
         if self.nrot:
@@ -227,6 +275,49 @@ class _Layout:
         else:
             F[:, self.th_idx] = rot
         return F
+
+    def _act1(self, y0, th):
+        """:meth:`act` for one state, on Python floats."""
+        y = y0[0].tolist()
+        t = th[0].tolist()
+        for kind, x0, s0, ns, _r in self.blocks:
+            if kind == "euclidean":
+                for i in range(ns):
+                    y[x0 + i] += t[s0 + i]
+                continue
+            E = _rodrigues(t[s0], t[s0 + 1], t[s0 + 2])
+            if kind == "s2":
+                q0, q1, q2 = y[x0 : x0 + 3]
+                y[x0 : x0 + 3] = [E[0] * q0 + E[1] * q1 + E[2] * q2,
+                                  E[3] * q0 + E[4] * q1 + E[5] * q2,
+                                  E[6] * q0 + E[7] * q1 + E[8] * q2]
+                v = x0 + 3
+            else:
+                y[x0 : x0 + 9] = _matmul3(y[x0 : x0 + 9], E)
+                v = x0 + 9
+            y[v] += t[s0 + 3]
+            y[v + 1] += t[s0 + 4]
+            y[v + 2] += t[s0 + 5]
+        return np.array([y])
+
+    def dexpinv_th(self, th, F, exact=True):
+        """dexp⁻¹_θ(F) from θ itself: closed form, or truncated after the
+        second commutator (``exact=False``, the ``"rkmk4"`` method)."""
+        if not self.nrot:
+            return F
+        if len(F) == 1:
+            f = F[0].tolist()
+            t = th[0].tolist()
+            for kind, _x0, s0, _ns, _r in self.blocks:
+                if kind == "euclidean":
+                    continue
+                f[s0 : s0 + 3] = _dexpinv3(t[s0], t[s0 + 1], t[s0 + 2], f[s0],
+                                           f[s0 + 1], f[s0 + 2],
+                                           -0.5 if kind == "s2" else 0.5, exact)
+            return np.array([f])
+        if exact:
+            return self.dexpinv_exact(th, F)
+        return self.dexpinv(hat(th[:, self.th_idx]), F)
 
     def dexpinv_exact(self, th, F):
         """Closed-form dexp⁻¹_θ(F) on the rotation blocks (identity elsewhere).
@@ -294,11 +385,54 @@ class _Layout:
         return y
 
     # error map -------------------------------------------------------------
+    def _error1(self, x, xd, paper):
+        """:meth:`error` for one state, on Python floats."""
+        xl, dl = x[0].tolist(), xd.tolist()
+        s = [0.0] * self.nerror
+        for kind, x0, s0, ns, _r in self.blocks:
+            if kind == "euclidean":
+                for i in range(ns):
+                    s[s0 + i] = xl[x0 + i] - dl[x0 + i]
+                continue
+            nc = 3 if kind == "s2" else 9
+            w0, w1, w2 = xl[x0 + nc : x0 + nc + 3]
+            d0, d1, d2 = dl[x0 + nc : x0 + nc + 3]
+            if kind == "s2":
+                q0, q1, q2 = xl[x0 : x0 + 3]
+                p0, p1, p2 = dl[x0 : x0 + 3]
+                # e_q = q_d × q, eq. (4)
+                s[s0 : s0 + 3] = [p1 * q2 - p2 * q1, p2 * q0 - p0 * q2,
+                                  p0 * q1 - p1 * q0]
+                if paper:  # e_ω = ω − ω_d + (q·ω_d) q
+                    c = q0 * d0 + q1 * d1 + q2 * d2
+                    s[s0 + 3 : s0 + 6] = [w0 - d0 + c * q0, w1 - d1 + c * q1,
+                                          w2 - d2 + c * q2]
+                else:
+                    s[s0 + 3 : s0 + 6] = [w0 - d0, w1 - d1, w2 - d2]
+                continue
+            R = xl[x0 : x0 + 9]
+            D = dl[x0 : x0 + 9]
+            # E = R_dᵀ R (row-major), e_R = ½ (E − Eᵀ)^∨, eq. (2)
+            E = [D[i] * R[j] + D[i + 3] * R[j + 3] + D[i + 6] * R[j + 6]
+                 for i in range(3) for j in range(3)]
+            s[s0 : s0 + 3] = [0.5 * (E[7] - E[5]), 0.5 * (E[2] - E[6]),
+                              0.5 * (E[3] - E[1])]
+            if paper:  # e_Ω = Ω − EᵀΩ_d
+                s[s0 + 3 : s0 + 6] = [
+                    w0 - (E[0] * d0 + E[3] * d1 + E[6] * d2),
+                    w1 - (E[1] * d0 + E[4] * d1 + E[7] * d2),
+                    w2 - (E[2] * d0 + E[5] * d1 + E[8] * d2)]
+            else:
+                s[s0 + 3 : s0 + 6] = [w0 - d0, w1 - d1, w2 - d2]
+        return np.array([s])
+
     def error(self, x, xd, convention="consistent"):
         """Fast ``space.error(x, xd, convention)``; x (B, n), xd (n,) or (B, n)."""
         B = len(x)
-        s = np.empty((B, self.nerror))
         paper = convention == "paper"
+        if B == 1 and np.ndim(xd) == 1:
+            return self._error1(x, xd, paper)
+        s = np.empty((B, self.nerror))
         for kind, x0, s0, ns, _r in self.blocks:
             if kind == "euclidean":
                 s[:, s0 : s0 + ns] = x[:, x0 : x0 + ns] - xd[..., x0 : x0 + ns]
@@ -1016,7 +1150,7 @@ class _AdaptiveRun:
                     y = lay.act(Y, th, need_hat=False)[0]
                     ts_ = t + CE[sidx - ns - 1] * h
                     ui = u_hold if hold else law_u(sidx - ns - 1, ts_, y)
-                    Kx[sidx] = lay.dexpinv_exact(th, F(ts_, y, ui)).ravel()
+                    Kx[sidx] = lay.dexpinv_th(th, F(ts_, y, ui)).ravel()
                 d = th1.ravel()
                 Fp = np.empty((3 + len(D), d.size))
                 Fp[0] = d
@@ -1130,7 +1264,7 @@ class _AdaptiveRun:
                         y = lay.act(Y, th, need_hat=False)[0]
                         ti = t + c[i] * h
                         ui = u_hold if hold else law_u(i - 1, ti, y)
-                        Kst[i] = lay.dexpinv_exact(th, F(ti, y, ui)).ravel()
+                        Kst[i] = lay.dexpinv_th(th, F(ti, y, ui)).ravel()
                     th = ((h * bw) @ Kst[:ns]).reshape(shape)
                     y = Yn = lay.clean(lay.act(Y, th, need_hat=False)[0])
                     xdn = xd_at(ns - 1, tn)
@@ -1138,7 +1272,7 @@ class _AdaptiveRun:
                     un = u_hold if hold else law_u(ns - 1, tn, Yn,
                                                    sn if reuse_s else None)
                     fn = F(tn, Yn, un)
-                    Kst[ns] = lay.dexpinv_exact(th, fn).ravel()
+                    Kst[ns] = lay.dexpinv_th(th, fn).ravel()
                     nfev += ns
                     err = self._error_norm(Kst, E, E3, h, Y, Yn, shape, atol, rtol)
                 except (ArithmeticError, np.linalg.LinAlgError, ValueError):
@@ -1235,6 +1369,37 @@ class _AdaptiveRun:
 
 
 
+def _tabulate_references(reference, law, space, reference_dt):
+    """Spline copies (``resample``) of the reference and the law's reference.
+
+    The same object is tabulated once, so identity checks (the law tracking
+    the response's reference) still hold.
+    """
+    if isinstance(reference_dt, bool) or not isinstance(
+            reference_dt, (int, float, np.floating, np.integer)) or not (
+            np.isfinite(reference_dt) and reference_dt > 0):
+        raise ValueError(
+            f"reference_dt must be a positive finite number, got {reference_dt!r}")
+    tabs: dict[int, Any] = {}
+
+    def tab(ref):
+        if ref is None:
+            return None
+        if id(ref) not in tabs:
+            if not callable(getattr(ref, "resample", None)):
+                raise TypeError(
+                    f"reference_dt needs a reference with a resample(space, dt=...) "
+                    f"method (ltvgeo.Reference), got {type(ref).__name__}")
+            tabs[id(ref)] = ref.resample(space, dt=float(reference_dt),
+                                         warn_residual=None)
+        return tabs[id(ref)]
+
+    reference = tab(reference)
+    if getattr(law, "reference", None) is not None:
+        law.reference = tab(law.reference)
+    return reference, law
+
+
 def simulate(
     plant: ManifoldSystem,
     controller: Any,
@@ -1249,6 +1414,7 @@ def simulate(
     t_eval: ArrayLike | None = None,
     max_step: float = np.inf,
     max_steps: int = 100_000,
+    reference_dt: float | None = None,
     sample_time: float | None = None,
     convention: str = "consistent",
     max_error: float = 1e6,
@@ -1407,6 +1573,9 @@ def simulate(
         _check_span(getattr(law.reference, "t_span", None), t0, t1,
                     "the controller's reference's t_span")
     _check_span(ctrl_span, t0, t1, "the controller's horizon")
+    reference_src = reference  # what the response is measured against
+    if reference_dt is not None:
+        reference, law = _tabulate_references(reference, law, space, reference_dt)
     adaptive = method in ADAPTIVE
     hold = 0
     if adaptive:
@@ -1624,19 +1793,21 @@ def simulate(
                 k1 = F(j, t, y0, u0)
                 th = (0.5 * h) * k1
                 if rkmk:
-                    y, H = lay.act(y0, th)
-                    k2 = lay.dexpinv(H, F(j + 1, tm, y, u_hold if hold else
-                                          law_u(j + 1, tm, y)))
+                    act, dxi = lay.act, lay.dexpinv_th
+                    y = act(y0, th, need_hat=False)[0]
+                    u = u_hold if hold else law_u(j + 1, tm, y)
+                    k2 = dxi(th, F(j + 1, tm, y, u), exact=False)
                     th = (0.5 * h) * k2
-                    y, H = lay.act(y0, th)
-                    k3 = lay.dexpinv(H, F(j + 1, tm, y, u_hold if hold else
-                                          law_u(j + 1, tm, y)))
+                    y = act(y0, th, need_hat=False)[0]
+                    u = u_hold if hold else law_u(j + 1, tm, y)
+                    k3 = dxi(th, F(j + 1, tm, y, u), exact=False)
                     th = h * k3
-                    y, H = lay.act(y0, th)
-                    k4 = lay.dexpinv(H, F(j + 2, t + h, y, u_hold if hold else
-                                          law_u(j + 2, t + h, y)))
+                    y = act(y0, th, need_hat=False)[0]
+                    u = u_hold if hold else law_u(j + 2, t + h, y)
+                    k4 = dxi(th, F(j + 2, t + h, y, u), exact=False)
                     th = (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-                    Y = lay.clean(lay.act(y0, th)[0])  # fresh array: in place is safe
+                    # fresh array: cleaning in place is safe
+                    Y = lay.clean(act(y0, th, need_hat=False)[0])
                 else:
                     y = y0 + th
                     k2 = F(j + 1, tm, y, u_hold if hold else law_u(j + 1, tm, y))
@@ -1692,9 +1863,12 @@ def simulate(
 
     xr = ur = s_out = metrics = None
     if reference is not None:
-        if adaptive:  # one vectorized evaluation at the output times
-            xr = np.asarray(reference.state(t_out), dtype=float).reshape(
+        if adaptive or reference is not reference_src:
+            # one vectorized evaluation of the (original) reference at the
+            # output times
+            xr = np.asarray(reference_src.state(t_out), dtype=float).reshape(
                 len(t_out), n)
+            ud_steps = None
         else:
             # every output time is a grid time (truncation happens at steps)
             idx = np.clip(np.searchsorted(tgrid, t_out), 0, nsteps)
@@ -1702,7 +1876,7 @@ def simulate(
         if ud_steps is not None:
             ur = ud_steps[idx]
         else:
-            ur = np.asarray(reference.input(t_out), dtype=float).reshape(
+            ur = np.asarray(reference_src.input(t_out), dtype=float).reshape(
                 len(t_out), m)
         xs = np.moveaxis(states, 0, -1)  # (..., N, n)
         with np.errstate(invalid="ignore"):
@@ -1716,7 +1890,7 @@ def simulate(
     else:
         dv, dvt, dvc = bool(div[0]), float(div_t[0]), div_cause[0]
     return TrackingResponse(
-        t_out, states, inputs, plant=plant, reference=reference,
+        t_out, states, inputs, plant=plant, reference=reference_src,
         reference_states=xr, reference_inputs=ur, s=s_out, metrics=metrics,
         diverged=dv, diverged_time=dvt, diverged_cause=dvc, convention=convention,
         method=method, dt=float(dt), sample_time=sample_time, nsteps=nsteps,

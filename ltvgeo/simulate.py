@@ -1,8 +1,8 @@
 """Closed-loop simulation on the manifold and tracking responses.
 
 :func:`simulate` integrates a :class:`~ltvgeo.ManifoldSystem` in closed loop
-with a controller, with a fixed step, keeping the state on the manifold by
-construction, vectorized over a batch of initial conditions. It returns a
+with a controller, with a fixed step or adaptively, keeping the state on the
+manifold by construction, vectorized over a batch of initial conditions. It returns a
 :class:`TrackingResponse`, a :class:`control.TimeResponseData` that also
 carries the reference, the error state ``s`` and the paper's error metrics.
 
@@ -44,6 +44,52 @@ Both take four evaluations of the plant and of the controller per step; the
 controller's stage times are known in advance, so a gain-scheduled
 controller (``FiniteHorizonLQR``) has ``x_d``, ``u_d`` and ``K`` evaluated
 at all of them in one vectorized call each before the loop.
+
+**Adaptive integrators** (embedded pairs with error control):
+
+``"rkmk853"``
+    Runge–Kutta–Munthe-Kaas with the Dormand–Prince 8(5,3) tableau (12
+    stages, FSAL, the 5th- and 3rd-order error estimates combined as in
+    DOP853, dense output of degree 7 with three extra stages).
+``"rkmk45"``
+    The same with Dormand–Prince 5(4) (6 stages, FSAL, dense output of
+    degree 4 without extra stages).
+
+The coefficients are read from scipy's ``RK45`` and ``DOP853`` classes.
+Stage ``i`` is ``θ_i = h Σ_j a_ij k_j``, ``k_i = dexp⁻¹_{θ_i}(f(exp(θ_i)·y₀))``
+with the closed-form so(3) inverse
+``dexp⁻¹_θ(a) = a ∓ ½ θ × a + (1 − (φ/2) cot(φ/2))/φ² θ × (θ × a)``
+(``φ = |θ|``, a series for small ``φ``), so the tableau keeps its classical
+order on the group (fitted slopes 5.4 and 8.2 in tests/test_simulate.py;
+with dexp⁻¹ truncated after the 1/12 term, which is enough for
+``"rkmk4"``, the 8th-order pair falls below order 6.5). The error estimate
+``h Σ e_i k_i`` lives in the algebra, in the layout of ``s``, scaled by
+``atol + rtol·size`` per entry (size 1 for rotation entries, ``|x|``,
+``|v|``, ``|ω|`` otherwise), RMS norm; the largest member of a batch
+decides (one step sequence for the whole batch). Steps are chosen by a PI
+controller (safety 0.9, factors 0.2 to 10, β = 0.04) from an initial step
+by the Hairer–Nørsett–Wanner heuristic (or ``dt``). Output is at every
+accepted step, or at ``t_eval`` through the dense output (the continuous
+extension of θ over the step, mapped by the group action), which does not
+restrict the steps; the interpolant is less accurate than the step ends
+(up to ~10× on the 3D pendulum). Sample instants of a zero-order hold are
+step ends. Reference, ``u_d`` and gains are evaluated once per attempted
+step at its stage times, vectorized; for an expensive reference (the
+flat-output :class:`~ltvgeo.Reference` costs ~1 ms per call)
+``reference_dt`` uses a spline copy (``Reference.resample``) instead. A
+run whose step falls below ~16 eps·|t|, or that needs more than
+``max_steps`` attempts, stops with a divergence cause naming the time.
+
+Choice of the default, by measurement (``benchmarks/bench_sim.py``; table
+in docs/reproduction.rst, "Integrators and speed"): at equal accuracy
+against ``control.input_output_response``, ``"rkmk853"`` is 18–32× faster
+on the 3D pendulum (``"rkmk4"`` 3–7×), and it resolves the stiff end of a
+finite-horizon LQR (closed-loop eigenvalues down to ~-6e4 1/s in the last
+milliseconds, where ``"rkmk4"`` at dt = 0.01 has errors of 1e-1).
+``"rkmk4"`` stays the default all the same: its fixed grid is what the
+demos, the metrics (settling times) and the plots sample on, and ``dt``
+keeps meaning the step. Pass ``method="rkmk853"`` (with ``t_eval`` for
+output times) for speed or a stiff horizon end.
 """
 
 from __future__ import annotations
@@ -720,6 +766,8 @@ class TrackingResponse(control.TimeResponseData):
     batch : bool, optional
         Whether the data are multi-trace.
     title : str, optional
+    stats : dict, optional
+        Integrator statistics (adaptive methods).
 
     Attributes
     ----------
@@ -747,7 +795,11 @@ class TrackingResponse(control.TimeResponseData):
     convention : str
         Error map used for ``s`` and by gain-scheduled controllers.
     method, dt, sample_time : str, float, float or None
-        Integrator settings actually used.
+        Integrator settings actually used (``dt``: the mean step of an
+        adaptive method).
+    stats : dict
+        Adaptive methods: ``nsteps`` (accepted), ``nrejected``, ``nfev``
+        (plant evaluations), ``min_step``, ``max_step``; empty otherwise.
     """
 
     def __init__(self, time, states, inputs, *, plant, reference=None,
@@ -1424,7 +1476,11 @@ def simulate(
     progress: bool = False,
     x0_tol: float = 1e-9,
 ) -> TrackingResponse:
-    """Simulate a plant in closed loop on its manifold with a fixed step.
+    """Simulate a plant in closed loop on its manifold.
+
+    With a fixed step (``"rkmk4"``, ``"rk4"``) or adaptively with error
+    control (``"rkmk853"``, ``"rkmk45"``); see the module docstring for the
+    methods and the measurements behind the default.
 
     Parameters
     ----------
@@ -1435,7 +1491,8 @@ def simulate(
         * a ``FiniteHorizonLQR`` (anything with a vectorized ``K(t)`` and a
           reference): ``u = u_d(t) + K(t) s`` with
           ``s = space.error(x, x_d(t), convention=convention)``; ``x_d``,
-          ``u_d`` and ``K`` are evaluated at all stage times at once;
+          ``u_d`` and ``K`` are evaluated at all stage times at once
+          (adaptive methods: once per attempted step at its stage times);
         * a static ``control.NonlinearIOSystem`` (no states) with the plant
           state as inputs and the plant input as outputs (called once per
           member and stage);
@@ -1460,10 +1517,35 @@ def simulate(
         against. It is evaluated once per time point, vectorized (the stage
         times of the integrator), so its cost is paid once per run.
     dt : float, optional
-        Step size (reduced so that the steps fit ``t_span`` and
-        ``sample_time`` exactly).
-    method : {"rkmk4", "rk4"}, optional
-        Integrator (see the module docstring).
+        Fixed-step methods: the step size (default 1e-3; reduced so that
+        the steps fit ``t_span`` and ``sample_time`` exactly). Adaptive
+        methods: the initial step (default: chosen from the tolerances).
+    method : {"rkmk4", "rk4", "rkmk853", "rkmk45"}, optional
+        Integrator (see the module docstring); default ``"rkmk4"``.
+    rtol, atol : float, optional
+        Adaptive methods: relative and absolute tolerance of the local
+        error per step (defaults 1e-6, 1e-9), in the layout of ``s``; the
+        global error is typically within ~10·rtol·max|x| on smooth loops.
+        Ignored by the fixed-step methods.
+    t_eval : array_like, optional
+        Adaptive methods: increasing output times inside ``t_span``,
+        computed by dense output (they do not limit the step). Default:
+        every accepted step (subsampled by ``save_every``). Fixed-step
+        methods reject it (they save on their step grid).
+    max_step : float, optional
+        Adaptive methods: largest step (default unbounded).
+    max_steps : int, optional
+        Adaptive methods: largest number of step attempts (default 1e5);
+        more count as divergence ("max_steps ... exceeded").
+    reference_dt : float, optional
+        If given, the reference (and the controller's) is replaced for the
+        run by its spline copy ``reference.resample(space, dt=reference_dt)``
+        (needs a ``resample`` method, e.g. :class:`~ltvgeo.Reference`),
+        built once in ~N evaluations; useful when the reference is costly
+        per call (flat outputs) and the method evaluates it per step. The
+        interpolation error (measured ~1e-14 at 0.05 on the 3D pendulum's
+        reference) adds to the integration error; the response is still
+        measured against the original reference.
     sample_time : float, optional
         If given, the controller runs at this fixed rate with zero-order
         hold: it is evaluated at ``t0 + k*sample_time`` on the state at that
@@ -1478,7 +1560,8 @@ def simulate(
         divergence.
     save_every : int, optional
         Keep every ``save_every``-th step in the response (the last time is
-        always kept).
+        always kept); adaptive methods without ``t_eval``: every
+        ``save_every``-th accepted step.
     params : dict, optional
         Parameters overriding the plant's for its accelerations.
     vectorized : bool, optional
@@ -1497,7 +1580,10 @@ def simulate(
         at the last valid state (no NaN in the data); in a batch the
         diverged members' samples after their last valid state are NaN and
         the others go on. ``diverged``, ``diverged_time``,
-        ``diverged_cause`` report it (per member in a batch).
+        ``diverged_cause`` report it (per member in a batch). Adaptive
+        methods also stop when the step size collapses or ``max_steps`` is
+        exceeded, and report ``stats`` (``nsteps``, ``nrejected``, ``nfev``,
+        ``min_step``, ``max_step``); their ``dt`` is the mean step.
 
     Raises
     ------
@@ -1506,7 +1592,8 @@ def simulate(
     ValueError
         ``x0`` off the manifold or of the wrong shape, ``dt <= 0``,
         ``t_span`` empty or outside the reference's, unknown ``method`` or
-        ``convention``.
+        ``convention``, non-positive tolerances, ``t_eval`` not increasing
+        or outside ``t_span`` (or given to a fixed-step method).
 
     Examples
     --------
@@ -1523,6 +1610,16 @@ def simulate(
     >>> resp = simulate(body, None, x0, (0.0, 1.0), dt=0.01)
     >>> R1 = resp.states[:9, -1].reshape(3, 3)
     >>> bool(np.allclose(R1, so3_exp([0.0, 0.0, 1.0]), atol=1e-12))
+    True
+
+    The same adaptively, sampled at 11 times:
+
+    >>> resp = simulate(body, None, x0, (0.0, 1.0), method="rkmk853",
+    ...                 t_eval=np.linspace(0.0, 1.0, 11))
+    >>> R1 = resp.states[:9, -1].reshape(3, 3)
+    >>> bool(np.allclose(R1, so3_exp([0.0, 0.0, 1.0]), atol=1e-12))
+    True
+    >>> resp.stats["nsteps"] < 10
     True
     """
     if not isinstance(plant, ManifoldSystem):

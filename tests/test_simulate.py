@@ -760,3 +760,356 @@ def test_kernels_on_random_product_spaces(kinds, seed):
             np.testing.assert_allclose(got[:, 9:], a[:, 9:] + b[:, 3:], atol=1e-15)
     # clean-up leaves valid states unchanged up to round-off
     np.testing.assert_allclose(lay.clean(x.copy()), x, atol=1e-15)
+
+
+# --------------------------------------------------------------------------
+# adaptive RKMK pairs (rkmk45, rkmk853)
+# --------------------------------------------------------------------------
+ADAPTIVE_ORDERS = {"rkmk45": 5, "rkmk853": 8}
+
+
+def test_closed_form_dexpinv_inverts_the_exponential(rng):
+    # right action R exp(θ): Ṙ = R Ŵ means θ̇ = dexp⁻¹_{−θ}(W), i.e.
+    # exp(θ + ε θ̇) = exp(θ) exp(ε Ŵ) + O(ε²); central differences in ε
+    # leave O(ε²) ~ 1e-12 (ε = 1e-6); angles cover the series branch
+    # (|θ|² < 1e-2) and large rotations up to 3 rad
+    from ltvgeo.simulate import _dexpinv3
+
+    eps = 1e-6
+    for scale in (1e-9, 0.05, 0.099, 0.2, 1.0, 3.0):
+        th = rng.normal(size=3)
+        th *= scale / np.linalg.norm(th)
+        W = rng.normal(size=3)
+        for half, left in ((0.5, False), (-0.5, True)):
+            d = np.array(_dexpinv3(*th, *W, half, True))
+            if left:  # S²: q ← exp(θ) q, q̇ = ŵ q  ⇒  exp(θ+εθ̇) = exp(εŵ) exp(θ)
+                want = (so3_exp(eps * W) @ so3_exp(th)
+                        - so3_exp(-eps * W) @ so3_exp(th))
+            else:
+                want = (so3_exp(th) @ so3_exp(eps * W)
+                        - so3_exp(th) @ so3_exp(-eps * W))
+            got = so3_exp(th + eps * d) - so3_exp(th - eps * d)
+            np.testing.assert_allclose(got / (2 * eps), want / (2 * eps), atol=1e-8)
+
+
+@pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
+def test_adaptive_convergence_order(method):
+    # fixed steps through dt = max_step = h and tolerances that accept every
+    # step: the classical order of the tableau must survive on the group
+    # (closed-form dexp⁻¹). Errors 1e-6 .. 1e-11, above the DOP853
+    # reference (~1e-12); measured slopes 5.4 (rkmk45) and 8.2 (rkmk853) in
+    # this pre-asymptotic range (local slopes 5.8 → 5.25 and 8.0 → 8.5)
+    plant = toy_plant()
+    x0 = toy_x0(3)
+    T = 1.0
+    sol = solve_ivp(_embedded_rhs(plant, toy_ctrl), (0, T), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-14)
+    order = ADAPTIVE_ORDERS[method]
+    hs = np.array([0.05, 0.025, 0.0125]) if order == 5 else \
+        np.array([0.25, 0.125, 0.0625])
+    err = []
+    for h in hs:
+        r = simulate(plant, toy_ctrl, x0, (0, T), method=method, dt=h, max_step=h,
+                     rtol=1e3, atol=1e3)
+        assert r.stats["nrejected"] == 0 and r.stats["nsteps"] == round(T / h)
+        err.append(np.abs(r.states[:, -1] - sol.y[:, -1]).max())
+    slope = np.polyfit(np.log(hs), np.log(err), 1)[0]
+    assert abs(slope - order) < 0.6, (slope, err)
+
+
+def test_truncated_dexpinv_would_lower_the_order(monkeypatch):
+    # the reason for the closed form: with dexp⁻¹ truncated after the 1/12
+    # term (enough for order 4) the 8th-order pair falls to a low order
+    import importlib
+
+    sim = importlib.import_module("ltvgeo.simulate")  # the module, not the function
+    exact = sim._dexpinv3
+    monkeypatch.setattr(sim, "_dexpinv3",
+                        lambda *a: exact(*a[:-1], False))
+    plant = toy_plant()
+    x0 = toy_x0(3)
+    sol = solve_ivp(_embedded_rhs(plant, toy_ctrl), (0, 1.0), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-14)
+    hs = np.array([0.25, 0.125, 0.0625])
+    err = [np.abs(simulate(plant, toy_ctrl, x0, (0, 1.0), method="rkmk853", dt=h,
+                           max_step=h, rtol=1e3, atol=1e3).states[:, -1]
+                  - sol.y[:, -1]).max() for h in hs]
+    slope = np.polyfit(np.log(hs), np.log(err), 1)[0]
+    assert slope < 6.5, (slope, err)
+
+
+@pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
+def test_adaptive_error_within_tolerance(method):
+    # smooth closed loop on R³ × S² × SO(3) over 1 s, rtol = atol, compared
+    # with DOP853 at rtol 1e-13 in the embedding at 41 dense-output times:
+    # the global error stays within 10 rtol max|x| (max|x| = 4.4; measured
+    # at most 5.1 rtol max|x| for rkmk45, 2.8 for rkmk853)
+    plant = toy_plant()
+    x0 = toy_x0(3)
+    T = 1.0
+    te = np.linspace(0.0, T, 41)
+    sol = solve_ivp(_embedded_rhs(plant, toy_ctrl), (0, T), x0, method="DOP853",
+                    rtol=1e-13, atol=1e-14, t_eval=te)
+    xmax = np.abs(sol.y).max()
+    nsteps = []
+    for rtol in (1e-4, 1e-6, 1e-8, 1e-10):
+        r = simulate(plant, toy_ctrl, x0, (0, T), method=method, rtol=rtol,
+                     atol=rtol, t_eval=te)
+        np.testing.assert_array_equal(r.time, te)
+        err = np.abs(r.states - sol.y).max()
+        assert err <= 10 * rtol * xmax, (rtol, err)
+        nsteps.append(r.stats["nsteps"])
+    assert np.all(np.diff(nsteps) > 0)  # tighter tolerance, more steps
+
+
+@pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
+def test_adaptive_invariants_short(method):
+    # many steps (max_step) on the coupled plant: the group action and the
+    # per-step clean-up keep the invariants at round-off
+    plant = toy_plant()
+    resp = simulate(plant, None, toy_x0(), (0.0, 3.0), method=method,
+                    max_step=3e-3, rtol=1e-8)
+    assert resp.stats["nsteps"] >= 1000
+    d = _drift(plant.space, resp.states.T)
+    assert max(d.values()) <= 1e-12, d
+
+
+@pytest.mark.slow
+def test_adaptive_invariants_1e5_steps():
+    # requirement: invariants <= 1e-12 after 1e5 steps (rkmk45, 6 stages)
+    plant = toy_plant()
+    resp = simulate(plant, None, toy_x0(), (0.0, 100.0), method="rkmk45",
+                    max_step=1e-3, rtol=1e-6, save_every=1000)
+    assert resp.stats["nsteps"] >= 100_000
+    d = _drift(plant.space, resp.states.T)
+    assert max(d.values()) <= 1e-12, d
+
+
+@pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
+def test_adaptive_free_rigid_body_closed_form(method):
+    # as test_free_rigid_body_closed_form, at rtol 1e-10 (dense output)
+    J = np.diag([1.0, 1.0, 2.5])
+    plant = rigid_body(J)
+    W0 = np.array([0.4, -0.3, 1.2])
+    x0 = np.concatenate([np.eye(3).ravel(), W0])
+    te = np.linspace(0.0, 5.0, 101)
+    resp = simulate(plant, None, x0, (0.0, 5.0), method=method, rtol=1e-10,
+                    atol=1e-12, t_eval=te)
+    lam = (J[2, 2] - J[0, 0]) / J[0, 0] * W0[2]
+    c, s = np.cos(lam * te), np.sin(lam * te)
+    W = resp.states[9:12]
+    np.testing.assert_allclose(W[0], c * W0[0] - s * W0[1], atol=1e-8)
+    np.testing.assert_allclose(W[1], s * W0[0] + c * W0[1], atol=1e-8)
+    np.testing.assert_allclose(W[2], W0[2], atol=1e-12)
+    R = resp.states[:9].T.reshape(-1, 3, 3)
+    L = (R @ (W.T @ J)[..., None])[..., 0]
+    np.testing.assert_allclose(L, np.broadcast_to(J @ W0, L.shape), atol=1e-8)
+
+
+@pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
+def test_adaptive_gain_law_agrees_with_input_output_response(method):
+    # time-varying gain law on SO(3): same loop as test_agrees_with_..., the
+    # adaptive run at rtol 1e-9 against python-control at rtol 1e-10
+    plant = rigid_body()
+    ref = body_reference(T=2.0)
+    lqr = GainController(K_BODY, ref, time_varying=True)
+    space = plant.space
+
+    def out(t, x, u, params):
+        return ref.input(t) + lqr.K(t) @ space.error(u, ref.state(t))
+
+    ctrl = control.nlsys(None, out, inputs=plant.state_labels,
+                         outputs=plant.input_labels, name="ctrl")
+    cl = control.interconnect([plant, ctrl], inputs=[], outputs=plant.state_labels)
+    te = np.linspace(0.0, 2.0, 21)
+    resp = simulate(plant, lqr, body_x0(), method=method, rtol=1e-9, t_eval=te)
+    ct = control.input_output_response(
+        cl, te, X0=body_x0(), solve_ivp_method="RK45",
+        solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
+    np.testing.assert_allclose(ct.states, resp.states, atol=1e-7)
+    # the inputs reported at the dense-output times are the law's
+    u = ref.input(te) + np.einsum("tij,tj->ti", lqr.K(te),
+                                  space.error(resp.states.T, ref.state(te)))
+    np.testing.assert_allclose(resp.inputs, u.T, atol=1e-12)
+
+
+def test_adaptive_batch():
+    # one step size for the batch: each member accurate against its own
+    # reference solution, and a batch of copies equals the single run
+    plant = toy_plant()
+    X0 = np.stack([toy_x0(k) for k in range(3)])
+    te = np.linspace(0.0, 1.0, 11)
+    rb = simulate(plant, toy_ctrl, X0, (0.0, 1.0), method="rkmk853", rtol=1e-9,
+                  t_eval=te)
+    assert rb.states.shape == (24, 3, 11) and rb.ntraces == 3
+    for k in range(3):
+        sol = solve_ivp(_embedded_rhs(plant, toy_ctrl), (0, 1.0), X0[k],
+                        method="DOP853", rtol=1e-13, atol=1e-14, t_eval=te)
+        assert np.abs(rb.states[:, k] - sol.y).max() < 1e-7
+    r1 = simulate(plant, toy_ctrl, X0[1], (0.0, 1.0), method="rkmk853", rtol=1e-9,
+                  t_eval=te)
+    rc = simulate(plant, toy_ctrl, np.stack([X0[1]] * 2), (0.0, 1.0),
+                  method="rkmk853", rtol=1e-9, t_eval=te)
+    assert rc.stats["nsteps"] == r1.stats["nsteps"]
+    # numpy kernels (batch) vs float kernels (single run): round-off
+    np.testing.assert_allclose(rc.states[:, 0], r1.states, atol=1e-12)
+    np.testing.assert_allclose(rc.states[:, 1], r1.states, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
+def test_adaptive_zero_order_hold(method):
+    # ẍ = u with u held over Ts: the exact sampled solution is a quadratic
+    # per interval, integrated exactly (order >= 5); the integrator stops at
+    # every sample instant
+    space = ProductSpace([Euclidean("x", dim=1)])
+    plant = ManifoldSystem(space, lambda t, x, u, p: u, inputs=1, vectorized=True)
+    Ts, k, c = 0.1, 4.0, 1.5
+
+    def ctrl(t, x):
+        return -k * x[..., :1] - c * x[..., 1:2]
+
+    te = np.arange(21) * Ts
+    resp = simulate(plant, ctrl, [1.0, 0.0], (0.0, 2.0), method=method,
+                    sample_time=Ts, t_eval=te)
+    x, v = 1.0, 0.0
+    xs, us = [x], []
+    for _ in range(20):
+        u = -k * x - c * v
+        us.append(u)
+        x, v = x + Ts * v + Ts**2 / 2 * u, v + Ts * u
+        xs.append(x)
+    np.testing.assert_allclose(resp.states[0], xs, atol=1e-13)
+    np.testing.assert_allclose(resp.inputs[0, :20], us, atol=1e-13)
+    # every sample instant is a step end: at least one step per interval
+    assert resp.stats["nsteps"] >= 20
+    # dense output inside an interval reports the held input
+    mid = simulate(plant, ctrl, [1.0, 0.0], (0.0, 2.0), method=method,
+                   sample_time=Ts, t_eval=te[:-1] + 0.05)
+    np.testing.assert_allclose(mid.inputs[0], us, atol=1e-13)
+
+
+@pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
+def test_adaptive_divergence_absurd_gain(method):
+    ref = body_reference(T=10.0)
+    absurd = GainController(+1e3 * np.hstack([np.eye(3), np.eye(3)]), ref)
+    resp = simulate(rigid_body(), absurd, body_x0(), method=method, max_error=1e4)
+    assert resp.diverged is True
+    assert 0 < resp.diverged_time < 10
+    assert "max_error" in resp.diverged_cause
+    assert f"{resp.diverged_time:.6g}" in resp.diverged_cause
+    assert resp.time[-1] == pytest.approx(resp.diverged_time)
+    for arr in (resp.states, resp.inputs, resp.s, *resp.metrics.values()):
+        assert np.isfinite(arr).all()
+
+
+def test_adaptive_finite_time_blow_up_and_max_steps():
+    space = ProductSpace([Euclidean("x", dim=1)])
+    plant = ManifoldSystem(space, lambda t, x, u, p: x[..., :1] ** 5 * 1e3,
+                           inputs=1, vectorized=True)
+    resp = simulate(plant, None, [2.0, 0.0], (0.0, 5.0), method="rkmk853",
+                    max_error=np.inf)
+    assert resp.diverged
+    # the step size collapses at the singularity (or the state overflows)
+    assert ("step size" in resp.diverged_cause
+            or "non-finite" in resp.diverged_cause), resp.diverged_cause
+    assert np.isfinite(resp.states).all()
+    assert resp.time[-1] <= resp.diverged_time
+    # a stiff stable loop with a small max_steps: reported, not a hang
+    stiff = ManifoldSystem(space, lambda t, x, u, p: -1e6 * x[..., :1]
+                           - 2e3 * x[..., 1:2], inputs=1, vectorized=True)
+    resp = simulate(stiff, None, [1.0, 0.0], (0.0, 1.0), method="rkmk45",
+                    max_steps=200)
+    assert resp.diverged and "max_steps = 200" in resp.diverged_cause
+    assert np.isfinite(resp.states).all() and resp.time[-1] < 1.0
+
+
+def test_adaptive_divergence_in_batch_keeps_other_members():
+    ref = body_reference(T=10.0)
+    lqr = GainController(K_BODY, ref)
+    X0 = np.stack([body_x0(), body_x0()])
+    X0[1, 9:] = [1e4, 0, 0]  # starts above max_error
+    resp = simulate(rigid_body(), lqr, X0, method="rkmk853", max_error=1e3,
+                    t_eval=np.linspace(0.0, 10.0, 11))
+    assert resp.diverged.tolist() == [False, True]
+    assert resp.diverged_time[1] == 0.0 and "member 1" in resp.diverged_cause[1]
+    assert np.isfinite(resp.states[:, 0]).all()
+    assert np.isnan(resp.states[:, 1, 1:]).all()
+    assert resp.metric_norm("psi_R")[0, -1] < 1e-3
+
+
+def test_adaptive_outputs_and_arguments():
+    plant = rigid_body()
+    ref = body_reference(T=2.0)
+    lqr = GainController(K_BODY, ref)
+    r = simulate(plant, lqr, body_x0(), method="rkmk853")
+    # without t_eval: every accepted step, from t0 to t1
+    assert r.time[0] == 0.0 and r.time[-1] == 2.0
+    assert len(r.time) == r.stats["nsteps"] + 1 and np.all(np.diff(r.time) > 0)
+    assert r.method == "rkmk853" and "rkmk853" in str(r)
+    assert r.stats["nfev"] >= 12 * r.stats["nsteps"]
+    r2 = simulate(plant, lqr, body_x0(), method="rkmk853", save_every=3)
+    assert len(r2.time) == r.stats["nsteps"] // 3 + 1 + (r.stats["nsteps"] % 3 > 0)
+    # t_eval not starting at t0: no initial sample
+    r3 = simulate(plant, lqr, body_x0(), method="rkmk853", t_eval=[0.5, 1.0])
+    np.testing.assert_array_equal(r3.time, [0.5, 1.0])
+    x0 = body_x0()
+    bad = [dict(rtol=0.0), dict(rtol=1e-16), dict(atol=-1.0), dict(max_step=0.0),
+           dict(max_steps=0), dict(t_eval=[1.0, 0.5]), dict(t_eval=[0.0, 3.0]),
+           dict(t_eval=[]), dict(reference_dt=0.0)]
+    for kw in bad:
+        with pytest.raises(ValueError):
+            simulate(plant, lqr, x0, method="rkmk853", **kw)
+    with pytest.raises(ValueError, match="t_eval"):
+        simulate(plant, lqr, x0, dt=0.01, t_eval=[0.0, 1.0])
+    # a duck-typed reference cannot be tabulated
+    with pytest.raises(TypeError, match="resample"):
+        simulate(plant, lqr, x0, method="rkmk853", reference_dt=0.05)
+
+
+def test_reference_dt_tabulates_a_reference():
+    # a spline copy of a smooth Reference (every 0.05 s, degree 7): the run
+    # matches the exact-reference run to the interpolation error (~1e-11
+    # here); the response is still measured against the original reference
+    from ltvgeo import Reference
+
+    body = body_reference(T=2.0)
+    ref = Reference(body.state, body.input, (0.0, 2.0))
+    lqr = GainController(K_BODY, ref, time_varying=True)
+    te = np.linspace(0.0, 2.0, 11)
+    exact = simulate(rigid_body(), lqr, body_x0(), method="rkmk853", rtol=1e-10,
+                     t_eval=te)
+    tab = simulate(rigid_body(), lqr, body_x0(), method="rkmk853", rtol=1e-10,
+                   t_eval=te, reference_dt=0.05)
+    np.testing.assert_allclose(tab.states, exact.states, atol=1e-8)
+    assert tab.reference.source is ref
+    np.testing.assert_array_equal(tab.x_d, ref.state(te).T)
+    # fixed-step methods accept it too
+    fx = simulate(rigid_body(), lqr, body_x0(), dt=0.01, reference_dt=0.05)
+    fe = simulate(rigid_body(), lqr, body_x0(), dt=0.01)
+    np.testing.assert_allclose(fx.states, fe.states, atol=1e-8)
+
+
+@given(kinds=st.lists(st.sampled_from("esr"), min_size=1, max_size=4),
+       seed=st.integers(0, 2**32 - 1))
+def test_single_state_kernels_equal_batch_kernels(kinds, seed):
+    # the float kernels of a single run against the numpy kernels
+    space = _random_space(kinds)
+    lay = _Layout(space)
+    rng = np.random.default_rng(seed)
+    x = space.project(rng.normal(size=(3, space.nstates)))
+    xd = space.project(rng.normal(size=space.nstates))
+    th = rng.normal(size=(3, space.nerror)) * 0.3
+    th[1] *= 1e-3  # series branch of dexp⁻¹
+    F = rng.normal(size=(3, space.nerror))
+    yb = lay.act(x, th)[0]
+    for b in range(3):
+        one = slice(b, b + 1)
+        np.testing.assert_allclose(lay.act(x[one], th[one], need_hat=False)[0],
+                                   yb[one], atol=1e-15)
+        for conv in ("consistent", "paper"):
+            np.testing.assert_allclose(lay.error(x[one], xd, conv),
+                                       lay.error(x, xd, conv)[one], atol=1e-15)
+        for exact in (True, False):
+            np.testing.assert_allclose(lay.dexpinv_th(th[one], F[one], exact),
+                                       lay.dexpinv_th(th, F, exact)[one],
+                                       atol=1e-14)

@@ -1121,7 +1121,11 @@ class _AdaptiveRun:
     def run(self):
         A, bw, c, E, E3, order, qerr, dense = _tableau(self.method)
         ns = len(bw)
-        cc = np.r_[c[1:], 1.0]  # stage times of one step (stage 0 is FSAL)
+        # stage times of one step (stage 0 is the FSAL one of the previous
+        # step), then the extra stages of the DOP853 dense output
+        cc = np.r_[c[1:], 1.0]
+        if E3 is not None and self.t_eval is not None:
+            cc = np.r_[cc, dense[1]]
         lay, law, conv = self.lay, self.law, self.convention
         acc_fn, check, ref = self.acc_fn, self.check, self.reference
         t0, t1, B, n, m = self.t0, self.t1, self.B, self.n, self.m
@@ -1145,10 +1149,14 @@ class _AdaptiveRun:
             is_sample[np.clip(pos, 0, len(breaks) - 1)] = True
         te = self.t_eval
         ts, xs, us = [], [], []
+        pending = []  # dense outputs whose inputs are computed after the run
         active = np.arange(B)
         self.active = active
 
         def save(t, Y, u):
+            if u is None:
+                pending.append((len(ts), t, Y, active))
+                u = np.full((len(Y), m), np.nan)
             if len(active) == B:
                 xs.append(Y)
                 us.append(u)
@@ -1185,14 +1193,12 @@ class _AdaptiveRun:
             sig = (touts - t) / h
             if E3 is None:  # RK45: θ(σ) = h Σ_i k_i P_i(σ), P of degree 4
                 (P,) = dense
-                law.prepare(touts)
                 Q = P.T @ Kst  # (4, size)
                 pw = np.cumprod(np.repeat(sig[:, None], P.shape[1], axis=1), axis=1)
                 thetas = h * (pw @ Q)
-                j0, nf = 0, 0
+                nf = 0
             else:  # DOP853: three extra stages, interpolant of degree 7
-                AE, CE, D = dense
-                law.prepare(np.r_[t + CE * h, touts])
+                AE, CE, D = dense  # their law data: prepared with the step
                 nx = ns + 1 + len(CE)
                 Kx = np.empty((nx, Kst.shape[1]))
                 Kx[: ns + 1] = Kst
@@ -1201,7 +1207,7 @@ class _AdaptiveRun:
                     th = ((h * a[:sidx]) @ Kx[:sidx]).reshape(shape)
                     y = lay.act(Y, th, need_hat=False)[0]
                     ts_ = t + CE[sidx - ns - 1] * h
-                    ui = u_hold if hold else law_u(sidx - ns - 1, ts_, y)
+                    ui = u_hold if hold else law_u(sidx - 1, ts_, y)
                     Kx[sidx] = lay.dexpinv_th(th, F(ts_, y, ui)).ravel()
                 d = th1.ravel()
                 Fp = np.empty((3 + len(D), d.size))
@@ -1214,13 +1220,28 @@ class _AdaptiveRun:
                 for i, fi in enumerate(Fp[::-1]):
                     thetas += fi
                     thetas *= x if i % 2 == 0 else 1.0 - x
-                j0, nf = len(CE), len(CE)
+                nf = len(CE)
+            M, nb = len(touts), len(Y)
+            # all output states of the step as one batch of M·B states
+            yo = lay.clean(lay.act(np.tile(Y, (M, 1)),
+                                   thetas.reshape(M * nb, shape[1]),
+                                   need_hat=False)[0]).reshape(M, nb, n)
             for k, to in enumerate(touts):
-                yo = lay.clean(lay.act(Y, thetas[k].reshape(shape),
-                                       need_hat=False)[0])
-                uo = u_hold if hold else law_u(j0 + k, to, yo)
-                save(to, yo, uo)
+                save(to, yo[k], u_hold if hold else None)
             return nf
+
+        def fill_inputs():
+            """Inputs of the dense outputs: the law at their states, with
+            x_d, u_d, K evaluated at all their times in one call."""
+            if not pending:
+                return
+            law.prepare(np.array([p[1] for p in pending]))
+            for j, (i, tp, Yp, act) in enumerate(pending):
+                u = law_u(j, tp, Yp)
+                if len(act) == B:
+                    us[i] = u
+                else:
+                    us[i][act] = u
 
         nfev = 0
         t = t0
@@ -1302,6 +1323,7 @@ class _AdaptiveRun:
                     self.active = active[:0]
                     stats.update(nsteps=nacc, nrejected=nrej, nfev=nfev,
                                  min_step=hmin_taken, max_step=hmax_taken)
+                    fill_inputs()
                     self._finish(ts, xs, us, n, m, B)
                     return
                 tn = tb if hit else t + h
@@ -1392,6 +1414,7 @@ class _AdaptiveRun:
         stats.update(nsteps=nacc, nrejected=nrej, nfev=nfev, min_step=hmin_taken,
                      max_step=hmax_taken)
         self.active = active
+        fill_inputs()
         self._finish(ts, xs, us, n, m, B)
 
     def _error_norm(self, Kst, E, E3, h, Y, Yn, shape, atol, rtol):

@@ -126,6 +126,7 @@ INTEGRATORS = ("rkmk4", "rk4", "rkmk45", "rkmk853")
 ADAPTIVE = ("rkmk45", "rkmk853")
 
 _I3 = np.eye(3)
+_EPS16 = 16 * np.finfo(float).eps  # smallest relative adaptive step
 
 
 # single-state kernels on Python floats: for one state (B = 1) a 3×3 product
@@ -223,6 +224,7 @@ class _Layout:
             return np.array(v, dtype=int).reshape(shape)
 
         self.gidx = ii(gidx, (-1,))
+        self.gidx_list = [int(g) for g in gidx]
         self.add_y, self.add_th = ii(add_y, (-1,)), ii(add_th, (-1,))
         self.ns2, self.nso3 = len(q_idx), len(R_idx)
         self.q_idx, self.w_idx = ii(q_idx, (-1, 3)), ii(w_idx, (-1, 3))
@@ -324,8 +326,11 @@ class _Layout:
 
     def _act1(self, y0, th):
         """:meth:`act` for one state, on Python floats."""
-        y = y0[0].tolist()
-        t = th[0].tolist()
+        return np.array([self.act_list(y0[0].tolist(), th[0].tolist())])
+
+    def act_list(self, y, t):
+        """:meth:`act` on a state and an increment given as lists (``y`` is
+        modified and returned)."""
         for kind, x0, s0, ns, _r in self.blocks:
             if kind == "euclidean":
                 for i in range(ns):
@@ -344,7 +349,7 @@ class _Layout:
             y[v] += t[s0 + 3]
             y[v + 1] += t[s0 + 4]
             y[v + 2] += t[s0 + 5]
-        return np.array([y])
+        return y
 
     def dexpinv_th(self, th, F, exact=True):
         """dexp⁻¹_θ(F) from θ itself: closed form, or truncated after the
@@ -352,18 +357,22 @@ class _Layout:
         if not self.nrot:
             return F
         if len(F) == 1:
-            f = F[0].tolist()
-            t = th[0].tolist()
-            for kind, _x0, s0, _ns, _r in self.blocks:
-                if kind == "euclidean":
-                    continue
-                f[s0 : s0 + 3] = _dexpinv3(t[s0], t[s0 + 1], t[s0 + 2], f[s0],
-                                           f[s0 + 1], f[s0 + 2],
-                                           -0.5 if kind == "s2" else 0.5, exact)
-            return np.array([f])
+            return np.array([self.dexpinv_list(th[0].tolist(), F[0].tolist(),
+                                               exact)])
         if exact:
             return self.dexpinv_exact(th, F)
         return self.dexpinv(hat(th[:, self.th_idx]), F)
+
+    def dexpinv_list(self, t, f, exact=True):
+        """:meth:`dexpinv_th` for one state on lists (``f`` is modified and
+        returned)."""
+        for kind, _x0, s0, _ns, _r in self.blocks:
+            if kind == "euclidean":
+                continue
+            f[s0 : s0 + 3] = _dexpinv3(t[s0], t[s0 + 1], t[s0 + 2], f[s0],
+                                       f[s0 + 1], f[s0 + 2],
+                                       -0.5 if kind == "s2" else 0.5, exact)
+        return f
 
     def dexpinv_exact(self, th, F):
         """Closed-form dexp⁻¹_θ(F) on the rotation blocks (identity elsewhere).
@@ -433,7 +442,10 @@ class _Layout:
     # error map -------------------------------------------------------------
     def _error1(self, x, xd, paper):
         """:meth:`error` for one state, on Python floats."""
-        xl, dl = x[0].tolist(), xd.tolist()
+        return np.array([self.error_list(x[0].tolist(), xd.tolist(), paper)])
+
+    def error_list(self, xl, dl, paper):
+        """:meth:`error` of one state given as a list, against ``dl``."""
         s = [0.0] * self.nerror
         for kind, x0, s0, ns, _r in self.blocks:
             if kind == "euclidean":
@@ -470,7 +482,7 @@ class _Layout:
                     w2 - (E[2] * d0 + E[5] * d1 + E[8] * d2)]
             else:
                 s[s0 + 3 : s0 + 6] = [w0 - d0, w1 - d1, w2 - d2]
-        return np.array([s])
+        return s
 
     def error(self, x, xd, convention="consistent"):
         """Fast ``space.error(x, xd, convention)``; x (B, n), xd (n,) or (B, n)."""
@@ -1011,19 +1023,29 @@ def _check_span(span, t0, t1, what):
 
 
 def _plant_accel(plant, params):
-    """A fast acceleration callable acc(t, y (B, n), u (B, m)) -> (B, nvel)."""
+    """A fast acceleration callable acc(t, y (B, n), u (B, m)) -> (B, nvel).
+
+    It has an attribute ``one``: acc.one(t, y (n,), u (m,)) -> (nvel,), or
+    None when the plant overrides ``acceleration``.
+    """
     merged = plant._params(params)
     fast = type(plant).acceleration is ManifoldSystem.acceleration
     fn = plant._accelerations
     if not fast:
         def acc(t, y, u):
             return np.asarray(plant.acceleration(np.full(len(y), t), y, u, params))
+        acc.one = None
         return acc
+
+    def one(t, y, u):
+        return fn(t, y, u, merged)
+
     if plant.vectorized:
         def acc(t, y, u):
             if len(y) == 1:
                 return np.asarray(fn(t, y[0], u[0], merged))[None]
             return np.asarray(fn(np.full(len(y), t), y, u, merged))
+        acc.one = one
         return acc
 
     def acc(t, y, u):
@@ -1031,6 +1053,7 @@ def _plant_accel(plant, params):
             return np.asarray(fn(t, y[0], u[0], merged))[None]
         return np.stack([np.asarray(fn(t, yi, ui, merged)) for yi, ui in zip(y, u)])
 
+    acc.one = one
     return acc
 
 # ----------------------------------------------------------------------------
@@ -1243,6 +1266,11 @@ class _AdaptiveRun:
                 else:
                     us[i][act] = u
 
+        acc_one = getattr(acc_fn, "one", None)
+        fused = (isinstance(law, _GainLaw) and not hold and acc_one is not None
+                 and lay.nerror == len(lay.gidx_list))
+        paper = conv == "paper"
+        gidx = lay.gidx_list
         nfev = 0
         t = t0
         Y = self.Y
@@ -1304,7 +1332,7 @@ class _AdaptiveRun:
             rejected = False
             while True:  # attempts of one step
                 attempts += 1
-                hmin = 16 * np.finfo(float).eps * max(abs(t), 1.0)
+                hmin = _EPS16 * max(abs(t), 1.0)
                 hit = t + h >= tb - snap
                 if hit:
                     h = tb - t
@@ -1333,12 +1361,27 @@ class _AdaptiveRun:
                 shape = f.shape
                 y = Y
                 try:
-                    for i in range(1, ns):
-                        th = ((h * A[i, :i]) @ Kst[:i]).reshape(shape)
-                        y = lay.act(Y, th, need_hat=False)[0]
-                        ti = t + c[i] * h
-                        ui = u_hold if hold else law_u(i - 1, ti, y)
-                        Kst[i] = lay.dexpinv_th(th, F(ti, y, ui)).ravel()
+                    if fused and len(Y) == 1:
+                        # one state, gain law: the stages on Python floats
+                        # (same formulas as the array kernels)
+                        y0l = Y[0].tolist()
+                        xdl = law.xd.tolist()
+                        for i in range(1, ns):
+                            tl = ((h * A[i, :i]) @ Kst[:i]).tolist()
+                            yl = lay.act_list(y0l.copy(), tl)
+                            y = np.array(yl)
+                            j = i - 1
+                            sv = np.array(lay.error_list(yl, xdl[j], paper))
+                            a = acc_one(t + c[i] * h, y, law.ud[j] + law.K[j] @ sv)
+                            fl = yl + np.asarray(a, dtype=float).tolist()
+                            Kst[i] = lay.dexpinv_list(tl, [fl[g] for g in gidx])
+                    else:
+                        for i in range(1, ns):
+                            th = ((h * A[i, :i]) @ Kst[:i]).reshape(shape)
+                            y = lay.act(Y, th, need_hat=False)[0]
+                            ti = t + c[i] * h
+                            ui = u_hold if hold else law_u(i - 1, ti, y)
+                            Kst[i] = lay.dexpinv_th(th, F(ti, y, ui)).ravel()
                     th = ((h * bw) @ Kst[:ns]).reshape(shape)
                     y = Yn = lay.clean(lay.act(Y, th, need_hat=False)[0])
                     xdn = xd_at(ns - 1, tn)

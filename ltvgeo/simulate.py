@@ -82,10 +82,11 @@ run whose step falls below ~16 eps·|t|, or that needs more than
 
 Choice of the default, by measurement (``benchmarks/bench_sim.py``; table
 in docs/reproduction.rst, "Integrators and speed"): at equal accuracy
-against ``control.input_output_response``, ``"rkmk853"`` is 18–32× faster
-on the 3D pendulum (``"rkmk4"`` 3–7×), and it resolves the stiff end of a
-finite-horizon LQR (closed-loop eigenvalues down to ~-6e4 1/s in the last
-milliseconds, where ``"rkmk4"`` at dt = 0.01 has errors of 1e-1).
+against ``control.input_output_response``, ``"rkmk853"`` is 20–44× faster
+on the 3D pendulum (``"rkmk4"`` 6–7×; a batch of 32: 350× and 80×), and
+it resolves the stiff end of a finite-horizon LQR (closed-loop eigenvalues
+down to ~-6e4 1/s in the last milliseconds, where ``"rkmk4"`` at
+dt = 0.01 has errors of 1e-1).
 ``"rkmk4"`` stays the default all the same: its fixed grid is what the
 demos, the metrics (settling times) and the plots sample on, and ``dt``
 keeps meaning the step. Pass ``method="rkmk853"`` (with ``t_eval`` for

@@ -1113,3 +1113,23 @@ def test_single_state_kernels_equal_batch_kernels(kinds, seed):
             np.testing.assert_allclose(lay.dexpinv_th(th[one], F[one], exact),
                                        lay.dexpinv_th(th, F, exact)[one],
                                        atol=1e-14)
+
+
+@pytest.mark.parametrize("convention", ["consistent", "paper"])
+def test_adaptive_fused_single_run_equals_batch_kernels(convention):
+    # a gain law on R³ × S² × SO(3): the single run takes the fused
+    # float stage loop, a batch of two copies the array kernels; same
+    # formulas, so the same steps and states up to round-off
+    plant = toy_plant()
+    xd = toy_x0(5)
+    ref = FnReference(lambda t: np.broadcast_to(xd, np.shape(t) + (24,)).copy(),
+                      lambda t: np.zeros(np.shape(t) + (9,)), (0.0, 1.0))
+    K = -0.5 * np.random.default_rng(0).uniform(0.5, 1.5, size=(9, 18))
+    lqr = GainController(K, ref, time_varying=True)
+    te = np.linspace(0.0, 1.0, 6)
+    kw = dict(method="rkmk853", rtol=1e-9, t_eval=te, convention=convention)
+    r1 = simulate(plant, lqr, toy_x0(1), (0.0, 1.0), **kw)
+    r2 = simulate(plant, lqr, np.stack([toy_x0(1)] * 2), (0.0, 1.0), **kw)
+    assert r1.stats["nsteps"] == r2.stats["nsteps"]
+    np.testing.assert_allclose(r2.states[:, 0], r1.states, atol=1e-11)
+    np.testing.assert_allclose(r2.inputs[:, 1], r1.inputs, atol=1e-11)

@@ -96,6 +96,11 @@ __all__ = ["finite_horizon_lqr", "FiniteHorizonLQR", "create_tvlqr_iosystem"]
 _FORMAT = "ltvgeo.FiniteHorizonLQR/1"
 _INTERP = "cubic_hermite"
 _EXTRAPOLATE = ("error", "hold")
+_COORDINATES = ("full", "reduced")
+# relative invariance residual of N(C) accepted by coordinates="reduced"
+# (analytic and automatic linearizations: <= 1e-13; spline-sampled models
+# carry their interpolation error)
+_INVARIANCE_RTOL = 1e-6
 
 # Gauss-Legendre nodes on [0, 1] (3 points) for the 6th-order Magnus step.
 _C3 = np.array([0.5 - math.sqrt(15.0) / 10.0, 0.5, 0.5 + math.sqrt(15.0) / 10.0])
@@ -590,6 +595,79 @@ def _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m, AB=None):
 
 
 # ----------------------------------------------------------------------
+# reduced coordinates (constrained systems)
+# ----------------------------------------------------------------------
+def _projector(ltv, tp: NDArray, A: NDArray, B: NDArray, n: int):
+    """Orthogonal projector P = I - C⁺C onto N(C(t)) at the nodes, its slope
+    and the relative invariance residual of N(C).
+
+    Under invariance (C B = 0, (C A + Ċ) N = 0) the slope needs no Ċ:
+    for an orthogonal projector Ṗ = (I-P) Ṗ P + [(I-P) Ṗ P]ᵀ, and
+    invariance of N(C) under ṡ = A s says (I-P) Ṗ P = (I-P) A P, so
+    ``Ṗ = (I-P) A P + P Aᵀ (I-P)``. The residual is checked: ‖C B‖ at every
+    node, ‖(C A + Ċ) P‖ at 9 times with Ċ from ``ltv.taylor(t, 1)``.
+    """
+    k = int(getattr(ltv, "nconstraint", 0))
+    C = np.asarray(ltv.constraint(tp), dtype=float)
+    if C.shape != (len(tp), k, n):
+        raise ValueError(
+            f"ltv.constraint must return ({len(tp)}, {k}, {n}) for a 1-D array "
+            f"of times, got {C.shape}")
+    sv = np.linalg.svd(C, compute_uv=False)
+    deficient = ~(sv[:, -1] > 1e-10 * sv[:, 0])
+    if np.any(deficient):
+        raise ValueError(
+            "coordinates='reduced' needs linearly independent constraint rows; "
+            f"C(t) is rank deficient at t = {tp[np.argmax(deficient)]:g}")
+    eye = np.eye(n)
+    CT = _T(C)
+    P = _sym(eye - CT @ np.linalg.solve(C @ CT, C))
+    nC = np.linalg.norm(C, axis=(1, 2))
+    rel_cb = np.linalg.norm(C @ B, axis=(1, 2)) / np.maximum(
+        nC * np.linalg.norm(B, axis=(1, 2)), 1e-300)
+    tc = np.linspace(tp[0], tp[-1], 9)
+    try:
+        Ac, _, Cc = ltv.taylor(tc, 1)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise ValueError(
+            "coordinates='reduced' checks that N(C(t)) is invariant, which "
+            "needs dC/dt from ltv.taylor(t, 1); it failed: " + str(exc)) from exc
+    Cn, Cd, An = Cc[:, 0], Cc[:, 1], Ac[:, 0]
+    Pc = eye - _T(Cn) @ np.linalg.solve(Cn @ _T(Cn), Cn)
+    rel_inv = np.linalg.norm((Cn @ An + Cd) @ Pc, axis=(1, 2)) / np.maximum(
+        np.linalg.norm(Cn, axis=(1, 2)) * np.linalg.norm(An, axis=(1, 2))
+        + np.linalg.norm(Cd, axis=(1, 2)), 1e-300)
+    resid = float(max(rel_cb.max(), rel_inv.max()))
+    if not resid <= _INVARIANCE_RTOL:
+        which = "C B" if rel_cb.max() >= rel_inv.max() else "(C A + dC/dt) N"
+        raise ValueError(
+            "coordinates='reduced' needs an invariant constraint subspace "
+            f"N(C(t)) (C B = 0 and (C A + dC/dt) N = 0); the relative residual "
+            f"of {which} is {resid:.2e} > {_INVARIANCE_RTOL:g}. The reduced "
+            "model s = N z does not describe this system; use "
+            "coordinates='full'")
+    X = (eye - P) @ A @ P
+    return P, X + _T(X), resid
+
+
+def _reduce(ltv, tp, S, dS, K, dK, A, B, n):
+    """Tables of the reduced-coordinate LQR on s from the full-coordinate one.
+
+    With s = N z (N orthonormal, N Nᵀ = P) the reduced solution is
+    S_z = Nᵀ S N and K_z = K N exactly when N(C) is invariant (module
+    docstring), so S_s = N S_z Nᵀ = P S P and K_s = K_z Nᵀ = K P, with slopes
+    from Ṗ. No basis transport is needed.
+    """
+    P, dP, resid = _projector(ltv, tp, A, B, n)
+    Ss = _sym(P @ S @ P)
+    dPSP = dP @ S @ P
+    dSs = _sym(dPSP + _T(dPSP) + P @ dS @ P)
+    Ks = K @ P
+    dKs = dK @ P + K @ dP
+    return Ss, dSs, Ks, dKs, resid
+
+
+# ----------------------------------------------------------------------
 # result
 # ----------------------------------------------------------------------
 class FiniteHorizonLQR:
@@ -621,7 +699,12 @@ class FiniteHorizonLQR:
     plant, reference : object, optional
         Used by :meth:`controller` (not saved).
     info : dict, optional
-        Diagnostics (``internal_nodes``, ``error_estimate``).
+        Diagnostics (``internal_nodes``, ``error_estimate``, and for
+        ``coordinates="reduced"`` ``constraint_rows``,
+        ``invariance_residual``).
+    coordinates : {"full", "reduced"}, optional
+        Coordinates the LQR problem was posed in (recorded; the table always
+        acts on the full error s, see :func:`finite_horizon_lqr`).
 
     Attributes
     ----------
@@ -642,14 +725,20 @@ class FiniteHorizonLQR:
         ``ValueError`` (default) or hold the end values.
     interpolation : str
         ``"cubic_hermite"``.
+    coordinates : {"full", "reduced"}
+        ``"reduced"``: the gains were computed on z with ``s = N(t) z``;
+        ``K(t)`` and ``S(t)`` vanish on the constrained directions
+        (``S Cᵀ = 0``, ``K Cᵀ = 0``).
     plant, reference : object or None
         Kept from the LTV system (not saved).
+    info : dict
+        Diagnostics of the solver (not saved).
     """
 
     def __init__(self, timepts, S, dS, K, dK, Q, R, Qf, *, state_labels=None,
                  input_labels=None, params=None, method="magnus",
                  extrapolate="error", interpolation=_INTERP, plant=None,
-                 reference=None, info=None):
+                 reference=None, info=None, coordinates="full"):
         self.timepts = np.asarray(timepts, dtype=float)
         self.S_table = np.asarray(S, dtype=float)
         self.dS_table = np.asarray(dS, dtype=float)
@@ -667,6 +756,10 @@ class FiniteHorizonLQR:
         if extrapolate not in _EXTRAPOLATE:
             raise ValueError(
                 f"extrapolate must be one of {_EXTRAPOLATE}, got {extrapolate!r}")
+        if coordinates not in _COORDINATES:
+            raise ValueError(
+                f"coordinates must be one of {_COORDINATES}, got {coordinates!r}")
+        self.coordinates = coordinates
         self.state_labels = list(state_labels) if state_labels is not None else \
             [f"s[{i}]" for i in range(n)]
         self.input_labels = list(input_labels) if input_labels is not None else \
@@ -780,7 +873,8 @@ class FiniteHorizonLQR:
             f"FiniteHorizonLQR: {self.nstates} states, {self.ninputs} inputs, "
             f"horizon [{t0:g}, {t1:g}]",
             f"  method {self.method}, {len(self.timepts)} nodes, "
-            f"interpolation {self.interpolation}, extrapolate {self.extrapolate!r}",
+            f"interpolation {self.interpolation}, extrapolate {self.extrapolate!r}"
+            f", coordinates {self.coordinates}",
             f"  eig S in [{ev.min():.4g}, {ev.max():.4g}], "
             f"|K(t)|_2 in [{kn.min():.4g}, {kn.max():.4g}]",
             f"  states {', '.join(self.state_labels)}",
@@ -796,7 +890,7 @@ class FiniteHorizonLQR:
             "format": _FORMAT, "interpolation": self.interpolation,
             "extrapolate": self.extrapolate, "method": self.method,
             "state_labels": self.state_labels, "input_labels": self.input_labels,
-            "params": self.params,
+            "params": self.params, "coordinates": self.coordinates,
         }
 
     _ARRAYS = ("timepts", "S_table", "dS_table", "K_table", "dK_table",
@@ -864,7 +958,8 @@ class FiniteHorizonLQR:
                    arrays["R"], arrays["Qf"], state_labels=meta["state_labels"],
                    input_labels=meta["input_labels"], params=meta["params"],
                    method=meta["method"], extrapolate=meta["extrapolate"],
-                   interpolation=meta["interpolation"])
+                   interpolation=meta["interpolation"],
+                   coordinates=meta.get("coordinates", "full"))
 
     # ------------------------------------------------------------------
     def controller(self, plant=None, reference=None, *, name: str | None = None):
@@ -917,6 +1012,7 @@ def finite_horizon_lqr(
     timepts: ArrayLike | None = None, *, method: str = "magnus",
     rtol: float = 1e-9, integrator: str = "Radau", atol: float | None = None,
     extrapolate: str = "error", allow_indefinite: bool = False,
+    coordinates: str = "full",
 ) -> FiniteHorizonLQR:
     """Finite-horizon LQR for ``ṡ = A(t) s + B(t) u`` on ``ltv.t_span``.
 
@@ -994,6 +1090,9 @@ def finite_horizon_lqr(
     if extrapolate not in _EXTRAPOLATE:
         raise ValueError(
             f"extrapolate must be one of {_EXTRAPOLATE}, got {extrapolate!r}")
+    if not (isinstance(coordinates, str) and coordinates in _COORDINATES):
+        raise ValueError(
+            f"coordinates must be 'full' or 'reduced', got {coordinates!r}")
     if not (isinstance(rtol, (int, float)) and 0 < rtol < 1):
         raise ValueError(f"rtol must be a float in (0, 1), got {rtol!r}")
     n, m = int(ltv.nstates), int(ltv.ninputs)
@@ -1068,20 +1167,34 @@ def finite_horizon_lqr(
     dS, B, dB = _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m, AB)
     K = -Rinv @ _T(B) @ S
     dK = -Rinv @ (_T(dB) @ S + _T(B) @ dS)
-
+    info = {"internal_nodes": len(fine), "error_estimate": est,
+            "coordinates": coordinates}
     plant = getattr(ltv, "plant", None)
     params = _json_params(getattr(plant, "params", None)) if plant is not None \
         else {}
-    lqr = FiniteHorizonLQR(
-        tp, S, dS, K, dK, Q, R, Qf,
-        state_labels=getattr(ltv, "state_labels", None),
-        input_labels=getattr(ltv, "input_labels", None), params=params,
-        method=method if method == "magnus" else f"solve_ivp/{integrator}",
-        extrapolate=extrapolate, plant=plant,
-        reference=getattr(ltv, "reference", None),
-        info={"internal_nodes": len(fine), "error_estimate": est})
-    if len(fine) > len(tp):
+
+    def table(S, dS, K, dK, coords):
+        return FiniteHorizonLQR(
+            tp, S, dS, K, dK, Q, R, Qf,
+            state_labels=getattr(ltv, "state_labels", None),
+            input_labels=getattr(ltv, "input_labels", None), params=params,
+            method=method if method == "magnus" else f"solve_ivp/{integrator}",
+            extrapolate=extrapolate, plant=plant,
+            reference=getattr(ltv, "reference", None), info=info,
+            coordinates=coords)
+
+    lqr = table(S, dS, K, dK, "full")
+    if len(fine) > len(tp):  # on the full table: Sall is in full coordinates
         _check_user_grid(lqr, fine, Sall, rtol)
+    if coordinates == "reduced":
+        k = int(getattr(ltv, "nconstraint", 0))
+        info["constraint_rows"] = k
+        info["invariance_residual"] = 0.0
+        if k:
+            A = AB[0] if AB is not None else _sample(ltv, tp, n, m)[0]
+            S, dS, K, dK, info["invariance_residual"] = _reduce(
+                ltv, tp, S, dS, K, dK, A, B, n)
+        lqr = table(S, dS, K, dK, "reduced")
     return lqr
 
 

@@ -69,14 +69,43 @@ linearly with ``rtol``. See ``benchmarks/bench_lqr.py``.
 
 Constrained systems
 -------------------
-Plants with S² components have ``C(t) s = 0``. The LQR is computed on the
-full constrained coordinates (the paper's choice, Section V): the
-constraint subspace is invariant, so a state starting in it stays there and
-the gain acts on it; components of K along ``N(C)^⊥`` are irrelevant for
-consistent errors. A reduced-coordinates variant (``s = N(t) z``, LQR on
-``ż = N⁺(A N - Ṅ) z + N⁺ B u`` with ``Nᵀ Q N`` and ``Nᵀ Qf N``, then
-``K_s = K_z N⁺``) needs the controllability module's N(t) and is not
-implemented yet (TODO).
+Plants with S² components have ``C(t) s = 0`` with an invariant subspace
+N(C(t)) (Lemma 1: ``C B = 0``, ``(C A + Ċ) N = 0``). ``coordinates="full"``
+(default, the paper's choice, Section V) solves the Riccati equation on all
+n coordinates with Q, Qf. ``coordinates="reduced"`` poses the LQR on z with
+``s = N(t) z`` (N(t) an orthonormal basis of N(C(t))), i.e. on
+``ż = Nᵀ(A N - Ṅ) z + Nᵀ B u`` with the time-varying weight ``Nᵀ Q N`` and
+``Nᵀ Qf N``, and returns ``K_s = K_z Nᵀ``, ``S_s = N S_z Nᵀ``.
+
+*The two coincide on N(C).* With ``y = C s``, invariance gives
+``ẏ = (C A + Ċ) C⁺ y``: y evolves on its own, untouched by z and u. A
+trajectory that starts in N(C) stays there whatever the input, and its cost
+sees only ``Nᵀ Q N`` and ``Nᵀ Qf N``, so the full problem restricted to N(C)
+*is* the reduced problem: ``Nᵀ S_full N = S_z`` and ``K_full N = K_z``
+exactly, for any Q and Qf (their components along ``Cᵀ`` do not matter).
+The two differ only off N(C): ``S_full Cᵀ ≠ 0``, because the full law also
+feeds back ``y = C s`` (optimally for the y-driven part of the dynamics and
+the cross weights), while the reduced law ``u = K_z Nᵀ s`` ignores it. The
+linearized error of a consistent state has ``y = 0``, so the two designs
+are the same on the linear model; the nonlinear error maps have
+``C s = O(|s|²)``, so the closed loops differ at second order.
+
+Hence the implementation of ``"reduced"``: ``S_s = P S_full P`` and
+``K_s = K_full P`` with the orthogonal projector ``P = N Nᵀ = I - C⁺ C``
+(``C⁺ = Cᵀ(C Cᵀ)⁻¹``) at the nodes. P needs no basis (no transport along
+the horizon, no dependence on the choice of N) and, under invariance, its
+slope needs no Ċ: for an orthogonal projector ``Ṗ = (I-P) Ṗ P +
+[(I-P) Ṗ P]ᵀ`` and invariance says ``(I-P) Ṗ P = (I-P) A P``, so
+``Ṗ = (I-P) A P + P Aᵀ (I-P)``; the slopes ``Ṡ_s = Ṗ S P + P Ṡ P + P S Ṗ``
+and ``K̇_s = K̇ P + K Ṗ`` keep the cubic Hermite tables 4th order. The
+invariance is checked (``C B`` at every node, ``(C A + Ċ) N`` at 9 times
+with Ċ from ``ltv.taylor``; relative residual ≤ 1e-6, else ValueError).
+Measured on the paper's spherical pendulum (T = 10 s, 1693 nodes): the
+projection costs 0.09 s on top of the 0.55 s full solve, where transporting
+a basis (``reduced_ltv``) alone costs 1.6 s; S_z agrees with an independent
+z-Riccati (DOP853 at rtol 1e-11 on ``reduced_ltv`` with ``Nᵀ Q N(t)``) to
+7e-10 relative between the nodes (T = 2 s). For a basis of your own,
+``S_z = Nᵀ S_s N`` and ``K_z = K_s N``.
 """
 
 from __future__ import annotations
@@ -1057,6 +1086,21 @@ def finite_horizon_lqr(
     allow_indefinite : bool
         Accept indefinite Q, Qf (no PSD checks); the Riccati solution may then
         escape to infinity, which raises ``FloatingPointError``.
+    coordinates : {"full", "reduced"}
+        For models with constraint rows ``C(t) s = 0`` (S² components):
+        ``"full"`` (default, the paper's choice) poses the LQR on all n
+        coordinates of s; ``"reduced"`` poses it on ``z`` with ``s = N(t) z``
+        (N an orthonormal basis of N(C(t))), with weights ``Nᵀ Q N`` and
+        ``Nᵀ Qf N``. The table still acts on the full s: ``K_s = K_z Nᵀ``,
+        ``S_s = N S_z Nᵀ`` (so ``S_s Cᵀ = 0``, ``K_s Cᵀ = 0``; ``S_z = Nᵀ S_s N``
+        and ``K_z = K_s N`` for any orthonormal N). It needs an invariant
+        N(C) (``C B = 0``, ``(C A + Ċ) N = 0``, checked with Ċ from
+        ``ltv.taylor``) and linearly independent constraint rows; the two
+        choices then agree on N(C) and differ only in the response to error
+        components along ``Cᵀ`` (module docstring, "Constrained systems").
+        Without constraint rows (also for the output of
+        :func:`~ltvgeo.controllability.reduced_ltv`) N = I and ``"reduced"``
+        returns the full-coordinate table.
 
     Returns
     -------
@@ -1071,7 +1115,9 @@ def finite_horizon_lqr(
     ------
     ValueError
         Bad weights (shape, symmetry, definiteness, NaN), bad grid or horizon,
-        unknown method, or S not positive semidefinite on the grid.
+        unknown method or coordinates, S not positive semidefinite on the
+        grid; for ``coordinates="reduced"``: a constraint subspace that is not
+        invariant (relative residual > 1e-6) or dependent constraint rows.
     FloatingPointError
         The Riccati solution blows up (the message names the time).
 

@@ -639,7 +639,10 @@ def test_reduced_on_rotating_invariant_subspace(seed):
                    NT.T @ Qf @ NT, R, (0.0, 1.5), te)
     N = Nh(te)
     Nt = np.swapaxes(N, -1, -2)
-    # 1e-8 relative between the nodes (rtol 1e-9 table, 1e-12 reference)
+    # 1e-8 relative between the nodes (rtol 1e-9 table, 1e-12 reference).
+    # The error control acts on the full S, which can be much larger than its
+    # N(C) block (here up to 175x): over 154 seeds the relative error of S_z
+    # measured ≤ 3.8e-9, of the full S (relative to its own norm) ≤ 9e-10.
     assert relerr(Nt @ red.S(te) @ N, Sz) <= 1e-8
     # the normal direction (the third column of R(t)) is in the null space
     nrm = sys.constraint(te)[:, 0, :]
@@ -647,8 +650,11 @@ def test_reduced_on_rotating_invariant_subspace(seed):
         1e-8 * np.abs(Sz).max()
     # the full-coordinate table agrees on N(C) even though the normal state
     # y is driven (μ ≠ 0) and drives z̃ (f ≠ 0)
+    # (to the full solver's accuracy, relative to the full S)
     full = finite_horizon_lqr(sys, Q, R, Qf)
-    assert relerr(Nt @ full.S(te) @ N, Sz) <= 1e-8
+    Sf = full.S(te)
+    assert np.max(np.linalg.norm(Nt @ Sf @ N - Sz, axis=(1, 2))
+                  / np.linalg.norm(Sf, axis=(1, 2))) <= 1e-8
 
 
 def test_reduced_user_grid_and_solve_ivp(spherical):

@@ -470,7 +470,8 @@ def _balance(ltv, Q, Rinv, Qf, t0, t1, n, m) -> float:
     return float(2.0 ** np.round(0.25 * np.log2(nG / nQ)))  # exact power of 2
 
 
-def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
+def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8,
+                  proj=None):
     """Backward pass with a-posteriori error control (Richardson by halving).
 
     Each iteration solves on the grid ``tp`` (coarse) and on ``tp`` with all
@@ -487,6 +488,11 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
     according to the h⁴ law and, when the global estimate is too large, the
     intervals with the largest local errors are halved. Returns the accepted
     grid, S on it and the Gauss-point samples of B.
+
+    ``proj``: optional ``(t, A(t)) -> (P, dP/dt)`` (N, n, n); the estimates
+    then measure the error of the table of ``P S P`` (``coordinates=
+    "reduced"``: the accuracy asked for is that of the N(C) block, which may
+    be much smaller than S, interpolated with the slopes of ``P S P``).
     """
     d2 = d * d
     Q, Rinv, Qf = Q * d2, Rinv / d2, Qf * d2
@@ -497,6 +503,8 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
         half[0::2], half[1::2] = tp, mid
         Hh, Bg = _gauss_hamiltonians(ltv, Q, Rinv, half, n, m)
         Anode, Bnode = _sample(ltv, half, n, m)
+        if proj is not None:  # right after sampling (cached reference values)
+            Ph, dPh = proj(half, Anode)
         Eh, Gh, Wh = _maps_from_gauss(half, Hh)
         with np.errstate(all="ignore"):
             Sf = _backward(Eh, Gh, Wh, Qf)
@@ -514,9 +522,20 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
             dS = _rhs(A, B @ Rinv @ _T(B), Q, S)
             hh = np.diff(tp)[:, None, None]
             Sherm = 0.5 * (S[:-1] + S[1:]) + hh / 8.0 * (dS[:-1] - dS[1:])
-        eg = _relnorm(S, Sf[0::2]).max()
-        el = _relnorm(S2, S[:-1])
-        ei = _relnorm(Sherm, Sf[1::2])
+        if proj is None:
+            eg = _relnorm(S, Sf[0::2]).max()
+            el = _relnorm(S2, S[:-1])
+            ei = _relnorm(Sherm, Sf[1::2])
+        else:
+            # the table of P S P interpolates with the slopes of P S P
+            Pc, dPc, Pm = Ph[0::2], dPh[0::2], Ph[1::2]
+            Sp = Pc @ S @ Pc
+            X = dPc @ S @ Pc
+            dSp = X + _T(X) + Pc @ dS @ Pc
+            Sherm = 0.5 * (Sp[:-1] + Sp[1:]) + hh / 8.0 * (dSp[:-1] - dSp[1:])
+            eg = _relnorm(Sp, Pc @ Sf[0::2] @ Pc).max()
+            el = _relnorm(Pc[:-1] @ S2 @ Pc[:-1], Sp[:-1])
+            ei = _relnorm(Sherm, Pm @ Sf[1::2] @ Pm)
         est = max(eg / 20.0, ei.max() / 16.0)
         if est <= rtol:
             break
@@ -626,18 +645,12 @@ def _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m, AB=None):
 # ----------------------------------------------------------------------
 # reduced coordinates (constrained systems)
 # ----------------------------------------------------------------------
-def _projector(ltv, tp: NDArray, A: NDArray, B: NDArray, n: int):
-    """Orthogonal projector P = I - C⁺C onto N(C(t)) at the nodes, its slope
-    and the relative invariance residual of N(C).
-
-    Under invariance (C B = 0, (C A + Ċ) N = 0) the slope needs no Ċ:
-    for an orthogonal projector Ṗ = (I-P) Ṗ P + [(I-P) Ṗ P]ᵀ, and
-    invariance of N(C) under ṡ = A s says (I-P) Ṗ P = (I-P) A P, so
-    ``Ṗ = (I-P) A P + P Aᵀ (I-P)``. The residual is checked: ‖C B‖ at every
-    node, ‖(C A + Ċ) P‖ at 9 times with Ċ from ``ltv.taylor(t, 1)``.
-    """
+def _projector_only(ltv, tp: NDArray, n: int, C: NDArray | None = None) -> NDArray:
+    """P = I - Cᵀ(C Cᵀ)⁻¹ C at the times ``tp`` (ValueError for bad shapes or
+    dependent constraint rows)."""
     k = int(getattr(ltv, "nconstraint", 0))
-    C = np.asarray(ltv.constraint(tp), dtype=float)
+    if C is None:
+        C = np.asarray(ltv.constraint(tp), dtype=float)
     if C.shape != (len(tp), k, n):
         raise ValueError(
             f"ltv.constraint must return ({len(tp)}, {k}, {n}) for a 1-D array "
@@ -648,24 +661,28 @@ def _projector(ltv, tp: NDArray, A: NDArray, B: NDArray, n: int):
         raise ValueError(
             "coordinates='reduced' needs linearly independent constraint rows; "
             f"C(t) is rank deficient at t = {tp[np.argmax(deficient)]:g}")
-    eye = np.eye(n)
     CT = _T(C)
-    P = _sym(eye - CT @ np.linalg.solve(C @ CT, C))
-    nC = np.linalg.norm(C, axis=(1, 2))
-    rel_cb = np.linalg.norm(C @ B, axis=(1, 2)) / np.maximum(
-        nC * np.linalg.norm(B, axis=(1, 2)), 1e-300)
-    tc = np.linspace(tp[0], tp[-1], 9)
+    return _sym(np.eye(n) - CT @ np.linalg.solve(C @ CT, C))
+
+
+def _check_invariance(ltv, t0: float, t1: float, n: int) -> float:
+    """Relative residuals of ``C B = 0`` and ``(C A + Ċ) N = 0`` at 17 times
+    (Ċ from ``ltv.taylor(t, 1)``); ValueError above ``_INVARIANCE_RTOL``."""
+    tc = np.linspace(t0, t1, 17)
     try:
-        Ac, _, Cc = ltv.taylor(tc, 1)
+        Ac, Bc, Cc = (np.asarray(c, dtype=float) for c in ltv.taylor(tc, 1))
     except (AttributeError, TypeError, ValueError) as exc:
         raise ValueError(
             "coordinates='reduced' checks that N(C(t)) is invariant, which "
             "needs dC/dt from ltv.taylor(t, 1); it failed: " + str(exc)) from exc
-    Cn, Cd, An = Cc[:, 0], Cc[:, 1], Ac[:, 0]
-    Pc = eye - _T(Cn) @ np.linalg.solve(Cn @ _T(Cn), Cn)
-    rel_inv = np.linalg.norm((Cn @ An + Cd) @ Pc, axis=(1, 2)) / np.maximum(
-        np.linalg.norm(Cn, axis=(1, 2)) * np.linalg.norm(An, axis=(1, 2))
-        + np.linalg.norm(Cd, axis=(1, 2)), 1e-300)
+    C, Cd, A, B = Cc[:, 0], Cc[:, 1], Ac[:, 0], Bc[:, 0]
+    P = _projector_only(ltv, tc, n, C)
+    nC = np.linalg.norm(C, axis=(1, 2))
+    rel_cb = np.linalg.norm(C @ B, axis=(1, 2)) / np.maximum(
+        nC * np.linalg.norm(B, axis=(1, 2)), 1e-300)
+    rel_inv = np.linalg.norm((C @ A + Cd) @ P, axis=(1, 2)) / np.maximum(
+        nC * np.linalg.norm(A, axis=(1, 2)) + np.linalg.norm(Cd, axis=(1, 2)),
+        1e-300)
     resid = float(max(rel_cb.max(), rel_inv.max()))
     if not resid <= _INVARIANCE_RTOL:
         which = "C B" if rel_cb.max() >= rel_inv.max() else "(C A + dC/dt) N"
@@ -675,11 +692,25 @@ def _projector(ltv, tp: NDArray, A: NDArray, B: NDArray, n: int):
             f"of {which} is {resid:.2e} > {_INVARIANCE_RTOL:g}. The reduced "
             "model s = N z does not describe this system; use "
             "coordinates='full'")
+    return resid
+
+
+def _projector(ltv, tp: NDArray, A: NDArray, n: int):
+    """Orthogonal projector P = I - C⁺C onto N(C(t)) at the nodes and its
+    slope.
+
+    Under invariance (C B = 0, (C A + Ċ) N = 0) the slope needs no Ċ:
+    for an orthogonal projector Ṗ = (I-P) Ṗ P + [(I-P) Ṗ P]ᵀ, and
+    invariance of N(C) under ṡ = A s says (I-P) Ṗ P = (I-P) A P, so
+    ``Ṗ = (I-P) A P + P Aᵀ (I-P)``.
+    """
+    P = _projector_only(ltv, tp, n)
+    eye = np.eye(n)
     X = (eye - P) @ A @ P
-    return P, X + _T(X), resid
+    return P, X + _T(X)
 
 
-def _reduce(ltv, tp, S, dS, K, dK, A, B, n):
+def _reduce(ltv, tp, S, dS, K, dK, A, n):
     """Tables of the reduced-coordinate LQR on s from the full-coordinate one.
 
     With s = N z (N orthonormal, N Nᵀ = P) the reduced solution is
@@ -687,13 +718,13 @@ def _reduce(ltv, tp, S, dS, K, dK, A, B, n):
     docstring), so S_s = N S_z Nᵀ = P S P and K_s = K_z Nᵀ = K P, with slopes
     from Ṗ. No basis transport is needed.
     """
-    P, dP, resid = _projector(ltv, tp, A, B, n)
+    P, dP = _projector(ltv, tp, A, n)
     Ss = _sym(P @ S @ P)
     dPSP = dP @ S @ P
     dSs = _sym(dPSP + _T(dPSP) + P @ dS @ P)
     Ks = K @ P
     dKs = dK @ P + K @ dP
-    return Ss, dSs, Ks, dKs, resid
+    return Ss, dSs, Ks, dKs
 
 
 # ----------------------------------------------------------------------
@@ -1161,12 +1192,20 @@ def finite_horizon_lqr(
         t0, t1 = float(tp[0]), float(tp[-1])
 
     Bg = AB = None
+    # reduced coordinates: error control on the N(C) block P S P
+    proj = None
+    resid = 0.0
+    if coordinates == "reduced" and int(getattr(ltv, "nconstraint", 0)):
+        resid = _check_invariance(ltv, t0, t1, n)
+
+        def proj(t, A):
+            return _projector(ltv, t, A, n)
     if method == "magnus":
         grid = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)
         d = _balance(ltv, Q, Rinv, Qf, t0, t1, n, m)
         if tp is None:
             fine, Sall, Bg, est, AB = _solve_magnus(ltv, Q, Rinv, Qf, grid, n,
-                                                    m, rtol, d)
+                                                    m, rtol, d, proj=proj)
             tp, S = fine, Sall
         else:
             # internal grid: the user nodes plus the default grid's nodes that
@@ -1178,7 +1217,7 @@ def finite_horizon_lqr(
             keep = (gap > 0.25 * hloc) & (grid > tp[0]) & (grid < tp[-1])
             fine = np.union1d(tp, grid[keep])
             fine, Sall, _, est, ABf = _solve_magnus(ltv, Q, Rinv, Qf, fine, n,
-                                                    m, rtol, d)
+                                                    m, rtol, d, proj=proj)
             idx = np.searchsorted(fine, tp)
             S = Sall[idx]
             AB = (ABf[0][idx], ABf[1][idx])
@@ -1235,11 +1274,10 @@ def finite_horizon_lqr(
     if coordinates == "reduced":
         k = int(getattr(ltv, "nconstraint", 0))
         info["constraint_rows"] = k
-        info["invariance_residual"] = 0.0
+        info["invariance_residual"] = resid
         if k:
             A = AB[0] if AB is not None else _sample(ltv, tp, n, m)[0]
-            S, dS, K, dK, info["invariance_residual"] = _reduce(
-                ltv, tp, S, dS, K, dK, A, B, n)
+            S, dS, K, dK = _reduce(ltv, tp, S, dS, K, dK, A, n)
         lqr = table(S, dS, K, dK, "reduced")
     return lqr
 

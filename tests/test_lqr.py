@@ -536,7 +536,9 @@ def test_reduced_table_lives_on_constraint_subspace(spherical):
     B = ltv.B(tp)
     assert np.allclose(K, -np.linalg.inv(SPH_R) @ np.swapaxes(B, -1, -2) @ S,
                        rtol=0, atol=1e-12 * np.abs(K).max())
-    # the full table does react to the constrained directions
+    # the full table does react to the constrained directions (measured:
+    # |S Cᵀ| ≈ 1.1 max|S|, |K Cᵀ| ≈ 0.8 max|K|)
+    CT = np.swapaxes(ltv.constraint(full.timepts), -1, -2)
     assert np.abs(full.S_table @ CT).max() >= 0.1 * np.abs(full.S_table).max()
     assert np.abs(full.K_table @ CT).max() >= 0.1 * np.abs(full.K_table).max()
 

@@ -87,8 +87,9 @@ The two differ only off N(C): ``S_full Cᵀ ≠ 0``, because the full law also
 feeds back ``y = C s`` (optimally for the y-driven part of the dynamics and
 the cross weights), while the reduced law ``u = K_z Nᵀ s`` ignores it. The
 linearized error of a consistent state has ``y = 0``, so the two designs
-are the same on the linear model; the nonlinear error maps have
-``C s = O(|s|²)``, so the closed loops differ at second order.
+are the same on the linear model. The consistent S² error map has
+``C s = O(|s|²)``, so the closed loops differ at second order; the paper's
+printed e_ω is off N(C) at first order, and so is the difference.
 
 Hence the implementation of ``"reduced"``: ``S_s = P S_full P`` and
 ``K_s = K_full P`` with the orthogonal projector ``P = N Nᵀ = I - C⁺ C``
@@ -98,14 +99,23 @@ slope needs no Ċ: for an orthogonal projector ``Ṗ = (I-P) Ṗ P +
 [(I-P) Ṗ P]ᵀ`` and invariance says ``(I-P) Ṗ P = (I-P) A P``, so
 ``Ṗ = (I-P) A P + P Aᵀ (I-P)``; the slopes ``Ṡ_s = Ṗ S P + P Ṡ P + P S Ṗ``
 and ``K̇_s = K̇ P + K Ṗ`` keep the cubic Hermite tables 4th order. The
-invariance is checked (``C B`` at every node, ``(C A + Ċ) N`` at 9 times
-with Ċ from ``ltv.taylor``; relative residual ≤ 1e-6, else ValueError).
-Measured on the paper's spherical pendulum (T = 10 s, 1693 nodes): the
-projection costs 0.09 s on top of the 0.55 s full solve, where transporting
-a basis (``reduced_ltv``) alone costs 1.6 s; S_z agrees with an independent
-z-Riccati (DOP853 at rtol 1e-11 on ``reduced_ltv`` with ``Nᵀ Q N(t)``) to
-7e-10 relative between the nodes (T = 2 s). For a basis of your own,
-``S_z = Nᵀ S_s N`` and ``K_z = K_s N``.
+error control measures the error of the table of ``P S P`` (global,
+local and midpoint estimates on the projected solution; the full S may be
+much larger than its N(C) block, and the normal block needs no accuracy).
+The invariance is checked before solving (``C B`` and ``(C A + Ċ) N`` at
+17 times, Ċ from ``ltv.taylor``; relative residual ≤ 1e-6, else
+ValueError). For a basis of your own, ``S_z = Nᵀ S_s N``, ``K_z = K_s N``.
+
+Measured (``tests/test_lqr.py``, ``rtol=1e-9``): on the paper's spherical
+pendulum, S_z agrees with an independent z-Riccati (DOP853 at rtol 1e-11 on
+:func:`~ltvgeo.controllability.reduced_ltv` with ``Nᵀ Q N(t)``) to 6.8e-10
+(T = 2 s) and 6.7e-10 (T = 10 s) relative between the nodes; the reduced
+solve costs what the full one costs (T = 10 s: 1271 nodes against 1693,
+time ratio 0.97 in the same run), where only transporting a basis along the
+horizon (``reduced_ltv``) takes 2.8 times the full solve. On random systems
+with a rotating invariant
+subspace (‖S_full‖/‖S_z‖ up to 175) the error of S_z is ≤ 9.8e-10 over 154
+seeds (it was 3.8e-9 with the error control on the full S).
 """
 
 from __future__ import annotations
@@ -816,7 +826,7 @@ class FiniteHorizonLQR:
         if extrapolate not in _EXTRAPOLATE:
             raise ValueError(
                 f"extrapolate must be one of {_EXTRAPOLATE}, got {extrapolate!r}")
-        if coordinates not in _COORDINATES:
+        if not (isinstance(coordinates, str) and coordinates in _COORDINATES):
             raise ValueError(
                 f"coordinates must be one of {_COORDINATES}, got {coordinates!r}")
         self.coordinates = coordinates
@@ -1124,9 +1134,10 @@ def finite_horizon_lqr(
         (N an orthonormal basis of N(C(t))), with weights ``Nᵀ Q N`` and
         ``Nᵀ Qf N``. The table still acts on the full s: ``K_s = K_z Nᵀ``,
         ``S_s = N S_z Nᵀ`` (so ``S_s Cᵀ = 0``, ``K_s Cᵀ = 0``; ``S_z = Nᵀ S_s N``
-        and ``K_z = K_s N`` for any orthonormal N). It needs an invariant
-        N(C) (``C B = 0``, ``(C A + Ċ) N = 0``, checked with Ċ from
-        ``ltv.taylor``) and linearly independent constraint rows; the two
+        and ``K_z = K_s N`` for any orthonormal N; with ``method="magnus"``
+        ``rtol`` then refers to this N(C) block). It needs an invariant
+        N(C) (``C B = 0``, ``(C A + Ċ) N = 0``, checked at 17 times with Ċ
+        from ``ltv.taylor``) and linearly independent constraint rows; the two
         choices then agree on N(C) and differ only in the response to error
         components along ``Cᵀ`` (module docstring, "Constrained systems").
         Without constraint rows (also for the output of
@@ -1161,6 +1172,16 @@ def finite_horizon_lqr(
     >>> lqr = finite_horizon_lqr(sys, np.eye(2), np.eye(1), np.zeros((2, 2)))
     >>> np.round(lqr.K(0.0), 6)        # the infinite-horizon gain [-1, -√3]
     array([[-1.      , -1.732051]])
+
+    With an invariant constraint ``s₃ = 0``, the reduced-coordinate table
+    vanishes on the constrained direction:
+
+    >>> con = ltvsys(np.diag([1.0, 0.0], 1), [[0.0], [1.0], [0.0]],
+    ...              [[0.0, 0.0, 1.0]], t_span=(0.0, 20.0))
+    >>> red = finite_horizon_lqr(con, np.ones((3, 3)) + np.eye(3), np.eye(1),
+    ...                          np.eye(3), coordinates="reduced")
+    >>> red.coordinates, np.round(red.S(0.0)[:, 2], 12)
+    ('reduced', array([0., 0., 0.]))
     """
     if method not in ("magnus", "solve_ivp"):
         raise ValueError(f"method must be 'magnus' or 'solve_ivp', got {method!r}")
@@ -1268,17 +1289,18 @@ def finite_horizon_lqr(
             reference=getattr(ltv, "reference", None), info=info,
             coordinates=coords)
 
-    lqr = table(S, dS, K, dK, "full")
-    if len(fine) > len(tp):  # on the full table: Sall is in full coordinates
-        _check_user_grid(lqr, fine, Sall, rtol)
     if coordinates == "reduced":
-        k = int(getattr(ltv, "nconstraint", 0))
-        info["constraint_rows"] = k
+        info["constraint_rows"] = int(getattr(ltv, "nconstraint", 0))
         info["invariance_residual"] = resid
-        if k:
+        if proj is not None:
             A = AB[0] if AB is not None else _sample(ltv, tp, n, m)[0]
             S, dS, K, dK = _reduce(ltv, tp, S, dS, K, dK, A, n)
-        lqr = table(S, dS, K, dK, "reduced")
+            if len(fine) > len(tp):  # the internal solution, projected
+                Pf = _projector_only(ltv, fine, n)
+                Sall = Pf @ Sall @ Pf
+    lqr = table(S, dS, K, dK, coordinates)
+    if len(fine) > len(tp):
+        _check_user_grid(lqr, fine, Sall, rtol)
     return lqr
 
 

@@ -642,9 +642,10 @@ def test_reduced_on_rotating_invariant_subspace(seed):
     N = Nh(te)
     Nt = np.swapaxes(N, -1, -2)
     # 1e-8 relative between the nodes (rtol 1e-9 table, 1e-12 reference).
-    # The error control acts on the full S, which can be much larger than its
-    # N(C) block (here up to 175x): over 154 seeds the relative error of S_z
-    # measured ≤ 3.8e-9, of the full S (relative to its own norm) ≤ 9e-10.
+    # The full S can be much larger than its N(C) block (here up to 175x);
+    # the error control measures the projected table: over 154 seeds the
+    # relative error of S_z measured ≤ 9.8e-10 (3.8e-9 with the error control
+    # on the full S), of the full S (relative to its own norm) ≤ 9e-10.
     assert relerr(Nt @ red.S(te) @ N, Sz) <= 1e-8
     # the normal direction (the third column of R(t)) is in the null space
     nrm = sys.constraint(te)[:, 0, :]
@@ -777,3 +778,30 @@ def test_reduced_closed_loop_fig4():
     # settling times (Ψ_q ≤ 1e-3) measured 0.825 s (full), 0.810 s (reduced)
     assert abs(out["full"][0] - out["reduced"][0]) <= 0.2
     assert np.abs(out["full"][1] - out["reduced"][1]).max() >= 1e-3
+
+
+def test_full_and_reduced_closed_loops_differ_at_the_predicted_order():
+    # theory: the laws differ only through C s. The consistent error map has
+    # C s = O(|s|²), so the closed loops from x0 = retract(x_d, ε s0), s0 in
+    # N(C), differ by O(ε²); the paper's printed e_ω is off N(C) at first
+    # order, so they differ by O(ε). Measured ratios for ε = 0.1 → 0.05:
+    # 3.99 (consistent), 2.00 (paper).
+    from ltvgeo import simulate, variation_linearize
+    from ltvgeo.demos import paper_case
+
+    case = paper_case("spherical", horizon=3.0)
+    ltv = variation_linearize(case.plant, case.reference)
+    ref = case.reference.resample(case.plant, dt=0.01)
+    lqrs = [finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-6,
+                               coordinates=c) for c in ("full", "reduced")]
+    C0 = ltv.constraint(0.0)
+    P0 = np.eye(6) - C0.T @ np.linalg.solve(C0 @ C0.T, C0)
+    s0 = P0 @ np.array([0.3, -0.2, 0.1, 0.5, 0.2, -0.4])
+    for conv, order in (("consistent", 2), ("paper", 1)):
+        gap = []
+        for eps in (0.1, 0.05):
+            x0 = case.plant.space.retract(ref.state(0.0), eps * s0)
+            X = [np.asarray(simulate(case.plant, lqr, x0, reference=ref, dt=5e-3,
+                                     convention=conv).states) for lqr in lqrs]
+            gap.append(np.abs(X[0] - X[1]).max())
+        assert gap[0] / gap[1] == pytest.approx(2.0 ** order, rel=0.1)

@@ -195,33 +195,75 @@ def _hamiltonian(A: NDArray, G: NDArray, Q: NDArray) -> NDArray:
     return H
 
 
-_TAYLOR = 1.0 / np.array([math.factorial(k) for k in range(17)])
+_TAYLOR = 1.0 / np.array([math.factorial(k) for k in range(20)])
+# Paterson–Stockmeyer blocks of the degree-16 Taylor polynomial: row j holds
+# the coefficients of X, X², X³ in B_j = c_4j I + c_4j+1 X + c_4j+2 X² + c_4j+3 X³
+_PS = np.ascontiguousarray(_TAYLOR[:16].reshape(4, 4)[:, 1:])
+_LOG2_TAIL = np.log2(1.1 * _TAYLOR[17:20])   # 1/17!, 1/18!, 1/19! (with 10 %)
+_SCALINGS = np.arange(65)
 
 
-def _expm(X: NDArray) -> NDArray:
-    """Batched matrix exponential: scaling and squaring with a degree-16 Taylor
-    polynomial (Paterson–Stockmeyer) for ‖X/2^s‖₁ ≤ 1/2 — truncation error
-    ≤ 0.5¹⁷/17! ≈ 2e-20 relative; squarings only where a matrix needs them."""
-    nrm = np.abs(X).sum(axis=-2).max(axis=-1)
-    s = np.maximum(0, np.ceil(np.log2(np.maximum(nrm, 1e-300) / 0.5))).astype(int)
-    Xs = X * np.ldexp(1.0, -s)[:, None, None]
-    k = X.shape[-1]
-    X2 = Xs @ Xs
-    X3 = X2 @ Xs
+def _squarings(lnorm: NDArray, alpha: float) -> NDArray:
+    """Number of squarings s for exp(α X) with the degree-16 Taylor polynomial.
+
+    The truncation error of the scaled matrix Y = α X / 2^s is bounded with
+    ‖Y^(4j+r)‖ ≤ ‖Y⁴‖^j ‖Y^r‖ (submultiplicativity, Frobenius norm) by
+    a^16 (‖Y‖/17! + ‖Y²‖/18! + ‖Y³‖/19!) x 1.1, a = ‖Y⁴‖^(1/4) (the factor
+    covers the terms beyond degree 19, since the chosen s makes a < 1); s is
+    the smallest value in 0..64 with a bound ≤ 2^-53. ``lnorm`` holds
+    log2 of ‖X‖, ‖X²‖, ‖X³‖, ‖X⁴‖ (shape (4, N)). For non-normal X, a can be
+    much smaller than ‖X‖ (Al-Mohy & Higham), which saves squarings.
+    """
+    la = np.log2(abs(alpha)) if alpha else -1e300
+    s = _SCALINGS[:, None]
+    lt = [lnorm[r - 1] + r * (la - s) + _LOG2_TAIL[r - 1] for r in (1, 2, 3)]
+    tail = np.logaddexp2(np.logaddexp2(lt[0], lt[1]), lt[2])
+    lb = 4.0 * (lnorm[3] + 4.0 * (la - s)) + tail
+    ok = lb <= -53.0
+    return np.where(ok.any(axis=0), ok.argmax(axis=0), _SCALINGS[-1])
+
+
+def _expm(X: NDArray, alphas=(1.0,)) -> list[NDArray]:
+    """Batched matrix exponentials ``exp(α X)`` for each α in ``alphas``.
+
+    Scaling and squaring with the degree-16 Taylor polynomial
+    (Paterson–Stockmeyer). The powers X², X³, X⁴ are formed once and shared
+    by all α (the scaled powers differ by exact powers of two); the number of
+    squarings of each matrix comes from :func:`_squarings` (truncation error
+    below the unit round-off); squarings only where a matrix needs them.
+    """
+    N, k = X.shape[0], X.shape[-1]
+    X2 = X @ X
+    X3 = X2 @ X
     X4 = X2 @ X2
-    # the four Paterson–Stockmeyer blocks c_{4j+1} X + c_{4j+2} X² + c_{4j+3} X³
-    # in one BLAS call, then c_{4j} I on the diagonal
-    C = _TAYLOR[:16].reshape(4, 4)
-    Bj = np.tensordot(C[:, 1:], np.stack([Xs, X2, X3]), axes=(1, 0))
+    with np.errstate(divide="ignore"):
+        lnorm = 0.5 * np.log2(np.stack([np.einsum("nij,nij->n", P, P)
+                                        for P in (X, X2, X3, X4)]))
     diag = np.arange(k)
-    Bj[:, :, diag, diag] += C[:, :1, None]
-    P = Bj[3] + _TAYLOR[16] * X4
-    for j in (2, 1, 0):
-        P = Bj[j] + P @ X4
-    for lev in range(int(s.max(initial=0))):
-        idx = np.nonzero(s > lev)[0]
-        P[idx] = P[idx] @ P[idx]
-    return P
+    out = []
+    for alpha in alphas:
+        s = _squarings(lnorm, alpha)
+        f = (alpha * np.ldexp(1.0, -s))[:, None, None]
+        f2 = f * f
+        Y = np.empty((3, N, k, k))
+        np.multiply(X, f, out=Y[0])
+        np.multiply(X2, f2, out=Y[1])
+        np.multiply(X3, f2 * f, out=Y[2])
+        Y4 = X4 * (f2 * f2)
+        Bj = np.dot(_PS, Y.reshape(3, -1)).reshape(4, N, k, k)
+        Bj[:, :, diag, diag] += _TAYLOR[0:16:4, None, None]
+        P = Bj[3] + _TAYLOR[16] * Y4
+        for j in (2, 1, 0):
+            P = Bj[j] + P @ Y4
+        for lev in range(int(s.max(initial=0))):
+            need = s > lev
+            if need.all():
+                P = P @ P
+            else:
+                idx = np.nonzero(need)[0]
+                P[idx] = P[idx] @ P[idx]
+        out.append(P)
+    return out
 
 
 def _sinv(X: NDArray) -> NDArray:
@@ -242,8 +284,7 @@ def _magnus_transition(h: NDArray, Hg: NDArray) -> NDArray:
     hh = h[:, None, None]
     H1, Hm, H3 = Hg[:, 0], Hg[:, 1], Hg[:, 2]
     c1 = _C3[0]
-    E1 = _expm(c1 * hh * Hm)            # exp(c1 h Hm)
-    Eh = _expm(0.5 * hh * Hm)           # exp(h/2 Hm)
+    E1, Eh = _expm(hh * Hm, (c1, 0.5))  # exp(c1 h Hm), exp(h/2 Hm)
     Ef = Eh @ Eh                        # exp(h Hm)
     E3 = Ef @ _sinv(E1)                 # exp(c3 h Hm), c3 = 1 - c1
     K1 = _sinv(E1) @ (H1 - Hm) @ E1
@@ -251,7 +292,7 @@ def _magnus_transition(h: NDArray, Hg: NDArray) -> NDArray:
     a2 = (math.sqrt(15.0) / 3.0) * hh * (K3 - K1)
     a3 = (10.0 / 3.0) * hh * (K3 + K1)
     Om = a3 / 12.0 + _comm(-a3, a2) / 240.0
-    return Ef @ _expm(Om)
+    return Ef @ _expm(Om)[0]
 
 
 def _maps(Phi: NDArray):
@@ -312,6 +353,22 @@ def _rhs(A, G, Q, S):
 # ----------------------------------------------------------------------
 # grids
 # ----------------------------------------------------------------------
+_C_INT, _C_END = 1.5, 0.028
+
+
+def _cap(rtol: float) -> float:
+    """Bound on h max|Re λ(H)| of the coarse grid: ½ ln(rtol/1e-16), ≥ 8.
+
+    An interval's transition mixes modes growing and decaying like
+    exp(±h λ); the decaying part (and the modified-Magnus conjugation) loses
+    ~e^(2hλ) x round-off, so the bound is where that loss reaches rtol
+    (8 for rtol = 1e-9; 11.5 for 1e-6, which saves ~30 % of the intervals of
+    the 3D-pendulum problem there; larger bounds made the Magnus error grow
+    faster than the step, measured in benchmarks/bench_lqr.py).
+    """
+    return max(8.0, 0.5 * math.log(rtol / 1e-16))
+
+
 def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     """Graded grid: step h(t) with 1/h = ρ(t)/c + 1/(c_end (T - t + τ0)).
 
@@ -319,7 +376,9 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     open-loop motion and of the closed loop), c = 1.5 (rtol/1e-9)^(1/6); the
     second term grades the grid geometrically (ratio 1 + c_end) towards T
     where S relaxes from Qf on the scale τ0 = 1/(‖G(T) Qf‖ + ‖A(T)‖),
-    and h max|Re λ(H(t))| ≤ 8 everywhere (conditioning of the interval maps),
+    and h max|Re λ(H(t))| ≤ ``_cap(rtol)`` everywhere (conditioning of the
+    interval maps; λ from 65 samples, each interval of them taking the larger
+    end value),
     c_end = 0.028 (rtol/1e-9)^(1/4) for the cubic Hermite interpolation. This
     is the coarse grid of the error control in ``_solve_magnus`` (the table is
     stored on the grid with its midpoints added).
@@ -333,12 +392,16 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     nA = np.linalg.norm(A, axis=(1, 2))
     nG = np.linalg.norm(G, axis=(1, 2))
     rho = 2.0 * nA + 0.2 * np.sqrt(nG * np.linalg.norm(Q)) + 1.0 / L
-    c = 1.5 * (rtol / 1e-9) ** (1.0 / 6.0)
-    # keep h max|Re λ(H)| ≤ 8 so that the interval maps stay well conditioned
-    # (Φ₂₂ of an interval has condition number ~ e^(2 h max|Re λ(H)|))
-    lam = np.abs(np.linalg.eigvals(_hamiltonian(A, G, Q)).real).max(axis=1)
-    rho = np.maximum(rho, lam * c / 8.0)
-    c_end = 0.028 * (rtol / 1e-9) ** 0.25
+    c = _C_INT * (rtol / 1e-9) ** (1.0 / 6.0)
+    # keep h max|Re λ(H)| ≤ _cap(rtol) so that the interval maps stay well
+    # conditioned (Φ₂₂ of an interval has condition number ~ e^(2 h λ));
+    # eigenvalues on every 4th sample (they cost more than everything else
+    # here), each sample interval taking the larger of its two end values
+    lam4 = np.abs(np.linalg.eigvals(_hamiltonian(A[::4], G[::4], Q)).real).max(axis=1)
+    lam = np.repeat(np.maximum(lam4[1:], lam4[:-1]), 4)
+    lam = np.concatenate([lam, lam[-1:]])
+    rho = np.maximum(rho, lam * c / _cap(rtol))
+    c_end = _C_END * (rtol / 1e-9) ** 0.25
     lam_end = np.linalg.norm(G[-1] @ Qf, 2) + nA[-1]
     tau0 = min(L, 1.0 / max(lam_end, 1e-300))
     # stretched time s(t) = ∫_t^T dt'/h(t'), decreasing in t
@@ -1055,7 +1118,7 @@ def finite_horizon_lqr(
         raise FloatingPointError(
             f"the Riccati solution blows up (finite escape) near t = "
             f"{fine[min(k + 1, len(fine) - 1)]:g}: |S| > 1e12 x the weights")
-    if not allow_indefinite:
+    if not allow_indefinite and not _psd_fast(S, scale):
         lam = np.linalg.eigvalsh(S)
         tol = 1e-8 * np.maximum(np.abs(lam).max(axis=1), scale * 1e-12)
         neg = lam.min(axis=1) < -tol
@@ -1083,6 +1146,18 @@ def finite_horizon_lqr(
     if len(fine) > len(tp):
         _check_user_grid(lqr, fine, Sall, rtol)
     return lqr
+
+
+def _psd_fast(S: NDArray, scale: float) -> bool:
+    """True when every S_k + 1e-8 ‖S_k‖_F I has a Cholesky factor (then
+    λ_min(S_k) ≥ -1e-8 ‖S_k‖_F); a cheap pre-test of the eigenvalue check."""
+    n = S.shape[-1]
+    shift = 1e-8 * np.maximum(np.linalg.norm(S, axis=(1, 2)), scale * 1e-12)
+    try:
+        np.linalg.cholesky(S + shift[:, None, None] * np.eye(n))
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _check_user_grid(lqr, fine, Sall, rtol):

@@ -109,6 +109,41 @@ def check_against_reference(seed, stiff):
     assert np.max(np.abs(lqr.K(te) - Kd)) <= 1e-7 * np.abs(Kd).max()
 
 
+@pytest.mark.parametrize("seed, stiff", [(1, False), (5, True)])
+def test_loose_rtol_is_honoured(seed, stiff):
+    # rtol > 1e-9 takes longer coarse steps (the step bound h max|Re λ(H)|
+    # grows like ½ ln(rtol/1e-16)); the result must still meet rtol up to the
+    # estimator's slack (factor 3), between the nodes included
+    sys, Q, R, Qf = random_problem(seed, stiff=stiff)
+    te = eval_times(*sys.t_span, seed)
+    Sref = reference_S(sys, Q, R, Qf, te, "Radau" if stiff else "DOP853")
+    for rtol in (1e-6, 1e-7):
+        lqr = finite_horizon_lqr(sys, Q, R, Qf, rtol=rtol)
+        assert relerr(lqr.S(te), Sref) <= 3 * rtol
+
+
+def test_expm_kernel_against_scipy():
+    # the batched Taylor/Paterson–Stockmeyer exponential (shared powers for
+    # several α, norm-of-powers scaling) vs scipy.linalg.expm: relative error
+    # within 1e2 x the condition-driven error of expm itself (≤ 1e-12 here)
+    from scipy.linalg import expm
+
+    from ltvgeo.lqr import _expm
+
+    rng = np.random.default_rng(0)
+    cases = [rng.normal(size=(20, 6, 6)) * 3,                 # s up to ~6
+             rng.normal(size=(20, 6, 6)) * 1e-6,              # no squaring
+             np.triu(rng.normal(size=(20, 6, 6)), 1) * 1e3,   # nilpotent
+             np.zeros((2, 4, 4))]
+    for X in cases:
+        alphas = (0.1127, 0.5, -1.0)
+        for alpha, P in zip(alphas, _expm(X, alphas)):
+            ref = np.stack([expm(alpha * x) for x in X])
+            err = (np.linalg.norm(P - ref, axis=(1, 2))
+                   / np.linalg.norm(ref, axis=(1, 2)))
+            assert err.max() <= 1e-12, (alpha, err.max())
+
+
 @pytest.mark.parametrize("stiff", [False, True])
 def test_symmetric_psd_on_grid(stiff):
     sys, Q, R, Qf = random_problem(3, stiff=stiff)

@@ -111,11 +111,13 @@ pendulum, S_z agrees with an independent z-Riccati (DOP853 at rtol 1e-11 on
 :func:`~ltvgeo.controllability.reduced_ltv` with ``Nᵀ Q N(t)``) to 6.8e-10
 (T = 2 s) and 6.7e-10 (T = 10 s) relative between the nodes; the reduced
 solve costs what the full one costs (T = 10 s: 1271 nodes against 1693,
-time ratio 0.97 in the same run), where only transporting a basis along the
-horizon (``reduced_ltv``) takes 2.8 times the full solve. On random systems
-with a rotating invariant
-subspace (‖S_full‖/‖S_z‖ up to 175) the error of S_z is ≤ 9.8e-10 over 154
-seeds (it was 3.8e-9 with the error control on the full S).
+time ratio 0.83–0.97 in the same run), where only transporting a basis along
+the horizon (``reduced_ltv``) takes 2.7–2.9 times the full solve. On random
+systems with a rotating invariant subspace (‖S_full‖/‖S_z‖ up to 175) the
+error of S_z is ≤ 9.8e-10 over 154 seeds (it was 3.8e-9 with the error
+control on the full S). In closed loop (paper's Fig 4) the two laws differ
+by O(ε²) in the initial error ε with the consistent error map and by O(ε)
+with the paper's printed map (docs: "Full or reduced coordinates?").
 """
 
 from __future__ import annotations

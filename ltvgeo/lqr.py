@@ -103,8 +103,10 @@ error control measures the error of the table of ``P S P`` (global,
 local and midpoint estimates on the projected solution; the full S may be
 much larger than its N(C) block, and the normal block needs no accuracy).
 The invariance is checked before solving (``C B`` and ``(C A + Ċ) N`` at
-17 times, Ċ from ``ltv.taylor``; relative residual ≤ 1e-6, else
-ValueError). For a basis of your own, ``S_z = Nᵀ S_s N``, ``K_z = K_s N``.
+17 times, Ċ from ``ltv.taylor`` or, where the model cannot be
+differentiated, from differences of ``ltv.constraint``; relative residual
+≤ 1e-6, else ValueError). For a basis of your own, ``S_z = Nᵀ S_s N``,
+``K_z = K_s N``.
 
 Measured (``tests/test_lqr.py``, ``rtol=1e-9``): on the paper's spherical
 pendulum, S_z agrees with an independent z-Riccati (DOP853 at rtol 1e-11 on
@@ -740,17 +742,28 @@ def _projector_only(ltv, tp: NDArray, n: int, C: NDArray | None = None) -> NDArr
     return _sym(np.eye(n) - CT @ np.linalg.solve(C @ CT, C))
 
 
-def _check_invariance(ltv, t0: float, t1: float, n: int) -> float:
-    """Relative residuals of ``C B = 0`` and ``(C A + Ċ) N = 0`` at 17 times
-    (Ċ from ``ltv.taylor(t, 1)``); ValueError above ``_INVARIANCE_RTOL``."""
+def _check_invariance(ltv, t0: float, t1: float, n: int, m: int) -> float:
+    """Relative residuals of ``C B = 0`` and ``(C A + Ċ) N = 0`` at 17 times;
+    ValueError above ``_INVARIANCE_RTOL``.
+
+    Ċ from ``ltv.taylor(t, 1)``; where that is not available (no ``taylor``,
+    or a model that cannot be differentiated there) from the 4th-order
+    central difference of ``ltv.constraint`` with step h = 1e-4 (t1 - t0)
+    (truncation ~ (h ω)⁴/30 relative for a constraint turning at ω rad/s,
+    round-off ~ 1e-16/h: far below the 1e-6 tolerance unless ω h > 0.05).
+    """
     tc = np.linspace(t0, t1, 17)
     try:
         Ac, Bc, Cc = (np.asarray(c, dtype=float) for c in ltv.taylor(tc, 1))
-    except (AttributeError, TypeError, ValueError) as exc:
-        raise ValueError(
-            "coordinates='reduced' checks that N(C(t)) is invariant, which "
-            "needs dC/dt from ltv.taylor(t, 1); it failed: " + str(exc)) from exc
-    C, Cd, A, B = Cc[:, 0], Cc[:, 1], Ac[:, 0], Bc[:, 0]
+        C, Cd, A, B = Cc[:, 0], Cc[:, 1], Ac[:, 0], Bc[:, 0]
+    except (AttributeError, TypeError, ValueError):
+        h = 1e-4 * (t1 - t0)
+        tc = np.linspace(t0 + 2 * h, t1 - 2 * h, 17)
+        Cs = [np.asarray(ltv.constraint(tc + j * h), dtype=float)
+              for j in (-2, -1, 0, 1, 2)]
+        C = Cs[2]
+        Cd = (Cs[0] - 8.0 * Cs[1] + 8.0 * Cs[3] - Cs[4]) / (12.0 * h)
+        A, B = _sample(ltv, tc, n, m)
     P = _projector_only(ltv, tc, n, C)
     nC = np.linalg.norm(C, axis=(1, 2))
     rel_cb = np.linalg.norm(C @ B, axis=(1, 2)) / np.maximum(
@@ -1202,9 +1215,10 @@ def finite_horizon_lqr(
         and ``K_z = K_s N`` for any orthonormal N; with ``method="magnus"``
         ``rtol`` then refers to this N(C) block). It needs an invariant
         N(C) (``C B = 0``, ``(C A + Ċ) N = 0``, checked at 17 times with Ċ
-        from ``ltv.taylor``) and linearly independent constraint rows; the two
-        choices then agree on N(C) and differ only in the response to error
-        components along ``Cᵀ`` (module docstring, "Constrained systems").
+        from ``ltv.taylor`` or differences of ``ltv.constraint``) and
+        linearly independent constraint rows; the two choices then agree
+        on N(C) and differ only in the response to error components along
+        ``Cᵀ`` (module docstring, "Constrained systems").
         Without constraint rows (also for the output of
         :func:`~ltvgeo.controllability.reduced_ltv`) N = I and ``"reduced"``
         returns the full-coordinate table.
@@ -1282,7 +1296,7 @@ def finite_horizon_lqr(
     proj = None
     resid = 0.0
     if coordinates == "reduced" and int(getattr(ltv, "nconstraint", 0)):
-        resid = _check_invariance(ltv, t0, t1, n)
+        resid = _check_invariance(ltv, t0, t1, n, m)
 
         def proj(t, A):
             return _projector(ltv, t, A, n)

@@ -840,3 +840,25 @@ def test_full_and_reduced_closed_loops_differ_at_the_predicted_order():
                                      convention=conv).states) for lqr in lqrs]
             gap.append(np.abs(X[0] - X[1]).max())
         assert gap[0] / gap[1] == pytest.approx(2.0 ** order, rel=0.1)
+
+
+def test_reduced_invariance_check_without_taylor():
+    # a duck-typed model without taylor(): dC/dt from 4th-order differences
+    # of constraint(t) (measured residual 1e-12 on the rotating problem)
+    sys, Q, R, Qf, Az, Bz, Nh = rotating_invariant_problem(5)
+    duck = types.SimpleNamespace(A=sys.A, B=sys.B, constraint=sys.constraint,
+                                 t_span=sys.t_span, nstates=3, ninputs=2,
+                                 nconstraint=1)
+    red = finite_horizon_lqr(duck, Q, R, Qf, coordinates="reduced")
+    assert red.info["invariance_residual"] <= 1e-9
+    ref = finite_horizon_lqr(sys, Q, R, Qf, coordinates="reduced")
+    assert np.array_equal(red.S_table, ref.S_table)
+    # and a non-invariant duck is still refused: s₁ = 0 with ṡ₁ = s₂
+    dbl = ltvsys([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]],
+                 t_span=(0.0, 1.0))
+    duck = types.SimpleNamespace(A=dbl.A, B=dbl.B, constraint=dbl.constraint,
+                                 t_span=dbl.t_span, nstates=2, ninputs=1,
+                                 nconstraint=1)
+    with pytest.raises(ValueError, match=r"\(C A \+ dC/dt\) N"):
+        finite_horizon_lqr(duck, np.eye(2), np.eye(1), np.eye(2),
+                           coordinates="reduced")

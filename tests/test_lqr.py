@@ -604,9 +604,10 @@ def test_reduced_ignores_normal_weights(spherical):
     scale = np.abs(red.S_table).max()
     # (measured: the normal block changes by 16.9, max |S| = 24)
     assert np.abs(full2.S_table - full.S_table).max() >= 0.5 * scale
-    # equal to the solver accuracy (rtol 1e-9, user grid = the adaptive grid)
-    assert np.abs(red2.S_table - red.S_table).max() <= 1e-8 * scale
-    assert np.abs(red2.K_table - red.K_table).max() <= 1e-8 * np.abs(
+    # equal up to round-off on the same grid (measured 1.2e-13 relative: the
+    # N(C) block of the discrete maps does not see the normal weight either)
+    assert np.abs(red2.S_table - red.S_table).max() <= 1e-10 * scale
+    assert np.abs(red2.K_table - red.K_table).max() <= 1e-10 * np.abs(
         red.K_table).max()
 
 

@@ -377,15 +377,29 @@ def main(argv=None):
                 t_m, solm = best_time(partial(rk45_full, sys_, Q, R, Qf, lean,
                                               1e-10, meth, 1e-16), 1)
                 rows.append((label, t_m, relerr(solm(te), Sref)))
-        for label, kw in (("ltvgeo magnus (default 1e-9)", {}),
-                          ("ltvgeo magnus rtol=1e-8", {"rtol": 1e-8}),
-                          ("ltvgeo magnus rtol=1e-6", {"rtol": 1e-6})):
+        # equal accuracy: ltvgeo at the rtol that lands at or below the
+        # fastest baseline's error (its estimates are ~1x the true error)
+        e_base = rows[-1][2]
+        rt_eq = float(np.clip(0.7 * e_base, 1e-10, 1e-3))
+        runs = [("ltvgeo magnus (default 1e-9)", {}),
+                ("ltvgeo magnus rtol=1e-8", {"rtol": 1e-8}),
+                ("ltvgeo magnus rtol=1e-6", {"rtol": 1e-6})]
+        if rt_eq < 1e-6 * 0.99 or rt_eq > 1e-6 * 1.01:
+            runs.append((f"ltvgeo magnus rtol={rt_eq:.1g} (eq.)",
+                         {"rtol": float(f"{rt_eq:.1g}")}))
+        for label, kw in runs:
             t_l, lqr = best_time(partial(finite_horizon_lqr, sys_, Q, R, Qf, **kw),
                                  args.repeats)
             rows.append((f"{label} [{len(lqr.timepts)}]", t_l,
                          relerr(lqr.S(te), Sref)))
         for label, t, e in rows:
             print(f"{name:30s} {label:32s} {t:9.3f} {e:12.2e} {t_ref / t:9.2f}")
+        eq = [(t, e) for label, t, e in rows if label.startswith("ltvgeo")
+              and e <= e_base]
+        if eq:
+            t_eq = min(t for t, _ in eq)
+            print(f"{name:30s} => fastest ltvgeo run at equal or better accuracy "
+                  f"than the RK45 baseline: {t_ref / t_eq:.1f}x faster")
         print()
 
 

@@ -590,7 +590,13 @@ class ProductSpace:
         labels = self.state_labels + self.error_labels
         dup = sorted({lab for lab in labels if labels.count(lab) > 1})
         if dup:
-            raise ValueError(f"component names must be unique, repeated labels: {dup}")
+            hint = [f"{c.name!r} (velocity {c.velocity_name!r} is also the name of "
+                    f"its configuration error)" for c in components
+                    if c.velocity_name == c._error_names()[0]]
+            hint = ("; give those components another velocity name, e.g. "
+                    f"velocity='v': {', '.join(hint)}") if hint else ""
+            raise ValueError(
+                f"component names must be unique, repeated labels: {dup}{hint}")
         object.__setattr__(self, "_offsets", self._compute_offsets())
 
     def _compute_offsets(self):

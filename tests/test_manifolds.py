@@ -200,3 +200,13 @@ def test_bad_construction():
     with pytest.raises(ValueError, match="convention"):
         SPACES["s2"].error(np.r_[0, 0, 1.0, 0, 0, 0], np.r_[0, 0, 1.0, 0, 0, 0],
                            convention="transported")
+
+
+def test_label_collision_names_the_component():
+    # Euclidean("p") has velocity "dp", which is also the error label of p
+    with pytest.raises(ValueError, match=r"repeated labels.*'p' \(velocity 'dp'"):
+        ProductSpace([Euclidean("p")])
+    with pytest.raises(ValueError, match=r"repeated labels: .*'R\[0,0\]'"):
+        ProductSpace([SO3("R"), SO3("R")])
+    space = ProductSpace([Euclidean("p", velocity="v")])
+    assert space.error_labels[:1] == ["dp[0]"] and space.state_labels[3] == "v[0]"

@@ -119,7 +119,7 @@ systems with a rotating invariant subspace (‖S_full‖/‖S_z‖ up to 175) th
 error of S_z is ≤ 9.8e-10 over 154 seeds (it was 3.8e-9 with the error
 control on the full S). In closed loop (paper's Fig 4) the two laws differ
 by O(ε²) in the initial error ε with the consistent error map and by O(ε)
-with the paper's printed map (docs: "Full or reduced coordinates?").
+with the paper's printed map (docs, LQR page: "Full or reduced coordinates?").
 """
 
 from __future__ import annotations

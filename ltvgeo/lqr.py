@@ -69,14 +69,57 @@ linearly with ``rtol``. See ``benchmarks/bench_lqr.py``.
 
 Constrained systems
 -------------------
-Plants with S² components have ``C(t) s = 0``. The LQR is computed on the
-full constrained coordinates (the paper's choice, Section V): the
-constraint subspace is invariant, so a state starting in it stays there and
-the gain acts on it; components of K along ``N(C)^⊥`` are irrelevant for
-consistent errors. A reduced-coordinates variant (``s = N(t) z``, LQR on
-``ż = N⁺(A N - Ṅ) z + N⁺ B u`` with ``Nᵀ Q N`` and ``Nᵀ Qf N``, then
-``K_s = K_z N⁺``) needs the controllability module's N(t) and is not
-implemented yet (TODO).
+Plants with S² components have ``C(t) s = 0`` with an invariant subspace
+N(C(t)) (Lemma 1: ``C B = 0``, ``(C A + Ċ) N = 0``). ``coordinates="full"``
+(default, the paper's choice, Section V) solves the Riccati equation on all
+n coordinates with Q, Qf. ``coordinates="reduced"`` poses the LQR on z with
+``s = N(t) z`` (N(t) an orthonormal basis of N(C(t))), i.e. on
+``ż = Nᵀ(A N - Ṅ) z + Nᵀ B u`` with the time-varying weight ``Nᵀ Q N`` and
+``Nᵀ Qf N``, and returns ``K_s = K_z Nᵀ``, ``S_s = N S_z Nᵀ``.
+
+*The two coincide on N(C).* With ``y = C s``, invariance gives
+``ẏ = (C A + Ċ) C⁺ y``: y evolves on its own, untouched by z and u. A
+trajectory that starts in N(C) stays there whatever the input, and its cost
+sees only ``Nᵀ Q N`` and ``Nᵀ Qf N``, so the full problem restricted to N(C)
+*is* the reduced problem: ``Nᵀ S_full N = S_z`` and ``K_full N = K_z``
+exactly, for any Q and Qf (their components along ``Cᵀ`` do not matter).
+The two differ only off N(C): ``S_full Cᵀ ≠ 0``, because the full law also
+feeds back ``y = C s`` (optimally for the y-driven part of the dynamics and
+the cross weights), while the reduced law ``u = K_z Nᵀ s`` ignores it. The
+linearized error of a consistent state has ``y = 0``, so the two designs
+are the same on the linear model. The consistent S² error map has
+``C s = O(|s|²)``, so the closed loops differ at second order; the paper's
+printed e_ω is off N(C) at first order, and so is the difference.
+
+Hence the implementation of ``"reduced"``: ``S_s = P S_full P`` and
+``K_s = K_full P`` with the orthogonal projector ``P = N Nᵀ = I - C⁺ C``
+(``C⁺ = Cᵀ(C Cᵀ)⁻¹``) at the nodes. P needs no basis (no transport along
+the horizon, no dependence on the choice of N) and, under invariance, its
+slope needs no Ċ: for an orthogonal projector ``Ṗ = (I-P) Ṗ P +
+[(I-P) Ṗ P]ᵀ`` and invariance says ``(I-P) Ṗ P = (I-P) A P``, so
+``Ṗ = (I-P) A P + P Aᵀ (I-P)``; the slopes ``Ṡ_s = Ṗ S P + P Ṡ P + P S Ṗ``
+and ``K̇_s = K̇ P + K Ṗ`` keep the cubic Hermite tables 4th order. The
+error control measures the error of the table of ``P S P`` (global,
+local and midpoint estimates on the projected solution; the full S may be
+much larger than its N(C) block, and the normal block needs no accuracy).
+The invariance is checked before solving (``C B`` and ``(C A + Ċ) N`` at
+17 times, Ċ from ``ltv.taylor`` or, where the model cannot be
+differentiated, from differences of ``ltv.constraint``; relative residual
+≤ 1e-6, else ValueError). For a basis of your own, ``S_z = Nᵀ S_s N``,
+``K_z = K_s N``.
+
+Measured (``tests/test_lqr.py``, ``rtol=1e-9``): on the paper's spherical
+pendulum, S_z agrees with an independent z-Riccati (DOP853 at rtol 1e-11 on
+:func:`~ltvgeo.controllability.reduced_ltv` with ``Nᵀ Q N(t)``) to 6.8e-10
+(T = 2 s) and 6.7e-10 (T = 10 s) relative between the nodes; the reduced
+solve costs what the full one costs (T = 10 s: 1271 nodes against 1693,
+time ratio 0.83–0.97 in the same run), where only transporting a basis along
+the horizon (``reduced_ltv``) takes 2.7–2.9 times the full solve. On random
+systems with a rotating invariant subspace (‖S_full‖/‖S_z‖ up to 175) the
+error of S_z is ≤ 9.8e-10 over 154 seeds (it was 3.8e-9 with the error
+control on the full S). In closed loop (paper's Fig 4) the two laws differ
+by O(ε²) in the initial error ε with the consistent error map and by O(ε)
+with the paper's printed map (docs, LQR page: "Full or reduced coordinates?").
 """
 
 from __future__ import annotations
@@ -96,6 +139,11 @@ __all__ = ["finite_horizon_lqr", "FiniteHorizonLQR", "create_tvlqr_iosystem"]
 _FORMAT = "ltvgeo.FiniteHorizonLQR/1"
 _INTERP = "cubic_hermite"
 _EXTRAPOLATE = ("error", "hold")
+_COORDINATES = ("full", "reduced")
+# relative invariance residual of N(C) accepted by coordinates="reduced"
+# (analytic and automatic linearizations: <= 1e-13; spline-sampled models
+# carry their interpolation error)
+_INVARIANCE_RTOL = 1e-6
 
 # Gauss-Legendre nodes on [0, 1] (3 points) for the 6th-order Magnus step.
 _C3 = np.array([0.5 - math.sqrt(15.0) / 10.0, 0.5, 0.5 + math.sqrt(15.0) / 10.0])
@@ -195,33 +243,75 @@ def _hamiltonian(A: NDArray, G: NDArray, Q: NDArray) -> NDArray:
     return H
 
 
-_TAYLOR = 1.0 / np.array([math.factorial(k) for k in range(17)])
+_TAYLOR = 1.0 / np.array([math.factorial(k) for k in range(20)])
+# Paterson–Stockmeyer blocks of the degree-16 Taylor polynomial: row j holds
+# the coefficients of X, X², X³ in B_j = c_4j I + c_4j+1 X + c_4j+2 X² + c_4j+3 X³
+_PS = np.ascontiguousarray(_TAYLOR[:16].reshape(4, 4)[:, 1:])
+_LOG2_TAIL = np.log2(1.1 * _TAYLOR[17:20])   # 1/17!, 1/18!, 1/19! (with 10 %)
+_SCALINGS = np.arange(65)
 
 
-def _expm(X: NDArray) -> NDArray:
-    """Batched matrix exponential: scaling and squaring with a degree-16 Taylor
-    polynomial (Paterson–Stockmeyer) for ‖X/2^s‖₁ ≤ 1/2 — truncation error
-    ≤ 0.5¹⁷/17! ≈ 2e-20 relative; squarings only where a matrix needs them."""
-    nrm = np.abs(X).sum(axis=-2).max(axis=-1)
-    s = np.maximum(0, np.ceil(np.log2(np.maximum(nrm, 1e-300) / 0.5))).astype(int)
-    Xs = X * np.ldexp(1.0, -s)[:, None, None]
-    k = X.shape[-1]
-    X2 = Xs @ Xs
-    X3 = X2 @ Xs
+def _squarings(lnorm: NDArray, alpha: float) -> NDArray:
+    """Number of squarings s for exp(α X) with the degree-16 Taylor polynomial.
+
+    The truncation error of the scaled matrix Y = α X / 2^s is bounded with
+    ‖Y^(4j+r)‖ ≤ ‖Y⁴‖^j ‖Y^r‖ (submultiplicativity, Frobenius norm) by
+    a^16 (‖Y‖/17! + ‖Y²‖/18! + ‖Y³‖/19!) x 1.1, a = ‖Y⁴‖^(1/4) (the factor
+    covers the terms beyond degree 19, since the chosen s makes a < 1); s is
+    the smallest value in 0..64 with a bound ≤ 2^-53. ``lnorm`` holds
+    log2 of ‖X‖, ‖X²‖, ‖X³‖, ‖X⁴‖ (shape (4, N)). For non-normal X, a can be
+    much smaller than ‖X‖ (Al-Mohy & Higham), which saves squarings.
+    """
+    la = np.log2(abs(alpha)) if alpha else -1e300
+    s = _SCALINGS[:, None]
+    lt = [lnorm[r - 1] + r * (la - s) + _LOG2_TAIL[r - 1] for r in (1, 2, 3)]
+    tail = np.logaddexp2(np.logaddexp2(lt[0], lt[1]), lt[2])
+    lb = 4.0 * (lnorm[3] + 4.0 * (la - s)) + tail
+    ok = lb <= -53.0
+    return np.where(ok.any(axis=0), ok.argmax(axis=0), _SCALINGS[-1])
+
+
+def _expm(X: NDArray, alphas=(1.0,)) -> list[NDArray]:
+    """Batched matrix exponentials ``exp(α X)`` for each α in ``alphas``.
+
+    Scaling and squaring with the degree-16 Taylor polynomial
+    (Paterson–Stockmeyer). The powers X², X³, X⁴ are formed once and shared
+    by all α (the scaled powers differ by exact powers of two); the number of
+    squarings of each matrix comes from :func:`_squarings` (truncation error
+    below the unit round-off); squarings only where a matrix needs them.
+    """
+    N, k = X.shape[0], X.shape[-1]
+    X2 = X @ X
+    X3 = X2 @ X
     X4 = X2 @ X2
-    # the four Paterson–Stockmeyer blocks c_{4j+1} X + c_{4j+2} X² + c_{4j+3} X³
-    # in one BLAS call, then c_{4j} I on the diagonal
-    C = _TAYLOR[:16].reshape(4, 4)
-    Bj = np.tensordot(C[:, 1:], np.stack([Xs, X2, X3]), axes=(1, 0))
+    with np.errstate(divide="ignore"):
+        lnorm = 0.5 * np.log2(np.stack([np.einsum("nij,nij->n", P, P)
+                                        for P in (X, X2, X3, X4)]))
     diag = np.arange(k)
-    Bj[:, :, diag, diag] += C[:, :1, None]
-    P = Bj[3] + _TAYLOR[16] * X4
-    for j in (2, 1, 0):
-        P = Bj[j] + P @ X4
-    for lev in range(int(s.max(initial=0))):
-        idx = np.nonzero(s > lev)[0]
-        P[idx] = P[idx] @ P[idx]
-    return P
+    out = []
+    for alpha in alphas:
+        s = _squarings(lnorm, alpha)
+        f = (alpha * np.ldexp(1.0, -s))[:, None, None]
+        f2 = f * f
+        Y = np.empty((3, N, k, k))
+        np.multiply(X, f, out=Y[0])
+        np.multiply(X2, f2, out=Y[1])
+        np.multiply(X3, f2 * f, out=Y[2])
+        Y4 = X4 * (f2 * f2)
+        Bj = np.dot(_PS, Y.reshape(3, -1)).reshape(4, N, k, k)
+        Bj[:, :, diag, diag] += _TAYLOR[0:16:4, None, None]
+        P = Bj[3] + _TAYLOR[16] * Y4
+        for j in (2, 1, 0):
+            P = Bj[j] + P @ Y4
+        for lev in range(int(s.max(initial=0))):
+            need = s > lev
+            if need.all():
+                P = P @ P
+            else:
+                idx = np.nonzero(need)[0]
+                P[idx] = P[idx] @ P[idx]
+        out.append(P)
+    return out
 
 
 def _sinv(X: NDArray) -> NDArray:
@@ -242,8 +332,7 @@ def _magnus_transition(h: NDArray, Hg: NDArray) -> NDArray:
     hh = h[:, None, None]
     H1, Hm, H3 = Hg[:, 0], Hg[:, 1], Hg[:, 2]
     c1 = _C3[0]
-    E1 = _expm(c1 * hh * Hm)            # exp(c1 h Hm)
-    Eh = _expm(0.5 * hh * Hm)           # exp(h/2 Hm)
+    E1, Eh = _expm(hh * Hm, (c1, 0.5))  # exp(c1 h Hm), exp(h/2 Hm)
     Ef = Eh @ Eh                        # exp(h Hm)
     E3 = Ef @ _sinv(E1)                 # exp(c3 h Hm), c3 = 1 - c1
     K1 = _sinv(E1) @ (H1 - Hm) @ E1
@@ -251,7 +340,7 @@ def _magnus_transition(h: NDArray, Hg: NDArray) -> NDArray:
     a2 = (math.sqrt(15.0) / 3.0) * hh * (K3 - K1)
     a3 = (10.0 / 3.0) * hh * (K3 + K1)
     Om = a3 / 12.0 + _comm(-a3, a2) / 240.0
-    return Ef @ _expm(Om)
+    return Ef @ _expm(Om)[0]
 
 
 def _maps(Phi: NDArray):
@@ -312,6 +401,22 @@ def _rhs(A, G, Q, S):
 # ----------------------------------------------------------------------
 # grids
 # ----------------------------------------------------------------------
+_C_INT, _C_END = 1.5, 0.028
+
+
+def _cap(rtol: float) -> float:
+    """Bound on h max|Re λ(H)| of the coarse grid: ½ ln(rtol/1e-16), ≥ 8.
+
+    An interval's transition mixes modes growing and decaying like
+    exp(±h λ); the decaying part (and the modified-Magnus conjugation) loses
+    ~e^(2hλ) x round-off, so the bound is where that loss reaches rtol
+    (8 for rtol = 1e-9; 11.5 for 1e-6, which saves ~30 % of the intervals of
+    the 3D-pendulum problem there; larger bounds made the Magnus error grow
+    faster than the step, measured in benchmarks/bench_lqr.py).
+    """
+    return max(8.0, 0.5 * math.log(rtol / 1e-16))
+
+
 def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     """Graded grid: step h(t) with 1/h = ρ(t)/c + 1/(c_end (T - t + τ0)).
 
@@ -319,7 +424,9 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     open-loop motion and of the closed loop), c = 1.5 (rtol/1e-9)^(1/6); the
     second term grades the grid geometrically (ratio 1 + c_end) towards T
     where S relaxes from Qf on the scale τ0 = 1/(‖G(T) Qf‖ + ‖A(T)‖),
-    and h max|Re λ(H(t))| ≤ 8 everywhere (conditioning of the interval maps),
+    and h max|Re λ(H(t))| ≤ ``_cap(rtol)`` everywhere (conditioning of the
+    interval maps; λ from 65 samples, each interval of them taking the larger
+    end value),
     c_end = 0.028 (rtol/1e-9)^(1/4) for the cubic Hermite interpolation. This
     is the coarse grid of the error control in ``_solve_magnus`` (the table is
     stored on the grid with its midpoints added).
@@ -333,12 +440,16 @@ def _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol):
     nA = np.linalg.norm(A, axis=(1, 2))
     nG = np.linalg.norm(G, axis=(1, 2))
     rho = 2.0 * nA + 0.2 * np.sqrt(nG * np.linalg.norm(Q)) + 1.0 / L
-    c = 1.5 * (rtol / 1e-9) ** (1.0 / 6.0)
-    # keep h max|Re λ(H)| ≤ 8 so that the interval maps stay well conditioned
-    # (Φ₂₂ of an interval has condition number ~ e^(2 h max|Re λ(H)|))
-    lam = np.abs(np.linalg.eigvals(_hamiltonian(A, G, Q)).real).max(axis=1)
-    rho = np.maximum(rho, lam * c / 8.0)
-    c_end = 0.028 * (rtol / 1e-9) ** 0.25
+    c = _C_INT * (rtol / 1e-9) ** (1.0 / 6.0)
+    # keep h max|Re λ(H)| ≤ _cap(rtol) so that the interval maps stay well
+    # conditioned (Φ₂₂ of an interval has condition number ~ e^(2 h λ));
+    # eigenvalues on every 4th sample (they cost more than everything else
+    # here), each sample interval taking the larger of its two end values
+    lam4 = np.abs(np.linalg.eigvals(_hamiltonian(A[::4], G[::4], Q)).real).max(axis=1)
+    lam = np.repeat(np.maximum(lam4[1:], lam4[:-1]), 4)
+    lam = np.concatenate([lam, lam[-1:]])
+    rho = np.maximum(rho, lam * c / _cap(rtol))
+    c_end = _C_END * (rtol / 1e-9) ** 0.25
     lam_end = np.linalg.norm(G[-1] @ Qf, 2) + nA[-1]
     tau0 = min(L, 1.0 / max(lam_end, 1e-300))
     # stretched time s(t) = ∫_t^T dt'/h(t'), decreasing in t
@@ -436,7 +547,8 @@ def _balance(ltv, Q, Rinv, Qf, t0, t1, n, m) -> float:
     return float(2.0 ** np.round(0.25 * np.log2(nG / nQ)))  # exact power of 2
 
 
-def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
+def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8,
+                  proj=None):
     """Backward pass with a-posteriori error control (Richardson by halving).
 
     Each iteration solves on the grid ``tp`` (coarse) and on ``tp`` with all
@@ -453,6 +565,11 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
     according to the h⁴ law and, when the global estimate is too large, the
     intervals with the largest local errors are halved. Returns the accepted
     grid, S on it and the Gauss-point samples of B.
+
+    ``proj``: optional ``(t, A(t)) -> (P, dP/dt)`` (N, n, n); the estimates
+    then measure the error of the table of ``P S P`` (``coordinates=
+    "reduced"``: the accuracy asked for is that of the N(C) block, which may
+    be much smaller than S, interpolated with the slopes of ``P S P``).
     """
     d2 = d * d
     Q, Rinv, Qf = Q * d2, Rinv / d2, Qf * d2
@@ -463,6 +580,8 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
         half[0::2], half[1::2] = tp, mid
         Hh, Bg = _gauss_hamiltonians(ltv, Q, Rinv, half, n, m)
         Anode, Bnode = _sample(ltv, half, n, m)
+        if proj is not None:  # right after sampling (cached reference values)
+            Ph, dPh = proj(half, Anode)
         Eh, Gh, Wh = _maps_from_gauss(half, Hh)
         with np.errstate(all="ignore"):
             Sf = _backward(Eh, Gh, Wh, Qf)
@@ -480,9 +599,20 @@ def _solve_magnus(ltv, Q, Rinv, Qf, tp, n, m, rtol, d=1.0, max_iter=8):
             dS = _rhs(A, B @ Rinv @ _T(B), Q, S)
             hh = np.diff(tp)[:, None, None]
             Sherm = 0.5 * (S[:-1] + S[1:]) + hh / 8.0 * (dS[:-1] - dS[1:])
-        eg = _relnorm(S, Sf[0::2]).max()
-        el = _relnorm(S2, S[:-1])
-        ei = _relnorm(Sherm, Sf[1::2])
+        if proj is None:
+            eg = _relnorm(S, Sf[0::2]).max()
+            el = _relnorm(S2, S[:-1])
+            ei = _relnorm(Sherm, Sf[1::2])
+        else:
+            # the table of P S P interpolates with the slopes of P S P
+            Pc, dPc, Pm = Ph[0::2], dPh[0::2], Ph[1::2]
+            Sp = Pc @ S @ Pc
+            X = dPc @ S @ Pc
+            dSp = X + _T(X) + Pc @ dS @ Pc
+            Sherm = 0.5 * (Sp[:-1] + Sp[1:]) + hh / 8.0 * (dSp[:-1] - dSp[1:])
+            eg = _relnorm(Sp, Pc @ Sf[0::2] @ Pc).max()
+            el = _relnorm(Pc[:-1] @ S2 @ Pc[:-1], Sp[:-1])
+            ei = _relnorm(Sherm, Pm @ Sf[1::2] @ Pm)
         est = max(eg / 20.0, ei.max() / 16.0)
         if est <= rtol:
             break
@@ -590,6 +720,102 @@ def _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m, AB=None):
 
 
 # ----------------------------------------------------------------------
+# reduced coordinates (constrained systems)
+# ----------------------------------------------------------------------
+def _projector_only(ltv, tp: NDArray, n: int, C: NDArray | None = None) -> NDArray:
+    """P = I - Cᵀ(C Cᵀ)⁻¹ C at the times ``tp`` (ValueError for bad shapes or
+    dependent constraint rows)."""
+    k = int(getattr(ltv, "nconstraint", 0))
+    if C is None:
+        C = np.asarray(ltv.constraint(tp), dtype=float)
+    if C.shape != (len(tp), k, n):
+        raise ValueError(
+            f"ltv.constraint must return ({len(tp)}, {k}, {n}) for a 1-D array "
+            f"of times, got {C.shape}")
+    sv = np.linalg.svd(C, compute_uv=False)
+    deficient = ~(sv[:, -1] > 1e-10 * sv[:, 0])
+    if np.any(deficient):
+        raise ValueError(
+            "coordinates='reduced' needs linearly independent constraint rows; "
+            f"C(t) is rank deficient at t = {tp[np.argmax(deficient)]:g}")
+    CT = _T(C)
+    return _sym(np.eye(n) - CT @ np.linalg.solve(C @ CT, C))
+
+
+def _check_invariance(ltv, t0: float, t1: float, n: int, m: int) -> float:
+    """Relative residuals of ``C B = 0`` and ``(C A + Ċ) N = 0`` at 17 times;
+    ValueError above ``_INVARIANCE_RTOL``.
+
+    Ċ from ``ltv.taylor(t, 1)``; where that is not available (no ``taylor``,
+    or a model that cannot be differentiated there) from the 4th-order
+    central difference of ``ltv.constraint`` with step h = 1e-4 (t1 - t0)
+    (truncation ~ (h ω)⁴/30 relative for a constraint turning at ω rad/s,
+    round-off ~ 1e-16/h: far below the 1e-6 tolerance unless ω h > 0.05).
+    """
+    tc = np.linspace(t0, t1, 17)
+    try:
+        Ac, Bc, Cc = (np.asarray(c, dtype=float) for c in ltv.taylor(tc, 1))
+        C, Cd, A, B = Cc[:, 0], Cc[:, 1], Ac[:, 0], Bc[:, 0]
+    except (AttributeError, TypeError, ValueError):
+        h = 1e-4 * (t1 - t0)
+        tc = np.linspace(t0 + 2 * h, t1 - 2 * h, 17)
+        Cs = [np.asarray(ltv.constraint(tc + j * h), dtype=float)
+              for j in (-2, -1, 0, 1, 2)]
+        C = Cs[2]
+        Cd = (Cs[0] - 8.0 * Cs[1] + 8.0 * Cs[3] - Cs[4]) / (12.0 * h)
+        A, B = _sample(ltv, tc, n, m)
+    P = _projector_only(ltv, tc, n, C)
+    nC = np.linalg.norm(C, axis=(1, 2))
+    rel_cb = np.linalg.norm(C @ B, axis=(1, 2)) / np.maximum(
+        nC * np.linalg.norm(B, axis=(1, 2)), 1e-300)
+    rel_inv = np.linalg.norm((C @ A + Cd) @ P, axis=(1, 2)) / np.maximum(
+        nC * np.linalg.norm(A, axis=(1, 2)) + np.linalg.norm(Cd, axis=(1, 2)),
+        1e-300)
+    resid = float(max(rel_cb.max(), rel_inv.max()))
+    if not resid <= _INVARIANCE_RTOL:
+        which = "C B" if rel_cb.max() >= rel_inv.max() else "(C A + dC/dt) N"
+        raise ValueError(
+            "coordinates='reduced' needs an invariant constraint subspace "
+            f"N(C(t)) (C B = 0 and (C A + dC/dt) N = 0); the relative residual "
+            f"of {which} is {resid:.2e} > {_INVARIANCE_RTOL:g}. The reduced "
+            "model s = N z does not describe this system; use "
+            "coordinates='full'")
+    return resid
+
+
+def _projector(ltv, tp: NDArray, A: NDArray, n: int):
+    """Orthogonal projector P = I - C⁺C onto N(C(t)) at the nodes and its
+    slope.
+
+    Under invariance (C B = 0, (C A + Ċ) N = 0) the slope needs no Ċ:
+    for an orthogonal projector Ṗ = (I-P) Ṗ P + [(I-P) Ṗ P]ᵀ, and
+    invariance of N(C) under ṡ = A s says (I-P) Ṗ P = (I-P) A P, so
+    ``Ṗ = (I-P) A P + P Aᵀ (I-P)``.
+    """
+    P = _projector_only(ltv, tp, n)
+    eye = np.eye(n)
+    X = (eye - P) @ A @ P
+    return P, X + _T(X)
+
+
+def _reduce(ltv, tp, S, dS, K, dK, A, n):
+    """Tables of the reduced-coordinate LQR on s from the full-coordinate one.
+
+    With s = N z (N orthonormal, N Nᵀ = P) the reduced solution is
+    S_z = Nᵀ S N and K_z = K N exactly when N(C) is invariant (module
+    docstring), so S_s = N S_z Nᵀ = P S P and K_s = K_z Nᵀ = K P, with slopes
+    from Ṗ. No basis transport is needed.
+    """
+    P, dP = _projector(ltv, tp, A, n)
+    Ss = _sym(P @ S @ P)
+    dPSP = dP @ S @ P
+    dSs = _sym(dPSP + _T(dPSP) + P @ dS @ P)
+    Ks = K @ P
+    dKs = dK @ P + K @ dP
+    return Ss, dSs, Ks, dKs
+
+
+# ----------------------------------------------------------------------
 # result
 # ----------------------------------------------------------------------
 class FiniteHorizonLQR:
@@ -621,7 +847,12 @@ class FiniteHorizonLQR:
     plant, reference : object, optional
         Used by :meth:`controller` (not saved).
     info : dict, optional
-        Diagnostics (``internal_nodes``, ``error_estimate``).
+        Diagnostics (``internal_nodes``, ``error_estimate``, and for
+        ``coordinates="reduced"`` ``constraint_rows``,
+        ``invariance_residual``).
+    coordinates : {"full", "reduced"}, optional
+        Coordinates the LQR problem was posed in (recorded; the table always
+        acts on the full error s, see :func:`finite_horizon_lqr`).
 
     Attributes
     ----------
@@ -642,14 +873,20 @@ class FiniteHorizonLQR:
         ``ValueError`` (default) or hold the end values.
     interpolation : str
         ``"cubic_hermite"``.
+    coordinates : {"full", "reduced"}
+        ``"reduced"``: the gains were computed on z with ``s = N(t) z``;
+        ``K(t)`` and ``S(t)`` vanish on the constrained directions
+        (``S Cᵀ = 0``, ``K Cᵀ = 0``).
     plant, reference : object or None
         Kept from the LTV system (not saved).
+    info : dict
+        Diagnostics of the solver (not saved).
     """
 
     def __init__(self, timepts, S, dS, K, dK, Q, R, Qf, *, state_labels=None,
                  input_labels=None, params=None, method="magnus",
                  extrapolate="error", interpolation=_INTERP, plant=None,
-                 reference=None, info=None):
+                 reference=None, info=None, coordinates="full"):
         self.timepts = np.asarray(timepts, dtype=float)
         self.S_table = np.asarray(S, dtype=float)
         self.dS_table = np.asarray(dS, dtype=float)
@@ -667,6 +904,10 @@ class FiniteHorizonLQR:
         if extrapolate not in _EXTRAPOLATE:
             raise ValueError(
                 f"extrapolate must be one of {_EXTRAPOLATE}, got {extrapolate!r}")
+        if not (isinstance(coordinates, str) and coordinates in _COORDINATES):
+            raise ValueError(
+                f"coordinates must be one of {_COORDINATES}, got {coordinates!r}")
+        self.coordinates = coordinates
         self.state_labels = list(state_labels) if state_labels is not None else \
             [f"s[{i}]" for i in range(n)]
         self.input_labels = list(input_labels) if input_labels is not None else \
@@ -780,7 +1021,8 @@ class FiniteHorizonLQR:
             f"FiniteHorizonLQR: {self.nstates} states, {self.ninputs} inputs, "
             f"horizon [{t0:g}, {t1:g}]",
             f"  method {self.method}, {len(self.timepts)} nodes, "
-            f"interpolation {self.interpolation}, extrapolate {self.extrapolate!r}",
+            f"interpolation {self.interpolation}, extrapolate {self.extrapolate!r}"
+            f", coordinates {self.coordinates}",
             f"  eig S in [{ev.min():.4g}, {ev.max():.4g}], "
             f"|K(t)|_2 in [{kn.min():.4g}, {kn.max():.4g}]",
             f"  states {', '.join(self.state_labels)}",
@@ -796,7 +1038,7 @@ class FiniteHorizonLQR:
             "format": _FORMAT, "interpolation": self.interpolation,
             "extrapolate": self.extrapolate, "method": self.method,
             "state_labels": self.state_labels, "input_labels": self.input_labels,
-            "params": self.params,
+            "params": self.params, "coordinates": self.coordinates,
         }
 
     _ARRAYS = ("timepts", "S_table", "dS_table", "K_table", "dK_table",
@@ -864,7 +1106,8 @@ class FiniteHorizonLQR:
                    arrays["R"], arrays["Qf"], state_labels=meta["state_labels"],
                    input_labels=meta["input_labels"], params=meta["params"],
                    method=meta["method"], extrapolate=meta["extrapolate"],
-                   interpolation=meta["interpolation"])
+                   interpolation=meta["interpolation"],
+                   coordinates=meta.get("coordinates", "full"))
 
     # ------------------------------------------------------------------
     def controller(self, plant=None, reference=None, *, name: str | None = None):
@@ -917,6 +1160,7 @@ def finite_horizon_lqr(
     timepts: ArrayLike | None = None, *, method: str = "magnus",
     rtol: float = 1e-9, integrator: str = "Radau", atol: float | None = None,
     extrapolate: str = "error", allow_indefinite: bool = False,
+    coordinates: str = "full",
 ) -> FiniteHorizonLQR:
     """Finite-horizon LQR for ``ṡ = A(t) s + B(t) u`` on ``ltv.t_span``.
 
@@ -961,6 +1205,23 @@ def finite_horizon_lqr(
     allow_indefinite : bool
         Accept indefinite Q, Qf (no PSD checks); the Riccati solution may then
         escape to infinity, which raises ``FloatingPointError``.
+    coordinates : {"full", "reduced"}
+        For models with constraint rows ``C(t) s = 0`` (S² components):
+        ``"full"`` (default, the paper's choice) poses the LQR on all n
+        coordinates of s; ``"reduced"`` poses it on ``z`` with ``s = N(t) z``
+        (N an orthonormal basis of N(C(t))), with weights ``Nᵀ Q N`` and
+        ``Nᵀ Qf N``. The table still acts on the full s: ``K_s = K_z Nᵀ``,
+        ``S_s = N S_z Nᵀ`` (so ``S_s Cᵀ = 0``, ``K_s Cᵀ = 0``; ``S_z = Nᵀ S_s N``
+        and ``K_z = K_s N`` for any orthonormal N; with ``method="magnus"``
+        ``rtol`` then refers to this N(C) block). It needs an invariant
+        N(C) (``C B = 0``, ``(C A + Ċ) N = 0``, checked at 17 times with Ċ
+        from ``ltv.taylor`` or differences of ``ltv.constraint``) and
+        linearly independent constraint rows; the two choices then agree
+        on N(C) and differ only in the response to error components along
+        ``Cᵀ`` (module docstring, "Constrained systems").
+        Without constraint rows (also for the output of
+        :func:`~ltvgeo.controllability.reduced_ltv`) N = I and ``"reduced"``
+        returns the full-coordinate table.
 
     Returns
     -------
@@ -975,7 +1236,9 @@ def finite_horizon_lqr(
     ------
     ValueError
         Bad weights (shape, symmetry, definiteness, NaN), bad grid or horizon,
-        unknown method, or S not positive semidefinite on the grid.
+        unknown method or coordinates, S not positive semidefinite on the
+        grid; for ``coordinates="reduced"``: a constraint subspace that is not
+        invariant (relative residual > 1e-6) or dependent constraint rows.
     FloatingPointError
         The Riccati solution blows up (the message names the time).
 
@@ -988,12 +1251,25 @@ def finite_horizon_lqr(
     >>> lqr = finite_horizon_lqr(sys, np.eye(2), np.eye(1), np.zeros((2, 2)))
     >>> np.round(lqr.K(0.0), 6)        # the infinite-horizon gain [-1, -√3]
     array([[-1.      , -1.732051]])
+
+    With an invariant constraint ``s₃ = 0``, the reduced-coordinate table
+    vanishes on the constrained direction:
+
+    >>> con = ltvsys(np.diag([1.0, 0.0], 1), [[0.0], [1.0], [0.0]],
+    ...              [[0.0, 0.0, 1.0]], t_span=(0.0, 20.0))
+    >>> red = finite_horizon_lqr(con, np.ones((3, 3)) + np.eye(3), np.eye(1),
+    ...                          np.eye(3), coordinates="reduced")
+    >>> red.coordinates, np.round(red.S(0.0)[:, 2], 12)
+    ('reduced', array([0., 0., 0.]))
     """
     if method not in ("magnus", "solve_ivp"):
         raise ValueError(f"method must be 'magnus' or 'solve_ivp', got {method!r}")
     if extrapolate not in _EXTRAPOLATE:
         raise ValueError(
             f"extrapolate must be one of {_EXTRAPOLATE}, got {extrapolate!r}")
+    if not (isinstance(coordinates, str) and coordinates in _COORDINATES):
+        raise ValueError(
+            f"coordinates must be 'full' or 'reduced', got {coordinates!r}")
     if not (isinstance(rtol, (int, float)) and 0 < rtol < 1):
         raise ValueError(f"rtol must be a float in (0, 1), got {rtol!r}")
     n, m = int(ltv.nstates), int(ltv.ninputs)
@@ -1016,12 +1292,20 @@ def finite_horizon_lqr(
         t0, t1 = float(tp[0]), float(tp[-1])
 
     Bg = AB = None
+    # reduced coordinates: error control on the N(C) block P S P
+    proj = None
+    resid = 0.0
+    if coordinates == "reduced" and int(getattr(ltv, "nconstraint", 0)):
+        resid = _check_invariance(ltv, t0, t1, n, m)
+
+        def proj(t, A):
+            return _projector(ltv, t, A, n)
     if method == "magnus":
         grid = _default_grid(ltv, Q, Rinv, Qf, t0, t1, n, m, rtol)
         d = _balance(ltv, Q, Rinv, Qf, t0, t1, n, m)
         if tp is None:
             fine, Sall, Bg, est, AB = _solve_magnus(ltv, Q, Rinv, Qf, grid, n,
-                                                    m, rtol, d)
+                                                    m, rtol, d, proj=proj)
             tp, S = fine, Sall
         else:
             # internal grid: the user nodes plus the default grid's nodes that
@@ -1033,7 +1317,7 @@ def finite_horizon_lqr(
             keep = (gap > 0.25 * hloc) & (grid > tp[0]) & (grid < tp[-1])
             fine = np.union1d(tp, grid[keep])
             fine, Sall, _, est, ABf = _solve_magnus(ltv, Q, Rinv, Qf, fine, n,
-                                                    m, rtol, d)
+                                                    m, rtol, d, proj=proj)
             idx = np.searchsorted(fine, tp)
             S = Sall[idx]
             AB = (ABf[0][idx], ABf[1][idx])
@@ -1055,7 +1339,7 @@ def finite_horizon_lqr(
         raise FloatingPointError(
             f"the Riccati solution blows up (finite escape) near t = "
             f"{fine[min(k + 1, len(fine) - 1)]:g}: |S| > 1e12 x the weights")
-    if not allow_indefinite:
+    if not allow_indefinite and not _psd_fast(S, scale):
         lam = np.linalg.eigvalsh(S)
         tol = 1e-8 * np.maximum(np.abs(lam).max(axis=1), scale * 1e-12)
         neg = lam.min(axis=1) < -tol
@@ -1068,21 +1352,47 @@ def finite_horizon_lqr(
     dS, B, dB = _node_slopes(ltv, Q, Rinv, Bg, S, tp, n, m, AB)
     K = -Rinv @ _T(B) @ S
     dK = -Rinv @ (_T(dB) @ S + _T(B) @ dS)
-
+    info = {"internal_nodes": len(fine), "error_estimate": est,
+            "coordinates": coordinates}
     plant = getattr(ltv, "plant", None)
     params = _json_params(getattr(plant, "params", None)) if plant is not None \
         else {}
-    lqr = FiniteHorizonLQR(
-        tp, S, dS, K, dK, Q, R, Qf,
-        state_labels=getattr(ltv, "state_labels", None),
-        input_labels=getattr(ltv, "input_labels", None), params=params,
-        method=method if method == "magnus" else f"solve_ivp/{integrator}",
-        extrapolate=extrapolate, plant=plant,
-        reference=getattr(ltv, "reference", None),
-        info={"internal_nodes": len(fine), "error_estimate": est})
+
+    def table(S, dS, K, dK, coords):
+        return FiniteHorizonLQR(
+            tp, S, dS, K, dK, Q, R, Qf,
+            state_labels=getattr(ltv, "state_labels", None),
+            input_labels=getattr(ltv, "input_labels", None), params=params,
+            method=method if method == "magnus" else f"solve_ivp/{integrator}",
+            extrapolate=extrapolate, plant=plant,
+            reference=getattr(ltv, "reference", None), info=info,
+            coordinates=coords)
+
+    if coordinates == "reduced":
+        info["constraint_rows"] = int(getattr(ltv, "nconstraint", 0))
+        info["invariance_residual"] = resid
+        if proj is not None:
+            A = AB[0] if AB is not None else _sample(ltv, tp, n, m)[0]
+            S, dS, K, dK = _reduce(ltv, tp, S, dS, K, dK, A, n)
+            if len(fine) > len(tp):  # the internal solution, projected
+                Pf = _projector_only(ltv, fine, n)
+                Sall = Pf @ Sall @ Pf
+    lqr = table(S, dS, K, dK, coordinates)
     if len(fine) > len(tp):
         _check_user_grid(lqr, fine, Sall, rtol)
     return lqr
+
+
+def _psd_fast(S: NDArray, scale: float) -> bool:
+    """True when every S_k + 1e-8 ‖S_k‖_F I has a Cholesky factor (then
+    λ_min(S_k) ≥ -1e-8 ‖S_k‖_F); a cheap pre-test of the eigenvalue check."""
+    n = S.shape[-1]
+    shift = 1e-8 * np.maximum(np.linalg.norm(S, axis=(1, 2)), scale * 1e-12)
+    try:
+        np.linalg.cholesky(S + shift[:, None, None] * np.eye(n))
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _check_user_grid(lqr, fine, Sall, rtol):

@@ -62,7 +62,7 @@ with the closed-form so(3) inverse
 (``φ = |θ|``, a series for small ``φ``), so the tableau keeps its classical
 order on the group (fitted slopes 5.4 and 8.2 in tests/test_simulate.py;
 with dexp⁻¹ truncated after the 1/12 term, which is enough for
-``"rkmk4"``, the 8th-order pair falls below order 6.5). The error estimate
+``"rkmk4"``, the 8th-order pair falls to order ~4.8). The error estimate
 ``h Σ e_i k_i`` lives in the algebra, in the layout of ``s``, scaled by
 ``atol + rtol·size`` per entry (size 1 for rotation entries, ``|x|``,
 ``|v|``, ``|ω|`` otherwise), RMS norm; the largest member of a batch

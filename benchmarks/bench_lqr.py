@@ -370,6 +370,7 @@ def main(argv=None):
                                     args.repeats if cheap or rhs else 1)
             rows.append((label, t_rk, relerr(solrk(te), Sref)))
         t_ref = rows[-1][1]  # ratios against the fastest (last) baseline
+        e_base = rows[-1][2]
         # explicit solvers at (about) ltvgeo's accuracy, for the record
         if args.matched and lean is not None:
             for label, meth in (("scipy RK45 rtol 1e-10", "RK45"),
@@ -379,7 +380,6 @@ def main(argv=None):
                 rows.append((label, t_m, relerr(solm(te), Sref)))
         # equal accuracy: ltvgeo at the rtol that lands at or below the
         # fastest baseline's error (its estimates are ~1x the true error)
-        e_base = rows[-1][2]
         rt_eq = float(np.clip(0.7 * e_base, 1e-10, 1e-3))
         runs = [("ltvgeo magnus (default 1e-9)", {}),
                 ("ltvgeo magnus rtol=1e-8", {"rtol": 1e-8}),

@@ -863,3 +863,57 @@ def test_reduced_invariance_check_without_taylor():
     with pytest.raises(ValueError, match=r"\(C A \+ dC/dt\) N"):
         finite_horizon_lqr(duck, np.eye(2), np.eye(1), np.eye(2),
                            coordinates="reduced")
+
+
+# ----------------------------------------------------------------------
+# the paper's problems against an independent integrator
+# ----------------------------------------------------------------------
+def _tumbling_Rd(t):
+    # R_d(t) = R_z(1.5 t) R_x(0.6 sin 2t): the stiff 3D-pendulum case
+    t = np.asarray(t)
+    a, ph = 1.5 * t, 0.6 * np.sin(2 * t)
+    o, z = np.ones_like(t), 0 * t
+    Rz = np.stack([np.stack([np.cos(a), -np.sin(a), z], -1),
+                   np.stack([np.sin(a), np.cos(a), z], -1),
+                   np.stack([z, z, o], -1)], -2)
+    Rx = np.stack([np.stack([o, z, z], -1),
+                   np.stack([z, np.cos(ph), -np.sin(ph)], -1),
+                   np.stack([z, np.sin(ph), np.cos(ph)], -1)], -2)
+    return Rz @ Rx
+
+
+def _paper_problem(name):
+    from ltvgeo import Pendulum3D, QuadrotorLoad, variation_linearize
+
+    if name == "pendulum3d":   # paper Section VI-A weights, J33 = 0.0127
+        p, T = Pendulum3D(), 2.0
+        ref = p.reference(_tumbling_Rd, (0.0, T))
+        W = (np.diag([2.0, 2, 2, 5, 5, 5]), 0.5 * np.eye(3), 2.5 * np.eye(6))
+    else:                      # paper Section VI-C weights, 18 states
+        p, T = QuadrotorLoad(), 1.0
+        ref = p.reference(lambda t: np.stack([np.cos(t), np.sin(t), 0.5 * t], -1),
+                          lambda t: 0.5 * t, (0.0, T))
+        W = (np.diag([0.5] * 6 + [1.0] * 3 + [0.75] * 9), 0.2 * np.eye(4),
+             0.01 * np.eye(18))
+    # a spline copy of the reference makes the model cheap to evaluate for the
+    # per-step reference integrator; both solvers see the same LTV model
+    ltv = variation_linearize(p, ref.resample(p, dt=0.01, warn_residual=None))
+    return ltv, W, T
+
+
+@pytest.mark.parametrize("name", ["pendulum3d", "quadload"])
+def test_paper_problems_match_radau(name):
+    # Magnus tables (default rtol 1e-9) against Radau at rtol 1e-10 on the
+    # same model, at every 7th node, between nodes and clustered at the stiff
+    # end (closed-loop eigenvalues ~ -3e4 s^-1 for the pendulum): the issue's
+    # bar is 1e-8; measured 9.7e-10 and 7.5e-10
+    ltv, (Q, R, Qf), T = _paper_problem(name)
+    lqr = finite_horizon_lqr(ltv, Q, R, Qf)
+    tp = lqr.timepts
+    te = np.unique(np.concatenate([tp[::7], 0.5 * (tp[1::7] + tp[:-1:7]),
+                                   T - T * np.logspace(-7, -1, 13), [T]]))
+    ref = finite_horizon_lqr(ltv, Q, R, Qf, timepts=te, method="solve_ivp",
+                             rtol=1e-10)
+    assert relerr(lqr.S(te), ref.S_table) <= 1e-8
+    lam = np.linalg.eigvalsh(lqr.S_table)
+    assert lam.min() >= -1e-10 * lam.max()

@@ -614,11 +614,12 @@ def test_paper_plants_feedforward_follows_reference(case):
     np.testing.assert_allclose(resp.inputs, resp.u_d, atol=0)
 
 
-def test_agrees_with_input_output_response():
-    # the same closed loop through python-control (interconnected plant and
-    # static controller, RK45 at rtol 1e-10): agreement to its tolerance
+def _python_control_body_loop(T=2.0):
+    """The rigid body under a time-varying gain law, both as ltvgeo objects
+    and as a python-control closed loop (interconnected plant and static
+    controller u = u_d + K e(x, x_d)), and its RK45 response at rtol 1e-10."""
     plant = rigid_body()
-    ref = body_reference(T=2.0)
+    ref = body_reference(T=T)
     lqr = GainController(K_BODY, ref, time_varying=True)
     space = plant.space
 
@@ -628,11 +629,21 @@ def test_agrees_with_input_output_response():
     ctrl = control.nlsys(None, out, inputs=plant.state_labels,
                          outputs=plant.input_labels, name="ctrl")
     cl = control.interconnect([plant, ctrl], inputs=[], outputs=plant.state_labels)
+
+    def respond(times):
+        return control.input_output_response(
+            cl, times, X0=body_x0(), solve_ivp_method="RK45",
+            solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
+
+    return plant, ref, lqr, respond
+
+
+def test_agrees_with_input_output_response():
+    # the same closed loop through python-control (RK45 at rtol 1e-10):
+    # agreement to its tolerance
+    plant, ref, lqr, respond = _python_control_body_loop()
     resp = simulate(plant, lqr, body_x0(), dt=0.01)
-    ct = control.input_output_response(
-        cl, resp.time, X0=body_x0(), solve_ivp_method="RK45",
-        solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
-    np.testing.assert_allclose(ct.states, resp.states, atol=1e-7)
+    np.testing.assert_allclose(respond(resp.time).states, resp.states, atol=1e-7)
 
 
 def test_exception_at_non_finite_stage_is_divergence():
@@ -911,26 +922,13 @@ def test_adaptive_free_rigid_body_closed_form(method):
 def test_adaptive_gain_law_agrees_with_input_output_response(method):
     # time-varying gain law on SO(3): same loop as test_agrees_with_..., the
     # adaptive run at rtol 1e-9 against python-control at rtol 1e-10
-    plant = rigid_body()
-    ref = body_reference(T=2.0)
-    lqr = GainController(K_BODY, ref, time_varying=True)
-    space = plant.space
-
-    def out(t, x, u, params):
-        return ref.input(t) + lqr.K(t) @ space.error(u, ref.state(t))
-
-    ctrl = control.nlsys(None, out, inputs=plant.state_labels,
-                         outputs=plant.input_labels, name="ctrl")
-    cl = control.interconnect([plant, ctrl], inputs=[], outputs=plant.state_labels)
+    plant, ref, lqr, respond = _python_control_body_loop()
     te = np.linspace(0.0, 2.0, 21)
     resp = simulate(plant, lqr, body_x0(), method=method, rtol=1e-9, t_eval=te)
-    ct = control.input_output_response(
-        cl, te, X0=body_x0(), solve_ivp_method="RK45",
-        solve_ivp_kwargs=dict(rtol=1e-10, atol=1e-12))
-    np.testing.assert_allclose(ct.states, resp.states, atol=1e-7)
+    np.testing.assert_allclose(respond(te).states, resp.states, atol=1e-7)
     # the inputs reported at the dense-output times are the law's
     u = ref.input(te) + np.einsum("tij,tj->ti", lqr.K(te),
-                                  space.error(resp.states.T, ref.state(te)))
+                                  plant.space.error(resp.states.T, ref.state(te)))
     np.testing.assert_allclose(resp.inputs, u.T, atol=1e-12)
 
 

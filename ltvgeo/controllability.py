@@ -446,6 +446,26 @@ def _nullspace(C: NDArray, n: int) -> tuple[NDArray, NDArray]:
     return Vt[r:].T.copy(), Vt[:r].T.copy()
 
 
+def _invariance_residuals(C: NDArray, Cdot: NDArray, A: NDArray, B: NDArray,
+                         N: NDArray) -> tuple[dict, dict]:
+    """Residuals of the invariance of N(C): ``C B = 0``, ``(C A + Ċ) N = 0``.
+
+    Spectral norms, vectorized over leading axes (times). ``N`` may be an
+    orthonormal basis of N(C) or the orthogonal projector onto it (same
+    norms). Returns ``(absolute, relative)`` dicts with keys ``"CB"`` and
+    ``"(CA+Cdot)N"``; relative to ``‖C‖‖B‖`` and ``‖C‖‖A‖ + ‖Ċ‖``.
+    """
+    def nrm(X):
+        return np.linalg.norm(X, 2, axis=(-2, -1))
+
+    nC = nrm(C)
+    res = {"CB": nrm(C @ B), "(CA+Cdot)N": nrm((C @ A + Cdot) @ N)}
+    rel = {"CB": res["CB"] / np.maximum(nC * nrm(B), 1e-300),
+           "(CA+Cdot)N": res["(CA+Cdot)N"] / np.maximum(nC * nrm(A) + nrm(Cdot),
+                                                        1e-300)}
+    return res, rel
+
+
 def constrained_controllability(
     ltv: LTVSystem, t: float, *, order: int | None = None, sign: int = -1,
     rtol: float | None = None, timescale: float | None = None, stop: bool = True,
@@ -500,12 +520,9 @@ def constrained_controllability(
     resid = {}
     rel = {}
     if C.shape[0]:
-        nC = np.linalg.norm(C, 2)
-        resid["CB"] = float(np.linalg.norm(C @ B, 2))
-        resid["(CA+Cdot)N"] = float(np.linalg.norm((C @ A + Cdot) @ N, 2))
-        rel["CB"] = resid["CB"] / max(nC * np.linalg.norm(B, 2), 1e-300)
-        rel["(CA+Cdot)N"] = resid["(CA+Cdot)N"] / max(
-            nC * np.linalg.norm(A, 2) + np.linalg.norm(Cdot, 2), 1e-300)
+        r, q = _invariance_residuals(C, Cdot, A, B, N)
+        resid = {k: float(v) for k, v in r.items()}
+        rel = {k: float(v) for k, v in q.items()}
     tau = res.timescale
     blocks = np.hsplit(res.matrix, res.order + 1)
     scaled = np.hstack([tau ** j * b for j, b in enumerate(blocks)])

@@ -134,6 +134,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline
 
+from .controllability import _invariance_residuals
+
 __all__ = ["finite_horizon_lqr", "FiniteHorizonLQR", "create_tvlqr_iosystem"]
 
 _FORMAT = "ltvgeo.FiniteHorizonLQR/1"
@@ -765,15 +767,11 @@ def _check_invariance(ltv, t0: float, t1: float, n: int, m: int) -> float:
         Cd = (Cs[0] - 8.0 * Cs[1] + 8.0 * Cs[3] - Cs[4]) / (12.0 * h)
         A, B = _sample(ltv, tc, n, m)
     P = _projector_only(ltv, tc, n, C)
-    nC = np.linalg.norm(C, axis=(1, 2))
-    rel_cb = np.linalg.norm(C @ B, axis=(1, 2)) / np.maximum(
-        nC * np.linalg.norm(B, axis=(1, 2)), 1e-300)
-    rel_inv = np.linalg.norm((C @ A + Cd) @ P, axis=(1, 2)) / np.maximum(
-        nC * np.linalg.norm(A, axis=(1, 2)) + np.linalg.norm(Cd, axis=(1, 2)),
-        1e-300)
-    resid = float(max(rel_cb.max(), rel_inv.max()))
+    _, rel = _invariance_residuals(C, Cd, A, B, P)
+    rel_cb, rel_inv = rel["CB"].max(), rel["(CA+Cdot)N"].max()
+    resid = float(max(rel_cb, rel_inv))
     if not resid <= _INVARIANCE_RTOL:
-        which = "C B" if rel_cb.max() >= rel_inv.max() else "(C A + dC/dt) N"
+        which = "C B" if rel_cb >= rel_inv else "(C A + dC/dt) N"
         raise ValueError(
             "coordinates='reduced' needs an invariant constraint subspace "
             f"N(C(t)) (C B = 0 and (C A + dC/dt) N = 0); the relative residual "

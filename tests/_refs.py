@@ -1,4 +1,5 @@
-"""Dynamically feasible references for tests, built by tight integration.
+"""Dynamically feasible references for tests, built by tight integration,
+and the closed-form attitude of issue 6's tumbling 3D-pendulum reference.
 
 ``simulated_reference`` integrates the plant from ``x0`` under a smooth input
 ``u_fn`` with DOP853 (rtol 1e-13) and wraps the dense output: its residual is
@@ -9,7 +10,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from ltvgeo import Reference
+from ltvgeo import Reference, so3_exp
 
 
 def random_state(space, rng, speed=1.0):
@@ -39,3 +40,12 @@ def simulated_reference(plant, x0, u_fn, T=1.0):
         return np.array(u_fn(t), dtype=float)
 
     return Reference(state, inp, (0.0, T))
+
+
+def rz_rx_tumbling(t):
+    """R_z(1.5 t) R_x(0.6 sin 2t), issue 6's tumbling reference (analytic in
+    t, so flat-output references can evaluate it on complex circles)."""
+    t = np.asarray(t)
+    return so3_exp(1.5 * t[..., None] * [0, 0, 1.0]) @ \
+        so3_exp(0.6 * np.sin(2 * t)[..., None] * [1.0, 0, 0])
+

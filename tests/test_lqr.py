@@ -13,6 +13,8 @@ from scipy.integrate import solve_ivp
 from ltvgeo.lqr import FiniteHorizonLQR, create_tvlqr_iosystem, finite_horizon_lqr
 from ltvgeo.ltv import ltvsys
 
+from ._refs import rz_rx_tumbling
+
 
 # ----------------------------------------------------------------------
 # fixtures
@@ -868,26 +870,12 @@ def test_reduced_invariance_check_without_taylor():
 # ----------------------------------------------------------------------
 # the paper's problems against an independent integrator
 # ----------------------------------------------------------------------
-def _tumbling_Rd(t):
-    # R_d(t) = R_z(1.5 t) R_x(0.6 sin 2t): the stiff 3D-pendulum case
-    t = np.asarray(t)
-    a, ph = 1.5 * t, 0.6 * np.sin(2 * t)
-    o, z = np.ones_like(t), 0 * t
-    Rz = np.stack([np.stack([np.cos(a), -np.sin(a), z], -1),
-                   np.stack([np.sin(a), np.cos(a), z], -1),
-                   np.stack([z, z, o], -1)], -2)
-    Rx = np.stack([np.stack([o, z, z], -1),
-                   np.stack([z, np.cos(ph), -np.sin(ph)], -1),
-                   np.stack([z, np.sin(ph), np.cos(ph)], -1)], -2)
-    return Rz @ Rx
-
-
 def _paper_problem(name):
     from ltvgeo import Pendulum3D, QuadrotorLoad, variation_linearize
 
     if name == "pendulum3d":   # paper Section VI-A weights, J33 = 0.0127
         p, T = Pendulum3D(), 2.0
-        ref = p.reference(_tumbling_Rd, (0.0, T))
+        ref = p.reference(rz_rx_tumbling, (0.0, T))
         W = (np.diag([2.0, 2, 2, 5, 5, 5]), 0.5 * np.eye(3), 2.5 * np.eye(6))
     else:                      # paper Section VI-C weights, 18 states
         p, T = QuadrotorLoad(), 1.0

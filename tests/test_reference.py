@@ -14,6 +14,8 @@ from ltvgeo import (
 from ltvgeo.reference import FlatSingularityError
 from ltvgeo.testing import assert_on_manifold
 
+from ._refs import rz_rx_tumbling
+
 T = np.linspace(0.0, 10.0, 201)
 # A feasible reference satisfies the dynamics to round-off: 1e-8 relative is
 # the issue's acceptance level, the flat maps reach ~1e-14.
@@ -33,13 +35,6 @@ def tumbling_attitude(t):
     return so3_exp(t[..., None] * a) @ so3_exp(np.sin(t)[..., None] * b)
 
 
-def tumbling_attitude_2(t):
-    # R_z(1.5 t) R_x(0.6 sin 2t), issue 6's tumbling reference
-    t = np.asarray(t)
-    return so3_exp(1.5 * t[..., None] * [0, 0, 1.0]) @ \
-        so3_exp(0.6 * np.sin(2 * t)[..., None] * [1.0, 0, 0])
-
-
 def paper_tension(t):
     c = np.cos(np.pi / 6)
     return 5 * np.array([c * np.cos(1.5 * t), c * np.sin(1.5 * t),
@@ -47,7 +42,7 @@ def paper_tension(t):
 
 
 @pytest.mark.parametrize("attitude", [paper_attitude, tumbling_attitude,
-                                      tumbling_attitude_2])
+                                      rz_rx_tumbling])
 def test_pendulum_references_are_feasible(attitude):
     p = Pendulum3D(J=[[0.1, 0.01, 0.0], [0.01, 0.12, 0.0], [0.0, 0.0, 0.02]])
     ref = p.reference(attitude, (0.0, 10.0))

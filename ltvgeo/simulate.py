@@ -118,7 +118,8 @@ from .geometry import (
 from .manifolds import ERROR_CONVENTIONS, ProductSpace
 from .plant import ManifoldSystem
 
-__all__ = ["simulate", "TrackingResponse", "INTEGRATORS", "ADAPTIVE"]
+__all__ = ["simulate", "TrackingResponse", "INTEGRATORS", "ADAPTIVE",
+           "CONVERGED_TOL"]
 
 #: Names of the available integrators (see the module docstring).
 INTEGRATORS = ("rkmk4", "rk4", "rkmk45", "rkmk853")
@@ -712,6 +713,10 @@ def _as_control_law(controller, plant, reference, *, vectorized=None):
 # ----------------------------------------------------------------------------
 # response
 # ----------------------------------------------------------------------------
+#: Final-error thresholds of a "converged" run (:meth:`TrackingResponse.outcome`):
+#: the paper's Ψ ≤ 1e-3 on S² and SO(3), 1 cm on Euclidean positions.
+CONVERGED_TOL = {"psi_R": 1e-3, "psi_q": 1e-3, "e_x": 1e-2}
+
 _METRIC_NAMES = {
     "so3": ("e_R", "e_Omega", "psi_R"),
     "s2": ("e_q", "e_omega", "psi_q"),
@@ -954,6 +959,62 @@ class TrackingResponse(control.TimeResponseData):
         """
         return {k: self.metric_norm(k)[..., -1] for k in self.metrics}
 
+    def outcome(self, tol: dict[str, float] | None = None) -> str | NDArray:
+        """The run's outcome in the package's three words.
+
+        ``"diverged"``
+            The run stopped early: the state became non-finite, the error
+            norm exceeded ``max_error``, or the adaptive step collapsed
+            (:attr:`diverged_cause` says which, and when).
+        ``"converged"``
+            It ran to the end, every headline metric (Ψ of each S² and SO(3)
+            component, ``‖e_x‖`` of each Euclidean one) ends below its
+            threshold in :data:`CONVERGED_TOL` (or ``tol``), and the error
+            state ends no larger than it began (``‖s(T)‖ ≤ ‖s(0)‖``).
+        ``"not converged"``
+            Anything else: bounded, but not (yet) at the reference.
+
+        Parameters
+        ----------
+        tol : dict of str to float, optional
+            Thresholds overriding :data:`CONVERGED_TOL`, keyed by the generic
+            metric name (``"psi_R"``, ``"psi_q"``, ``"e_x"``).
+
+        Returns
+        -------
+        str, or ndarray of str of shape (B,) for a batch
+        """
+        thresholds = dict(CONVERGED_TOL)
+        if tol is not None:
+            if not isinstance(tol, dict):
+                raise TypeError(f"tol must be a dict of thresholds, got {tol!r}")
+            unknown = set(tol) - set(CONVERGED_TOL)
+            if unknown:
+                raise ValueError(f"tol has unknown metrics {sorted(unknown)}; "
+                                 f"expected keys among {sorted(CONVERGED_TOL)}")
+            thresholds.update({k: float(v) for k, v in tol.items()})
+        shape = np.shape(self.diverged)
+        ok = np.ones(shape, bool)
+        if self.metrics:
+            with np.errstate(invalid="ignore"):
+                for _i, key, pub in _metric_keys(self.space):
+                    if key in thresholds:
+                        ok &= self.metric_norm(pub)[..., -1] <= thresholds[key]
+                if self.s is not None:
+                    ns = self.metric_norm("s")
+                    # (a floor of √eps: a run started on the reference
+                    # may end at round-off above its zero initial error)
+                    ok &= ns[..., -1] <= np.maximum(ns[..., 0], 1.5e-8)
+        words = np.where(np.asarray(self.diverged), "diverged",
+                         np.where(ok, "converged", "not converged"))
+        return str(words) if words.ndim == 0 else words
+
+    @property
+    def converged(self) -> bool | NDArray:
+        """Whether :meth:`outcome` is ``"converged"`` (per member)."""
+        out = np.asarray(self.outcome()) == "converged"
+        return bool(out) if out.ndim == 0 else out
+
     def plot(self, kind: str = "errors", **kwargs):
         """Plot the response.
 
@@ -989,11 +1050,15 @@ class TrackingResponse(control.TimeResponseData):
             + f", error map: {self.convention}",
         ]
         if self.batch:
-            nd = int(np.sum(self.diverged))
-            lines.append(f"  diverged: {nd} of {self.ntraces}")
+            words = self.outcome()
+            lines.append("  outcome: " + ", ".join(
+                f"{int(np.sum(words == w))} {w}"
+                for w in ("converged", "not converged", "diverged")))
         elif self.diverged:
-            lines.append(f"  DIVERGED at t = {self.diverged_time:g}: "
+            lines.append(f"  outcome: diverged at t = {self.diverged_time:g}: "
                          f"{self.diverged_cause}")
+        else:
+            lines.append(f"  outcome: {self.outcome()}")
         if self.metrics:
             lines.append(f"  {'metric':<12} {'initial':>11} {'final':>11} "
                          f"{'max':>11}")

@@ -4,14 +4,17 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+# Every run draws the same examples (derandomize): a red test is reproducible
+# and never depends on the draw, locally as on CI. Set LTVGEO_HYPOTHESIS=explore
+# to let hypothesis search new examples while developing.
 settings.register_profile(
-    "ltvgeo", deadline=None, suppress_health_check=[HealthCheck.too_slow]
+    "ltvgeo", deadline=None, suppress_health_check=[HealthCheck.too_slow],
+    derandomize=True, print_blob=True, database=None,
 )
-# CI (CI=true): the same examples on every run, so a red build is reproducible
-# and never depends on the draw; local runs keep exploring new examples.
-settings.register_profile("ci", parent=settings.get_profile("ltvgeo"),
-                          derandomize=True, print_blob=True)
-settings.load_profile("ci" if os.environ.get("CI") else "ltvgeo")
+settings.register_profile("explore", deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(
+    "explore" if os.environ.get("LTVGEO_HYPOTHESIS") == "explore" else "ltvgeo")
 
 
 @pytest.fixture

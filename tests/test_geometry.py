@@ -26,6 +26,7 @@ from ltvgeo import (
 
 # Round-off tolerance: entries are O(1) and each formula does O(10) flops.
 TOL = 1e-14 * 10
+EPS = np.finfo(float).eps
 
 finite = st.floats(-10, 10, allow_nan=False, width=64)
 vec3 = arrays(np.float64, (3,), elements=finite)
@@ -84,8 +85,9 @@ def test_so3_exp_small_angle_series_is_exact():
     # At theta ~ 1e-9 the closed form loses digits; the series must not.
     w = np.array([1e-9, -2e-9, 0.5e-9])
     R = so3_exp(w)
-    assert np.abs(R - Rotation.from_rotvec(w).as_matrix()).max() <= 1e-16
-    assert np.abs(so3_log(R) - w).max() <= 1e-22
+    # a few eps at scale 1 (entries of R), a few eps at scale |w| ~ 2e-9
+    assert np.abs(R - Rotation.from_rotvec(w).as_matrix()).max() <= 4 * EPS
+    assert np.abs(so3_log(R) - w).max() <= 4 * EPS * np.abs(w).max() + 4 * EPS ** 2
 
 
 def test_so3_exp_complex_step_derivative():

@@ -114,7 +114,8 @@ def test_paper_reference_input_is_zero():
     ref = paper_spinning_reference()
     x = ref.state(np.linspace(0, 10, 5))
     xdot = p.vector_field(0.0, x, np.zeros(3))
-    assert np.abs(xdot[:, 9:]).max() <= 1e-15
+    # Ω̇ = J⁻¹(…) of O(1) terms that cancel exactly: a few eps at scale g/|ρ|
+    assert np.abs(xdot[:, 9:]).max() <= 64 * np.finfo(float).eps
 
 
 def printed_pendulum_model(plant, ref):

@@ -227,8 +227,11 @@ def test_to_iosystem_outputs_and_names():
         [f"ud[{i}]" for i in range(3)]
     T = np.linspace(0.0, 2.0, 11)
     resp = control.input_output_response(gen, T)
-    assert np.abs(resp.outputs[:6].T - ref.state(T)).max() <= 1e-15
-    assert np.abs(resp.outputs[6:].T - ref.input(T)).max() <= 1e-15
+    # the generator returns the same evaluation: equal up to a few eps of scale
+    eps = np.finfo(float).eps
+    xs, us = ref.state(T), ref.input(T)
+    assert np.abs(resp.outputs[:6].T - xs).max() <= 4 * eps * max(1.0, np.abs(xs).max())
+    assert np.abs(resp.outputs[6:].T - us).max() <= 4 * eps * max(1.0, np.abs(us).max())
     named = ref.to_iosystem(xd_labels="{label}_d", ud_labels=["fx", "fy", "fz"])
     assert named.output_labels[0] == "q[0]_d" and named.output_labels[-1] == "fz"
     with pytest.raises(ValueError, match="3 names"):

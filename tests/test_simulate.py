@@ -393,7 +393,7 @@ def test_divergence_absurd_gain_is_reported():
     for arr in (resp.states, resp.inputs, resp.s, *resp.metrics.values()):
         assert np.isfinite(arr).all()
     assert not resp.success and "max_error" in resp.message
-    assert "DIVERGED" in str(resp)
+    assert "outcome: diverged" in str(resp) and resp.outcome() == "diverged"
 
 
 def test_divergence_non_finite_state():
@@ -423,6 +423,33 @@ def test_divergence_in_batch_keeps_other_members():
     assert np.isfinite(resp.states[:, 0]).all()
     assert np.isnan(resp.states[:, 1, 1:]).all()  # documented NaN padding
     assert resp.metric_norm("psi_R")[0, -1] < 1e-3
+
+
+def test_outcome_words():
+    """converged / not converged / diverged: one definition, per member."""
+    ref = body_reference(T=10.0)
+    lqr = GainController(K_BODY, ref)
+    X0 = np.stack([body_x0(), ref.state(0.0), body_x0(), body_x0()])
+    X0[3, 9:] = [1e4, 0, 0]  # starts above max_error
+    resp = simulate(rigid_body(), lqr, X0, dt=0.01, max_error=1e3)
+    words = resp.outcome()
+    assert words.tolist()[:2] == ["converged", "converged"]
+    assert words[3] == "diverged"
+    assert resp.converged.tolist() == [True, True, True, False]
+    # the same run stopped at 1 s has not converged yet (Ψ_R(1) > 1e-3)
+    short = simulate(rigid_body(), lqr, body_x0(), (0.0, 1.0), dt=0.01)
+    assert short.metric_norm("psi_R")[-1] > 1e-3
+    assert short.outcome() == "not converged" and short.converged is False
+    # a threshold can be relaxed by name; unknown names are refused
+    assert short.outcome(tol={"psi_R": 1.0}) == "converged"
+    with pytest.raises(ValueError, match="unknown metrics"):
+        short.outcome(tol={"psi": 1.0})
+    # bounded but growing: the error ends larger than it began
+    grow = GainController(-0.5 * K_BODY, ref)  # positive feedback
+    g = simulate(rigid_body(), grow, body_x0(), (0.0, 1.0), dt=0.01)
+    assert not g.diverged and g.metric_norm("s")[-1] > g.metric_norm("s")[0]
+    assert g.outcome(tol={"psi_R": 10.0}) == "not converged"
+    assert "outcome: not converged" in str(g)
 
 
 # --------------------------------------------------------------------------
@@ -688,7 +715,7 @@ def test_x0_within_tolerance_is_projected():
     x0[:9] += 1e-11  # off SO(3) by round-off-sized noise, inside x0_tol
     resp = simulate(rigid_body(), None, x0, (0.0, 0.01), dt=0.01)
     R = resp.states[:9, 0].reshape(3, 3)
-    assert np.abs(R.T @ R - np.eye(3)).max() < 1e-15
+    assert np.abs(R.T @ R - np.eye(3)).max() <= 8 * np.finfo(float).eps  # round-off of a 3x3 product
     with pytest.raises(ValueError, match="x0"):
         simulate(rigid_body(), None, x0, (0.0, 0.01), dt=0.01, x0_tol=1e-13)
 

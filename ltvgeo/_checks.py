@@ -145,9 +145,10 @@ def integer(value: Any, name: str, *, lo: int | None = None, hi: int | None = No
     """
     if value is None and allow_none:
         return None
-    ok = (isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_))
-          ) or (isinstance(value, np.ndarray) and value.ndim == 0
-                and value.dtype.kind in "iu")
+    integral = isinstance(value, numbers.Integral) and not isinstance(
+        value, (bool, np.bool_))
+    ok = integral or (isinstance(value, np.ndarray) and value.ndim == 0
+                      and value.dtype.kind in "iu")
     if not ok:
         raise TypeError(f"{name} must be an integer, got {_show(value)}")
     v = int(value)

@@ -715,7 +715,8 @@ def test_x0_within_tolerance_is_projected():
     x0[:9] += 1e-11  # off SO(3) by round-off-sized noise, inside x0_tol
     resp = simulate(rigid_body(), None, x0, (0.0, 0.01), dt=0.01)
     R = resp.states[:9, 0].reshape(3, 3)
-    assert np.abs(R.T @ R - np.eye(3)).max() <= 8 * np.finfo(float).eps  # round-off of a 3x3 product
+    # round-off of a 3x3 product
+    assert np.abs(R.T @ R - np.eye(3)).max() <= 8 * np.finfo(float).eps
     with pytest.raises(ValueError, match="x0"):
         simulate(rigid_body(), None, x0, (0.0, 0.01), dt=0.01, x0_tol=1e-13)
 

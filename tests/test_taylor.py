@@ -18,6 +18,8 @@ from ltvgeo.taylor import (
     taylor_coefficients,
 )
 
+EPS8 = 8 * np.finfo(float).eps  # a few eps: coefficients of O(1)
+
 K = 12
 FACT = np.array([math.factorial(k) for k in range(K + 1)], dtype=float)
 
@@ -563,9 +565,9 @@ def test_jet_closed_forms():
     exact = np.zeros(11)
     for j in range(6):
         exact[2 * j] = math.comb(2 * j, j) * (-1) ** (j + 1) / ((2 * j - 1) * 4**j)
-    np.testing.assert_allclose(s.coeffs, exact, rtol=1e-14, atol=4 * np.finfo(float).eps)
+    np.testing.assert_allclose(s.coeffs, exact, rtol=1e-14, atol=EPS8 / 2)
     # 1/(1-t) = sum t^k
-    np.testing.assert_allclose((1 / (1 - t)).coeffs, np.ones(11), rtol=8 * np.finfo(float).eps)
+    np.testing.assert_allclose((1 / (1 - t)).coeffs, np.ones(11), rtol=EPS8)
     # (1+t)^1.5 binomial
     p = (1 + t) ** 1.5
     ex = [
@@ -573,9 +575,9 @@ def test_jet_closed_forms():
     ]
     np.testing.assert_allclose(p.coeffs, ex, rtol=1e-13)
     # exp, sin, cos, log(1+t)
-    np.testing.assert_allclose(np.exp(t).coeffs, 1 / FACT[:11], rtol=8 * np.finfo(float).eps)
+    np.testing.assert_allclose(np.exp(t).coeffs, 1 / FACT[:11], rtol=EPS8)
     np.testing.assert_allclose(
-        np.sin(t).derivatives(), np.sin(np.arange(11) * np.pi / 2), atol=8 * np.finfo(float).eps
+        np.sin(t).derivatives(), np.sin(np.arange(11) * np.pi / 2), atol=EPS8
     )
     logc = [0.0] + [(-1) ** (k + 1) / k for k in range(1, 11)]
     np.testing.assert_allclose(np.log(1 + t).coeffs, logc, rtol=1e-15)
@@ -749,7 +751,7 @@ def test_jet_from_callable():
     assert j.shape == (2, 3) and j.order == 6
     np.testing.assert_allclose(j.coeffs[:, 1], load_coeffs(7.0, 6), atol=1e-13)
     j0 = Jet.from_callable(np.cos, 0.3, 4)
-    np.testing.assert_allclose(j0.coeffs, cos_coeffs(0.3, order=4), atol=8 * np.finfo(float).eps)
+    np.testing.assert_allclose(j0.coeffs, cos_coeffs(0.3, order=4), atol=EPS8)
 
 
 def test_jet_unsupported_numpy_raises():

@@ -1,0 +1,84 @@
+"""Behaviour pinned across refactors: values recorded before issue 17's move.
+
+``tests/data/pre_refactor.json`` (written by ``tests/data/record_baseline.py``
+on the commit before the architecture change) holds the paper systems'
+A(t), B(t), the LQR tables and closed-loop samples for every integrator and
+error map. The refactored package must reproduce them.
+
+Tolerances: the model and the Riccati tables are compared to 1e-9 relative
+(the LQR's own error control is rtol = 1e-8, and the same grid is chosen
+from the same model; a change of the model at 1e-12 moves S at that level).
+Closed-loop states to 1e-8 absolute at O(1) scale over 1–2 s of a stable
+loop (round-off differences of reordered operations grow at most by the
+loop's gain; measured ≤ 1e-12 after the move).
+"""
+import json
+import pathlib
+
+import numpy as np
+import pytest
+
+import ltvgeo as lg
+from ltvgeo.demos import paper_case
+
+DATA = json.loads((pathlib.Path(__file__).parent / "data" / "pre_refactor.json")
+                  .read_text())
+#: Sign of K relative to the recorded tables (which used u = u_d + K s).
+K_SIGN = 1.0
+T_OF = {"pendulum3d": 2.0, "spherical": 2.0, "quadload": 1.0}
+RUNS = [("rkmk4", dict(dt=2e-3)), ("rk4", dict(dt=2e-3)),
+        ("rkmk853", dict(rtol=1e-8)), ("rkmk45", dict(rtol=1e-7))]
+
+
+def _rel(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return np.abs(a - b).max() / max(1.0, np.abs(b).max())
+
+
+_CACHE = {}
+
+
+def _setup(system):
+    if system not in _CACHE:
+        T = T_OF[system]
+        case = paper_case(system, horizon=T)
+        ltv = lg.variation_linearize(case.plant, case.reference)
+        lqr = lg.finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-8)
+        _CACHE[system] = case, ltv, lqr
+    return _CACHE[system]
+
+
+def _systems(slow=("quadload",)):
+    return [pytest.param(s, marks=pytest.mark.slow) if s in slow else s
+            for s in T_OF]
+
+
+@pytest.mark.parametrize("system", _systems())
+def test_model_and_lqr_tables_unchanged(system):
+    case, ltv, lqr = _setup(system)
+    rec = DATA[system]
+    tt = np.array(rec["t"])
+    assert _rel(ltv.A(tt), rec["A"]) <= 1e-9
+    assert _rel(ltv.B(tt), rec["B"]) <= 1e-9
+    assert _rel(lqr.S(tt), rec["S"]) <= 1e-9
+    assert _rel(lqr.K(tt), K_SIGN * np.asarray(rec["K"])) <= 1e-9
+
+
+@pytest.mark.parametrize("method,kw", [
+    pytest.param(m, kw, marks=pytest.mark.slow) if m != "rkmk4" else (m, kw)
+    for m, kw in RUNS])
+@pytest.mark.parametrize("convention", ["consistent", "paper"])
+@pytest.mark.parametrize("system", _systems(slow=("quadload", "spherical")))
+def test_closed_loop_unchanged(system, method, kw, convention):
+    case, ltv, lqr = _setup(system)
+    rec = DATA[system][f"sim_{method}_{convention}"]
+    tt = np.array(rec["t"])
+    if method in ("rkmk853", "rkmk45"):
+        kw = dict(kw, t_eval=tt)
+    x0 = next(iter(case.initial_states.values()))
+    r = lg.simulate(case.plant, lqr, x0, method=method, convention=convention,
+                    progress=False, **kw)
+    idx = np.searchsorted(r.time, tt - 1e-12)
+    np.testing.assert_allclose(r.time[idx], tt, rtol=0, atol=1e-12)
+    assert _rel(r.states[:, idx].T, rec["x"]) <= 1e-8
+    assert _rel(r.inputs[:, idx].T, rec["u"]) <= 1e-8

@@ -9,6 +9,8 @@ vectors and are flattened row-major in state vectors.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -465,3 +467,127 @@ def check_unit(q: ArrayLike, name: str = "q", *, tol: float = 1e-9) -> NDArray:
             f"got ‖{name}‖ = {nrm:.12g}"
         )
     return q
+
+
+# ----------------------------------------------------------------------------
+# Private kernels on entries (used by ltvgeo.spaces)
+#
+# Each argument is one entry of a vector or matrix: a Python float (a single
+# state: plain arithmetic is several times cheaper than numpy calls on tiny
+# arrays) or an array of batch values (one numpy operation per entry, any
+# batch size). The same formula serves both. Functions of one entry go to
+# ``math`` for finite Python floats and to numpy otherwise (arrays, complex
+# values, and inf/NaN, for which ``math`` raises "math domain error").
+# ----------------------------------------------------------------------------
+def _is_finite_float(x) -> bool:
+    return type(x) is float and x - x == 0.0
+
+
+def _sqrt(x):
+    return math.sqrt(x) if _is_finite_float(x) and x >= 0.0 else np.sqrt(x)
+
+
+def _sin(x):
+    return math.sin(x) if _is_finite_float(x) else np.sin(x)
+
+
+def _cos(x):
+    return math.cos(x) if _is_finite_float(x) else np.cos(x)
+
+
+def _atan2(y, x):
+    if type(y) is float and type(x) is float:
+        return math.atan2(y, x)
+    return np.arctan2(y, x)
+
+
+def _cross_entries(a0, a1, a2, b0, b1, b2):
+    """Entries of ``a × b``."""
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+def _exp_entries(w0, w1, w2):
+    """Row-major entries of ``exp(ŵ)`` (Rodrigues, the form of :func:`so3_exp`).
+
+    ``exp(ŵ) = I + a ŵ + b ŵ²`` with ``ŵ² = w wᵀ − θ² I``, ``a = sin θ/θ``,
+    ``b = 2 (sin(θ/2)/θ)²`` and ``θ = sqrt(w·w + 1e-300)``: ``w = 0`` gives the
+    limits 1 and 1/2 without a branch.
+    """
+    p2 = w0 * w0 + w1 * w1 + w2 * w2
+    p = _sqrt(p2 + 1e-300)
+    a = _sin(p) / p
+    b = _sin(0.5 * p) / p
+    b = 2.0 * b * b
+    aw0, aw1, aw2 = a * w0, a * w1, a * w2
+    b01, b02, b12 = b * (w0 * w1), b * (w0 * w2), b * (w1 * w2)
+    return (1.0 + b * (w0 * w0 - p2), b01 - aw2, b02 + aw1,
+            b01 + aw2, 1.0 + b * (w1 * w1 - p2), b12 - aw0,
+            b02 - aw1, b12 + aw0, 1.0 + b * (w2 * w2 - p2))
+
+
+def _matvec_entries(M, v0, v1, v2):
+    """Entries of ``M v`` for the row-major entries ``M`` of a 3 × 3 matrix."""
+    return (M[0] * v0 + M[1] * v1 + M[2] * v2,
+            M[3] * v0 + M[4] * v1 + M[5] * v2,
+            M[6] * v0 + M[7] * v1 + M[8] * v2)
+
+
+def _matmul_entries(A, B):
+    """Row-major entries of ``A B`` (3 × 3, both given by row-major entries)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7,
+            a0 * b2 + a1 * b5 + a2 * b8,
+            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7,
+            a3 * b2 + a4 * b5 + a5 * b8,
+            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7,
+            a6 * b2 + a7 * b5 + a8 * b8)
+
+
+def _tmatmul_entries(A, B):
+    """Row-major entries of ``Aᵀ B`` (3 × 3)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7,
+            a0 * b2 + a3 * b5 + a6 * b8,
+            a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7,
+            a1 * b2 + a4 * b5 + a7 * b8,
+            a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7,
+            a2 * b2 + a5 * b5 + a8 * b8)
+
+
+def _dexpinv_coefficient(p2, exact: bool):
+    """``c(φ) = (1 − (φ/2) cot(φ/2))/φ²`` of dexp⁻¹ on so(3), ``φ² = p2``.
+
+    ``exact=False`` gives the truncation 1/12 (after the second commutator).
+    For ``φ² < 1e-2`` the Taylor series ``1/12 + φ²/720 + φ⁴/30240 +
+    φ⁶/1209600`` is used (truncation < 1e-16 relative there).
+    """
+    if not exact:
+        return 1.0 / 12.0
+    series = 1.0 / 12.0 + p2 * (1.0 / 720.0 + p2 * (1.0 / 30240.0
+                                                   + p2 * (1.0 / 1209600.0)))
+    if _is_finite_float(p2):
+        if p2 < 1e-2:
+            return series
+        p = math.sqrt(p2)
+        return (1.0 - 0.5 * p / math.tan(0.5 * p)) / p2
+    if np.all(p2 < 1e-2):
+        return series
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = np.sqrt(p2)
+        closed = (1.0 - 0.5 * p / np.tan(0.5 * p)) / p2
+    return np.where(p2 < 1e-2, series, closed)
+
+
+def _dexpinv_entries(t0, t1, t2, a0, a1, a2, half, exact: bool):
+    """Entries of ``dexp⁻¹_θ(a) = a + half θ × a + c(|θ|) θ × (θ × a)``.
+
+    ``half = −½`` for a left action (``q ← exp(θ̂) q``), ``+½`` for a right
+    action (``R ← R exp(θ̂)``); ``c`` from :func:`_dexpinv_coefficient`.
+    """
+    c = _dexpinv_coefficient(t0 * t0 + t1 * t1 + t2 * t2, exact)
+    x0, x1, x2 = _cross_entries(t0, t1, t2, a0, a1, a2)
+    y0, y1, y2 = _cross_entries(t0, t1, t2, x0, x1, x2)
+    return (a0 + half * x0 + c * y0, a1 + half * x1 + c * y1,
+            a2 + half * x2 + c * y2)

@@ -9,7 +9,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .manifolds import ProductSpace
+from .spaces import ProductSpace
 
 __all__ = ["ManifoldSystem"]
 

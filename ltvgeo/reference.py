@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._timefn import TimeFunction, check_times
-from .manifolds import ProductSpace
+from .spaces import ProductSpace
 
 __all__ = ["Reference", "FlatSingularityError"]
 
@@ -767,7 +767,7 @@ def _vector_name(labels: list[str], d: int) -> str | None:
 def _space_from_response(resp, tol: float) -> ProductSpace | None:
     """Infer the layout from the state labels of a TimeResponseData, or None."""
     from .geometry import is_unit
-    from .manifolds import S2, SO3, Euclidean
+    from .spaces import S2, SO3, Euclidean
 
     labels = list(getattr(resp, "state_labels", None) or [])
     X = getattr(resp, "x", None)

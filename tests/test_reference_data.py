@@ -11,7 +11,7 @@ from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
 
 from ltvgeo import Pendulum3D, QuadrotorLoad, Reference, SphericalPendulum, so3_exp
-from ltvgeo.manifolds import SO3, Euclidean, ProductSpace
+from ltvgeo.spaces import SO3, Euclidean, ProductSpace
 
 from .test_reference import paper_tension, tumbling_attitude
 

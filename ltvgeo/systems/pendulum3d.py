@@ -6,9 +6,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import check_rotation, cross, hat
-from ..manifolds import SO3, ProductSpace
 from ..plant import ManifoldSystem
 from ..reference import Reference, body_angular_velocity
+from ..spaces import SO3, ProductSpace
 from ._params import inv3, nonnegative, positive, spd_matrix, vector3
 
 __all__ = ["Pendulum3D"]

@@ -6,9 +6,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import cross, hat
-from ..manifolds import S2, SO3, Euclidean, ProductSpace
 from ..plant import ManifoldSystem
 from ..reference import Reference, body_angular_velocity, require_nonzero
+from ..spaces import S2, SO3, Euclidean, ProductSpace
 from ._params import inv3, nonnegative, positive, spd_matrix
 
 __all__ = ["QuadrotorLoad"]

@@ -6,9 +6,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..geometry import cross, hat
-from ..manifolds import S2, ProductSpace
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
+from ..spaces import S2, ProductSpace
 from ._params import nonnegative, positive
 
 __all__ = ["SphericalPendulum"]

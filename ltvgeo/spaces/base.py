@@ -1,0 +1,496 @@
+"""The component base class: one configuration with its velocity.
+
+A component owns every map of its manifold (design.md §3): the retraction
+and the group action, the error maps, the linearized kinematics, the
+constraint rows, the exact projection, the cheap re-normalization, dexp⁻¹,
+the step-size scale and the paper's metrics. :class:`ProductSpace` only
+stacks components.
+
+**Rows.** The maps that integrators call at every stage (``act``, ``error``,
+``dexpinv``, ``algebra``, ``renormalize``, ``scale``, ``kinematics``) are
+written once, as kernels on *rows*: a container ``x`` whose entry ``x[k]``
+is entry ``k`` of the state (or of ``s``), either a Python float (a single
+state: plain float arithmetic costs a fraction of a numpy call on a tiny
+array) or an array of batch values (one numpy operation per entry, for any
+batch size). The public batch-first methods (arrays of shape ``(..., n)``)
+call the same kernels on the rows of their arguments, so every formula
+exists once. A kernel reads its component's entries at offsets ``i`` (in
+``x``) and ``j`` (in ``s``) and writes them into ``out`` at the same
+offsets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["Component", "ERROR_CONVENTIONS"]
+
+#: Error maps: ``"consistent"`` agrees with the variation to first order
+#: (design.md §3); ``"paper"`` is the paper's printed eqs. (2) and (4), whose
+#: velocity errors carry a transport map and differ from δΩ, δω at first
+#: order when Ω_d, ω_d ≠ 0 (errata item 2); ``"geodesic"`` is the exact
+#: inverse of the retraction (log on S², ``so3_log(R_dᵀR)`` on SO(3),
+#: velocity differences), equal to the consistent map to first order but
+#: not saturating at large errors.
+ERROR_CONVENTIONS = ("consistent", "paper", "geodesic")
+
+
+def check_convention(convention: Any) -> str:
+    """Return ``convention`` if it is one of :data:`ERROR_CONVENTIONS`."""
+    from .._checks import choice
+
+    return choice(convention, "convention", ERROR_CONVENTIONS)
+
+
+def apply_rows(kernel, arrays, nout: int) -> NDArray:
+    """Evaluate a row kernel on batch-first arrays.
+
+    Parameters
+    ----------
+    kernel : callable
+        ``kernel(*rows, out)``, writing ``nout`` entries into ``out``.
+    arrays : sequence of ndarray
+        Arguments of shape ``(..., k)``; leading axes broadcast.
+    nout : int
+        Number of output entries.
+
+    Returns
+    -------
+    ndarray, shape (..., nout)
+    """
+    arrays = [np.asarray(a) for a in arrays]
+    dtype = np.result_type(*arrays, float)
+    lead = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    rows = [a.astype(dtype, copy=False).tolist() if a.ndim == 1
+            else np.moveaxis(a.astype(dtype, copy=False), -1, 0) for a in arrays]
+    if not lead:  # single points: the float kernels
+        out = [0.0] * nout
+        kernel(*rows, out)
+        return np.array(out, dtype=dtype)
+    out = np.empty((nout,) + lead, dtype=dtype)
+    kernel(*rows, out)
+    return np.ascontiguousarray(np.moveaxis(out, 0, -1))
+
+
+def is_float(x) -> bool:
+    """Whether a row entry is a plain Python float (a single state)."""
+    return type(x) is float
+
+
+@dataclass(frozen=True)
+class Component:
+    """Base class of a configuration component with its velocity.
+
+    Subclasses define the sizes and the maps; the maps work on the
+    component's own slice of the state (``nstates`` entries) and of the
+    variation ``s`` (``nerror = 2 nvel`` entries: configuration variation,
+    then velocity variation), with any leading batch axes.
+
+    A new component (a torus, SE(3), ...) is one subclass: the sizes, a
+    ``symbol``, the row kernels ``_act``, ``_error`` (and, if they are not
+    the identity or the defaults, ``_dexpinv``, ``_renormalize``,
+    ``_retract``), ``_scale``, ``_kinematics``, ``_psi``, and the array maps
+    ``tangent``, ``linear_kinematics``, ``constraint``, ``project`` and
+    ``validate``. See :class:`~ltvgeo.spaces.S1` for a small example.
+
+    Parameters
+    ----------
+    name : str
+        Configuration name, e.g. ``"q"``.
+    velocity : str, optional
+        Velocity name (default: chosen by the subclass).
+    """
+
+    name: str
+    velocity: str | None = None
+    #: kind tag of the component (kept for modules that have not moved to
+    #: the hooks yet; code in ltvgeo.spaces never branches on it)
+    kind: ClassVar[str] = ""
+    #: generic names of the paper metrics: configuration error, velocity
+    #: error and (if any) the configuration error function Ψ
+    metric_names: ClassVar[tuple[str, ...]] = ()
+    #: the metric whose final value decides "converged" (a key of
+    #: :data:`ltvgeo.CONVERGED_TOL`)
+    headline_metric: ClassVar[str | None] = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise TypeError(f"name must be a non-empty str, got {self.name!r}")
+        if self.velocity is not None and (not isinstance(self.velocity, str)
+                                          or not self.velocity):
+            raise TypeError(f"velocity must be a non-empty str or None, got "
+                            f"{self.velocity!r}")
+
+    # sizes -----------------------------------------------------------------
+    @property
+    def nconf(self) -> int:
+        """Length of the flattened configuration."""
+        raise NotImplementedError
+
+    @property
+    def nvel(self) -> int:
+        """Length of the velocity (and of its acceleration)."""
+        raise NotImplementedError
+
+    @property
+    def nstates(self) -> int:
+        """Length of the flattened state (configuration and velocity)."""
+        return self.nconf + self.nvel
+
+    @property
+    def nerror(self) -> int:
+        """Length of the variation ``s`` of this component."""
+        return 2 * self.nvel
+
+    @property
+    def nconstraint(self) -> int:
+        """Number of constraint rows ``C s = 0`` contributed."""
+        return 0
+
+    @property
+    def symbol(self) -> str:
+        """Name of the manifold, e.g. ``"S2"`` (used by ``str(space)``)."""
+        raise NotImplementedError
+
+    @property
+    def velocity_name(self) -> str:
+        """Name of the velocity signal."""
+        return self.velocity if self.velocity else self._default_velocity()
+
+    def _default_velocity(self) -> str:
+        return "d" + self.name
+
+    # labels ----------------------------------------------------------------
+    def _conf_labels(self) -> list[str]:
+        return [f"{self.name}[{i}]" for i in range(self.nconf)]
+
+    @property
+    def state_labels(self) -> list[str]:
+        """Names of the flattened state entries."""
+        vel = [f"{self.velocity_name}[{i}]" for i in range(self.nvel)]
+        return self._conf_labels() + vel
+
+    @property
+    def error_labels(self) -> list[str]:
+        """Names of the variation entries."""
+        c, v = self._error_names()
+        n = self.nvel
+        return [f"{c}[{i}]" for i in range(n)] + [f"{v}[{i}]" for i in range(n)]
+
+    def _error_names(self) -> tuple[str, str]:
+        return "d" + self.name, "d" + self.velocity_name
+
+    def split(self, x: NDArray) -> tuple[NDArray, NDArray]:
+        """Split a state slice into configuration and velocity.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., nstates)
+            State slice of this component.
+
+        Returns
+        -------
+        conf : ndarray, shape (..., nconf)
+        vel : ndarray, shape (..., nvel)
+        """
+        return x[..., : self.nconf], x[..., self.nconf :]
+
+    def _split_error(self, s: NDArray) -> tuple[NDArray, NDArray]:
+        return s[..., : self.nvel], s[..., self.nvel :]
+
+    # row kernels (see the module docstring) --------------------------------
+    def _act(self, x, th, out, i: int, j: int) -> None:
+        """``out = exp(θ)·x``: the group action, θ in the layout of ``s``."""
+        raise NotImplementedError
+
+    def _retract(self, x, s, out, i: int, j: int) -> None:
+        """``out = retract(x, s)``; the action unless the subclass adds a
+        projection (S² keeps ω tangent)."""
+        self._act(x, s, out, i, j)
+
+    def _error(self, x, xd, out, i: int, j: int, convention: str) -> None:
+        """``out = error(x, x_d)`` (entries ``j ... j + nerror``)."""
+        raise NotImplementedError
+
+    def _dexpinv(self, th, a, out, j: int, exact: bool) -> None:
+        """``out = dexp⁻¹_θ(a)``; the identity for commutative actions."""
+        for k in range(j, j + self.nerror):
+            out[k] = a[k]
+
+    def _algebra(self, x, acc, out, i: int, k: int, j: int) -> None:
+        """``out = (velocity, acceleration)``: the vector field in the algebra.
+
+        Every component's action moves its configuration by the first half
+        of θ and its velocity additively by the second, so the generator of
+        the flow is its velocity and its acceleration.
+        """
+        v, n = i + self.nconf, self.nvel
+        for m in range(n):
+            out[j + m] = x[v + m]
+            out[j + n + m] = acc[k + m]
+
+    def _renormalize(self, x, out, i: int) -> None:
+        """``out`` = round-off clean-up of ``x`` (the identity by default)."""
+        for k in range(i, i + self.nstates):
+            out[k] = x[k]
+
+    def _scale(self, x, out, i: int, j: int) -> None:
+        """Magnitudes in the layout of ``s`` for step-size error norms."""
+        raise NotImplementedError
+
+    def _kinematics(self, x, out, i: int, o: int) -> None:
+        """``out[o ... o + nconf]`` = the configuration derivative."""
+        raise NotImplementedError
+
+    def _psi(self, x, xd, i: int):
+        """The configuration error function Ψ (one entry), if any."""
+        return None
+
+    # public maps (batch-first) ----------------------------------------------
+    def act(self, x: ArrayLike, theta: ArrayLike) -> NDArray:
+        """Group action ``exp(θ)·x`` used by the Lie-group integrators.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+            State slice.
+        theta : array_like, shape (..., nerror)
+            Algebra element in the layout of ``s``.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        return apply_rows(lambda a, b, o: self._act(a, b, o, 0, 0), (x, theta),
+                          self.nstates)
+
+    def retract(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
+        """Point on the manifold reached from ``x_d`` along variation ``s``.
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+            Reference state slice.
+        s : array_like, shape (..., nerror)
+            Variation.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The retracted state: ``x_d + δx``, ``exp(ξ̂) q_d`` or
+            ``R_d exp(η̂)``, with the velocity shifted by its variation.
+        """
+        return apply_rows(lambda a, b, o: self._retract(a, b, o, 0, 0), (x_d, s),
+                          self.nstates)
+
+    def error(self, x: ArrayLike, x_d: ArrayLike,
+              convention: str = "consistent") -> NDArray:
+        """Error coordinates of ``x`` relative to ``x_d`` (≈ variation).
+
+        Parameters
+        ----------
+        x, x_d : array_like, shape (..., nstates)
+            State and reference state slices.
+        convention : {"consistent", "paper", "geodesic"}, optional
+            See :data:`ERROR_CONVENTIONS`.
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+            The error coordinates.
+        """
+        check_convention(convention)
+        return apply_rows(lambda a, b, o: self._error(a, b, o, 0, 0, convention),
+                          (x, x_d), self.nerror)
+
+    def dexpinv(self, theta: ArrayLike, a: ArrayLike, exact: bool = True) -> NDArray:
+        """Inverse differential of the exponential, ``dexp⁻¹_θ(a)``.
+
+        Parameters
+        ----------
+        theta, a : array_like, shape (..., nerror)
+            Algebra elements in the layout of ``s``.
+        exact : bool, optional
+            Closed form (default), or truncated after the second commutator
+            (enough for order 4).
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        return apply_rows(lambda t, b, o: self._dexpinv(t, b, o, 0, bool(exact)),
+                          (theta, a), self.nerror)
+
+    def algebra(self, x: ArrayLike, acc: ArrayLike) -> NDArray:
+        """The vector field as an algebra element: (velocity, acceleration).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+        acc : array_like, shape (..., nvel)
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        return apply_rows(lambda a, b, o: self._algebra(a, b, o, 0, 0, 0), (x, acc),
+                          self.nerror)
+
+    def renormalize(self, x: ArrayLike) -> NDArray:
+        """Cheap round-off clean-up, for states already on the manifold to
+        round-off (after a step of a Lie-group integrator).
+
+        Unlike :meth:`project`, it is not the nearest point for states far
+        off the manifold; it costs a few flops per entry.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        return apply_rows(lambda a, o: self._renormalize(a, o, 0), (x,), self.nstates)
+
+    def scale(self, x: ArrayLike) -> NDArray:
+        """Magnitudes of the entries of ``s`` at ``x``, for error norms.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+            1 for rotation angles, ``|x|`` for positions and velocities.
+        """
+        return apply_rows(lambda a, o: self._scale(a, o, 0, 0), (x,), self.nerror)
+
+    def kinematics(self, x: ArrayLike) -> NDArray:
+        """Time derivative of the configuration, given the state.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+            State slice.
+
+        Returns
+        -------
+        ndarray, shape (..., nconf)
+            ``ẋ = v``, ``q̇ = ω × q`` or ``Ṙ = RΩ̂`` (flattened).
+        """
+        return apply_rows(lambda a, o: self._kinematics(a, o, 0, 0), (x,), self.nconf)
+
+    def metrics(self, x: ArrayLike, x_d: ArrayLike) -> dict[str, NDArray]:
+        """The paper's error metrics of this component (generic names).
+
+        The configuration and velocity errors of the printed maps (eqs. (2),
+        (4)): ``e_R``, ``e_Omega``, ``psi_R`` on SO(3); ``e_q``, ``e_omega``,
+        ``psi_q`` on S²; ``e_x``, ``e_v`` on ℝⁿ (see :attr:`metric_names`).
+
+        Parameters
+        ----------
+        x, x_d : array_like, shape (..., nstates)
+
+        Returns
+        -------
+        dict of str to ndarray
+            Vector errors of shape (..., nvel), Ψ of shape (...).
+        """
+        e = self.error(x, x_d, "paper")
+        names = self.metric_names
+        out = {names[0]: e[..., : self.nvel], names[1]: e[..., self.nvel :]}
+        if len(names) > 2:
+            def psi(a, b, o):
+                o[0] = self._psi(a, b, 0)
+
+            out[names[2]] = apply_rows(psi, (x, x_d), 1)[..., 0]
+        return out
+
+    # array maps (overridden) ----------------------------------------------
+    def tangent(self, x_d: NDArray, s: NDArray) -> NDArray:
+        """``d/dε retract(x_d, ε s)`` at ε = 0, in flattened state coordinates.
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (..., nstates)
+            Reference state slice.
+        s : ndarray, shape (..., nerror)
+            Variation.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The push-forward of ``s`` (linear in ``s``).
+        """
+        raise NotImplementedError
+
+    def linear_kinematics(self, x_d: NDArray) -> NDArray:
+        """Rows of ``A`` for the configuration variation.
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (..., nstates)
+            Reference state slice.
+
+        Returns
+        -------
+        ndarray, shape (..., nvel, nerror)
+            The linearized kinematics, e.g. ``η̇ = −Ω̂_d η + δΩ``.
+        """
+        raise NotImplementedError
+
+    def constraint(self, x_d: NDArray) -> NDArray:
+        """Constraint rows of this component.
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (..., nstates)
+            Reference state slice.
+
+        Returns
+        -------
+        ndarray, shape (..., nconstraint, nerror)
+            Rows of ``C(x_d)`` (none for ℝⁿ and SO(3)).
+        """
+        return np.zeros(np.shape(x_d)[:-1] + (0, self.nerror))
+
+    def project(self, x: NDArray) -> NDArray:
+        """Nearest point of the manifold (exact; for any state near it).
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., nstates)
+            State slice.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The projected state.
+        """
+        return np.array(x, dtype=float)
+
+    def validate(self, x: NDArray, name: str = "x", *, tol: float = 1e-9) -> None:
+        """Raise ``ValueError`` if ``x`` is not a valid state of this component.
+
+        Parameters
+        ----------
+        x : ndarray, shape (..., nstates)
+            State slice.
+        name : str, optional
+            Argument name used in error messages.
+        tol : float, optional
+            Tolerance of the manifold checks.
+        """
+
+
+def broadcast_lead(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray]:
+    """Broadcast the leading (batch) axes of two arrays, keeping last axes."""
+    lead = np.broadcast_shapes(a.shape[:-1], b.shape[:-1])
+    return (np.broadcast_to(a, lead + a.shape[-1:]),
+            np.broadcast_to(b, lead + b.shape[-1:]))

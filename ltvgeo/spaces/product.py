@@ -1,0 +1,598 @@
+"""Products of components: states, variations and constraints stacked.
+
+:class:`ProductSpace` composes its components and nothing else: every map
+is the components' maps on their slices, in component order. Its
+:attr:`~ProductSpace.rows` are the same maps on row containers (see
+:mod:`ltvgeo.spaces.base`), the interface the integrators use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .base import Component, apply_rows, broadcast_lead, check_convention
+
+__all__ = ["ProductSpace", "RowKernels"]
+
+
+class RowKernels:
+    """The maps of a :class:`ProductSpace` on row containers.
+
+    A row container ``x`` holds one entry per state (or variation) entry:
+    a list of Python floats for one state, or a 2-D array of shape
+    ``(entries, B)`` for a batch (``x[k]`` is entry ``k`` of every member).
+    Each method writes into ``out`` (a container of the output size) and
+    returns it. Integrators (:mod:`ltvgeo.simulate`) call these at every
+    stage; the batch-first methods of :class:`ProductSpace` call them too.
+
+    Parameters
+    ----------
+    space : ProductSpace
+    """
+
+    def __init__(self, space: ProductSpace):
+        self.space = space
+        self._parts = []
+        x = s = v = 0
+        for c in space.components:
+            self._parts.append((c, x, s, v))
+            x, s, v = x + c.nstates, s + c.nerror, v + c.nvel
+
+    def act(self, x, theta, out):
+        """``exp(θ)·x`` (θ in the layout of ``s``). Returns ``out``."""
+        for c, i, j, _ in self._parts:
+            c._act(x, theta, out, i, j)
+        return out
+
+    def retract(self, x_d, s, out):
+        """``retract(x_d, s)``. Returns ``out``."""
+        for c, i, j, _ in self._parts:
+            c._retract(x_d, s, out, i, j)
+        return out
+
+    def error(self, x, x_d, out, convention="consistent"):
+        """Error coordinates of ``x`` relative to ``x_d``. Returns ``out``."""
+        for c, i, j, _ in self._parts:
+            c._error(x, x_d, out, i, j, convention)
+        return out
+
+    def dexpinv(self, theta, a, out, exact=True):
+        """``dexp⁻¹_θ(a)`` (closed form, or truncated). Returns ``out``."""
+        for c, _, j, _ in self._parts:
+            c._dexpinv(theta, a, out, j, exact)
+        return out
+
+    def algebra(self, x, acc, out):
+        """The vector field as an algebra element. Returns ``out``."""
+        for c, i, j, k in self._parts:
+            c._algebra(x, acc, out, i, k, j)
+        return out
+
+    def renormalize(self, x, out):
+        """Round-off clean-up (unit q, ω ⊥ q, Newton–Schulz R). Returns ``out``."""
+        for c, i, _, _ in self._parts:
+            c._renormalize(x, out, i)
+        return out
+
+    def scale(self, x, out):
+        """Entry magnitudes in the layout of ``s``. Returns ``out``."""
+        for c, i, j, _ in self._parts:
+            c._scale(x, out, i, j)
+        return out
+
+    def vector_field(self, x, acc, out):
+        """State derivative ``ẋ`` in the flattened layout. Returns ``out``."""
+        for c, i, _, k in self._parts:
+            c._kinematics(x, out, i, i)
+            for m in range(c.nvel):
+                out[i + c.nconf + m] = acc[k + m]
+        return out
+
+
+@dataclass(frozen=True)
+class ProductSpace:
+    """Product of components; states, variations and constraints are stacked.
+
+    Parameters
+    ----------
+    components : sequence of Component
+        The factors, in state order.
+
+    Examples
+    --------
+    >>> space = ProductSpace([Euclidean("x_L", velocity="v_L"), S2("q"), SO3("R")])
+    >>> space.nstates, space.nerror, space.nconstraint
+    (24, 18, 2)
+    >>> str(space)
+    'R^3[x_L] x S2[q] x SO(3)[R]'
+    """
+
+    components: tuple[Component, ...]
+    _offsets: list = field(init=False, repr=False, compare=False)
+    rows: RowKernels = field(init=False, repr=False, compare=False)
+
+    def __init__(self, components):
+        if isinstance(components, Component):
+            components = [components]
+        components = tuple(components)
+        if not components:
+            raise ValueError("components must contain at least one Component")
+        for c in components:
+            if not isinstance(c, Component):
+                raise TypeError(
+                    f"components must be Component instances, got {type(c).__name__}"
+                )
+        object.__setattr__(self, "components", components)
+        labels = self.state_labels + self.error_labels
+        dup = sorted({lab for lab in labels if labels.count(lab) > 1})
+        if dup:
+            hint = [f"{c.name!r} (velocity {c.velocity_name!r} is also the name of "
+                    f"its configuration error)" for c in components
+                    if c.velocity_name == c._error_names()[0]]
+            hint = ("; give those components another velocity name, e.g. "
+                    f"velocity='v': {', '.join(hint)}") if hint else ""
+            raise ValueError(
+                f"component names must be unique, repeated labels: {dup}{hint}")
+        object.__setattr__(self, "_offsets", self._compute_offsets())
+        object.__setattr__(self, "rows", RowKernels(self))
+
+    def _compute_offsets(self):
+        x = s = v = k = 0
+        out = []
+        for c in self.components:
+            out.append(dict(x=slice(x, x + c.nstates), s=slice(s, s + c.nerror),
+                            vel=slice(x + c.nconf, x + c.nstates),
+                            svel=slice(s + c.nvel, s + c.nerror),
+                            acc=slice(v, v + c.nvel),
+                            con=slice(k, k + c.nconstraint)))
+            x, s, v, k = x + c.nstates, s + c.nerror, v + c.nvel, k + c.nconstraint
+        return out
+
+    # sizes and labels -------------------------------------------------------
+    @property
+    def nstates(self) -> int:
+        """Length of the flattened state ``x``."""
+        return sum(c.nstates for c in self.components)
+
+    @property
+    def nerror(self) -> int:
+        """Length of the variation ``s``."""
+        return sum(c.nerror for c in self.components)
+
+    @property
+    def nvel(self) -> int:
+        """Number of velocity entries (length of the accelerations vector)."""
+        return sum(c.nvel for c in self.components)
+
+    @property
+    def nconstraint(self) -> int:
+        """Number of constraint rows of ``C``."""
+        return sum(c.nconstraint for c in self.components)
+
+    @property
+    def state_labels(self) -> list[str]:
+        """Names of the flattened state entries."""
+        return [lab for c in self.components for lab in c.state_labels]
+
+    @property
+    def error_labels(self) -> list[str]:
+        """Names of the variation entries."""
+        return [lab for c in self.components for lab in c.error_labels]
+
+    @property
+    def velocity_indices(self) -> NDArray:
+        """Indices in ``x`` of the velocity entries (component order)."""
+        return np.concatenate([np.arange(o["vel"].start, o["vel"].stop)
+                               for o in self._offsets])
+
+    @property
+    def error_velocity_indices(self) -> NDArray:
+        """Indices in ``s`` of the velocity variations (δv, δω, δΩ)."""
+        return np.concatenate([np.arange(o["svel"].start, o["svel"].stop)
+                               for o in self._offsets])
+
+    def slices(self, i: int) -> dict:
+        """Slices of component ``i`` in the stacked arrays.
+
+        Parameters
+        ----------
+        i : int
+            Component index.
+
+        Returns
+        -------
+        dict
+            Slices in ``x`` ('x'), ``s`` ('s'), the velocity part of ``x``
+            ('vel'), of ``s`` ('svel'), the accelerations ('acc') and the
+            constraint rows ('con').
+        """
+        return dict(self._offsets[i])
+
+    def component(self, name: str) -> tuple[int, Component]:
+        """Index and component with the given configuration name.
+
+        Parameters
+        ----------
+        name : str
+            Configuration name, e.g. ``"q"``.
+
+        Returns
+        -------
+        index : int
+        component : Component
+
+        Raises
+        ------
+        KeyError
+            If no component has that name.
+        """
+        for i, c in enumerate(self.components):
+            if c.name == name:
+                return i, c
+        raise KeyError(f"no component named {name!r}; have "
+                       f"{[c.name for c in self.components]}")
+
+    def __len__(self) -> int:
+        return len(self.components)
+
+    def __str__(self) -> str:
+        return " x ".join(f"{c.symbol}[{c.name}]" for c in self.components)
+
+    # shape checks -----------------------------------------------------------
+    def _check(self, a: ArrayLike, name: str, size: int, what: str) -> NDArray:
+        a = np.asarray(a)
+        if a.dtype == object or not np.issubdtype(a.dtype, np.number):
+            raise TypeError(f"{name} must be a numeric array, got dtype {a.dtype}")
+        if a.ndim < 1 or a.shape[-1] != size:
+            raise ValueError(f"{name} must have shape (..., {size}) ({what} of "
+                             f"{self!s}), got {a.shape}")
+        return a
+
+    def _x(self, x: ArrayLike, name: str) -> NDArray:
+        return self._check(x, name, self.nstates, "state")
+
+    def _s(self, s: ArrayLike, name: str = "s") -> NDArray:
+        return self._check(s, name, self.nerror, "variation")
+
+    # maps on batch-first arrays ----------------------------------------------
+    def retract(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
+        """State reached from ``x_d`` along the variation ``s``.
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+        s : array_like, shape (..., nerror)
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        x_d, s = self._x(x_d, "x_d"), self._s(s)
+        return apply_rows(self.rows.retract, (x_d, s), self.nstates)
+
+    def act(self, x: ArrayLike, theta: ArrayLike) -> NDArray:
+        """Group action ``exp(θ)·x`` of the Lie-group integrators.
+
+        Euclidean entries and all velocities move additively, ``q ← exp(ŵ) q``
+        on S², ``R ← R exp(η̂)`` on SO(3). It equals :meth:`retract` except
+        that S²'s retraction also makes ω tangent to the new ``q``.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+        theta : array_like, shape (..., nerror)
+            Algebra element in the layout of ``s``.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        x, theta = self._x(x, "x"), self._s(theta, "theta")
+        return apply_rows(self.rows.act, (x, theta), self.nstates)
+
+    def error(self, x: ArrayLike, x_d: ArrayLike, *, convention: str = "consistent"
+              ) -> NDArray:
+        """Error coordinates ``s`` of ``x`` relative to ``x_d``.
+
+        With the default ``convention="consistent"``,
+        ``error(retract(x_d, s), x_d) = s + O(|s|²)`` for ``s`` satisfying the
+        constraints. ``convention="paper"`` uses the paper's printed maps (2)
+        and (4), which differ at first order when the reference rotates;
+        ``convention="geodesic"`` is the exact inverse of :meth:`retract`
+        (``so3_log`` on SO(3), the angle-axis log on S²).
+
+        Parameters
+        ----------
+        x, x_d : array_like, shape (..., nstates)
+        convention : {"consistent", "paper", "geodesic"}, optional
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        check_convention(convention)
+        x, x_d = self._x(x, "x"), self._x(x_d, "x_d")
+        return apply_rows(lambda a, b, o: self.rows.error(a, b, o, convention),
+                          (x, x_d), self.nerror)
+
+    def interpolate(self, x_d: ArrayLike, x: ArrayLike, alpha: ArrayLike) -> NDArray:
+        """States a fraction ``alpha`` of the way from ``x_d`` to ``x``.
+
+        ``retract(x_d, α · error(x, x_d, convention="geodesic"))``: along
+        geodesics on S² and SO(3), linearly in positions and velocities;
+        ``α = 0`` gives ``x_d``, ``α = 1`` gives ``x`` (up to round-off).
+
+        Parameters
+        ----------
+        x_d, x : array_like, shape (..., nstates)
+        alpha : float or array_like, shape (A,)
+            Fractions; an array adds a leading axis.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates) or (A, ..., nstates)
+        """
+        x_d, x = self._x(x_d, "x_d"), self._x(x, "x")
+        alpha = np.asarray(alpha, dtype=float)
+        if alpha.ndim > 1:
+            raise ValueError(f"alpha must be a scalar or 1-D array, got shape "
+                             f"{alpha.shape}")
+        s = self.error(x, x_d, convention="geodesic")
+        a = alpha.reshape(alpha.shape + (1,) * s.ndim)
+        return self.project(self.retract(x_d, a * s))
+
+    def tangent(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
+        """Push-forward ``d/dε retract(x_d, ε s)|₀`` (linear in ``s``).
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+        s : array_like, shape (..., nerror)
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        x_d, s = self._x(x_d, "x_d"), self._s(s)
+        x_d, s = broadcast_lead(x_d, s)
+        return np.concatenate([c.tangent(x_d[..., o["x"]], s[..., o["s"]])
+                               for c, o in zip(self.components, self._offsets)], -1)
+
+    def kinematics(self, x: ArrayLike) -> list[NDArray]:
+        """Configuration derivatives (ẋ = v, q̇ = ω × q, Ṙ = RΩ̂) per component.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+            State.
+
+        Returns
+        -------
+        list of ndarray
+            One array of shape (..., nconf) per component.
+        """
+        x = self._x(x, "x")
+        return [c.kinematics(x[..., o["x"]])
+                for c, o in zip(self.components, self._offsets)]
+
+    def vector_field(self, x: ArrayLike, accelerations: ArrayLike) -> NDArray:
+        """State derivative from the kinematics and the stacked accelerations.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+        accelerations : array_like, shape (..., nvel)
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        x = self._x(x, "x")
+        return apply_rows(self.rows.vector_field, (x, accelerations), self.nstates)
+
+    def algebra(self, x: ArrayLike, accelerations: ArrayLike) -> NDArray:
+        """The vector field as an algebra element (velocities, accelerations).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+        accelerations : array_like, shape (..., nvel)
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        x = self._x(x, "x")
+        return apply_rows(self.rows.algebra, (x, accelerations), self.nerror)
+
+    def dexpinv(self, theta: ArrayLike, a: ArrayLike, *, exact: bool = True
+                ) -> NDArray:
+        """``dexp⁻¹_θ(a)`` of the action (identity on commutative factors).
+
+        Parameters
+        ----------
+        theta, a : array_like, shape (..., nerror)
+        exact : bool, optional
+            Closed form (default) or truncated after the second commutator.
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        theta, a = self._s(theta, "theta"), self._s(a, "a")
+        return apply_rows(lambda t, b, o: self.rows.dexpinv(t, b, o, bool(exact)),
+                          (theta, a), self.nerror)
+
+    def renormalize(self, x: ArrayLike) -> NDArray:
+        """Round-off clean-up of a state that is on the manifold to round-off.
+
+        One Newton–Schulz step for R, ``q/‖q‖`` and ``ω − (ω·q) q`` on S²: a
+        few flops per entry, after every integrator step. :meth:`project`
+        is the exact nearest point (an SVD per rotation), for states that
+        may be further off.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        x = self._x(x, "x")
+        return apply_rows(self.rows.renormalize, (x,), self.nstates)
+
+    def scale(self, x: ArrayLike) -> NDArray:
+        """Entry magnitudes in the layout of ``s``, for step-size error norms.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        x = self._x(x, "x")
+        return apply_rows(self.rows.scale, (x,), self.nerror)
+
+    def linear_kinematics(self, x_d: ArrayLike) -> NDArray:
+        """The kinematic rows of ``A``: shape (..., nerror, nerror).
+
+        Rows of configuration variations hold the closed-form linearized
+        kinematics; rows of velocity variations are zero (the dynamics part
+        comes from the accelerations).
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+            Reference state.
+
+        Returns
+        -------
+        ndarray, shape (..., nerror, nerror)
+            The kinematic part of ``A(x_d)``.
+        """
+        x_d = self._x(x_d, "x_d")
+        A = np.zeros(x_d.shape[:-1] + (self.nerror, self.nerror),
+                     dtype=np.result_type(x_d.dtype, float))
+        for c, o in zip(self.components, self._offsets):
+            r0 = o["s"].start
+            A[..., r0 : r0 + c.nvel, o["s"]] = c.linear_kinematics(x_d[..., o["x"]])
+        return A
+
+    def constraint(self, x_d: ArrayLike) -> NDArray:
+        """Constraint matrix ``C(x_d)``: shape (..., nconstraint, nerror).
+
+        Zero rows when the space has no S² component.
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+            Reference state.
+
+        Returns
+        -------
+        ndarray, shape (..., nconstraint, nerror)
+            The stacked constraint rows (paper eq. (3) for each S²).
+        """
+        x_d = self._x(x_d, "x_d")
+        C = np.zeros(x_d.shape[:-1] + (self.nconstraint, self.nerror),
+                     dtype=np.result_type(x_d.dtype, float))
+        for c, o in zip(self.components, self._offsets):
+            if c.nconstraint:
+                C[..., o["con"], o["s"]] = c.constraint(x_d[..., o["x"]])
+        return C
+
+    def project(self, x: ArrayLike) -> NDArray:
+        """Nearest valid state (rotation polar factor, unit q, ω ⊥ q).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+            State, e.g. perturbed by integration round-off.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The projected state.
+        """
+        x = self._x(x, "x")
+        return np.concatenate([c.project(x[..., o["x"]])
+                               for c, o in zip(self.components, self._offsets)], -1)
+
+    def metric_keys(self) -> list[tuple[int, str, str]]:
+        """(component index, generic name, key) of the paper's metrics.
+
+        The key is the generic name (``"psi_R"``), with ``"_" + component
+        name`` appended when several components share it (``"psi_q_q1"``).
+
+        Returns
+        -------
+        list of tuple
+        """
+        names = [k for c in self.components for k in c.metric_names]
+        return [(i, k, f"{k}_{c.name}" if names.count(k) > 1 else k)
+                for i, c in enumerate(self.components) for k in c.metric_names]
+
+    def metrics(self, x: ArrayLike, x_d: ArrayLike) -> dict[str, NDArray]:
+        """The paper's error metrics of every component (:meth:`metric_keys`).
+
+        Parameters
+        ----------
+        x, x_d : array_like, shape (..., nstates)
+
+        Returns
+        -------
+        dict of str to ndarray
+            Vector errors of shape (..., k), Ψ of shape (...).
+        """
+        x, x_d = self._x(x, "x"), self._x(x_d, "x_d")
+        per = [c.metrics(x[..., o["x"]], x_d[..., o["x"]])
+               for c, o in zip(self.components, self._offsets)]
+        return {key: per[i][name] for i, name, key in self.metric_keys()}
+
+    def validate(self, x: ArrayLike, name: str = "x", *, tol: float = 1e-9) -> NDArray:
+        """Return ``x`` as a float array, or raise if it is not a valid state.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+        name : str
+            Argument name used in error messages.
+        tol : float, optional
+            Tolerance of the manifold checks.
+
+        Returns
+        -------
+        ndarray
+
+        Raises
+        ------
+        TypeError, ValueError
+            Wrong type or shape, non-finite entries, a non-rotation R, a
+            non-unit q, or ω not orthogonal to q.
+        """
+        x = self._x(x, name)
+        if np.iscomplexobj(x):
+            raise TypeError(f"{name} must be real, got complex entries")
+        x = np.asarray(x, dtype=float)
+        if not np.isfinite(x).all():
+            idx = np.argwhere(~np.isfinite(x))[0]
+            raise ValueError(
+                f"{name} must be finite, got {x[tuple(idx)]} at "
+                f"{self.state_labels[idx[-1]]!r}"
+            )
+        for c, o in zip(self.components, self._offsets):
+            c.validate(x[..., o["x"]], name, tol=tol)
+        return x
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"components": self.components}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["components"])

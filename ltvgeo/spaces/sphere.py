@@ -1,0 +1,195 @@
+"""The unit-sphere component S²: direction ``q`` and angular velocity ``ω``.
+
+Group SO(3) × ℝ³ acting on TS² by ``exp(θ)·(q, ω) = (exp(ŵ) q, ω + δω)``
+(left rotation of the direction, θ = (w, δω)); its dexp⁻¹ is that of so(3)
+for a left action, ``a − ½ w × a + c(|w|) w × (w × a)``. Kinematics
+``q̇ = ω × q`` with ``ω · q = 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from ..geometry import (
+    _atan2,
+    _cross_entries,
+    _dexpinv_entries,
+    _exp_entries,
+    _matvec_entries,
+    _sqrt,
+    check_unit,
+    hat,
+)
+from .base import Component, broadcast_lead
+
+__all__ = ["S2"]
+
+
+def _angle_over_sine(sn, cs):
+    """``atan2(sn, cs) / sn`` with the limit 1 at ``sn = 0``."""
+    theta = _atan2(sn, cs)
+    if type(sn) is float:
+        return theta / sn if sn > 0.0 else 1.0
+    ok = sn > 0.0
+    return np.where(ok, theta / np.where(ok, sn, 1.0), 1.0)
+
+
+@dataclass(frozen=True)
+class S2(Component):
+    """Unit-sphere component S²: direction ``q`` and angular velocity ``ω``.
+
+    Kinematics ``q̇ = ω × q`` with ``ω · q = 0``. Variation ``s = (ξ, δω)``
+    with ``q = exp(ξ̂) q_d`` and ``ω = ω_d + δω``; it satisfies the two
+    constraints of the paper's eq. (3): ``q_dᵀ ξ = 0`` and
+    ``q_dᵀ δω - ω_dᵀ q̂_d ξ = 0``.
+
+    Error maps: ``ξ = e_q = q_d × q`` (eq. (4)) with ``δω = ω − ω_d``
+    (consistent) or ``e_ω = ω + q̂²ω_d`` (paper, eq. (4)); the geodesic map
+    takes ``ξ = ∠(q_d, q) · (q_d × q)/|q_d × q|`` (zero at antipodal points,
+    where the axis is undefined).
+
+    Parameters
+    ----------
+    name : str
+        Direction name, e.g. ``"q"``.
+    velocity : str, optional
+        Angular-velocity name (default ``"omega"`` for ``"q"``).
+
+    Examples
+    --------
+    >>> S2("q").error_labels[:3]
+    ['xi[0]', 'xi[1]', 'xi[2]']
+    """
+
+    kind: ClassVar[str] = "s2"
+    metric_names: ClassVar[tuple[str, ...]] = ("e_q", "e_omega", "psi_q")
+    headline_metric: ClassVar[str] = "psi_q"
+
+    def __init__(self, name: str, velocity: str | None = None):
+        object.__setattr__(self, "name", name)
+        object.__setattr__(self, "velocity", velocity)
+        self.__post_init__()
+
+    @property
+    def nconf(self) -> int:
+        return 3
+
+    @property
+    def nvel(self) -> int:
+        return 3
+
+    @property
+    def nconstraint(self) -> int:
+        return 2
+
+    @property
+    def symbol(self) -> str:
+        return "S2"
+
+    def _default_velocity(self) -> str:
+        return "omega" if self.name == "q" else "omega_" + self.name
+
+    def _error_names(self):
+        xi = "xi" if self.name == "q" else "xi_" + self.name
+        return xi, "d" + self.velocity_name
+
+    # row kernels -----------------------------------------------------------
+    def _act(self, x, th, out, i, j):
+        # q <- exp(ŵ) q, ω <- ω + δω
+        E = _exp_entries(th[j], th[j + 1], th[j + 2])
+        out[i], out[i + 1], out[i + 2] = _matvec_entries(E, x[i], x[i + 1], x[i + 2])
+        for k in range(3, 6):
+            out[i + k] = x[i + k] + th[j + k]
+
+    def _retract(self, x, s, out, i, j):
+        # exp(ξ̂) q_d, ω_d + δω, then ω made tangent: its component along q is
+        # second-order small for s in N(C) and would leave TS²
+        self._act(x, s, out, i, j)
+        q0, q1, q2, w0, w1, w2 = out[i : i + 6]
+        c = w0 * q0 + w1 * q1 + w2 * q2
+        out[i + 3], out[i + 4], out[i + 5] = w0 - c * q0, w1 - c * q1, w2 - c * q2
+
+    def _error(self, x, xd, out, i, j, convention):
+        q0, q1, q2, w0, w1, w2 = x[i : i + 6]
+        p0, p1, p2, d0, d1, d2 = xd[i : i + 6]
+        e0, e1, e2 = _cross_entries(p0, p1, p2, q0, q1, q2)  # e_q = q_d × q, eq. (4)
+        if convention == "geodesic":  # angle times axis: the log of S²
+            f = _angle_over_sine(_sqrt(e0 * e0 + e1 * e1 + e2 * e2),
+                                 p0 * q0 + p1 * q1 + p2 * q2)
+            e0, e1, e2 = f * e0, f * e1, f * e2
+        out[j], out[j + 1], out[j + 2] = e0, e1, e2
+        if convention == "paper":  # e_ω = ω + q̂²ω_d = ω − ω_d + (q·ω_d) q, eq. (4)
+            c = q0 * d0 + q1 * d1 + q2 * d2
+            out[j + 3], out[j + 4], out[j + 5] = (w0 - d0 + c * q0, w1 - d1 + c * q1,
+                                                  w2 - d2 + c * q2)
+        else:
+            out[j + 3], out[j + 4], out[j + 5] = w0 - d0, w1 - d1, w2 - d2
+
+    def _dexpinv(self, th, a, out, j, exact):
+        # left action: dexp⁻¹_w(a) = a − ½ w × a + c w × (w × a)
+        out[j], out[j + 1], out[j + 2] = _dexpinv_entries(
+            th[j], th[j + 1], th[j + 2], a[j], a[j + 1], a[j + 2], -0.5, exact)
+        for k in range(3, 6):
+            out[j + k] = a[j + k]
+
+    def _renormalize(self, x, out, i):
+        # q <- q/‖q‖, ω <- ω − (ω·q) q
+        q0, q1, q2, w0, w1, w2 = x[i : i + 6]
+        r = 1.0 / _sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        q0, q1, q2 = q0 * r, q1 * r, q2 * r
+        c = w0 * q0 + w1 * q1 + w2 * q2
+        out[i], out[i + 1], out[i + 2] = q0, q1, q2
+        out[i + 3], out[i + 4], out[i + 5] = w0 - c * q0, w1 - c * q1, w2 - c * q2
+
+    def _scale(self, x, out, i, j):
+        out[j] = out[j + 1] = out[j + 2] = 1.0
+        for k in range(3, 6):
+            out[j + k] = abs(x[i + k])
+
+    def _kinematics(self, x, out, i, o):
+        out[o], out[o + 1], out[o + 2] = _cross_entries(
+            x[i + 3], x[i + 4], x[i + 5], x[i], x[i + 1], x[i + 2])
+
+    def _psi(self, x, xd, i):  # Ψ_q = 1 − q · q_d
+        return 1.0 - (x[i] * xd[i] + x[i + 1] * xd[i + 1] + x[i + 2] * xd[i + 2])
+
+    # array maps ------------------------------------------------------------
+    def tangent(self, x_d, s):
+        q_d = x_d[..., :3]
+        xi, dw = self._split_error(s)
+        return np.concatenate(broadcast_lead(np.cross(xi, q_d), dw), axis=-1)
+
+    def linear_kinematics(self, x_d):
+        # ξ̇ = ω̂_d ξ + (I - q_d q_dᵀ) δω (design.md §3; the paper's q_d q_dᵀ ω̂_d ξ
+        # agrees on ξ ⊥ q_d, ω̂_d makes C A + Ċ vanish identically, errata 5).
+        q_d, w_d = self.split(x_d)
+        P = np.eye(3) - q_d[..., :, None] * q_d[..., None, :]
+        return np.concatenate([hat(w_d), P], axis=-1)
+
+    def constraint(self, x_d):
+        # Paper eq. (3): q_dᵀ ξ = 0 and q_dᵀ δω - ω_dᵀ q̂_d ξ = 0.
+        q_d, w_d = self.split(x_d)
+        zero = np.zeros_like(q_d)
+        row1 = np.concatenate([q_d, zero], axis=-1)
+        row2 = np.concatenate([-np.einsum("...i,...ij->...j", w_d, hat(q_d)), q_d], -1)
+        return np.stack([row1, row2], axis=-2)
+
+    def project(self, x):
+        x = np.array(x, dtype=float)
+        q = x[..., :3] / np.linalg.norm(x[..., :3], axis=-1, keepdims=True)
+        w = x[..., 3:]
+        w = w - np.sum(w * q, axis=-1, keepdims=True) * q
+        return np.concatenate([q, w], axis=-1)
+
+    def validate(self, x, name="x", *, tol=1e-9):
+        q, w = self.split(np.asarray(x))
+        check_unit(q, f"{name} ({self.name})", tol=tol)
+        dot = np.abs(np.sum(q * w, axis=-1))
+        if np.any(dot > tol * np.maximum(1.0, np.linalg.norm(w, axis=-1))):
+            raise ValueError(
+                f"{name} ({self.velocity_name}) must be orthogonal to {self.name} "
+                f"(ω·q = 0 within tol={tol:g}), got |ω·q| = {float(np.max(dot)):.3g}"
+            )

@@ -1,9 +1,15 @@
-"""Plants on product manifolds as python-control nonlinear I/O systems."""
+"""Plants on product manifolds as python-control nonlinear I/O systems.
+
+A :class:`ManifoldSystem` is the components' kinematics plus the user's
+accelerations; integrators get a fast callable for the accelerations from
+:meth:`ManifoldSystem.acceleration_function` (parameters merged and checked
+once) and the maps from the plant's :class:`~ltvgeo.ProductSpace`.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, ClassVar
 
 import control
 import numpy as np
@@ -60,6 +66,12 @@ class ManifoldSystem(control.NonlinearIOSystem):
     (12, 3)
     """
 
+    #: Validators of the known parameters, ``name -> validator(value, label)``
+    #: returning the checked value; subclasses with physical parameters set
+    #: it (the paper's plants use their constructor checks), so that
+    #: :meth:`check_params` refuses unknown names and bad values.
+    param_validators: ClassVar[dict[str, Callable[[Any, str], Any]]] = {}
+
     def __init__(
         self,
         space: ProductSpace,
@@ -101,12 +113,122 @@ class ManifoldSystem(control.NonlinearIOSystem):
         )
 
     # ------------------------------------------------------------------
+    def check_params(self, params: Mapping[str, Any] | None,
+                     name: str = "params") -> dict[str, Any]:
+        """Check parameter overrides and return them as a dict.
+
+        ``params`` must be a mapping with string keys. Plants that declare
+        :attr:`param_validators` (the paper's systems) also refuse unknown
+        names and check every value as their constructor does (e.g. a
+        negative or non-numeric mass).
+
+        Parameters
+        ----------
+        params : mapping or None
+            Overrides of the plant's parameters.
+        name : str, optional
+            Argument name used in messages (``""``: name the parameters
+            alone, as constructors do).
+
+        Returns
+        -------
+        dict
+            The checked (converted) overrides; empty for ``None``.
+
+        Raises
+        ------
+        TypeError
+            Not a mapping, a non-string key, or a value of the wrong kind.
+        ValueError
+            An unknown parameter or a value out of range.
+
+        Examples
+        --------
+        >>> from ltvgeo import SphericalPendulum
+        >>> SphericalPendulum().check_params({"m": 2})
+        {'m': 2.0}
+        """
+        if params is None:
+            return {}
+        if not isinstance(params, Mapping):
+            raise TypeError(f"{name} must be a dict of parameter values, got "
+                            f"{type(params).__name__}")
+        out = {}
+        known = self.param_validators
+        for key, value in params.items():
+            if not isinstance(key, str):
+                raise TypeError(f"{name} keys must be str, got {key!r}")
+            if known and key not in known:
+                raise ValueError(f"{name} has unknown parameter {key!r} for "
+                                 f"{type(self).__name__}; known: {sorted(known)}")
+            label = f"{name}[{key!r}]" if name else key
+            out[key] = known[key](value, label) if known else value
+        return out
+
+    def resolve_params(self, params: Mapping[str, Any] | None = None
+                       ) -> dict[str, Any]:
+        """The plant's parameters with checked overrides merged in.
+
+        Parameters
+        ----------
+        params : mapping, optional
+            Overrides (see :meth:`check_params`).
+
+        Returns
+        -------
+        dict
+        """
+        merged = dict(self.params or {})
+        merged.update(self.check_params(params))
+        return merged
+
     def _params(self, params):
         if params is None:
             return self.params
         merged = dict(self.params)
         merged.update(params)
         return merged
+
+    def acceleration_function(self, params: Mapping[str, Any] | None = None
+                              ) -> Callable[[float, NDArray, NDArray], NDArray]:
+        """A fast callable ``acc(t, x, u)`` of the accelerations, for integrators.
+
+        The parameters are checked and merged once; the callable takes one
+        state (``x`` of shape (nstates,), ``u`` (ninputs,), returning
+        (nvel,)) or a batch (``x`` (B, nstates), ``u`` (B, ninputs),
+        returning (B, nvel); one call if the plant is ``vectorized``, else a
+        loop over the members), without the shape checks of
+        :meth:`acceleration`.
+
+        Parameters
+        ----------
+        params : mapping, optional
+            Overrides of the plant's parameters.
+
+        Returns
+        -------
+        callable
+        """
+        merged = self.resolve_params(params)
+        if type(self).acceleration is not ManifoldSystem.acceleration:
+            def overridden(t, x, u):  # a subclass's own acceleration method
+                tt = t if np.ndim(x) == 1 else np.full(len(x), t)
+                return np.asarray(self.acceleration(tt, x, u, merged))
+
+            return overridden
+        fn = self._accelerations
+        if self.vectorized:
+            def vectorized(t, x, u):
+                return fn(t if x.ndim == 1 else np.full(len(x), t), x, u, merged)
+
+            return vectorized
+
+        def pointwise(t, x, u):
+            if x.ndim == 1:
+                return fn(t, x, u, merged)
+            return np.stack([np.asarray(fn(t, xi, ui, merged)) for xi, ui in zip(x, u)])
+
+        return pointwise
 
     def _update(self, t, x, u, params):
         acc = self._call_acc(t, np.asarray(x), np.atleast_1d(u), params)

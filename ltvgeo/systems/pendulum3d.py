@@ -42,11 +42,12 @@ class Pendulum3D(ManifoldSystem):
     (12, 3, ['u[0]', 'u[1]', 'u[2]'])
     """
 
+    param_validators = dict(J=spd_matrix, m=positive, rho=vector3, g=nonnegative)
+
     def __init__(self, J: ArrayLike = (0.1006, 0.1006, 0.0127), m: float = 0.2827,
                  rho: ArrayLike = (0.0, 0.0, 0.5), g: float = 9.81,
                  name: str | None = "pendulum3d"):
-        params = dict(J=spd_matrix(J), m=positive(m, "m"), rho=vector3(rho, "rho"),
-                      g=nonnegative(g, "g"))
+        params = self.check_params(dict(J=J, m=m, rho=rho, g=g), "")
         super().__init__(ProductSpace([SO3("R")]), self._accelerations,
                          inputs=["u[0]", "u[1]", "u[2]"], params=params, name=name,
                          vectorized=True)

@@ -49,11 +49,13 @@ class QuadrotorLoad(ManifoldSystem):
     (24, 4, ['f', 'M[0]', 'M[1]', 'M[2]'])
     """
 
+    param_validators = dict(mQ=positive, mL=positive, L=positive, J=spd_matrix,
+                            g=nonnegative)
+
     def __init__(self, mQ: float = 0.5, mL: float = 0.087, L: float = 1.0,
                  J: ArrayLike = (2.32e-3, 2.32e-3, 4e-3), g: float = 9.81,
                  name: str | None = "quadrotor_load"):
-        params = dict(mQ=positive(mQ, "mQ"), mL=positive(mL, "mL"),
-                      L=positive(L, "L"), J=spd_matrix(J), g=nonnegative(g, "g"))
+        params = self.check_params(dict(mQ=mQ, mL=mL, L=L, J=J, g=g), "")
         space = ProductSpace([Euclidean("x_L", velocity="v_L"), S2("q"), SO3("R")])
         super().__init__(space, self._accelerations,
                          inputs=["f", "M[0]", "M[1]", "M[2]"], params=params,

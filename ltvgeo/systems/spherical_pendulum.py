@@ -39,9 +39,11 @@ class SphericalPendulum(ManifoldSystem):
     ['q[0]', 'q[1]', 'q[2]', 'omega[0]', 'omega[1]', 'omega[2]']
     """
 
+    param_validators = dict(m=positive, l=positive, g=nonnegative)
+
     def __init__(self, m: float = 1.0, l: float = 1.0, g: float = 9.81,
                  name: str | None = "spherical_pendulum"):
-        params = dict(m=positive(m, "m"), l=positive(l, "l"), g=nonnegative(g, "g"))
+        params = self.check_params(dict(m=m, l=l, g=g), "")
         super().__init__(ProductSpace([S2("q")]), self._accelerations,
                          inputs=["f[0]", "f[1]", "f[2]"], params=params, name=name,
                          vectorized=True)

@@ -42,7 +42,13 @@ from .lqr import FiniteHorizonLQR, create_tvlqr_iosystem, finite_horizon_lqr  # 
 from .ltv import LTVSystem, ltvsys  # noqa: F401
 from .plant import ManifoldSystem  # noqa: F401
 from .reference import FlatSingularityError, Reference  # noqa: F401
-from .simulate import CONVERGED_TOL, INTEGRATORS, TrackingResponse, simulate  # noqa: F401
+from .simulate import (  # noqa: F401
+    CONVERGED_TOL,
+    INTEGRATORS,
+    ManifoldIntegrator,
+    TrackingResponse,
+    simulate,
+)
 from .spaces import S1, S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
 from .systems import Pendulum3D, QuadrotorLoad, SphericalPendulum  # noqa: F401
 from .taylor import FlatOutput, Jet, derivatives, taylor_coefficients  # noqa: F401

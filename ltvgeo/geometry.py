@@ -470,17 +470,35 @@ def check_unit(q: ArrayLike, name: str = "q", *, tol: float = 1e-9) -> NDArray:
 
 
 # ----------------------------------------------------------------------------
-# Private kernels on entries (used by ltvgeo.spaces)
+# Private kernels on blocks of entries (used by ltvgeo.spaces)
 #
-# Each argument is one entry of a vector or matrix: a Python float (a single
-# state: plain arithmetic is several times cheaper than numpy calls on tiny
-# arrays) or an array of batch values (one numpy operation per entry, any
-# batch size). The same formula serves both. Functions of one entry go to
-# ``math`` for finite Python floats and to numpy otherwise (arrays, complex
-# values, and inf/NaN, for which ``math`` raises "math domain error").
+# A block is a few consecutive entries of a state: a list (or tuple) of Python
+# floats for a single state -- plain float arithmetic costs a fraction of a
+# numpy call on a tiny array -- or an array of shape (k, ...) holding the
+# entries of a batch, on which each kernel is a handful of vectorized numpy
+# operations. Every formula below is written for both; the blocks of one call
+# are of one kind. Scalar functions go to ``math`` for finite Python floats
+# and to numpy otherwise (arrays, complex values, and inf/NaN, for which
+# ``math`` raises "math domain error").
 # ----------------------------------------------------------------------------
+_CI, _CJ = np.array([1, 2, 0]), np.array([2, 0, 1])
+_HAT9 = np.array([0, 2, 1, 2, 0, 0, 1, 0, 0])  # hat(w) entries: w[_HAT9] * _SIGN9
+_SIGN9 = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
+_OI9, _OJ9 = np.repeat(np.arange(3), 3), np.tile(np.arange(3), 3)  # w wᵀ entries
+_EYE9 = np.eye(3).ravel()
+
+
 def _is_finite_float(x) -> bool:
     return type(x) is float and x - x == 0.0
+
+
+def _floats(a) -> bool:
+    return type(a) is list or type(a) is tuple
+
+
+def _column(v: NDArray, like: NDArray) -> NDArray:
+    """A (k,) constant shaped to broadcast against a (k, ...) block."""
+    return v.reshape((len(v),) + (1,) * (like.ndim - 1))
 
 
 def _sqrt(x):
@@ -501,59 +519,127 @@ def _atan2(y, x):
     return np.arctan2(y, x)
 
 
-def _cross_entries(a0, a1, a2, b0, b1, b2):
-    """Entries of ``a × b``."""
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+def _add(a, b):
+    return [x + y for x, y in zip(a, b)] if _floats(a) else a + b
 
 
-def _exp_entries(w0, w1, w2):
+def _sub(a, b):
+    return [x - y for x, y in zip(a, b)] if _floats(a) else a - b
+
+
+def _mul(c, a):
+    """An entry (float or batch array) times a block."""
+    return [c * x for x in a] if _floats(a) else c * a
+
+
+def _abs(a):
+    return [abs(x) for x in a] if _floats(a) else np.abs(a)
+
+
+def _dot3(a, b):
+    """``a · b`` of two 3-blocks (one entry)."""
+    if _floats(a):
+        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    return np.einsum("i...,i...->...", a, b)
+
+
+def _dot(a, b):
+    """``a · b`` of two blocks of any length (one entry)."""
+    if _floats(a):
+        return sum(x * y for x, y in zip(a, b))
+    return np.einsum("i...,i...->...", a, b)
+
+
+def _hat3(w):
+    """Row-major entries of ``ŵ`` (a 9-block from a 3-block)."""
+    if _floats(w):
+        w0, w1, w2 = w
+        return [0.0, -w2, w1, w2, 0.0, -w0, -w1, w0, 0.0]
+    return w[_HAT9] * _column(_SIGN9, w)
+
+
+def _cross3(a, b):
+    """``a × b`` of two 3-blocks."""
+    if _floats(a):
+        a0, a1, a2 = a
+        b0, b1, b2 = b
+        return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
+    return a[_CI] * b[_CJ] - a[_CJ] * b[_CI]
+
+
+def _exp3(w):
     """Row-major entries of ``exp(ŵ)`` (Rodrigues, the form of :func:`so3_exp`).
 
     ``exp(ŵ) = I + a ŵ + b ŵ²`` with ``ŵ² = w wᵀ − θ² I``, ``a = sin θ/θ``,
     ``b = 2 (sin(θ/2)/θ)²`` and ``θ = sqrt(w·w + 1e-300)``: ``w = 0`` gives the
     limits 1 and 1/2 without a branch.
     """
-    p2 = w0 * w0 + w1 * w1 + w2 * w2
+    p2 = _dot3(w, w)
     p = _sqrt(p2 + 1e-300)
     a = _sin(p) / p
     b = _sin(0.5 * p) / p
     b = 2.0 * b * b
+    if not _floats(w):
+        return (b * (w[_OI9] * w[_OJ9]) + a * (w[_HAT9] * _column(_SIGN9, w))
+                + (1.0 - b * p2) * _column(_EYE9, w))
+    w0, w1, w2 = w
     aw0, aw1, aw2 = a * w0, a * w1, a * w2
     b01, b02, b12 = b * (w0 * w1), b * (w0 * w2), b * (w1 * w2)
-    return (1.0 + b * (w0 * w0 - p2), b01 - aw2, b02 + aw1,
+    return [1.0 + b * (w0 * w0 - p2), b01 - aw2, b02 + aw1,
             b01 + aw2, 1.0 + b * (w1 * w1 - p2), b12 - aw0,
-            b02 - aw1, b12 + aw0, 1.0 + b * (w2 * w2 - p2))
+            b02 - aw1, b12 + aw0, 1.0 + b * (w2 * w2 - p2)]
 
 
-def _matvec_entries(M, v0, v1, v2):
-    """Entries of ``M v`` for the row-major entries ``M`` of a 3 × 3 matrix."""
-    return (M[0] * v0 + M[1] * v1 + M[2] * v2,
-            M[3] * v0 + M[4] * v1 + M[5] * v2,
-            M[6] * v0 + M[7] * v1 + M[8] * v2)
+def _mat3(A):
+    return A.reshape((3, 3) + A.shape[1:])
 
 
-def _matmul_entries(A, B):
-    """Row-major entries of ``A B`` (3 × 3, both given by row-major entries)."""
-    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
-    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
-    return (a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7,
-            a0 * b2 + a1 * b5 + a2 * b8,
-            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7,
-            a3 * b2 + a4 * b5 + a5 * b8,
-            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7,
-            a6 * b2 + a7 * b5 + a8 * b8)
+def _matvec3(M, v):
+    """``M v`` (M a 9-block of row-major entries, v a 3-block)."""
+    if _floats(M):
+        return [M[0] * v[0] + M[1] * v[1] + M[2] * v[2],
+                M[3] * v[0] + M[4] * v[1] + M[5] * v[2],
+                M[6] * v[0] + M[7] * v[1] + M[8] * v[2]]
+    return np.einsum("ij...,j...->i...", _mat3(M), v)
 
 
-def _tmatmul_entries(A, B):
-    """Row-major entries of ``Aᵀ B`` (3 × 3)."""
-    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
-    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
-    return (a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7,
-            a0 * b2 + a3 * b5 + a6 * b8,
-            a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7,
-            a1 * b2 + a4 * b5 + a7 * b8,
-            a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7,
-            a2 * b2 + a5 * b5 + a8 * b8)
+def _tmatvec3(M, v):
+    """``Mᵀ v`` (M a 9-block of row-major entries, v a 3-block)."""
+    if _floats(M):
+        return [M[0] * v[0] + M[3] * v[1] + M[6] * v[2],
+                M[1] * v[0] + M[4] * v[1] + M[7] * v[2],
+                M[2] * v[0] + M[5] * v[1] + M[8] * v[2]]
+    return np.einsum("ji...,j...->i...", _mat3(M), v)
+
+
+def _matmul3(A, B):
+    """Row-major entries of ``A B`` (3 × 3, 9-blocks)."""
+    if _floats(A):
+        a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+        b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+        return [a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7,
+                a0 * b2 + a1 * b5 + a2 * b8,
+                a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7,
+                a3 * b2 + a4 * b5 + a5 * b8,
+                a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7,
+                a6 * b2 + a7 * b5 + a8 * b8]
+    C = np.einsum("ik...,kj...->ij...", _mat3(A), _mat3(B))
+    return C.reshape((9,) + C.shape[2:])
+
+
+def _tmatmul3(A, B):
+    """Row-major entries of ``Aᵀ B`` (3 × 3, 9-blocks)."""
+    if _floats(A):
+        a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+        b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+        return [a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7,
+                a0 * b2 + a3 * b5 + a6 * b8,
+                a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7,
+                a1 * b2 + a4 * b5 + a7 * b8,
+                a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7,
+                a2 * b2 + a5 * b5 + a8 * b8]
+    C = np.einsum("ki...,kj...->ij...", _mat3(A), _mat3(B))
+    return C.reshape((9,) + C.shape[2:])
 
 
 def _dexpinv_coefficient(p2, exact: bool):
@@ -580,14 +666,15 @@ def _dexpinv_coefficient(p2, exact: bool):
     return np.where(p2 < 1e-2, series, closed)
 
 
-def _dexpinv_entries(t0, t1, t2, a0, a1, a2, half, exact: bool):
-    """Entries of ``dexp⁻¹_θ(a) = a + half θ × a + c(|θ|) θ × (θ × a)``.
+def _dexpinv3(t, a, half, exact: bool):
+    """``dexp⁻¹_θ(a) = a + half θ × a + c(|θ|) θ × (θ × a)`` (3-blocks).
 
     ``half = −½`` for a left action (``q ← exp(θ̂) q``), ``+½`` for a right
     action (``R ← R exp(θ̂)``); ``c`` from :func:`_dexpinv_coefficient`.
     """
-    c = _dexpinv_coefficient(t0 * t0 + t1 * t1 + t2 * t2, exact)
-    x0, x1, x2 = _cross_entries(t0, t1, t2, a0, a1, a2)
-    y0, y1, y2 = _cross_entries(t0, t1, t2, x0, x1, x2)
-    return (a0 + half * x0 + c * y0, a1 + half * x1 + c * y1,
-            a2 + half * x2 + c * y2)
+    c = _dexpinv_coefficient(_dot3(t, t), exact)
+    x = _cross3(t, a)
+    y = _cross3(t, x)
+    if _floats(a):
+        return [a[k] + half * x[k] + c * y[k] for k in range(3)]
+    return a + half * x + c * y

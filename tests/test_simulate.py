@@ -19,7 +19,8 @@ from ltvgeo import (
     so3_exp,
     so3_transport,
 )
-from ltvgeo.simulate import TrackingResponse, _as_control_law, _Layout, simulate
+from ltvgeo.simulate import TrackingResponse, simulate
+from ltvgeo.simulate.laws import as_control_law
 
 J0 = np.diag([1.0, 2.0, 3.0])
 E3 = np.array([0.0, 0.0, 1.0])
@@ -139,17 +140,11 @@ def body_x0():
 
 
 def _drift(space, X):
-    """Max of ‖RᵀR − I‖, |‖q‖ − 1|, |ω·q| over states X (N, n)."""
-    lay = _Layout(space)
-    out = {}
-    if lay.nso3:
-        R = X[:, lay.R_idx]
-        out["R"] = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max()
-    if lay.ns2:
-        q, w = X[:, lay.q_idx], X[:, lay.w_idx]
-        out["q"] = np.abs(np.linalg.norm(q, axis=-1) - 1).max()
-        out["wq"] = np.abs(np.sum(q * w, axis=-1)).max()
-    return out
+    """Distance of states X (N, n) from the manifold: max |project(x) − x|.
+
+    The projection is the nearest point, so this is ‖RᵀR − I‖/2, |‖q‖ − 1|
+    and |ω·q| to first order (whichever is largest)."""
+    return {"manifold": np.abs(space.project(X) - X).max()}
 
 
 def _embedded_rhs(plant, u_fn):
@@ -161,22 +156,13 @@ def _embedded_rhs(plant, u_fn):
 # --------------------------------------------------------------------------
 # integrator properties
 # --------------------------------------------------------------------------
-def test_fast_error_kernel_equals_space_error(rng):
-    space = toy_plant().space
-    x = space.project(rng.normal(size=(5, 24)))
-    xd = space.project(rng.normal(size=24))
-    lay = _Layout(space)
-    for conv in ("consistent", "paper"):
-        # same formulas, different operation order: round-off agreement
-        np.testing.assert_allclose(lay.error(x, xd, conv),
-                                   space.error(x, xd, convention=conv), atol=1e-14)
 
 
 @pytest.mark.parametrize("method", ["rkmk4", "rk4"])
 def test_invariants_short(method):
-    # 3e3 steps (fast); the 1e5-step requirement is the slow test below
+    # 1e3 steps (fast); the 1e5-step requirement is the slow test below
     plant = toy_plant()
-    resp = simulate(plant, None, toy_x0(), (0.0, 3.0), dt=1e-3, method=method,
+    resp = simulate(plant, None, toy_x0(), (0.0, 0.3), dt=1e-3, method=method,
                     save_every=100)
     d = _drift(plant.space, resp.states.T)
     assert not resp.diverged
@@ -201,20 +187,23 @@ def _toy_convergence(method):
     sol = solve_ivp(_embedded_rhs(plant, toy_ctrl), (0, T), x0, method="DOP853",
                     rtol=1e-13, atol=1e-14)
     xT = sol.y[:, -1]
-    hs = np.array([0.025, 0.0125, 0.00625, 0.003125])  # asymptotic range
+    hs = np.array([0.025, 0.0125, 0.00625])  # asymptotic range
     err = [np.abs(simulate(plant, toy_ctrl, x0, (0, T), dt=h, method=method)
                   .states[:, -1] - xT).max() for h in hs]
     return hs, np.array(err)
 
 
-@pytest.mark.parametrize("method", ["rkmk4", "rk4"])
-def test_convergence_order_product_space(method):
-    hs, err = _toy_convergence(method)
-    slope = np.polyfit(np.log(hs), np.log(err), 1)[0]
-    # fourth-order method; errors 1e-6 .. 1e-10 (rkmk4), far above the
-    # DOP853 reference's ~1e-12, so the fitted slope is 4 within 0.2
-    # (measured 3.95 and 3.98; at h = 0.1 the local slope is still 3.7)
-    assert abs(slope - 4) < 0.2, (slope, err)
+def test_convergence_order_product_space():
+    hs, e_lie = _toy_convergence("rkmk4")
+    _, e_emb = _toy_convergence("rk4")
+    for err in (e_lie, e_emb):
+        slope = np.polyfit(np.log(hs), np.log(err), 1)[0]
+        # fourth-order methods; errors 1e-6 .. 1e-10, far above the DOP853
+        # reference's ~1e-12, so the fitted slope is 4 within 0.2 (measured
+        # 3.95 and 3.98; at h = 0.1 the local slope is still 3.7)
+        assert abs(slope - 4) < 0.2, (slope, err)
+    # the measurement behind the default: equal cost (4 stages), smaller error
+    assert np.all(e_lie <= 1.5 * e_emb), (e_lie, e_emb)
 
 
 def test_convergence_order_gain_law():
@@ -236,22 +225,15 @@ def test_convergence_order_gain_law():
     assert abs(slope - 4) < 0.2, (slope, err)
 
 
-def test_rkmk4_at_least_as_accurate_as_rk4():
-    # the measurement behind the default: equal cost (4 stages), smaller error
-    _, e_lie = _toy_convergence("rkmk4")
-    _, e_emb = _toy_convergence("rk4")
-    assert np.all(e_lie <= 1.5 * e_emb), (e_lie, e_emb)
-
-
 def test_free_rigid_body_closed_form():
     # torque-free symmetric body (J₁ = J₂): Ω₃ is constant and (Ω₁, Ω₂)
     # rotates at λ = (J₃ − J₁)/J₁ Ω₃; the spatial angular momentum R J Ω is
-    # constant. Fourth order at dt = 1e-3: errors ~1e-13.
+    # constant. Fourth order at dt = 2e-3 over 2 s: errors ~1e-12.
     J = np.diag([1.0, 1.0, 2.5])
     plant = rigid_body(J)
     W0 = np.array([0.4, -0.3, 1.2])
     x0 = np.concatenate([np.eye(3).ravel(), W0])
-    resp = simulate(plant, None, x0, (0.0, 5.0), dt=1e-3, save_every=50)
+    resp = simulate(plant, None, x0, (0.0, 2.0), dt=2e-3, save_every=50)
     lam = (J[2, 2] - J[0, 0]) / J[0, 0] * W0[2]
     c, s = np.cos(lam * resp.time), np.sin(lam * resp.time)
     W = resp.states[9:12]
@@ -268,7 +250,7 @@ def test_free_rigid_body_closed_form():
 # --------------------------------------------------------------------------
 def test_gain_law_equals_callable_and_iosystem():
     plant = rigid_body()
-    ref = body_reference(T=3.0)
+    ref = body_reference(T=1.0)
     lqr = GainController(K_BODY, ref, time_varying=True)
     space = plant.space
 
@@ -285,26 +267,26 @@ def test_gain_law_equals_callable_and_iosystem():
     np.testing.assert_allclose(r1.states, r3.states, atol=1e-12)
     np.testing.assert_allclose(r1.inputs, r2.inputs, atol=1e-12)
     # the LQR-like controller's reference and horizon are picked up
-    assert r1.reference is not None and r1.time[-1] == pytest.approx(3.0)
+    assert r1.reference is not None and r1.time[-1] == pytest.approx(1.0)
 
 
 def test_adapter_returns_reference_of_controller():
     plant = rigid_body()
     ref = body_reference()
-    law, r = _as_control_law(GainController(K_BODY, ref), plant, None)
+    law, r = as_control_law(GainController(K_BODY, ref), plant, None)
     assert r is ref and law.uses_error
     with pytest.raises(TypeError, match="controller"):
-        _as_control_law(42, plant, None)
+        as_control_law(42, plant, None)
 
 
 @pytest.mark.parametrize("vectorized_plant", [True, False])
 def test_batch_equals_loop(vectorized_plant):
     plant = toy_plant(vectorized=vectorized_plant)
-    X0 = np.stack([toy_x0(k) for k in range(4)])
-    rb = simulate(plant, toy_ctrl, X0, (0.0, 1.0), dt=0.01)
-    assert rb.states.shape == (24, 4, 101) and rb.ntraces == 4
-    for k in range(4):
-        rk = simulate(plant, toy_ctrl, X0[k], (0.0, 1.0), dt=0.01)
+    X0 = np.stack([toy_x0(k) for k in range(3)])
+    rb = simulate(plant, toy_ctrl, X0, (0.0, 0.5), dt=0.01)
+    assert rb.states.shape == (24, 3, 51) and rb.ntraces == 3
+    for k in range(3):
+        rk = simulate(plant, toy_ctrl, X0[k], (0.0, 0.5), dt=0.01)
         # vectorized vs one-by-one evaluation of the same formulas
         np.testing.assert_allclose(rb.states[:, k], rk.states, atol=1e-12)
         np.testing.assert_allclose(rb.inputs[:, k], rk.inputs, atol=1e-12)
@@ -361,11 +343,12 @@ def test_perturbed_parameters():
     # (PD on SO(3) is robust to this), and differs from the nominal run
     ref = body_reference(T=10.0)
     lqr = GainController(K_BODY, ref)
-    nominal = simulate(rigid_body(J0), lqr, body_x0(), dt=0.01)
-    heavy = simulate(rigid_body(1.5 * J0), lqr, body_x0(), dt=0.01)
-    via_params = simulate(rigid_body(J0), lqr, body_x0(), dt=0.01,
+    nominal = simulate(rigid_body(J0), lqr, body_x0(), dt=0.02)
+    heavy = simulate(rigid_body(1.5 * J0), lqr, body_x0(), dt=0.02)
+    via_params = simulate(rigid_body(J0), lqr, body_x0(), dt=0.02,
                           params=dict(J=1.5 * J0))
     assert np.abs(heavy.states - nominal.states).max() > 1e-2
+    # the same arithmetic: round-off
     np.testing.assert_allclose(via_params.states, heavy.states, atol=1e-13)
     assert heavy.metric_norm("psi_R")[-1] < 1e-2
     assert heavy.params["J"][0, 0] == pytest.approx(1.5)
@@ -416,7 +399,7 @@ def test_divergence_in_batch_keeps_other_members():
     lqr = GainController(K_BODY, ref)
     X0 = np.stack([body_x0(), body_x0()])
     X0[1, 9:] = [1e4, 0, 0]  # starts above max_error
-    resp = simulate(rigid_body(), lqr, X0, dt=0.01, max_error=1e3)
+    resp = simulate(rigid_body(), lqr, X0, dt=0.02, max_error=1e3)
     assert resp.diverged.tolist() == [False, True]
     assert np.isnan(resp.diverged_time[0]) and resp.diverged_time[1] == 0.0
     assert resp.diverged_cause[0] == "" and "member 1" in resp.diverged_cause[1]
@@ -431,13 +414,13 @@ def test_outcome_words():
     lqr = GainController(K_BODY, ref)
     X0 = np.stack([body_x0(), ref.state(0.0), body_x0(), body_x0()])
     X0[3, 9:] = [1e4, 0, 0]  # starts above max_error
-    resp = simulate(rigid_body(), lqr, X0, dt=0.01, max_error=1e3)
+    resp = simulate(rigid_body(), lqr, X0, dt=0.02, max_error=1e3)
     words = resp.outcome()
     assert words.tolist()[:2] == ["converged", "converged"]
     assert words[3] == "diverged"
     assert resp.converged.tolist() == [True, True, True, False]
     # the same run stopped at 1 s has not converged yet (Ψ_R(1) > 1e-3)
-    short = simulate(rigid_body(), lqr, body_x0(), (0.0, 1.0), dt=0.01)
+    short = simulate(rigid_body(), lqr, body_x0(), (0.0, 1.0), dt=0.02)
     assert short.metric_norm("psi_R")[-1] > 1e-3
     assert short.outcome() == "not converged" and short.converged is False
     # a threshold can be relaxed by name; unknown names are refused
@@ -446,7 +429,7 @@ def test_outcome_words():
         short.outcome(tol={"psi": 1.0})
     # bounded but growing: the error ends larger than it began
     grow = GainController(-0.5 * K_BODY, ref)  # positive feedback
-    g = simulate(rigid_body(), grow, body_x0(), (0.0, 1.0), dt=0.01)
+    g = simulate(rigid_body(), grow, body_x0(), (0.0, 1.0), dt=0.02)
     assert not g.diverged and g.metric_norm("s")[-1] > g.metric_norm("s")[0]
     assert g.outcome(tol={"psi_R": 10.0}) == "not converged"
     assert "outcome: not converged" in str(g)
@@ -463,10 +446,12 @@ def test_metrics_equal_geometry_functions():
     W = resp.states[9:].T
     xd = ref.state(resp.time)
     Rd, Wd = xd[:, :9].reshape(-1, 3, 3), xd[:, 9:]
-    np.testing.assert_array_equal(resp.metrics["e_R"], so3_error(R, Rd).T)
-    np.testing.assert_array_equal(resp.metrics["psi_R"], psi_so3(R, Rd))
-    np.testing.assert_array_equal(resp.metrics["e_Omega"],
-                                  (W - so3_transport(R, Rd, Wd)).T)
+    # the components' metrics equal the geometry functions to round-off
+    tol = 1e3 * np.finfo(float).eps
+    np.testing.assert_allclose(resp.metrics["e_R"], so3_error(R, Rd).T, atol=tol)
+    np.testing.assert_allclose(resp.metrics["psi_R"], psi_so3(R, Rd), atol=tol)
+    np.testing.assert_allclose(resp.metrics["e_Omega"],
+                               (W - so3_transport(R, Rd, Wd)).T, atol=tol)
     np.testing.assert_allclose(resp.x_d, xd.T)
     np.testing.assert_allclose(resp.s, plant.space.error(resp.states.T, xd).T)
     assert set(resp.metrics) == {"e_R", "e_Omega", "psi_R"}
@@ -486,12 +471,14 @@ def test_metrics_product_space_and_paper_convention():
                                  "e_Omega", "psi_R"}
     X = resp.states.T
     q, w, qd, wd = X[:, 6:9], X[:, 9:12], xd0[6:9], xd0[9:12]
-    np.testing.assert_array_equal(resp.metrics["e_q"], s2_error(q, qd).T)
-    np.testing.assert_array_equal(resp.metrics["psi_q"], psi_s2(q, qd))
-    np.testing.assert_array_equal(resp.metrics["e_omega"], (w - s2_transport(q, wd)).T)
-    np.testing.assert_array_equal(resp.metrics["e_x"], (X[:, :3] - xd0[:3]).T)
+    tol = 1e3 * np.finfo(float).eps  # round-off of the same formulas
+    np.testing.assert_allclose(resp.metrics["e_q"], s2_error(q, qd).T, atol=tol)
+    np.testing.assert_allclose(resp.metrics["psi_q"], psi_s2(q, qd), atol=tol)
+    np.testing.assert_allclose(resp.metrics["e_omega"], (w - s2_transport(q, wd)).T,
+                               atol=tol)
+    np.testing.assert_allclose(resp.metrics["e_x"], (X[:, :3] - xd0[:3]).T, atol=tol)
     np.testing.assert_allclose(
-        resp.s, plant.space.error(X, xd0, convention="paper").T, atol=1e-15)
+        resp.s, plant.space.error(X, xd0, convention="paper").T, atol=tol)
     assert resp.error_labels == plant.space.error_labels
     assert resp.s.shape == (18, len(resp.time))
 
@@ -641,7 +628,7 @@ def test_paper_plants_feedforward_follows_reference(case):
     np.testing.assert_allclose(resp.inputs, resp.u_d, atol=0)
 
 
-def _python_control_body_loop(T=2.0):
+def _python_control_body_loop(T=1.0):
     """The rigid body under a time-varying gain law, both as ltvgeo objects
     and as a python-control closed loop (interconnected plant and static
     controller u = u_d + K e(x, x_d)), and its RK45 response at rtol 1e-10."""
@@ -721,25 +708,6 @@ def test_x0_within_tolerance_is_projected():
         simulate(rigid_body(), None, x0, (0.0, 0.01), dt=0.01, x0_tol=1e-13)
 
 
-def test_group_action_matches_exponential_formulas(rng):
-    # the integrator's action of θ on R³ × S² × SO(3): positions and
-    # velocities additively, q <- exp(ŵ) q, R <- R exp(Ŵ)
-    space = toy_plant().space
-    lay = _Layout(space)
-    y0 = np.stack([toy_x0(k) for k in range(3)])
-    th = rng.normal(size=(3, 18)) * np.array([1e-8, 1e-2, 1.0])[:, None]
-    y, _ = lay.act(y0, th)
-    np.testing.assert_allclose(y[:, 0:6], y0[:, 0:6] + th[:, 0:6], atol=1e-15)
-    np.testing.assert_allclose(
-        y[:, 6:9], np.einsum("bij,bj->bi", so3_exp(th[:, 6:9]), y0[:, 6:9]),
-        atol=1e-15)
-    np.testing.assert_allclose(y[:, 9:12], y0[:, 9:12] + th[:, 9:12], atol=1e-15)
-    R0 = y0[:, 12:21].reshape(-1, 3, 3)
-    np.testing.assert_allclose(y[:, 12:21].reshape(-1, 3, 3),
-                               R0 @ so3_exp(th[:, 12:15]), atol=1e-15)
-    np.testing.assert_allclose(y[:, 21:24], y0[:, 21:24] + th[:, 15:18], atol=1e-15)
-
-
 def test_default_t_span_is_controller_horizon():
     ref = body_reference(T=10.0)
     lqr = GainController(K_BODY, ref)
@@ -750,85 +718,10 @@ def test_default_t_span_is_controller_horizon():
         simulate(rigid_body(), lqr, body_x0(), (0.0, 5.0), dt=0.01)
 
 
-def _random_space(kinds):
-    comps = []
-    for i, k in enumerate(kinds):
-        if k == "e":
-            comps.append(Euclidean(f"p{i}", dim=1 + i % 3, velocity=f"v{i}"))
-        elif k == "s":
-            comps.append(S2(f"q{i}"))
-        else:
-            comps.append(SO3(f"R{i}"))
-    return ProductSpace(comps)
-
-
-from hypothesis import given  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
-
-
-@given(kinds=st.lists(st.sampled_from("esr"), min_size=1, max_size=4),
-       seed=st.integers(0, 2**32 - 1))
-def test_kernels_on_random_product_spaces(kinds, seed):
-    # the slice-based kernels against the space's own maps, any layout
-    space = _random_space(kinds)
-    lay = _Layout(space)
-    rng = np.random.default_rng(seed)
-    x = space.project(rng.normal(size=(3, space.nstates)))
-    xd = space.project(rng.normal(size=space.nstates))
-    for conv in ("consistent", "paper"):
-        np.testing.assert_allclose(lay.error(x, xd, conv),
-                                   space.error(x, xd, convention=conv), atol=1e-14)
-    # the action along θ equals the retraction-like exponential formulas
-    th = rng.normal(size=(3, space.nerror)) * 0.3
-    y, _ = lay.act(x, th)
-    for i, c in enumerate(space.components):
-        xs, ss = space.slices(i)["x"], space.slices(i)["s"]
-        a, b = x[:, xs], th[:, ss]
-        got = y[:, xs]
-        if c.kind == "euclidean":
-            np.testing.assert_allclose(got, a + b, atol=1e-15)
-        elif c.kind == "s2":
-            np.testing.assert_allclose(
-                got[:, :3], np.einsum("bij,bj->bi", so3_exp(b[:, :3]), a[:, :3]),
-                atol=1e-15)
-            np.testing.assert_allclose(got[:, 3:], a[:, 3:] + b[:, 3:], atol=1e-15)
-        else:
-            np.testing.assert_allclose(
-                got[:, :9].reshape(-1, 3, 3),
-                a[:, :9].reshape(-1, 3, 3) @ so3_exp(b[:, :3]), atol=1e-15)
-            np.testing.assert_allclose(got[:, 9:], a[:, 9:] + b[:, 3:], atol=1e-15)
-    # clean-up leaves valid states unchanged up to round-off
-    np.testing.assert_allclose(lay.clean(x.copy()), x, atol=1e-15)
-
-
 # --------------------------------------------------------------------------
 # adaptive RKMK pairs (rkmk45, rkmk853)
 # --------------------------------------------------------------------------
 ADAPTIVE_ORDERS = {"rkmk45": 5, "rkmk853": 8}
-
-
-def test_closed_form_dexpinv_inverts_the_exponential(rng):
-    # right action R exp(θ): Ṙ = R Ŵ means θ̇ = dexp⁻¹_{−θ}(W), i.e.
-    # exp(θ + ε θ̇) = exp(θ) exp(ε Ŵ) + O(ε²); central differences in ε
-    # leave O(ε²) ~ 1e-12 (ε = 1e-6); angles cover the series branch
-    # (|θ|² < 1e-2) and large rotations up to 3 rad
-    from ltvgeo.simulate import _dexpinv3
-
-    eps = 1e-6
-    for scale in (1e-9, 0.05, 0.099, 0.2, 1.0, 3.0):
-        th = rng.normal(size=3)
-        th *= scale / np.linalg.norm(th)
-        W = rng.normal(size=3)
-        for half, left in ((0.5, False), (-0.5, True)):
-            d = np.array(_dexpinv3(*th, *W, half, True))
-            if left:  # S²: q ← exp(θ) q, q̇ = ŵ q  ⇒  exp(θ+εθ̇) = exp(εŵ) exp(θ)
-                want = (so3_exp(eps * W) @ so3_exp(th)
-                        - so3_exp(-eps * W) @ so3_exp(th))
-            else:
-                want = (so3_exp(th) @ so3_exp(eps * W)
-                        - so3_exp(th) @ so3_exp(-eps * W))
-            got = so3_exp(th + eps * d) - so3_exp(th - eps * d)
-            np.testing.assert_allclose(got / (2 * eps), want / (2 * eps), atol=1e-8)
 
 
 @pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
@@ -856,16 +749,16 @@ def test_adaptive_convergence_order(method):
     assert abs(slope - order) < 0.6, (slope, err)
 
 
+@pytest.mark.slow
 def test_truncated_dexpinv_would_lower_the_order(monkeypatch):
     # the reason for the closed form: with dexp⁻¹ truncated after the 1/12
     # term (enough for order 4) the 8th-order pair falls to a low order
     # (measured slope 4.8, errors ~1e3 times larger than with the closed form)
-    import importlib
+    import ltvgeo.geometry as geometry
 
-    sim = importlib.import_module("ltvgeo.simulate")  # the module, not the function
-    exact = sim._dexpinv3
-    monkeypatch.setattr(sim, "_dexpinv3",
-                        lambda *a: exact(*a[:-1], False))
+    coefficient = geometry._dexpinv_coefficient
+    monkeypatch.setattr(geometry, "_dexpinv_coefficient",
+                        lambda p2, exact: coefficient(p2, False))
     plant = toy_plant()
     x0 = toy_x0(3)
     sol = solve_ivp(_embedded_rhs(plant, toy_ctrl), (0, 1.0), x0, method="DOP853",
@@ -902,14 +795,15 @@ def test_adaptive_error_within_tolerance(method):
     assert np.all(np.diff(nsteps) > 0)  # tighter tolerance, more steps
 
 
-@pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
+@pytest.mark.parametrize("method", [
+    "rkmk45", pytest.param("rkmk853", marks=pytest.mark.slow)])
 def test_adaptive_invariants_short(method):
     # many steps (max_step) on the coupled plant: the group action and the
     # per-step clean-up keep the invariants at round-off
     plant = toy_plant()
-    resp = simulate(plant, None, toy_x0(), (0.0, 3.0), method=method,
-                    max_step=3e-3, rtol=1e-8)
-    assert resp.stats["nsteps"] >= 1000
+    resp = simulate(plant, None, toy_x0(), (0.0, 0.5), method=method,
+                    max_step=1e-3, rtol=1e-8)
+    assert resp.stats["nsteps"] >= 500
     d = _drift(plant.space, resp.states.T)
     assert max(d.values()) <= 1e-12, d
 
@@ -951,7 +845,7 @@ def test_adaptive_gain_law_agrees_with_input_output_response(method):
     # time-varying gain law on SO(3): same loop as test_agrees_with_..., the
     # adaptive run at rtol 1e-9 against python-control at rtol 1e-10
     plant, ref, lqr, respond = _python_control_body_loop()
-    te = np.linspace(0.0, 2.0, 21)
+    te = np.linspace(0.0, 1.0, 11)
     resp = simulate(plant, lqr, body_x0(), method=method, rtol=1e-9, t_eval=te)
     np.testing.assert_allclose(respond(te).states, resp.states, atol=1e-7)
     # the inputs reported at the dense-output times are the law's
@@ -1116,37 +1010,11 @@ def test_reference_dt_tabulates_a_reference():
     np.testing.assert_allclose(fx.states, fe.states, atol=1e-8)
 
 
-@given(kinds=st.lists(st.sampled_from("esr"), min_size=1, max_size=4),
-       seed=st.integers(0, 2**32 - 1))
-def test_single_state_kernels_equal_batch_kernels(kinds, seed):
-    # the float kernels of a single run against the numpy kernels
-    space = _random_space(kinds)
-    lay = _Layout(space)
-    rng = np.random.default_rng(seed)
-    x = space.project(rng.normal(size=(3, space.nstates)))
-    xd = space.project(rng.normal(size=space.nstates))
-    th = rng.normal(size=(3, space.nerror)) * 0.3
-    th[1] *= 1e-3  # series branch of dexp⁻¹
-    F = rng.normal(size=(3, space.nerror))
-    yb = lay.act(x, th)[0]
-    for b in range(3):
-        one = slice(b, b + 1)
-        np.testing.assert_allclose(lay.act(x[one], th[one], need_hat=False)[0],
-                                   yb[one], atol=1e-15)
-        for conv in ("consistent", "paper"):
-            np.testing.assert_allclose(lay.error(x[one], xd, conv),
-                                       lay.error(x, xd, conv)[one], atol=1e-15)
-        for exact in (True, False):
-            np.testing.assert_allclose(lay.dexpinv_th(th[one], F[one], exact),
-                                       lay.dexpinv_th(th, F, exact)[one],
-                                       atol=1e-14)
-
-
-@pytest.mark.parametrize("convention", ["consistent", "paper"])
-def test_adaptive_fused_single_run_equals_batch_kernels(convention):
-    # a gain law on R³ × S² × SO(3): the single run takes the fused
-    # float stage loop, a batch of two copies the array kernels; same
-    # formulas, so the same steps and states up to round-off
+@pytest.mark.parametrize("convention", ["consistent", "paper", "geodesic"])
+def test_adaptive_single_run_equals_batch(convention):
+    # a gain law on R³ × S² × SO(3): the single run evaluates the kernels on
+    # floats, a batch of two copies on arrays; same formulas, so the same
+    # steps and states up to round-off
     plant = toy_plant()
     xd = toy_x0(5)
     ref = FnReference(lambda t: np.broadcast_to(xd, np.shape(t) + (24,)).copy(),

@@ -8,15 +8,18 @@ stacks components.
 
 **Rows.** The maps that integrators call at every stage (``act``, ``error``,
 ``dexpinv``, ``algebra``, ``renormalize``, ``scale``, ``kinematics``) are
-written once, as kernels on *rows*: a container ``x`` whose entry ``x[k]``
-is entry ``k`` of the state (or of ``s``), either a Python float (a single
-state: plain float arithmetic costs a fraction of a numpy call on a tiny
-array) or an array of batch values (one numpy operation per entry, for any
-batch size). The public batch-first methods (arrays of shape ``(..., n)``)
-call the same kernels on the rows of their arguments, so every formula
-exists once. A kernel reads its component's entries at offsets ``i`` (in
-``x``) and ``j`` (in ``s``) and writes them into ``out`` at the same
-offsets.
+written once, as kernels on *row containers*: ``x[k]`` is entry ``k`` of
+the state (or of ``s``). For a single state the container is a list of
+Python floats (plain float arithmetic costs a fraction of a numpy call on a
+tiny array); for a batch it is an array of shape ``(n, ...)`` and a block
+``x[i : i + 9]`` holds an entry block of every member. The kernels are
+written with the block primitives of :mod:`ltvgeo.geometry` (``_exp3``,
+``_matmul3``, ``_cross3``, ...), which evaluate each formula in plain
+floats or in a few vectorized numpy operations, so the per-stage Python
+work does not grow with the batch. The public batch-first methods (arrays
+of shape ``(..., n)``) call the same kernels, so every formula exists once.
+A kernel reads its component's entries at offsets ``i`` (in ``x``) and
+``j`` (in ``s``) and writes them into ``out`` at the same offsets.
 """
 
 from __future__ import annotations
@@ -65,20 +68,16 @@ def apply_rows(kernel, arrays, nout: int) -> NDArray:
     arrays = [np.asarray(a) for a in arrays]
     dtype = np.result_type(*arrays, float)
     lead = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
-    rows = [a.astype(dtype, copy=False).tolist() if a.ndim == 1
-            else np.moveaxis(a.astype(dtype, copy=False), -1, 0) for a in arrays]
     if not lead:  # single points: the float kernels
+        rows = [a.astype(dtype, copy=False).tolist() for a in arrays]
         out = [0.0] * nout
         kernel(*rows, out)
         return np.array(out, dtype=dtype)
+    rows = [np.moveaxis(a.astype(dtype, copy=False).reshape(
+        (1,) * (len(lead) + 1 - a.ndim) + a.shape), -1, 0) for a in arrays]
     out = np.empty((nout,) + lead, dtype=dtype)
     kernel(*rows, out)
     return np.ascontiguousarray(np.moveaxis(out, 0, -1))
-
-
-def is_float(x) -> bool:
-    """Whether a row entry is a plain Python float (a single state)."""
-    return type(x) is float
 
 
 @dataclass(frozen=True)
@@ -218,8 +217,7 @@ class Component:
 
     def _dexpinv(self, th, a, out, j: int, exact: bool) -> None:
         """``out = dexp⁻¹_θ(a)``; the identity for commutative actions."""
-        for k in range(j, j + self.nerror):
-            out[k] = a[k]
+        out[j : j + self.nerror] = a[j : j + self.nerror]
 
     def _algebra(self, x, acc, out, i: int, k: int, j: int) -> None:
         """``out = (velocity, acceleration)``: the vector field in the algebra.
@@ -229,14 +227,12 @@ class Component:
         the flow is its velocity and its acceleration.
         """
         v, n = i + self.nconf, self.nvel
-        for m in range(n):
-            out[j + m] = x[v + m]
-            out[j + n + m] = acc[k + m]
+        out[j : j + n] = x[v : v + n]
+        out[j + n : j + 2 * n] = acc[k : k + n]
 
     def _renormalize(self, x, out, i: int) -> None:
         """``out`` = round-off clean-up of ``x`` (the identity by default)."""
-        for k in range(i, i + self.nstates):
-            out[k] = x[k]
+        out[i : i + self.nstates] = x[i : i + self.nstates]
 
     def _scale(self, x, out, i: int, j: int) -> None:
         """Magnitudes in the layout of ``s`` for step-size error norms."""

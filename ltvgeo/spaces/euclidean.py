@@ -12,6 +12,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..geometry import _abs, _add, _sub
 from .base import Component
 
 __all__ = ["Euclidean"]
@@ -66,20 +67,20 @@ class Euclidean(Component):
 
     # row kernels -----------------------------------------------------------
     def _act(self, x, th, out, i, j):
-        for k in range(2 * self.dim):
-            out[i + k] = x[i + k] + th[j + k]
+        n = 2 * self.dim
+        out[i : i + n] = _add(x[i : i + n], th[j : j + n])
 
     def _error(self, x, xd, out, i, j, convention):
-        for k in range(2 * self.dim):
-            out[j + k] = x[i + k] - xd[i + k]
+        n = 2 * self.dim
+        out[j : j + n] = _sub(x[i : i + n], xd[i : i + n])
 
     def _scale(self, x, out, i, j):
-        for k in range(2 * self.dim):
-            out[j + k] = abs(x[i + k])
+        n = 2 * self.dim
+        out[j : j + n] = _abs(x[i : i + n])
 
     def _kinematics(self, x, out, i, o):
-        for k in range(self.dim):
-            out[o + k] = x[i + self.dim + k]
+        d = self.dim
+        out[o : o + d] = x[i + d : i + 2 * d]
 
     # array maps ------------------------------------------------------------
     def tangent(self, x_d, s):

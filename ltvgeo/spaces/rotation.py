@@ -15,26 +15,32 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..geometry import (
-    _cross_entries,
-    _dexpinv_entries,
-    _exp_entries,
-    _matmul_entries,
-    _tmatmul_entries,
+    _abs,
+    _add,
+    _dexpinv3,
+    _dot,
+    _exp3,
+    _floats,
+    _hat3,
+    _matmul3,
+    _mul,
+    _sub,
+    _tmatmul3,
+    _tmatvec3,
     check_rotation,
     hat,
     so3_log,
 )
-from .base import Component, broadcast_lead, is_float
+from .base import Component, broadcast_lead
 
 __all__ = ["SO3"]
 
 
 def _log_entries(E):
-    """Entries of ``so3_log`` of the row-major entries of a rotation."""
-    if is_float(E[0]):
+    """``so3_log`` of a 9-block of row-major rotation entries (a 3-block)."""
+    if _floats(E):
         return so3_log(np.array(E).reshape(3, 3)).tolist()
-    M = np.stack(np.broadcast_arrays(*E), axis=-1)
-    w = so3_log(M.reshape(M.shape[:-1] + (3, 3)))
+    w = so3_log(np.moveaxis(E, 0, -1).reshape(E.shape[1:] + (3, 3)))
     return np.moveaxis(w, -1, 0)
 
 
@@ -110,69 +116,43 @@ class SO3(Component):
     # row kernels -----------------------------------------------------------
     def _act(self, x, th, out, i, j):
         # R <- R exp(η̂), Ω <- Ω + δΩ
-        RE = _matmul_entries(x[i : i + 9], _exp_entries(th[j], th[j + 1], th[j + 2]))
-        for k in range(9):
-            out[i + k] = RE[k]
-        for k in range(3):
-            out[i + 9 + k] = x[i + 9 + k] + th[j + 3 + k]
+        out[i : i + 9] = _matmul3(x[i : i + 9], _exp3(th[j : j + 3]))
+        out[i + 9 : i + 12] = _add(x[i + 9 : i + 12], th[j + 3 : j + 6])
 
     def _error(self, x, xd, out, i, j, convention):
-        R, D = x[i : i + 9], xd[i : i + 9]
-        w0, w1, w2 = x[i + 9 : i + 12]
-        d0, d1, d2 = xd[i + 9 : i + 12]
-        if convention == "consistent":
-            # e_R = ½ (E − Eᵀ)^∨ with E = R_dᵀR, eq. (2): off-diagonal entries only
-            def e(a, b):  # E[a, b] = Σ_k R_d[k, a] R[k, b]
-                return D[a] * R[b] + D[a + 3] * R[b + 3] + D[a + 6] * R[b + 6]
-
-            out[j] = 0.5 * (e(2, 1) - e(1, 2))
-            out[j + 1] = 0.5 * (e(0, 2) - e(2, 0))
-            out[j + 2] = 0.5 * (e(1, 0) - e(0, 1))
-            out[j + 3], out[j + 4], out[j + 5] = w0 - d0, w1 - d1, w2 - d2
-            return
-        E = _tmatmul_entries(D, R)
+        E = _tmatmul3(xd[i : i + 9], x[i : i + 9])  # R_dᵀ R
+        w, wd = x[i + 9 : i + 12], xd[i + 9 : i + 12]
         if convention == "geodesic":
-            out[j], out[j + 1], out[j + 2] = _log_entries(E)
-            out[j + 3], out[j + 4], out[j + 5] = w0 - d0, w1 - d1, w2 - d2
-            return
-        # paper: e_R as above, e_Ω = Ω − RᵀR_dΩ_d = Ω − EᵀΩ_d, eq. (2)
-        out[j] = 0.5 * (E[7] - E[5])
-        out[j + 1] = 0.5 * (E[2] - E[6])
-        out[j + 2] = 0.5 * (E[3] - E[1])
-        out[j + 3] = w0 - (E[0] * d0 + E[3] * d1 + E[6] * d2)
-        out[j + 4] = w1 - (E[1] * d0 + E[4] * d1 + E[7] * d2)
-        out[j + 5] = w2 - (E[2] * d0 + E[5] * d1 + E[8] * d2)
+            out[j : j + 3] = _log_entries(E)
+        else:  # e_R = ½ (E − Eᵀ)^∨, eq. (2)
+            out[j] = 0.5 * (E[7] - E[5])
+            out[j + 1] = 0.5 * (E[2] - E[6])
+            out[j + 2] = 0.5 * (E[3] - E[1])
+        if convention == "paper":  # e_Ω = Ω − RᵀR_dΩ_d = Ω − EᵀΩ_d, eq. (2)
+            out[j + 3 : j + 6] = _sub(w, _tmatvec3(E, wd))
+        else:
+            out[j + 3 : j + 6] = _sub(w, wd)
 
     def _dexpinv(self, th, a, out, j, exact):
         # right action: dexp⁻¹_η(a) = a + ½ η × a + c η × (η × a)
-        out[j], out[j + 1], out[j + 2] = _dexpinv_entries(
-            th[j], th[j + 1], th[j + 2], a[j], a[j + 1], a[j + 2], 0.5, exact)
-        for k in range(3, 6):
-            out[j + k] = a[j + k]
+        out[j : j + 3] = _dexpinv3(th[j : j + 3], a[j : j + 3], 0.5, exact)
+        out[j + 3 : j + 6] = a[j + 3 : j + 6]
 
     def _renormalize(self, x, out, i):
         # one Newton–Schulz step towards the polar factor: R (3I − RᵀR)/2
         R = x[i : i + 9]
-        RM = _matmul_entries(R, _tmatmul_entries(R, R))
-        for k in range(9):
-            out[i + k] = 1.5 * R[k] - 0.5 * RM[k]
-        for k in range(9, 12):
-            out[i + k] = x[i + k]
+        out[i : i + 9] = _sub(_mul(1.5, R), _mul(0.5, _matmul3(R, _tmatmul3(R, R))))
+        out[i + 9 : i + 12] = x[i + 9 : i + 12]
 
     def _scale(self, x, out, i, j):
         out[j] = out[j + 1] = out[j + 2] = 1.0
-        for k in range(3):
-            out[j + 3 + k] = abs(x[i + 9 + k])
+        out[j + 3 : j + 6] = _abs(x[i + 9 : i + 12])
 
-    def _kinematics(self, x, out, i, o):
-        # Ṙ = R Ω̂: row r of R Ω̂ is r × Ω
-        w0, w1, w2 = x[i + 9 : i + 12]
-        for r in range(3):
-            out[o + 3 * r], out[o + 3 * r + 1], out[o + 3 * r + 2] = _cross_entries(
-                x[i + 3 * r], x[i + 3 * r + 1], x[i + 3 * r + 2], w0, w1, w2)
+    def _kinematics(self, x, out, i, o):  # Ṙ = R Ω̂
+        out[o : o + 9] = _matmul3(x[i : i + 9], _hat3(x[i + 9 : i + 12]))
 
     def _psi(self, x, xd, i):  # Ψ_R = trace(I − R_dᵀR)/2
-        return 0.5 * (3.0 - sum(x[i + k] * xd[i + k] for k in range(9)))
+        return 0.5 * (3.0 - _dot(x[i : i + 9], xd[i : i + 9]))
 
     # array maps ------------------------------------------------------------
     def tangent(self, x_d, s):

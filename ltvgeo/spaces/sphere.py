@@ -14,12 +14,17 @@ from typing import ClassVar
 import numpy as np
 
 from ..geometry import (
+    _abs,
+    _add,
     _atan2,
-    _cross_entries,
-    _dexpinv_entries,
-    _exp_entries,
-    _matvec_entries,
+    _cross3,
+    _dexpinv3,
+    _dot3,
+    _exp3,
+    _matvec3,
+    _mul,
     _sqrt,
+    _sub,
     check_unit,
     hat,
 )
@@ -99,62 +104,49 @@ class S2(Component):
     # row kernels -----------------------------------------------------------
     def _act(self, x, th, out, i, j):
         # q <- exp(ŵ) q, ω <- ω + δω
-        E = _exp_entries(th[j], th[j + 1], th[j + 2])
-        out[i], out[i + 1], out[i + 2] = _matvec_entries(E, x[i], x[i + 1], x[i + 2])
-        for k in range(3, 6):
-            out[i + k] = x[i + k] + th[j + k]
+        out[i : i + 3] = _matvec3(_exp3(th[j : j + 3]), x[i : i + 3])
+        out[i + 3 : i + 6] = _add(x[i + 3 : i + 6], th[j + 3 : j + 6])
 
     def _retract(self, x, s, out, i, j):
         # exp(ξ̂) q_d, ω_d + δω, then ω made tangent: its component along q is
         # second-order small for s in N(C) and would leave TS²
         self._act(x, s, out, i, j)
-        q0, q1, q2, w0, w1, w2 = out[i : i + 6]
-        c = w0 * q0 + w1 * q1 + w2 * q2
-        out[i + 3], out[i + 4], out[i + 5] = w0 - c * q0, w1 - c * q1, w2 - c * q2
+        q, w = out[i : i + 3], out[i + 3 : i + 6]
+        out[i + 3 : i + 6] = _sub(w, _mul(_dot3(w, q), q))
 
     def _error(self, x, xd, out, i, j, convention):
-        q0, q1, q2, w0, w1, w2 = x[i : i + 6]
-        p0, p1, p2, d0, d1, d2 = xd[i : i + 6]
-        e0, e1, e2 = _cross_entries(p0, p1, p2, q0, q1, q2)  # e_q = q_d × q, eq. (4)
+        q, w = x[i : i + 3], x[i + 3 : i + 6]
+        qd, wd = xd[i : i + 3], xd[i + 3 : i + 6]
+        e = _cross3(qd, q)  # e_q = q_d × q, eq. (4)
         if convention == "geodesic":  # angle times axis: the log of S²
-            f = _angle_over_sine(_sqrt(e0 * e0 + e1 * e1 + e2 * e2),
-                                 p0 * q0 + p1 * q1 + p2 * q2)
-            e0, e1, e2 = f * e0, f * e1, f * e2
-        out[j], out[j + 1], out[j + 2] = e0, e1, e2
+            e = _mul(_angle_over_sine(_sqrt(_dot3(e, e)), _dot3(qd, q)), e)
+        out[j : j + 3] = e
+        dw = _sub(w, wd)
         if convention == "paper":  # e_ω = ω + q̂²ω_d = ω − ω_d + (q·ω_d) q, eq. (4)
-            c = q0 * d0 + q1 * d1 + q2 * d2
-            out[j + 3], out[j + 4], out[j + 5] = (w0 - d0 + c * q0, w1 - d1 + c * q1,
-                                                  w2 - d2 + c * q2)
-        else:
-            out[j + 3], out[j + 4], out[j + 5] = w0 - d0, w1 - d1, w2 - d2
+            dw = _add(dw, _mul(_dot3(q, wd), q))
+        out[j + 3 : j + 6] = dw
 
     def _dexpinv(self, th, a, out, j, exact):
         # left action: dexp⁻¹_w(a) = a − ½ w × a + c w × (w × a)
-        out[j], out[j + 1], out[j + 2] = _dexpinv_entries(
-            th[j], th[j + 1], th[j + 2], a[j], a[j + 1], a[j + 2], -0.5, exact)
-        for k in range(3, 6):
-            out[j + k] = a[j + k]
+        out[j : j + 3] = _dexpinv3(th[j : j + 3], a[j : j + 3], -0.5, exact)
+        out[j + 3 : j + 6] = a[j + 3 : j + 6]
 
     def _renormalize(self, x, out, i):
         # q <- q/‖q‖, ω <- ω − (ω·q) q
-        q0, q1, q2, w0, w1, w2 = x[i : i + 6]
-        r = 1.0 / _sqrt(q0 * q0 + q1 * q1 + q2 * q2)
-        q0, q1, q2 = q0 * r, q1 * r, q2 * r
-        c = w0 * q0 + w1 * q1 + w2 * q2
-        out[i], out[i + 1], out[i + 2] = q0, q1, q2
-        out[i + 3], out[i + 4], out[i + 5] = w0 - c * q0, w1 - c * q1, w2 - c * q2
+        q, w = x[i : i + 3], x[i + 3 : i + 6]
+        q = _mul(1.0 / _sqrt(_dot3(q, q)), q)
+        out[i : i + 3] = q
+        out[i + 3 : i + 6] = _sub(w, _mul(_dot3(w, q), q))
 
     def _scale(self, x, out, i, j):
         out[j] = out[j + 1] = out[j + 2] = 1.0
-        for k in range(3, 6):
-            out[j + k] = abs(x[i + k])
+        out[j + 3 : j + 6] = _abs(x[i + 3 : i + 6])
 
     def _kinematics(self, x, out, i, o):
-        out[o], out[o + 1], out[o + 2] = _cross_entries(
-            x[i + 3], x[i + 4], x[i + 5], x[i], x[i + 1], x[i + 2])
+        out[o : o + 3] = _cross3(x[i + 3 : i + 6], x[i : i + 3])
 
     def _psi(self, x, xd, i):  # Ψ_q = 1 − q · q_d
-        return 1.0 - (x[i] * xd[i] + x[i + 1] * xd[i + 1] + x[i + 2] * xd[i + 2])
+        return 1.0 - _dot3(x[i : i + 3], xd[i : i + 3])
 
     # array maps ------------------------------------------------------------
     def tangent(self, x_d, s):

@@ -1,0 +1,408 @@
+"""``simulate``: closed-loop simulation of a plant on its manifold.
+
+The entry point checks its arguments, turns the controller into a law
+(:mod:`.laws`), builds the integrator (:mod:`.integrator`) and runs the
+stepping loop (:mod:`.loop`); the result is a
+:class:`~ltvgeo.simulate.TrackingResponse` (:mod:`.response`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .. import _checks as ck
+from ..plant import ManifoldSystem
+from ..spaces.base import check_convention
+from .integrator import ADAPTIVE, METHODS, ManifoldIntegrator
+from .laws import (
+    Disturbance,
+    Limited,
+    Noisy,
+    as_control_law,
+    check_gain,
+    check_reference,
+    controller_span,
+)
+from .loop import Loop, Settings
+from .response import TrackingResponse, build_response
+
+__all__ = ["simulate"]
+
+
+def simulate(
+    plant: ManifoldSystem,
+    controller: Any,
+    x0: ArrayLike,
+    t_span: tuple[float, float] | ArrayLike | None = None,
+    *,
+    reference: Any = None,
+    dt: float | None = None,
+    method: str = "rkmk4",
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    t_eval: ArrayLike | None = None,
+    max_step: float = np.inf,
+    max_steps: int = 100_000,
+    reference_dt: float | None = None,
+    sample_time: float | None = None,
+    convention: str = "consistent",
+    max_error: float = 1e6,
+    save_every: int = 1,
+    params: dict | None = None,
+    vectorized: bool | None = None,
+    input_limits: Any = None,
+    disturbance: Any = None,
+    measurement_noise: ArrayLike | None = None,
+    seed: int | np.random.Generator | None = None,
+    progress: bool = False,
+    x0_tol: float = 1e-9,
+) -> TrackingResponse:
+    """Simulate a plant in closed loop on its manifold.
+
+    With a fixed step (``"rkmk4"``, ``"rk4"``) or adaptively with error
+    control (``"rkmk853"``, ``"rkmk45"``); see :mod:`ltvgeo.simulate` for
+    the methods.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+        The plant (it may have other parameters than the controller was
+        designed for: robustness studies simulate a perturbed plant).
+    controller : FiniteHorizonLQR, NonlinearIOSystem, callable or None
+        * a ``FiniteHorizonLQR`` (anything with a vectorized ``K(t)`` and a
+          reference): ``u = u_d(t) + K(t) s`` with
+          ``s = space.error(x, x_d(t), convention=convention)``; ``x_d``,
+          ``u_d`` and ``K`` are evaluated at all stage times at once
+          (adaptive methods: once per attempted step);
+        * a static ``control.NonlinearIOSystem`` (no states) with the plant
+          state as inputs and the plant input as outputs;
+        * a callable ``u(t, x)``: called with ``x`` of shape (B, n) if it
+          supports batches (probed once by comparing with member-by-member
+          calls, or set ``vectorized``), else with ``x`` of shape (n,);
+        * ``None``: open loop, ``u = u_d(t)`` (or 0 without a reference).
+    x0 : array_like, shape (nstates,) or (B, nstates)
+        Initial state(s); each must be on the manifold within ``x0_tol``
+        (it is then projected exactly onto it). With shape (B, nstates), B
+        initial conditions are simulated at once (vectorized).
+    t_span : (float, float) or array_like, optional
+        Time interval, or python-control's time vector: an array of more
+        than two increasing times (``timepts`` of
+        ``control.input_output_response``); the response is then sampled
+        at exactly those times (fixed-step methods end a step at each of
+        them, adaptive ones use their dense output). Default: the
+        controller's horizon (``timepts`` or ``t_span`` of a
+        ``FiniteHorizonLQR``), else the reference's ``t_span``. It must lie
+        inside both.
+    reference : Reference-like, optional
+        Duck-typed: ``state(t)``, ``input(t)`` for scalar or 1-D array ``t``
+        and ``t_span``. Default: the controller's reference. Needed for
+        ``s``, the metrics and the ``max_error`` test. A gain-scheduled
+        controller with a reference of its own keeps using that one for its
+        feedback; ``reference`` then only sets what the response is measured
+        against.
+    dt : float, optional
+        Fixed-step methods: the integrator step (default 1e-3; reduced so
+        that the steps end at the sample instants of ``sample_time`` and at
+        the times of a time vector). Adaptive methods: the initial step
+        (default: chosen from the tolerances). Unlike python-control's
+        ``dt`` (a sampling period), it is never a sampling period: use
+        ``sample_time`` for a discrete-time controller. A ``dt`` longer
+        than the horizon is refused.
+    method : {"rkmk4", "rk4", "rkmk853", "rkmk45"}, optional
+        Integrator; default ``"rkmk4"``.
+    rtol, atol : float, optional
+        Adaptive methods: relative and absolute tolerance of the local
+        error per step (defaults 1e-6, 1e-9), in the layout of ``s``.
+    t_eval : array_like, optional
+        Adaptive methods: increasing output times inside ``t_span``,
+        computed by dense output (they do not limit the step).
+    max_step : float, optional
+        Adaptive methods: largest step (default unbounded).
+    max_steps : int, optional
+        Adaptive methods: largest number of step attempts (default 1e5);
+        more count as divergence.
+    reference_dt : float, optional
+        Replace the reference (and the controller's) for the run by its
+        spline copy ``reference.resample(space, dt=reference_dt)``; the
+        response is still measured against the original reference.
+    sample_time : float, optional
+        The controller runs at this fixed rate with zero-order hold: it is
+        evaluated at ``t0 + k*sample_time`` on the state at that time and
+        its output is held until the next sample.
+    convention : {"consistent", "paper", "geodesic"}, optional
+        Error map of ``s`` and of gain-scheduled controllers.
+    max_error : float, optional
+        Divergence threshold on ‖s‖ (on the largest velocity magnitude when
+        there is no reference). A non-finite state always counts as
+        divergence.
+    save_every : int, optional
+        Keep every ``save_every``-th step (the last is always kept).
+    params : dict, optional
+        Overrides of the plant's parameters, checked like the plant's own
+        (e.g. ``{"m": -1}`` is refused).
+    vectorized : bool, optional
+        Whether a callable controller accepts a batch (default: probe).
+    input_limits : (array_like, array_like) or callable, optional
+        Actuator limits: ``(lo, hi)`` (broadcast to the inputs; ``±inf`` for
+        none) clip the controller's output, a callable ``P(u)`` (``u`` of
+        shape (m,) or (B, m)) projects it. The response's inputs are the
+        applied (limited) ones.
+    disturbance : callable, optional
+        ``d(t, x)``, an input-space vector added to the applied input at
+        every evaluation of the plant (not recorded in the inputs).
+    measurement_noise : float or array_like, optional
+        Standard deviations (one, or one per entry of ``s``) of the
+        measurement noise: the controller sees ``retract(x, n)`` with ``n``
+        a Gaussian tangent vector, drawn at each sample instant
+        (``sample_time``) or, without one, at each step of a fixed-step
+        method, and held in between. Adaptive methods need ``sample_time``
+        with noise (their steps depend on the tolerances, the noise
+        process must not).
+    seed : int or numpy.random.Generator, optional
+        Seed of the measurement noise (same seed, same run).
+    progress : bool, optional
+        Show a tqdm progress bar.
+    x0_tol : float, optional
+        Tolerance of the manifold check of ``x0`` (> 0).
+
+    Returns
+    -------
+    TrackingResponse
+        If the run diverges (non-finite state, ‖s‖ > ``max_error``, an
+        arithmetic error of the plant or controller at a non-finite state,
+        or a collapsed adaptive step), it stops there: a single run is
+        truncated at the last valid state; in a batch the diverged members'
+        later samples are NaN and the others go on. ``diverged``,
+        ``diverged_time``, ``diverged_cause`` report it (per member).
+
+    Raises
+    ------
+    TypeError
+        Wrong kinds of arguments (plant, controller, limits, ...).
+    ValueError
+        ``x0`` off the manifold or of the wrong shape, a plant, controller
+        and reference that do not belong together, bad ``params``, bad
+        numbers (``dt`` ≤ 0 or longer than the horizon, tolerances, ...),
+        unknown ``method`` or ``convention``.
+
+    Notes
+    -----
+    python-control's ``input_output_response(sys, timepts, U, X0)`` maps
+    to ``simulate(plant, controller, X0, timepts)``: ``timepts`` are the
+    output times, the step is ``dt`` (fixed-step methods) or chosen by
+    ``rtol``/``atol`` (adaptive ones), and python-control's ``dt`` of a
+    discrete-time system is ``sample_time`` here.
+
+    Examples
+    --------
+    A free rigid body spinning about a principal axis, open loop:
+
+    >>> from ltvgeo.simulate import simulate
+    >>> space = ProductSpace([SO3("R")])
+    >>> J = np.diag([1.0, 2.0, 3.0])
+    >>> def acc(t, x, u, params):
+    ...     W = x[..., 9:12]
+    ...     return np.linalg.solve(J, (u - np.cross(W, W @ J))[..., None])[..., 0]
+    >>> body = ManifoldSystem(space, acc, inputs=3, vectorized=True)
+    >>> x0 = np.concatenate([np.eye(3).ravel(), [0.0, 0.0, 1.0]])
+    >>> resp = simulate(body, None, x0, (0.0, 1.0), dt=0.01)
+    >>> R1 = resp.states[:9, -1].reshape(3, 3)
+    >>> bool(np.allclose(R1, so3_exp([0.0, 0.0, 1.0]), atol=1e-12))
+    True
+
+    The same adaptively, sampled at 11 times:
+
+    >>> resp = simulate(body, None, x0, np.linspace(0.0, 1.0, 11),
+    ...                 method="rkmk853")
+    >>> resp.time.shape, resp.stats["nsteps"] < 10
+    ((11,), True)
+    """
+    if not isinstance(plant, ManifoldSystem):
+        raise TypeError(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
+    method = ck.choice(method, "method", METHODS)
+    convention = check_convention(convention)
+    given = reference is not None
+    law, reference = as_control_law(controller, plant, reference,
+                                    convention=convention, vectorized=vectorized)
+    t0, t1, timepts = _horizon(t_span, controller, reference)
+    _check_parts(plant, controller, law, reference, t0, t1, given)
+    settings = _settings(method, t0, t1, timepts, dict(
+        dt=dt, rtol=rtol, atol=atol, t_eval=t_eval, max_step=max_step,
+        max_steps=max_steps, sample_time=sample_time, save_every=save_every,
+        max_error=max_error, progress=progress))
+    reference_src = reference
+    if reference_dt is not None:
+        reference = _tabulate(reference, law, plant.space, reference_dt)
+    law = _actuation(law, plant, settings, method, input_limits, measurement_noise,
+                     seed)
+    dist = None
+    if disturbance is not None:
+        dist = Disturbance(ck.function(disturbance, "disturbance", "d(t, x)"),
+                           plant.ninputs)
+    X0, batch = _initial_states(plant, x0, x0_tol)
+    integ = ManifoldIntegrator(plant, method, params=params)
+    loop = Loop(integ, law, settings, reference=reference, convention=convention,
+                disturbance=dist, batch=batch)
+    result = loop.run(X0)
+    grid_ref = loop.reference_on_grid() if reference is reference_src else None
+    return build_response(plant, result, reference=reference_src,
+                          convention=convention, method=method, dt=settings.dt,
+                          sample_time=settings.sample_time, batch=batch,
+                          grid_reference=grid_ref)
+
+
+def _horizon(t_span, controller, reference):
+    """(t0, t1, time vector or None) from ``t_span`` or the defaults."""
+    if t_span is None:
+        # the controller's horizon binds first (gains may end before the
+        # reference does), then the reference's span
+        span = controller_span(controller)
+        if span is None and reference is not None:
+            span = getattr(reference, "t_span", None)
+        if span is None:
+            raise ValueError("t_span is required when neither a reference nor the "
+                             "controller defines a horizon")
+        return (*ck.span(span, "t_span"), None)
+    if isinstance(t_span, np.ndarray) and t_span.ndim == 1 and len(t_span) > 2:
+        tp = ck.time_grid(t_span, "t_span")
+        return float(tp[0]), float(tp[-1]), tp
+    return (*ck.span(t_span, "t_span"), None)
+
+
+def _check_span(span, t0, t1, what):
+    if span is None:
+        return
+    r0, r1 = float(span[0]), float(span[1])
+    tol = ck.SPAN_RTOL * max(1.0, abs(r0), abs(r1))
+    if t0 < r0 - tol or t1 > r1 + tol:
+        raise ValueError(
+            f"t_span = ({t0:g}, {t1:g}) must lie inside {what} ({r0:g}, {r1:g})")
+
+
+def _check_parts(plant, controller, law, reference, t0, t1, given):
+    """Spans, and plant/controller/reference compatibility, up front."""
+    if reference is not None:
+        _check_span(getattr(reference, "t_span", None), t0, t1,
+                    "the reference's t_span")
+        check_reference(reference, plant, t0, "the reference" if given
+                        else "the controller's reference")
+    gain = law.gain
+    if gain is not None:
+        if gain.reference is not reference:
+            _check_span(getattr(gain.reference, "t_span", None), t0, t1,
+                        "the controller's reference's t_span")
+            check_reference(gain.reference, plant, t0, "the controller's reference")
+        check_gain(controller, gain, plant, t0)
+    _check_span(controller_span(controller), t0, t1, "the controller's horizon")
+
+
+def _settings(method, t0, t1, timepts, kw) -> Settings:
+    adaptive = method in ADAPTIVE
+    dt = ck.positive(kw["dt"], "dt", allow_none=True)
+    if dt is not None and dt > (t1 - t0) * (1 + ck.SPAN_RTOL):
+        raise ValueError(f"dt = {dt:g} is longer than the horizon t1 - t0 = "
+                         f"{t1 - t0:g}; pass a smaller dt (the integrator step)")
+    t_eval = kw["t_eval"]
+    if t_eval is not None:
+        if not adaptive:
+            raise ValueError(
+                f"t_eval is for the adaptive methods {ADAPTIVE}; method {method!r} "
+                "saves on its step grid (use save_every, or a time vector t_span)")
+        if timepts is not None:
+            raise ValueError("pass either a time vector t_span or t_eval, not both")
+        timepts = ck.time_grid(t_eval, "t_eval", t_span=(t0, t1), min_len=1)
+    s = Settings(
+        t0=t0, t1=t1, dt=dt if (adaptive or dt is not None) else 1e-3,
+        t_out=timepts, save_every=ck.integer(kw["save_every"], "save_every", lo=1),
+        sample_time=ck.positive(kw["sample_time"], "sample_time", allow_none=True),
+        max_error=ck.positive(kw["max_error"], "max_error", finite=False),
+        progress=ck.boolean(kw["progress"], "progress"))
+    if adaptive:
+        s.rtol = ck.positive(kw["rtol"], "rtol")
+        if s.rtol < 1e-14:
+            raise ValueError(f"rtol must be >= 1e-14 (round-off), got {kw['rtol']!r}")
+        s.atol = ck.positive(kw["atol"], "atol")
+        s.max_step = ck.positive(kw["max_step"], "max_step", finite=False)
+        s.max_steps = ck.integer(kw["max_steps"], "max_steps", lo=1)
+    elif s.sample_time is not None:  # steps that fit the sample period
+        hold = max(1, int(np.ceil(s.sample_time / s.dt - 1e-9)))
+        s.dt = s.sample_time / hold
+    return s
+
+
+def _actuation(law, plant, settings, method, limits, noise, seed):
+    """The law with input limits and measurement noise around it."""
+    if noise is not None:
+        ne = plant.space.nerror
+        sigma = ck.real_array(noise, "measurement_noise", ndim=(0, 1))
+        sigma = np.broadcast_to(sigma, (ne,)).copy() if sigma.ndim == 0 or \
+            sigma.shape == (ne,) else None
+        if sigma is None or np.any(sigma < 0):
+            raise ValueError(f"measurement_noise must be a standard deviation >= 0 "
+                             f"or {ne} of them (one per entry of s), got {noise!r}")
+        if method in ADAPTIVE and settings.sample_time is None:
+            raise ValueError(
+                f"measurement_noise with the adaptive method {method!r} needs "
+                "sample_time (the noise is held over each sample period; the "
+                "adaptive steps depend on rtol and must not shape the noise)")
+        if not (seed is None or isinstance(seed, np.random.Generator)):
+            seed = ck.integer(seed, "seed", lo=0)
+        law = Noisy(law, plant.space, sigma, np.random.default_rng(seed))
+    if limits is None:
+        return law
+    if not callable(limits):
+        try:
+            lo, hi = limits
+        except (TypeError, ValueError):
+            raise TypeError("input_limits must be a pair (lo, hi) of arrays or a "
+                            f"callable projecting u, got {limits!r}") from None
+        m = plant.ninputs
+        lo = ck.real_array(lo, "input_limits[0]", finite=False)
+        hi = ck.real_array(hi, "input_limits[1]", finite=False)
+        try:
+            lo, hi = np.broadcast_to(lo, (m,)), np.broadcast_to(hi, (m,))
+        except ValueError:
+            raise ValueError(f"input_limits must be (lo, hi) broadcastable to the {m} "
+                             f"inputs, got shapes {lo.shape} and {hi.shape}") from None
+        if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+            raise ValueError(f"input_limits must satisfy lo <= hi for each of the "
+                             f"{m} inputs, got lo = {lo}, hi = {hi}")
+        limits = (lo, hi)
+    return Limited(law, limits, plant.ninputs)
+
+
+def _initial_states(plant, x0, tol):
+    n = plant.nstates
+    x0 = np.asarray(x0)
+    if x0.ndim not in (1, 2) or x0.shape[-1] != n:
+        raise ValueError(f"x0 must have shape ({n},) or (B, {n}) (state of "
+                         f"{plant.space}), got {x0.shape}")
+    if x0.ndim == 2 and len(x0) == 0:
+        raise ValueError("x0 must contain at least one initial state")
+    x0 = plant.space.validate(x0, "x0", tol=ck.positive(tol, "x0_tol"))
+    return np.atleast_2d(plant.space.project(x0)), x0.ndim == 2
+
+
+def _tabulate(reference, law, space, reference_dt):
+    """Spline copies (``resample``) of the reference and the law's reference.
+
+    A reference shared by the law and the response is tabulated once, so
+    that the law still tracks the response's reference.
+    """
+    ck.positive(reference_dt, "reference_dt")
+
+    def tab(ref):
+        if not callable(getattr(ref, "resample", None)):
+            raise TypeError(
+                f"reference_dt needs a reference with a resample(space, dt=...) "
+                f"method (ltvgeo.Reference), got {type(ref).__name__}")
+        return ref.resample(space, dt=float(reference_dt), warn_residual=None)
+
+    own = getattr(law, "reference", None)
+    table = None if reference is None else tab(reference)
+    if own is not None:
+        law.reference = table if own is reference else tab(own)
+    return table

@@ -1,0 +1,366 @@
+"""Runge–Kutta(–Munthe-Kaas) steps of a plant on its manifold.
+
+:class:`ManifoldIntegrator` applies a tableau (:mod:`.solvers`) to a
+:class:`~ltvgeo.ManifoldSystem` on its group action: stage ``i`` is
+``θᵢ = h Σⱼ aᵢⱼ kⱼ``, ``kᵢ = dexp⁻¹_{θᵢ}(f(exp(θᵢ)·y₀))`` with ``f`` the vector
+field as an algebra element (the components' velocities and the plant's
+accelerations), the new point ``exp(h Σ bᵢ kᵢ)·y₀`` followed by the
+components' round-off clean-up. With the closed-form dexp⁻¹ every tableau
+keeps its classical order on the group; ``"rkmk4"`` truncates dexp⁻¹ after
+the second commutator (enough for order 4). ``"rk4"`` is the classical
+method in the embedding ℝⁿ followed by the exact projection.
+
+States are handled as *row containers* (see :mod:`ltvgeo.spaces.base`): a
+list of floats for one state, an array of shape (n, B) for a batch; the
+per-stage Python work does not depend on B. :meth:`~ManifoldIntegrator.step`
+and :meth:`~ManifoldIntegrator.propagate` are the array-level entry points
+(for an estimator's prediction or a model-predictive controller);
+:func:`ltvgeo.simulate` drives the same object in its stepping loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .solvers import DOP853, DOPRI5, RK4, Tableau
+
+__all__ = ["ManifoldIntegrator", "METHODS", "ADAPTIVE", "StageDiverged"]
+
+
+@dataclass(frozen=True)
+class _Method:
+    tableau: Tableau
+    lie: bool  # group action (RKMK) or the embedding with projection
+    exact: bool  # closed-form dexp⁻¹
+
+
+_METHODS = {
+    "rkmk4": _Method(RK4, True, False),
+    "rk4": _Method(RK4, False, False),
+    "rkmk45": _Method(DOPRI5, True, True),
+    "rkmk853": _Method(DOP853, True, True),
+}
+#: Names of the integration methods.
+METHODS = tuple(_METHODS)
+#: The adaptive (embedded, error-controlled) methods among them.
+ADAPTIVE = tuple(k for k, v in _METHODS.items() if v.tableau.embedded)
+
+
+class StageDiverged(ArithmeticError):
+    """The plant or controller failed at a non-finite stage state."""
+
+
+def _new(k: int, like):
+    """An empty row container of ``k`` entries shaped like ``like``."""
+    if isinstance(like, list):
+        return [0.0] * k
+    return np.empty((k,) + like.shape[1:])
+
+
+def _finite(y) -> bool:
+    return bool(np.isfinite(y).all())
+
+
+class _Lie:
+    """The space's group action (Runge–Kutta–Munthe-Kaas)."""
+
+    def __init__(self, space, exact):
+        self.rows, self.exact, self.nalg = space.rows, exact, space.nerror
+
+    def act(self, y, th):
+        return self.rows.act(y, th, _new(len(y), y))
+
+    def algebra(self, y, acc):
+        return self.rows.algebra(y, acc, _new(self.nalg, y))
+
+    def dexpinv(self, th, a):
+        return self.rows.dexpinv(th, a, _new(self.nalg, a), self.exact)
+
+    def finish(self, y):
+        return self.rows.renormalize(y, _new(len(y), y))
+
+    def scale(self, y):
+        return self.rows.scale(y, _new(self.nalg, y))
+
+
+class _Embedding:
+    """Classical Runge–Kutta in the flattened coordinates, then projection."""
+
+    def __init__(self, space):
+        self.space, self.rows, self.nalg = space, space.rows, space.nstates
+
+    def act(self, y, th):
+        if isinstance(y, list):
+            return [a + b for a, b in zip(y, th)]
+        return y + th
+
+    def algebra(self, y, acc):
+        return self.rows.vector_field(y, acc, _new(self.nalg, y))
+
+    def dexpinv(self, th, a):
+        return a
+
+    def finish(self, y):
+        Y = np.atleast_2d(np.array(y) if isinstance(y, list) else y.T)
+        ok = np.isfinite(Y).all(axis=1)  # (the divergence test reports the rest)
+        Y[ok] = self.space.project(Y[ok])
+        return Y[0].tolist() if isinstance(y, list) else np.ascontiguousarray(Y.T)
+
+    def scale(self, y):
+        return np.abs(y) if not isinstance(y, list) else [abs(v) for v in y]
+
+
+class ManifoldIntegrator:
+    """One-step integration of a :class:`~ltvgeo.ManifoldSystem` on its manifold.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+    method : {"rkmk4", "rk4", "rkmk45", "rkmk853"}, optional
+        ``"rkmk4"``: Runge–Kutta–Munthe-Kaas with the classical RK4 tableau
+        and dexp⁻¹ truncated after the second commutator (order 4);
+        ``"rk4"``: RK4 in the embedding, then the exact projection;
+        ``"rkmk45"``, ``"rkmk853"``: the Dormand–Prince pairs 5(4) and
+        8(5,3) with the closed-form dexp⁻¹ (orders 5 and 8, embedded error
+        estimates, dense output).
+    params : dict, optional
+        Overrides of the plant's parameters (checked).
+
+    Attributes
+    ----------
+    plant, space, method, tableau
+
+    Examples
+    --------
+    A free rigid body turning at constant rate about a principal axis:
+
+    >>> from ltvgeo import ManifoldSystem, ProductSpace, SO3, so3_exp
+    >>> def acc(t, x, u, p):
+    ...     return u - np.cross(x[..., 9:], x[..., 9:])
+    >>> body = ManifoldSystem(ProductSpace([SO3("R")]), acc, inputs=3,
+    ...                       vectorized=True)
+    >>> integ = ManifoldIntegrator(body, "rkmk4")
+    >>> x0 = np.r_[np.eye(3).ravel(), 0.0, 0.0, 2.0]
+    >>> x1 = integ.propagate(0.0, 0.5, x0, np.zeros(3), dt=0.05)
+    >>> bool(np.allclose(x1[:9].reshape(3, 3), so3_exp([0, 0, 1.0])))
+    True
+    """
+
+    def __init__(self, plant, method: str = "rkmk4", *,
+                 params: dict[str, Any] | None = None):
+        from .._checks import choice
+        from ..plant import ManifoldSystem
+
+        if not isinstance(plant, ManifoldSystem):
+            raise TypeError(f"plant must be a ManifoldSystem, got "
+                            f"{type(plant).__name__}")
+        spec = _METHODS[choice(method, "method", METHODS)]
+        self.plant, self.space, self.method = plant, plant.space, method
+        self.tableau = spec.tableau
+        self.acceleration = plant.acceleration_function(params)
+        self.group = (_Lie(plant.space, spec.exact) if spec.lie
+                      else _Embedding(plant.space))
+
+    # containers ----------------------------------------------------------
+    @staticmethod
+    def rows(x: NDArray):
+        """Row container of states ``x`` of shape (n,) (a list) or (B, n)."""
+        return x.tolist() if x.ndim == 1 else np.ascontiguousarray(x.T)
+
+    @staticmethod
+    def array(y) -> NDArray:
+        """States of a row container as an array of shape (n,) or (B, n)."""
+        return np.array(y) if isinstance(y, list) else y.T
+
+    # the stages ----------------------------------------------------------
+    def derivative(self, t: float, y, u: NDArray):
+        """The vector field at ``y`` (a row container) as an algebra element.
+
+        ``u`` has shape (m,) for one state, (m, B) for a batch.
+        """
+        if isinstance(y, list):
+            a = np.asarray(self.acceleration(t, np.array(y), u)).tolist()
+        else:
+            a = np.asarray(self.acceleration(t, y.T, u.T)).T
+        return self.group.algebra(y, a)
+
+    @staticmethod
+    def combine(h: float, weights: NDArray, K: NDArray, nonzero=None):
+        """``h Σⱼ wⱼ K[j]`` as a row container.
+
+        ``nonzero`` (the indices of the nonzero weights) selects a cheaper
+        product when there is only one.
+        """
+        if nonzero is not None and len(nonzero) == 1:
+            j = nonzero[0]
+            th = (h * weights[j]) * K[j]
+        else:
+            n = len(weights)
+            Kn = K[:n]
+            th = (h * np.asarray(weights)) @ (Kn if Kn.ndim == 2 else Kn.reshape(n, -1))
+            if K.ndim > 2:
+                th = th.reshape(K.shape[1:])
+        return th.tolist() if th.ndim == 1 else th
+
+    def attempt(self, t: float, h: float, y0, K: NDArray, inputs):
+        """Stages of one step of size ``h`` from ``(t, y0)``.
+
+        ``K[0]`` holds the derivative at ``y0``; stages 1 ... s − 1 are
+        written into ``K``. ``inputs(i, tᵢ, yᵢ)`` gives the plant input at
+        stage ``i``. Returns the new point (cleaned up) and its algebra
+        increment θ.
+
+        Raises
+        ------
+        StageDiverged
+            If the plant or the controller raises an arithmetic, linear
+            algebra or value error at a non-finite stage state.
+        """
+        tab, g = self.tableau, self.group
+        y = y0
+        try:
+            for i in range(1, tab.nstages):
+                th = self.combine(h, tab.A[i, :i], K, tab.nonzero(i))
+                y = g.act(y0, th)
+                ti = t + tab.c[i] * h
+                K[i] = g.dexpinv(th, self.derivative(ti, y, inputs(i, ti, y)))
+        except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
+            if _finite(y):
+                raise
+            raise StageDiverged(f"{type(exc).__name__} in the plant or controller "
+                                f"at a non-finite stage state: {exc}") from exc
+        th = self.combine(h, tab.b, K)
+        return g.finish(g.act(y0, th)), th
+
+    def error_norm(self, K: NDArray, h: float, y0, y1, atol: float,
+                   rtol: float) -> float:
+        """Scaled RMS norm of the embedded error estimate (largest member).
+
+        ``h Σ eᵢ kᵢ / (atol + rtol · max(scale(y₀), scale(y₁)))`` per entry of
+        the algebra; DOP853 combines its 5th- and 3rd-order estimates as in
+        Hairer's code.
+        """
+        tab, g = self.tableau, self.group
+        sc = atol + rtol * np.maximum(np.asarray(g.scale(y0)), np.asarray(g.scale(y1)))
+        KE = K[: tab.nstages + 1]
+        KE = KE.reshape(len(KE), -1)
+        sc = sc.reshape(-1)
+        e = (tab.E @ KE) / sc
+        with np.errstate(all="ignore"):
+            if tab.E3 is None:  # RMS norm over the entries
+                en = abs(h) * np.sqrt(np.mean((e * e).reshape(self.group.nalg, -1),
+                                              axis=0))
+            else:
+                e3 = (tab.E3 @ KE) / sc
+                shape = (self.group.nalg, -1)
+                n5 = (e * e).reshape(shape).sum(axis=0)
+                n3 = (e3 * e3).reshape(shape).sum(axis=0)
+                den = n5 + 0.01 * n3
+                en = np.where(den > 0, abs(h) * n5 / np.sqrt(
+                    np.where(den > 0, den, 1.0) * self.group.nalg), 0.0)
+        en = float(np.max(en))
+        return en if np.isfinite(en) else np.inf
+
+    def dense(self, t: float, h: float, y0, K: NDArray, th1, sigma: NDArray,
+              inputs) -> list:
+        """States at fractions ``sigma`` of an accepted step (dense output).
+
+        The continuous extension of the tableau applied to the algebra
+        coordinates θ(σ) (θ(0) = 0, θ(1) = ``th1``), mapped by
+        ``exp(θ(σ))·y₀``. ``K`` holds the ``s + 1`` derivatives of the step
+        (the last at the new point) and room for the extra stages, whose
+        inputs come from ``inputs(j, t_j, y_j)`` (``j`` = 0, 1, ...).
+        Returns one row container per fraction.
+        """
+        tab, g = self.tableau, self.group
+        dn = tab.dense
+        ns = tab.nstages
+        for e, (a, ce) in enumerate(zip(dn.a_extra, dn.c_extra)):
+            j = ns + 1 + e
+            th = self.combine(h, a[:j], K)
+            y = g.act(y0, th)
+            te = t + ce * h
+            K[j] = g.dexpinv(th, self.derivative(te, y, inputs(e, te, y)))
+        nk = ns + 1 + len(dn.c_extra)
+        d = np.asarray(th1)
+        r = [d, h * K[0] - d, 2.0 * d - h * (K[ns] + K[0])]
+        r += list(h * (dn.D @ K[:nk].reshape(nk, -1)).reshape((-1,) + d.shape))
+        x = np.reshape(sigma, (-1,) + (1,) * d.ndim)
+        theta = np.zeros((len(sigma),) + d.shape)
+        for k in range(len(r) + 1, 1, -1):  # r_k is multiplied by σ for even k
+            theta += r[k - 2]
+            theta *= x if k % 2 == 0 else 1.0 - x
+        Y0 = np.array(y0) if isinstance(y0, list) else y0
+        M = len(sigma)
+        flat = Y0.reshape(len(Y0), -1)
+        B = flat.shape[1]
+        th = np.moveaxis(theta.reshape(M, -1, B), 0, 1).reshape(-1, M * B)
+        ys = g.finish(g.act(np.tile(flat, (1, M)), th))
+        out = [ys[:, k * B:(k + 1) * B] for k in range(M)]
+        return [o[:, 0].tolist() for o in out] if isinstance(y0, list) else out
+
+    # array-level entry points ----------------------------------------------
+    def step(self, t: float, x: ArrayLike, u: ArrayLike, h: float) -> NDArray:
+        """One step of size ``h`` with the input held constant.
+
+        Parameters
+        ----------
+        t : float
+        x : array_like, shape (n,) or (B, n)
+            State(s) on the manifold.
+        u : array_like, shape (m,) or (B, m)
+            Input(s), held over the step.
+        h : float
+            Step size.
+
+        Returns
+        -------
+        ndarray, same shape as ``x``
+        """
+        x = np.asarray(x, dtype=float)
+        y = self.rows(x)
+        U = self._inputs(u, x)
+        K = np.empty((self.tableau.nstages + 1, self.group.nalg) + x.shape[:-1])
+        K[0] = self.derivative(t, y, U)
+        y1, _ = self.attempt(t, float(h), y, K, lambda i, ti, yi: U)
+        return np.array(y1) if isinstance(y1, list) else np.ascontiguousarray(y1.T)
+
+    def propagate(self, t0: float, t1: float, x: ArrayLike, u: ArrayLike, *,
+                  dt: float | None = None) -> NDArray:
+        """Integrate from ``t0`` to ``t1`` with the input held constant.
+
+        Fixed steps of at most ``dt`` (default: one step); for a closed loop,
+        error control, dense output or divergence reports use
+        :func:`ltvgeo.simulate`.
+
+        Parameters
+        ----------
+        t0, t1 : float
+        x : array_like, shape (n,) or (B, n)
+        u : array_like, shape (m,) or (B, m)
+        dt : float, optional
+            Largest step.
+
+        Returns
+        -------
+        ndarray, same shape as ``x``
+        """
+        from .._checks import positive
+
+        span = float(t1) - float(t0)
+        n = 1 if dt is None else max(1, int(np.ceil(span / positive(dt, "dt") - 1e-9)))
+        h = span / n
+        for k in range(n):
+            x = self.step(t0 + k * h, x, u, h)
+        return x
+
+    def _inputs(self, u, x):
+        m = self.plant.ninputs
+        u = np.asarray(u, dtype=float)
+        if x.ndim == 1:
+            return u.reshape(m)
+        return np.ascontiguousarray(np.broadcast_to(u, x.shape[:-1] + (m,)).T)

@@ -1,0 +1,384 @@
+"""Control laws for the stepping loop, and the plant-side effects around them.
+
+A law is evaluated at stage ``j`` of the times it was last prepared for
+(:meth:`Law.prepare` evaluates what is known in advance, e.g. ``x_d``,
+``u_d`` and ``K``, at all stage times of a step or of the whole grid, in one
+vectorized call each). It takes the state as a row container (a list for
+one state, an (n, B) array for a batch) and returns the input as an array
+of shape (m,) or (m, B).
+
+* :class:`GainLaw` — ``u = u_d(t) + K(t) s`` with ``s = error(x, x_d(t))``
+  (a ``FiniteHorizonLQR`` or anything with a vectorized ``K(t)`` and a
+  reference);
+* :class:`CallableLaw` — any ``u(t, x)``, batched if it supports it;
+* :class:`FeedforwardLaw` — open loop, ``u = u_d(t)``;
+* :class:`Limited` and :class:`Noisy` — input limits and measurement noise
+  around any law; :class:`Disturbance` — a matched disturbance added to
+  the plant input (not to the recorded input).
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import control
+import numpy as np
+from numpy.typing import NDArray
+
+#: Sign of the gain feedback: u = u_d + GAIN_SIGN · K s (today's tables hold
+#: K = −R⁻¹BᵀS; python-control's sign, K = R⁻¹BᵀS with u = u_d − K s, flips it).
+GAIN_SIGN = 1.0
+
+
+def _new(k: int, like):
+    return [0.0] * k if isinstance(like, list) else np.empty((k,) + like.shape[1:])
+
+
+class Law:
+    """Base class: a control law evaluated at prepared stage times."""
+
+    #: whether the law uses the error ``s`` of the state (then the loop may
+    #: pass the ``s`` it computed for the divergence test)
+    uses_error = False
+    #: the reference the law tracks (None if it has none)
+    reference: Any = None
+
+    def prepare(self, tau: NDArray) -> None:
+        """Precompute what is known at the stage times ``tau``."""
+
+    def __call__(self, j: int, t: float, y, s=None) -> NDArray:
+        raise NotImplementedError
+
+    @property
+    def gain(self) -> GainLaw | None:
+        """The gain law inside (through wrappers), if any."""
+        return None
+
+
+class FeedforwardLaw(Law):
+    """No controller: ``u = u_d(t)`` with a reference, else 0."""
+
+    def __init__(self, m: int, reference):
+        self.m, self.reference = m, reference
+
+    def prepare(self, tau):
+        if self.reference is None:
+            self.ud = np.zeros((len(tau), self.m))
+        else:
+            self.ud = np.asarray(self.reference.input(tau), dtype=float).reshape(
+                len(tau), self.m)
+
+    def __call__(self, j, t, y, s=None):
+        if isinstance(y, list):
+            return self.ud[j]
+        return np.broadcast_to(self.ud[j][:, None], (self.m,) + y.shape[1:])
+
+
+class GainLaw(Law):
+    """``u = u_d(t) + K(t) s``, ``s = error(x, x_d(t))``; K, x_d, u_d precomputed."""
+
+    uses_error = True
+
+    def __init__(self, K, reference, space, convention: str, m: int):
+        self.Kfun, self.reference, self.space = K, reference, space
+        self.convention, self.m, self.nerr = convention, m, space.nerror
+
+    @property
+    def gain(self):
+        return self
+
+    def prepare(self, tau):
+        K = np.asarray(self.Kfun(tau), dtype=float)
+        if K.shape != (len(tau), self.m, self.nerr):
+            raise ValueError(
+                f"controller.K(t) must return shape (N, {self.m}, {self.nerr}) for "
+                f"N times, got {K.shape}")
+        self.K = GAIN_SIGN * K
+        self.ud = np.asarray(self.reference.input(tau), dtype=float).reshape(
+            len(tau), self.m)
+        xd = np.asarray(self.reference.state(tau), dtype=float)
+        self.xd_array = xd.reshape(len(tau), xd.shape[-1])
+        self.xd = self.xd_array.tolist()
+
+    def xd_at(self, j: int, like):
+        """``x_d`` at stage ``j`` as a container matching ``like``."""
+        return self.xd[j] if isinstance(like, list) else self.xd_array[j][:, None]
+
+    def error(self, j: int, y):
+        """The error of the row container ``y`` at stage ``j``."""
+        return self.space.rows.error(y, self.xd_at(j, y), _new(self.nerr, y),
+                                     self.convention)
+
+    def __call__(self, j, t, y, s=None):
+        if s is None:
+            s = self.error(j, y)
+        if isinstance(y, list):
+            return self.ud[j] + self.K[j] @ s
+        return self.K[j] @ s + self.ud[j][:, None]
+
+
+class CallableLaw(Law):
+    """Any callable ``u(t, x)``; batched if it supports it (probed), else looped."""
+
+    def __init__(self, fn, m: int, vectorized: bool | None = None,
+                 name: str = "controller"):
+        self.fn, self.m, self.vectorized, self.name = fn, m, vectorized, name
+
+    def _one(self, t, x):
+        u = np.asarray(self.fn(t, x), dtype=float)
+        if u.size != self.m:
+            raise ValueError(
+                f"{self.name}(t, x) must return {self.m} inputs, got shape {u.shape}")
+        return u.reshape(self.m)
+
+    def _loop(self, t, x):
+        return np.stack([self._one(t, xi) for xi in x])
+
+    def _batch(self, t, x):
+        if self.vectorized is None:  # probe once: batched call == loop?
+            ref = self._loop(t, x)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    ub = np.asarray(self.fn(t, x), dtype=float)
+                self.vectorized = bool(ub.shape == ref.shape and np.allclose(
+                    ub, ref, rtol=1e-12, atol=1e-12, equal_nan=True))
+            except Exception:  # noqa: BLE001 - any failure means "not batched"
+                self.vectorized = False
+            return ref
+        if not self.vectorized:
+            return self._loop(t, x)
+        u = np.asarray(self.fn(t, x), dtype=float)
+        if u.shape != (len(x), self.m):
+            raise ValueError(f"batched {self.name}(t, x) must return shape "
+                             f"({len(x)}, {self.m}), got {u.shape}")
+        return u
+
+    def __call__(self, j, t, y, s=None):
+        if isinstance(y, list):
+            return self._one(t, np.array(y))
+        return self._batch(t, y.T).T
+
+
+class Disturbance(CallableLaw):
+    """A matched disturbance ``d(t, x)`` in input space, added to the plant input."""
+
+    def __init__(self, fn, m: int):
+        super().__init__(fn, m, None, name="disturbance")
+
+
+class Limited(Law):
+    """Input limits around a law: ``clip(u, lo, hi)`` or a projection ``P(u)``.
+
+    ``limits`` is a pair of arrays (broadcast to the m inputs; ``±inf`` for
+    none) or a callable taking ``u`` of shape (m,) or (B, m) and returning
+    the applied input of the same shape.
+    """
+
+    def __init__(self, inner: Law, limits, m: int):
+        self.inner, self.m = inner, m
+        self.reference = inner.reference
+        if callable(limits):
+            self.project, self.lo = limits, None
+        else:
+            self.project = None
+            self.lo, self.hi = (np.broadcast_to(np.asarray(v, float), (m,)).copy()
+                                for v in limits)
+
+    uses_error = property(lambda self: self.inner.uses_error)
+    gain = property(lambda self: self.inner.gain)
+
+    def prepare(self, tau):
+        self.inner.prepare(tau)
+
+    def __call__(self, j, t, y, s=None):
+        u = self.inner(j, t, y, s)
+        if self.project is None:
+            if u.ndim == 1:
+                return np.minimum(np.maximum(u, self.lo), self.hi)
+            return np.minimum(np.maximum(u, self.lo[:, None]), self.hi[:, None])
+        if u.ndim == 1:
+            return np.asarray(self.project(u), dtype=float).reshape(self.m)
+        return np.asarray(self.project(u.T), dtype=float).reshape(u.T.shape).T
+
+
+class Noisy(Law):
+    """Measurement noise: the law sees ``x ⊕ n = retract(x, n)``.
+
+    ``n`` is a Gaussian tangent vector (layout of ``s``, standard deviations
+    ``sigma``), drawn by :meth:`draw` at the start of each control interval
+    and held over it.
+    """
+
+    def __init__(self, inner: Law, space, sigma: NDArray, rng: np.random.Generator):
+        self.inner, self.space, self.sigma, self.rng = inner, space, sigma, rng
+        self.reference = inner.reference
+        self.n = None
+
+    gain = property(lambda self: self.inner.gain)
+
+    def draw(self, like) -> None:
+        """Draw the noise of the next interval for states shaped like ``like``."""
+        if isinstance(like, list):
+            self.n = (self.sigma * self.rng.standard_normal(len(self.sigma))).tolist()
+        else:
+            B = like.shape[1]
+            draw = self.rng.standard_normal((B, len(self.sigma))).T
+            self.n = self.sigma[:, None] * draw
+
+    def keep(self, rows) -> None:
+        """Keep the noise of the surviving batch members ``rows``."""
+        if self.n is not None and not isinstance(self.n, list):
+            self.n = self.n[:, rows]
+
+    def prepare(self, tau):
+        self.inner.prepare(tau)
+
+    def __call__(self, j, t, y, s=None):
+        ym = self.space.rows.retract(y, self.n, _new(len(y), y))
+        return self.inner(j, t, ym, None)
+
+
+# ----------------------------------------------------------------------------
+# building a law from what the user passed
+# ----------------------------------------------------------------------------
+def lqr_parts(controller):
+    """(K, reference) of a FiniteHorizonLQR-like object, else None.
+
+    Duck-typed: an object with a callable ``K(t)`` (vectorized, (N, m, n))
+    and a reference as ``.reference`` or ``.ltv.reference`` (None if it has
+    none). The IOSystem of ``FiniteHorizonLQR.controller()`` takes the same
+    path when it carries the LQR as an attribute ``lqr``.
+    """
+    lqr = controller
+    if isinstance(controller, control.InputOutputSystem):
+        lqr = getattr(controller, "lqr", None)
+        if lqr is None:
+            return None
+    K = getattr(lqr, "K", None)
+    if not callable(K):
+        return None
+    ref = getattr(lqr, "reference", None)
+    if ref is None:
+        ref = getattr(getattr(lqr, "ltv", None), "reference", None)
+    return K, ref
+
+
+def controller_span(controller) -> tuple[float, float] | None:
+    """Horizon of a controller if it has one (timepts or t_span), else None."""
+    for obj in (controller, getattr(controller, "lqr", None),
+                getattr(controller, "ltv", None)):
+        if obj is None:
+            continue
+        tp = getattr(obj, "timepts", None)
+        if tp is not None and np.ndim(tp) == 1 and len(tp) >= 2:
+            return float(tp[0]), float(tp[-1])
+        ts = getattr(obj, "t_span", None)
+        if ts is not None and np.all(np.isfinite(ts)):
+            return float(ts[0]), float(ts[1])
+    return None
+
+
+def _iosystem_law(sys, plant):
+    if sys.nstates != 0:
+        raise ValueError(
+            f"controller IOSystem {sys.name!r} must have no states (a static "
+            f"state feedback), got {sys.nstates}")
+    if sys.ninputs != plant.nstates or sys.noutputs != plant.ninputs:
+        raise ValueError(
+            f"controller IOSystem {sys.name!r} must map the {plant.nstates} plant "
+            f"states to the {plant.ninputs} plant inputs, got {sys.ninputs} inputs "
+            f"and {sys.noutputs} outputs")
+    empty = np.zeros(0)
+
+    def fn(t, x):
+        return sys.output(t, empty, x)
+
+    return CallableLaw(fn, plant.ninputs, vectorized=False, name="controller.output")
+
+
+def as_control_law(controller, plant, reference, *, convention="consistent",
+                   vectorized=None) -> tuple[Law, Any]:
+    """Turn ``controller`` into a :class:`Law` and the reference it tracks.
+
+    Returns
+    -------
+    law : Law
+    reference : Reference-like or None
+        ``reference`` if given, else the controller's own.
+    """
+    m = plant.ninputs
+    if controller is None:
+        return FeedforwardLaw(m, reference), reference
+    parts = lqr_parts(controller)
+    if parts is not None:
+        K, ref = parts
+        ref = reference if ref is None else ref
+        if ref is None:
+            raise ValueError(
+                "controller has a gain K(t) but no reference (expected .reference "
+                "or .ltv.reference, or pass reference=) to compute the error from")
+        law = GainLaw(K, ref, plant.space, convention, m)
+        return law, (reference if reference is not None else ref)
+    if isinstance(controller, control.NonlinearIOSystem):
+        return _iosystem_law(controller, plant), reference
+    if isinstance(controller, control.InputOutputSystem):
+        raise TypeError(f"controller must be a static NonlinearIOSystem, got "
+                        f"{type(controller).__name__}")
+    if callable(controller):
+        return CallableLaw(controller, m, vectorized=vectorized), reference
+    raise TypeError(
+        "controller must be None, a callable u(t, x), a NonlinearIOSystem with no "
+        f"states, or a FiniteHorizonLQR; got {type(controller).__name__}")
+
+
+def _generic(labels, prefix) -> bool:
+    return list(labels) == [f"{prefix}[{i}]" for i in range(len(labels))]
+
+
+def _names(labels) -> str:
+    labels = list(labels)
+    return ", ".join(labels[:4]) + (", ..." if len(labels) > 4 else "")
+
+
+def check_reference(reference, plant, t0: float, what: str) -> None:
+    """Raise ``ValueError`` if a reference does not fit the plant's state/input.
+
+    Sizes are compared at ``t0``; labels when the reference has its own
+    (not the generic ``x[i]``).
+    """
+    name = f"plant {plant.name!r}"
+    xd = np.asarray(reference.state(t0))
+    ud = np.asarray(reference.input(t0))
+    if xd.shape != (plant.nstates,):
+        raise ValueError(
+            f"{what} has states of shape {xd.shape} but {name} has {plant.nstates} "
+            f"states ({_names(plant.state_labels)}); they do not belong together")
+    if ud.shape != (plant.ninputs,):
+        raise ValueError(
+            f"{what} has inputs of shape {ud.shape} but {name} has {plant.ninputs} "
+            f"inputs ({_names(plant.input_labels)})")
+    labels = getattr(reference, "state_labels", None)
+    if labels is not None and not _generic(labels, "x") \
+            and list(labels) != list(plant.state_labels):
+        raise ValueError(f"{what} has states ({_names(labels)}) but {name} has "
+                         f"({_names(plant.state_labels)})")
+
+
+def check_gain(controller, law: GainLaw, plant, t0: float) -> None:
+    """Raise ``ValueError`` if a gain schedule does not fit the plant."""
+    lqr = getattr(controller, "lqr", controller)
+    K = np.asarray(law.Kfun(np.array([t0])))
+    want = (1, plant.ninputs, plant.space.nerror)
+    if K.shape != want:
+        raise ValueError(
+            f"controller.K(t) must return shape (N, {want[1]}, {want[2]}) (inputs x "
+            f"error states of plant {plant.name!r}), got {K.shape}")
+    labels = getattr(lqr, "state_labels", None)
+    err = plant.space.error_labels
+    if labels is not None and not _generic(labels, "s") and list(labels) != err:
+        raise ValueError(
+            f"controller's gains are for error states ({_names(labels)}) but plant "
+            f"{plant.name!r} has error states ({_names(err)}); the controller was "
+            "designed for another system")

@@ -97,3 +97,46 @@ def test_bad_construction():
         ManifoldSystem(space, rigid_body_acc, inputs="M")
     with pytest.raises(ValueError, match="inputs"):
         ManifoldSystem(space, rigid_body_acc, inputs=-1)
+
+
+def test_check_params_uses_the_plants_validators():
+    from ltvgeo import Pendulum3D, QuadrotorLoad, SphericalPendulum
+
+    sp = SphericalPendulum()
+    assert sp.check_params({"m": np.float32(2)}) == {"m": 2.0}
+    with pytest.raises(ValueError, match=r"params\['m'\] must be a finite positive"):
+        sp.check_params({"m": -1})
+    with pytest.raises(TypeError, match=r"params\['m'\] must be a real number"):
+        sp.check_params({"m": "abc"})
+    with pytest.raises(ValueError, match=r"unknown parameter 'M'.*\['g', 'l', 'm'\]"):
+        sp.check_params({"M": 1.0})
+    with pytest.raises(ValueError, match=r"params\['J'\] must be positive definite"):
+        QuadrotorLoad().check_params({"J": -np.eye(3)})
+    with pytest.raises(ValueError, match="rho"):
+        Pendulum3D().check_params({"rho": [1.0, 2.0]})
+    # constructors use the same checks, naming the keyword
+    with pytest.raises(ValueError, match="^m must be a finite positive"):
+        SphericalPendulum(m=-1)
+    # a user plant without validators: any str-keyed dict
+    body = make_body()
+    got = body.check_params({"J": 2 * J, "extra": 1})
+    assert set(got) == {"J", "extra"} and got["J"][0, 0] == 2.0
+    with pytest.raises(TypeError, match="keys must be str"):
+        body.check_params({1: 2})
+    assert body.resolve_params({"J": 2 * J})["J"][0, 0] == 2.0
+    assert body.resolve_params()["J"] is body.params["J"]
+
+
+def test_acceleration_function_equals_acceleration(rng):
+    body = make_body()
+    X, U = rng.normal(size=(4, 12)), rng.normal(size=(4, 3))
+    acc = body.acceleration_function({"J": 2 * J})
+    want = body.acceleration(np.zeros(4), X, U, {"J": 2 * J})
+    np.testing.assert_allclose(acc(0.0, X, U), want, atol=1e-14)
+    np.testing.assert_allclose(acc(0.0, X[1], U[1]), want[1], atol=1e-14)
+    vec = ManifoldSystem(ProductSpace([Euclidean("x")]),
+                         lambda t, x, u, p: u - p["c"] * x[..., 3:], inputs=3,
+                         params={"c": 0.5}, vectorized=True)
+    Xe, Ue = rng.normal(size=(5, 6)), rng.normal(size=(5, 3))
+    np.testing.assert_allclose(vec.acceleration_function()(1.0, Xe, Ue),
+                               Ue - 0.5 * Xe[:, 3:], atol=1e-15)

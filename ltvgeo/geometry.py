@@ -472,7 +472,7 @@ def check_unit(q: ArrayLike, name: str = "q", *, tol: float = 1e-9) -> NDArray:
 # ----------------------------------------------------------------------------
 # Private kernels on blocks of entries (used by ltvgeo.spaces)
 #
-# A block is a few consecutive entries of a state: a list (or tuple) of Python
+# A block is a few consecutive entries of a state: a list of Python
 # floats for a single state -- plain float arithmetic costs a fraction of a
 # numpy call on a tiny array -- or an array of shape (k, ...) holding the
 # entries of a batch, on which each kernel is a handful of vectorized numpy
@@ -492,25 +492,23 @@ def _is_finite_float(x) -> bool:
     return type(x) is float and x - x == 0.0
 
 
-def _floats(a) -> bool:
-    return type(a) is list or type(a) is tuple
-
-
 def _column(v: NDArray, like: NDArray) -> NDArray:
     """A (k,) constant shaped to broadcast against a (k, ...) block."""
     return v.reshape((len(v),) + (1,) * (like.ndim - 1))
 
 
 def _sqrt(x):
-    return math.sqrt(x) if _is_finite_float(x) and x >= 0.0 else np.sqrt(x)
+    if type(x) is float and x - x == 0.0 and x >= 0.0:
+        return math.sqrt(x)
+    return np.sqrt(x)
 
 
 def _sin(x):
-    return math.sin(x) if _is_finite_float(x) else np.sin(x)
+    return math.sin(x) if type(x) is float and x - x == 0.0 else np.sin(x)
 
 
 def _cos(x):
-    return math.cos(x) if _is_finite_float(x) else np.cos(x)
+    return math.cos(x) if type(x) is float and x - x == 0.0 else np.cos(x)
 
 
 def _atan2(y, x):
@@ -520,39 +518,39 @@ def _atan2(y, x):
 
 
 def _add(a, b):
-    return [x + y for x, y in zip(a, b)] if _floats(a) else a + b
+    return [x + y for x, y in zip(a, b)] if type(a) is list else a + b
 
 
 def _sub(a, b):
-    return [x - y for x, y in zip(a, b)] if _floats(a) else a - b
+    return [x - y for x, y in zip(a, b)] if type(a) is list else a - b
 
 
 def _mul(c, a):
     """An entry (float or batch array) times a block."""
-    return [c * x for x in a] if _floats(a) else c * a
+    return [c * x for x in a] if type(a) is list else c * a
 
 
 def _abs(a):
-    return [abs(x) for x in a] if _floats(a) else np.abs(a)
+    return [abs(x) for x in a] if type(a) is list else np.abs(a)
 
 
 def _dot3(a, b):
     """``a · b`` of two 3-blocks (one entry)."""
-    if _floats(a):
+    if type(a) is list:
         return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     return np.einsum("i...,i...->...", a, b)
 
 
 def _dot(a, b):
     """``a · b`` of two blocks of any length (one entry)."""
-    if _floats(a):
+    if type(a) is list:
         return sum(x * y for x, y in zip(a, b))
     return np.einsum("i...,i...->...", a, b)
 
 
 def _hat3(w):
     """Row-major entries of ``ŵ`` (a 9-block from a 3-block)."""
-    if _floats(w):
+    if type(w) is list:
         w0, w1, w2 = w
         return [0.0, -w2, w1, w2, 0.0, -w0, -w1, w0, 0.0]
     return w[_HAT9] * _column(_SIGN9, w)
@@ -560,7 +558,7 @@ def _hat3(w):
 
 def _cross3(a, b):
     """``a × b`` of two 3-blocks."""
-    if _floats(a):
+    if type(a) is list:
         a0, a1, a2 = a
         b0, b1, b2 = b
         return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
@@ -574,15 +572,25 @@ def _exp3(w):
     ``b = 2 (sin(θ/2)/θ)²`` and ``θ = sqrt(w·w + 1e-300)``: ``w = 0`` gives the
     limits 1 and 1/2 without a branch.
     """
-    p2 = _dot3(w, w)
-    p = _sqrt(p2 + 1e-300)
-    a = _sin(p) / p
-    b = _sin(0.5 * p) / p
-    b = 2.0 * b * b
-    if not _floats(w):
+    if type(w) is not list:
+        p2 = np.einsum("i...,i...->...", w, w)
+        p = np.sqrt(p2 + 1e-300)
+        a = np.sin(p) / p
+        b = np.sin(0.5 * p) / p
+        b = 2.0 * b * b
         return (b * (w[_OI9] * w[_OJ9]) + a * (w[_HAT9] * _column(_SIGN9, w))
                 + (1.0 - b * p2) * _column(_EYE9, w))
     w0, w1, w2 = w
+    p2 = w0 * w0 + w1 * w1 + w2 * w2
+    if type(p2) is float and p2 - p2 == 0.0:
+        p = math.sqrt(p2 + 1e-300)
+        a = math.sin(p) / p
+        b = math.sin(0.5 * p) / p
+    else:  # non-finite or complex entries
+        p = np.sqrt(p2 + 1e-300)
+        a = np.sin(p) / p
+        b = np.sin(0.5 * p) / p
+    b = 2.0 * b * b
     aw0, aw1, aw2 = a * w0, a * w1, a * w2
     b01, b02, b12 = b * (w0 * w1), b * (w0 * w2), b * (w1 * w2)
     return [1.0 + b * (w0 * w0 - p2), b01 - aw2, b02 + aw1,
@@ -596,7 +604,7 @@ def _mat3(A):
 
 def _matvec3(M, v):
     """``M v`` (M a 9-block of row-major entries, v a 3-block)."""
-    if _floats(M):
+    if type(M) is list:
         return [M[0] * v[0] + M[1] * v[1] + M[2] * v[2],
                 M[3] * v[0] + M[4] * v[1] + M[5] * v[2],
                 M[6] * v[0] + M[7] * v[1] + M[8] * v[2]]
@@ -605,7 +613,7 @@ def _matvec3(M, v):
 
 def _tmatvec3(M, v):
     """``Mᵀ v`` (M a 9-block of row-major entries, v a 3-block)."""
-    if _floats(M):
+    if type(M) is list:
         return [M[0] * v[0] + M[3] * v[1] + M[6] * v[2],
                 M[1] * v[0] + M[4] * v[1] + M[7] * v[2],
                 M[2] * v[0] + M[5] * v[1] + M[8] * v[2]]
@@ -614,7 +622,7 @@ def _tmatvec3(M, v):
 
 def _matmul3(A, B):
     """Row-major entries of ``A B`` (3 × 3, 9-blocks)."""
-    if _floats(A):
+    if type(A) is list:
         a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
         b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
         return [a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7,
@@ -629,7 +637,7 @@ def _matmul3(A, B):
 
 def _tmatmul3(A, B):
     """Row-major entries of ``Aᵀ B`` (3 × 3, 9-blocks)."""
-    if _floats(A):
+    if type(A) is list:
         a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
         b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
         return [a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7,
@@ -651,19 +659,23 @@ def _dexpinv_coefficient(p2, exact: bool):
     """
     if not exact:
         return 1.0 / 12.0
-    series = 1.0 / 12.0 + p2 * (1.0 / 720.0 + p2 * (1.0 / 30240.0
-                                                   + p2 * (1.0 / 1209600.0)))
-    if _is_finite_float(p2):
-        if p2 < 1e-2:
-            return series
-        p = math.sqrt(p2)
-        return (1.0 - 0.5 * p / math.tan(0.5 * p)) / p2
-    if np.all(p2 < 1e-2):
-        return series
-    with np.errstate(divide="ignore", invalid="ignore"):
-        p = np.sqrt(p2)
-        closed = (1.0 - 0.5 * p / np.tan(0.5 * p)) / p2
-    return np.where(p2 < 1e-2, series, closed)
+    if type(p2) is float and p2 - p2 == 0.0:
+        if p2 >= 1e-2:
+            p = math.sqrt(p2)
+            return (1.0 - 0.5 * p / math.tan(0.5 * p)) / p2
+        return 1.0 / 12.0 + p2 * (1.0 / 720.0 + p2 * (1.0 / 30240.0
+                                                     + p2 * (1.0 / 1209600.0)))
+    if not np.all(p2 < 1e-2):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = np.sqrt(p2)
+            closed = (1.0 - 0.5 * p / np.tan(0.5 * p)) / p2
+        return np.where(p2 < 1e-2, _dexpinv_series(p2), closed)
+    return _dexpinv_series(p2)
+
+
+def _dexpinv_series(p2):
+    return 1.0 / 12.0 + p2 * (1.0 / 720.0 + p2 * (1.0 / 30240.0
+                                                 + p2 * (1.0 / 1209600.0)))
 
 
 def _dexpinv3(t, a, half, exact: bool):
@@ -672,9 +684,13 @@ def _dexpinv3(t, a, half, exact: bool):
     ``half = −½`` for a left action (``q ← exp(θ̂) q``), ``+½`` for a right
     action (``R ← R exp(θ̂)``); ``c`` from :func:`_dexpinv_coefficient`.
     """
-    c = _dexpinv_coefficient(_dot3(t, t), exact)
-    x = _cross3(t, a)
-    y = _cross3(t, x)
-    if _floats(a):
-        return [a[k] + half * x[k] + c * y[k] for k in range(3)]
-    return a + half * x + c * y
+    if type(a) is not list:
+        c = _dexpinv_coefficient(np.einsum("i...,i...->...", t, t), exact)
+        x = _cross3(t, a)
+        return a + half * x + c * _cross3(t, x)
+    t0, t1, t2 = t
+    a0, a1, a2 = a
+    c = _dexpinv_coefficient(t0 * t0 + t1 * t1 + t2 * t2, exact)
+    x0, x1, x2 = t1 * a2 - t2 * a1, t2 * a0 - t0 * a2, t0 * a1 - t1 * a0
+    y0, y1, y2 = t1 * x2 - t2 * x1, t2 * x0 - t0 * x2, t0 * x1 - t1 * x0
+    return [a0 + half * x0 + c * y0, a1 + half * x1 + c * y1, a2 + half * x2 + c * y2]

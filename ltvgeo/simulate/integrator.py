@@ -21,6 +21,7 @@ and :meth:`~ManifoldIntegrator.propagate` are the array-level entry points
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -54,37 +55,19 @@ class StageDiverged(ArithmeticError):
     """The plant or controller failed at a non-finite stage state."""
 
 
-def _new(k: int, like):
-    """An empty row container of ``k`` entries shaped like ``like``."""
-    if isinstance(like, list):
-        return [0.0] * k
-    return np.empty((k,) + like.shape[1:])
-
-
 def _finite(y) -> bool:
     return bool(np.isfinite(y).all())
 
 
 class _Lie:
-    """The space's group action (Runge–Kutta–Munthe-Kaas)."""
+    """The space's group action (Runge–Kutta–Munthe-Kaas): its row kernels."""
 
     def __init__(self, space, exact):
-        self.rows, self.exact, self.nalg = space.rows, exact, space.nerror
-
-    def act(self, y, th):
-        return self.rows.act(y, th, _new(len(y), y))
-
-    def algebra(self, y, acc):
-        return self.rows.algebra(y, acc, _new(self.nalg, y))
-
-    def dexpinv(self, th, a):
-        return self.rows.dexpinv(th, a, _new(self.nalg, a), self.exact)
-
-    def finish(self, y):
-        return self.rows.renormalize(y, _new(len(y), y))
-
-    def scale(self, y):
-        return self.rows.scale(y, _new(self.nalg, y))
+        rows = space.rows
+        self.nalg = space.nerror
+        self.act, self.algebra, self.scale = rows.act, rows.algebra, rows.scale
+        self.finish = rows.renormalize
+        self.dexpinv = rows.dexpinv if exact else partial(rows.dexpinv, exact=False)
 
 
 class _Embedding:
@@ -99,7 +82,7 @@ class _Embedding:
         return y + th
 
     def algebra(self, y, acc):
-        return self.rows.vector_field(y, acc, _new(self.nalg, y))
+        return self.rows.vector_field(y, acc)
 
     def dexpinv(self, th, a):
         return a
@@ -164,6 +147,11 @@ class ManifoldIntegrator:
         self.acceleration = plant.acceleration_function(params)
         self.group = (_Lie(plant.space, spec.exact) if spec.lie
                       else _Embedding(plant.space))
+        tab = self.tableau
+        self._c = tab.c.tolist()
+        # stages whose θ is one earlier stage's derivative times h a_ij
+        self._single = [None] + [int(tab.nonzero(i)[0]) if len(tab.nonzero(i)) == 1
+                                 else None for i in range(1, tab.nstages)]
 
     # containers ----------------------------------------------------------
     @staticmethod
@@ -182,28 +170,19 @@ class ManifoldIntegrator:
 
         ``u`` has shape (m,) for one state, (m, B) for a batch.
         """
-        if isinstance(y, list):
-            a = np.asarray(self.acceleration(t, np.array(y), u)).tolist()
-        else:
-            a = np.asarray(self.acceleration(t, y.T, u.T)).T
-        return self.group.algebra(y, a)
+        if type(y) is list:
+            return self.group.algebra(
+                y, np.asarray(self.acceleration(t, np.array(y), u)).tolist())
+        return self.group.algebra(y, np.asarray(self.acceleration(t, y.T, u.T)).T)
 
     @staticmethod
-    def combine(h: float, weights: NDArray, K: NDArray, nonzero=None):
-        """``h Σⱼ wⱼ K[j]`` as a row container.
-
-        ``nonzero`` (the indices of the nonzero weights) selects a cheaper
-        product when there is only one.
-        """
-        if nonzero is not None and len(nonzero) == 1:
-            j = nonzero[0]
-            th = (h * weights[j]) * K[j]
+    def combine(h: float, weights: NDArray, K: NDArray):
+        """``h Σⱼ wⱼ K[j]`` as a row container."""
+        n = len(weights)
+        if K.ndim == 2:
+            th = (h * weights) @ K[:n]
         else:
-            n = len(weights)
-            Kn = K[:n]
-            th = (h * np.asarray(weights)) @ (Kn if Kn.ndim == 2 else Kn.reshape(n, -1))
-            if K.ndim > 2:
-                th = th.reshape(K.shape[1:])
+            th = ((h * weights) @ K[:n].reshape(n, -1)).reshape(K.shape[1:])
         return th.tolist() if th.ndim == 1 else th
 
     def attempt(self, t: float, h: float, y0, K: NDArray, inputs):
@@ -220,14 +199,20 @@ class ManifoldIntegrator:
             If the plant or the controller raises an arithmetic, linear
             algebra or value error at a non-finite stage state.
         """
-        tab, g = self.tableau, self.group
+        tab, g, A, c = self.tableau, self.group, self.tableau.A, self._c
+        act, dexpinv, derivative = g.act, g.dexpinv, self.derivative
         y = y0
         try:
             for i in range(1, tab.nstages):
-                th = self.combine(h, tab.A[i, :i], K, tab.nonzero(i))
-                y = g.act(y0, th)
-                ti = t + tab.c[i] * h
-                K[i] = g.dexpinv(th, self.derivative(ti, y, inputs(i, ti, y)))
+                j = self._single[i]
+                if j is None:
+                    th = self.combine(h, A[i, :i], K)
+                else:
+                    th = (h * A[i, j]) * K[j]
+                    th = th.tolist() if th.ndim == 1 else th
+                y = act(y0, th)
+                ti = t + c[i] * h
+                K[i] = dexpinv(th, derivative(ti, y, inputs(i, ti, y)))
         except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
             if _finite(y):
                 raise
@@ -294,14 +279,8 @@ class ManifoldIntegrator:
         for k in range(len(r) + 1, 1, -1):  # r_k is multiplied by σ for even k
             theta += r[k - 2]
             theta *= x if k % 2 == 0 else 1.0 - x
-        Y0 = np.array(y0) if isinstance(y0, list) else y0
-        M = len(sigma)
-        flat = Y0.reshape(len(Y0), -1)
-        B = flat.shape[1]
-        th = np.moveaxis(theta.reshape(M, -1, B), 0, 1).reshape(-1, M * B)
-        ys = g.finish(g.act(np.tile(flat, (1, M)), th))
-        out = [ys[:, k * B:(k + 1) * B] for k in range(M)]
-        return [o[:, 0].tolist() for o in out] if isinstance(y0, list) else out
+        single = type(y0) is list
+        return [g.finish(g.act(y0, th.tolist() if single else th)) for th in theta]
 
     # array-level entry points ----------------------------------------------
     def step(self, t: float, x: ArrayLike, u: ArrayLike, h: float) -> NDArray:

@@ -83,6 +83,7 @@ class GainLaw(Law):
     def __init__(self, K, reference, space, convention: str, m: int):
         self.Kfun, self.reference, self.space = K, reference, space
         self.convention, self.m, self.nerr = convention, m, space.nerror
+        self._error = space.rows.error
 
     @property
     def gain(self):
@@ -105,16 +106,13 @@ class GainLaw(Law):
         """``x_d`` at stage ``j`` as a container matching ``like``."""
         return self.xd[j] if isinstance(like, list) else self.xd_array[j][:, None]
 
-    def error(self, j: int, y):
-        """The error of the row container ``y`` at stage ``j``."""
-        return self.space.rows.error(y, self.xd_at(j, y), _new(self.nerr, y),
-                                     self.convention)
-
     def __call__(self, j, t, y, s=None):
-        if s is None:
-            s = self.error(j, y)
-        if isinstance(y, list):
+        if type(y) is list:
+            if s is None:
+                s = self._error(y, self.xd[j], None, self.convention)
             return self.ud[j] + self.K[j] @ s
+        if s is None:
+            s = self._error(y, self.xd_array[j][:, None], None, self.convention)
         return self.K[j] @ s + self.ud[j][:, None]
 
 
@@ -349,8 +347,12 @@ def check_reference(reference, plant, t0: float, what: str) -> None:
     (not the generic ``x[i]``).
     """
     name = f"plant {plant.name!r}"
-    xd = np.asarray(reference.state(t0))
-    ud = np.asarray(reference.input(t0))
+    n, m = getattr(reference, "nstates", None), getattr(reference, "ninputs", None)
+    if isinstance(n, int) and isinstance(m, int):  # sizes known without a call
+        xd, ud = np.empty(n), np.empty(m)
+    else:
+        xd = np.asarray(reference.state(t0))
+        ud = np.asarray(reference.input(t0))
     if xd.shape != (plant.nstates,):
         raise ValueError(
             f"{what} has states of shape {xd.shape} but {name} has {plant.nstates} "
@@ -369,7 +371,11 @@ def check_reference(reference, plant, t0: float, what: str) -> None:
 def check_gain(controller, law: GainLaw, plant, t0: float) -> None:
     """Raise ``ValueError`` if a gain schedule does not fit the plant."""
     lqr = getattr(controller, "lqr", controller)
-    K = np.asarray(law.Kfun(np.array([t0])))
+    table = getattr(lqr, "K_table", None)
+    if isinstance(table, np.ndarray) and table.ndim == 3:  # a FiniteHorizonLQR
+        K = table[:1]
+    else:
+        K = np.asarray(law.Kfun(np.array([t0])))
     want = (1, plant.ninputs, plant.space.nerror)
     if K.shape != want:
         raise ValueError(

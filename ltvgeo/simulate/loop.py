@@ -226,6 +226,10 @@ class Schedule:
     def stage(self, i: int) -> int:
         return self.offset + int(self.pos[i])
 
+    def stages(self) -> list[int]:
+        """Indices of the stages 0 ... s − 1 of the current step."""
+        return (self.offset + self.pos).tolist()
+
     @property
     def end(self) -> int:
         return self.offset + (self.width if self.grid is not None
@@ -268,10 +272,13 @@ class Divergence:
         last (t, Y (B, n), U (B, m)) of the active members.
         """
         if s is not None:  # every state entry enters s: a NaN makes ‖s‖² NaN
-            sa = np.asarray(s, dtype=float)
-            n2 = np.einsum("i...,i...->...", sa, sa)
-            if np.all(n2 <= self.max_error ** 2) and (
-                    np.isfinite(self.max_error) or np.isfinite(n2).all()):
+            if type(s) is list:
+                n2 = sum(v * v for v in s)
+                ok = n2 <= self.max_error ** 2 and n2 - n2 == 0.0
+            else:
+                n2 = np.einsum("i...,i...->...", s, s)
+                ok = np.all(n2 <= self.max_error ** 2) and np.isfinite(n2).all()
+            if ok:
                 return None
         Y = np.atleast_2d(ManifoldIntegrator.array(y))
         if s is None and np.isfinite(Y).all() and np.all(
@@ -472,8 +479,9 @@ class Loop:
         return self.law(j, t, y, s if self.reuse else None)
 
     def _stage_input(self, i: int, t: float, y):
-        j = self.schedule.stage(i)
-        return self._plant_u(j, t, y, self._u(j, t, y))
+        j = self._j[i]
+        u = self.u_hold if self.hold else self.law(j, t, y)
+        return u if self.disturbance is None else u + self.disturbance(j, t, y)
 
     def _extra_input(self, e: int, t: float, y):
         j = self.schedule.extra(e)
@@ -639,6 +647,7 @@ class Loop:
         tab, fixed = self.tab, not self.adaptive
         k = self.control.k if fixed else 0
         self.schedule.attempt(self.laws, k, t, h)
+        self._j = self.schedule.stages()
         nx = len(tab.dense.c_extra) if (tab.dense is not None
                                         and self.s.t_out is not None) else 0
         K = np.empty((tab.nstages + 1 + nx, self.integ.group.nalg)

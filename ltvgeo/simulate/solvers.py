@@ -77,6 +77,8 @@ class Tableau:
     dense : DenseOutput or None
     source : str
         Where the constants come from.
+    nstages : int
+        Number of stages ``s`` (derived).
     """
 
     name: str
@@ -89,6 +91,7 @@ class Tableau:
     E3: NDArray | None = None
     dense: DenseOutput | None = None
     source: str = ""
+    nstages: int = field(init=False, repr=False, compare=False)
     _rows: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -99,11 +102,7 @@ class Tableau:
         # nonzero pattern of each row of A, for cheap stage combinations
         rows = tuple(np.flatnonzero(self.A[i, :i]) for i in range(len(self.b)))
         object.__setattr__(self, "_rows", rows)
-
-    @property
-    def nstages(self) -> int:
-        """Number of stages ``s``."""
-        return len(self.b)
+        object.__setattr__(self, "nstages", len(self.b))
 
     @property
     def embedded(self) -> bool:

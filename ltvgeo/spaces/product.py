@@ -32,6 +32,11 @@ class RowKernels:
     Parameters
     ----------
     space : ProductSpace
+
+    Notes
+    -----
+    ``out`` may be omitted: a container of the right size and kind (like
+    the first argument) is then allocated.
     """
 
     def __init__(self, space: ProductSpace):
@@ -41,51 +46,76 @@ class RowKernels:
         for c in space.components:
             self._parts.append((c, x, s, v))
             x, s, v = x + c.nstates, s + c.nerror, v + c.nvel
+        self._n, self._ne = x, s
 
-    def act(self, x, theta, out):
+    def act(self, x, theta, out=None):
         """``exp(θ)·x`` (θ in the layout of ``s``). Returns ``out``."""
+        if out is None:
+            out = [0.0] * self._n if type(x) is list else \
+                np.empty((self._n,) + x.shape[1:])
         for c, i, j, _ in self._parts:
             c._act(x, theta, out, i, j)
         return out
 
-    def retract(self, x_d, s, out):
+    def retract(self, x_d, s, out=None):
         """``retract(x_d, s)``. Returns ``out``."""
+        if out is None:
+            out = [0.0] * self._n if type(x_d) is list else \
+                np.empty((self._n,) + x_d.shape[1:])
         for c, i, j, _ in self._parts:
             c._retract(x_d, s, out, i, j)
         return out
 
-    def error(self, x, x_d, out, convention="consistent"):
+    def error(self, x, x_d, out=None, convention="consistent"):
         """Error coordinates of ``x`` relative to ``x_d``. Returns ``out``."""
+        if out is None:
+            out = [0.0] * self._ne if type(x) is list else \
+                np.empty((self._ne,) + x.shape[1:])
         for c, i, j, _ in self._parts:
             c._error(x, x_d, out, i, j, convention)
         return out
 
-    def dexpinv(self, theta, a, out, exact=True):
+    def dexpinv(self, theta, a, out=None, exact=True):
         """``dexp⁻¹_θ(a)`` (closed form, or truncated). Returns ``out``."""
+        if out is None:
+            out = [0.0] * self._ne if type(a) is list else \
+                np.empty((self._ne,) + a.shape[1:])
         for c, _, j, _ in self._parts:
             c._dexpinv(theta, a, out, j, exact)
         return out
 
-    def algebra(self, x, acc, out):
+    def algebra(self, x, acc, out=None):
         """The vector field as an algebra element. Returns ``out``."""
+        if out is None:
+            out = [0.0] * self._ne if type(x) is list else \
+                np.empty((self._ne,) + x.shape[1:])
         for c, i, j, k in self._parts:
             c._algebra(x, acc, out, i, k, j)
         return out
 
-    def renormalize(self, x, out):
+    def renormalize(self, x, out=None):
         """Round-off clean-up (unit q, ω ⊥ q, Newton–Schulz R). Returns ``out``."""
+        if out is None:
+            out = [0.0] * self._n if type(x) is list else \
+                np.empty((self._n,) + x.shape[1:])
         for c, i, _, _ in self._parts:
             c._renormalize(x, out, i)
         return out
 
-    def scale(self, x, out):
+    def scale(self, x, out=None):
         """Entry magnitudes in the layout of ``s``. Returns ``out``."""
+        if out is None:
+            out = [0.0] * self._ne if type(x) is list else \
+                np.empty((self._ne,) + x.shape[1:])
         for c, i, j, _ in self._parts:
             c._scale(x, out, i, j)
         return out
 
-    def vector_field(self, x, acc, out):
+    def vector_field(self, x, acc, out=None):
         """State derivative ``ẋ`` in the flattened layout. Returns ``out``."""
+        if out is None:
+            out = [0.0] * self._n if type(x) is list else \
+                np.empty((self._n,) + x.shape[1:])
         for c, i, _, k in self._parts:
             c._kinematics(x, out, i, i)
             for m in range(c.nvel):

@@ -20,7 +20,6 @@ from ..geometry import (
     _dexpinv3,
     _dot,
     _exp3,
-    _floats,
     _hat3,
     _matmul3,
     _mul,
@@ -38,7 +37,7 @@ __all__ = ["SO3"]
 
 def _log_entries(E):
     """``so3_log`` of a 9-block of row-major rotation entries (a 3-block)."""
-    if _floats(E):
+    if type(E) is list:
         return so3_log(np.array(E).reshape(3, 3)).tolist()
     w = so3_log(np.moveaxis(E, 0, -1).reshape(E.shape[1:] + (3, 3)))
     return np.moveaxis(w, -1, 0)

@@ -40,6 +40,13 @@ Cases
 
 Run ``python benchmarks/bench_sim.py [--quick] [--repeat N]`` from the
 repository root.
+
+``--baseline DIR`` instead times every ``simulate`` case against another
+checkout of ltvgeo (e.g. ``git worktree add /tmp/pre <commit>``) in the same
+process, interleaved (each repetition runs each case with both packages,
+alternating which goes first), and prints the ratio of the best CPU times
+(``time.process_time``: on a shared machine the other processes' load
+cancels) with the largest state difference between the two.
 """
 
 from __future__ import annotations
@@ -87,7 +94,7 @@ class GainTable:
     stiff (an unscaled gain on the thin pendulum's J₃ = 0.0127 would be).
     """
 
-    def __init__(self, reference, T, J=None):
+    def __init__(self, reference, T, J=None):  # noqa: D107
         J = Pendulum3D().params["J"] if J is None else J
         tp = np.linspace(0.0, T, 201)
         K0 = -np.hstack([25.0 * J, 10.0 * J])
@@ -247,12 +254,107 @@ def compare_batch(plant, make, X0, T, kw, rtol, repeat, rows):
     rows.append((name, label, t_sim, np.nan, rtol, t_ct, diff, "=", t_ct / t_sim))
 
 
+def _load_baseline(path):
+    """The ltvgeo package of another checkout, imported as ``ltvgeo_baseline``."""
+    import importlib
+    import shutil
+    import tempfile
+
+    src = Path(path).resolve() / "ltvgeo"
+    if not src.is_dir():
+        raise SystemExit(f"--baseline: no ltvgeo package in {path}")
+    tmp = Path(tempfile.mkdtemp(prefix="ltvgeo_baseline_"))
+    shutil.copytree(src, tmp / "ltvgeo_baseline")  # relative imports inside
+    sys.path.insert(0, str(tmp))
+    return importlib.import_module("ltvgeo_baseline")
+
+
+def _cases(lg, T, B):
+    """(name, run, flush) of the timed simulate cases, built with package lg."""
+    plant = lg.Pendulum3D()
+
+    def state(t):
+        t = np.asarray(t, float)
+        R = lg.so3_exp(t[..., None] * W_D)
+        return np.concatenate([R.reshape(t.shape + (9,)),
+                               np.broadcast_to(W_D, t.shape + (3,))], axis=-1)
+
+    aref = lg.Reference(state, lambda t: np.zeros(np.shape(t) + (3,)), (0.0, T))
+    x0 = initial_states(plant, aref, 1)[0]
+    X0 = initial_states(plant, aref, B, seed=1)
+    fref = plant.reference(R_d, (0.0, T))
+    ltv = lg.variation_linearize(plant, fref)
+    flqr = lg.finite_horizon_lqr(ltv, np.eye(6), 0.1 * np.eye(3), np.eye(6))
+    tsample = np.linspace(0.0, T, int(round(T / 0.1)) + 1)
+    J = plant.params["J"]
+    out = []
+    for kw in (dict(dt=0.02), dict(dt=0.01), dict(dt=0.005),
+               dict(method="rkmk853", rtol=1e-6),
+               dict(method="rkmk853", rtol=1e-6, reference_dt=0.05),
+               dict(method="rkmk853", rtol=1e-8, reference_dt=0.05)):
+        out.append((f"pendulum3d/flat {_label(kw)}",
+                    lambda kw=kw: lg.simulate(plant, flqr, x0, (0.0, T), reference=fref,
+                                              **sim_kwargs(kw, tsample)),
+                    lambda: fref.state(0.123456)))
+    def analytic(x, kw):
+        return lg.simulate(plant, GainTable(aref, T, J), x, (0.0, T), reference=aref,
+                           **kw)
+
+    for kw in (dict(dt=0.02), dict(dt=0.01), dict(dt=0.005),
+               dict(method="rkmk45", rtol=1e-7), dict(method="rkmk853", rtol=1e-5),
+               dict(method="rkmk853", rtol=1e-7), dict(method="rkmk853", rtol=1e-9)):
+        out.append((f"pendulum3d/analytic {_label(kw)}",
+                    lambda kw=kw: analytic(x0, sim_kwargs(kw, tsample)), lambda: None))
+    for kw in (dict(dt=0.01), dict(method="rkmk853", rtol=1e-7)):
+        out.append((f"batch B={B} {_label(kw)}", lambda kw=kw: analytic(X0, kw),
+                    lambda: None))
+    return out
+
+
+def compare_baseline(path, T, B, repeat):
+    import ltvgeo
+
+    base = _load_baseline(path)
+    sides = {"baseline": _cases(base, T, B), "this": _cases(ltvgeo, T, B)}
+    names = [c[0] for c in sides["this"]]
+    best = {(n, k): np.inf for n in names for k in sides}
+    results = {}
+    for k, cases in sides.items():  # warm-up; the results compared
+        for name, run, _ in cases:
+            results[(name, k)] = run()
+    for r in range(repeat):
+        for i, name in enumerate(names):
+            for k in (("baseline", "this") if r % 2 == 0 else ("this", "baseline")):
+                _, run, flush = sides[k][i]
+                flush()
+                t0 = time.process_time()
+                run()
+                best[(name, k)] = min(best[(name, k)], time.process_time() - t0)
+    print(f"baseline {path} against this checkout; best of {repeat}, CPU time")
+    print(f"{'case':<50} {'baseline':>9} {'this':>9} {'ratio':>6}  max|Δx|")
+    for name in names:
+        a, b = best[(name, "baseline")], best[(name, "this")]
+        ra, rb = results[(name, "baseline")], results[(name, "this")]
+        same = np.shape(ra.states) == np.shape(rb.states)
+        dx = np.abs(np.asarray(ra.states) - np.asarray(rb.states)).max() if same \
+            else np.nan
+        note = "  (both diverge: numerically unstable setting)" if np.any(rb.diverged) \
+            else ""
+        print(f"{name:<50} {a:9.4f} {b:9.4f} {b / a:6.2f}  {dx:.1e}{note}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter horizon, fewer rows")
     ap.add_argument("--repeat", type=int, default=3,
                     help="timed runs per measurement, best taken (default 3)")
+    ap.add_argument("--baseline", metavar="DIR",
+                    help="time simulate against the ltvgeo of another checkout")
     args = ap.parse_args(argv)
+    if args.baseline:
+        compare_baseline(args.baseline, 2.0 if args.quick else 5.0,
+                         8 if args.quick else 32, max(1, args.repeat))
+        return
     T = 2.0 if args.quick else 5.0
     B = 8 if args.quick else 32
     repeat = 1 if args.quick else max(1, args.repeat)

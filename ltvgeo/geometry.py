@@ -486,6 +486,7 @@ _HAT9 = np.array([0, 2, 1, 2, 0, 0, 1, 0, 0])  # hat(w) entries: w[_HAT9] * _SIG
 _SIGN9 = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
 _OI9, _OJ9 = np.repeat(np.arange(3), 3), np.tile(np.arange(3), 3)  # w wᵀ entries
 _EYE9 = np.eye(3).ravel()
+_T9 = np.array([0, 3, 6, 1, 4, 7, 2, 5, 8])  # transpose of row-major entries
 
 
 def _is_finite_float(x) -> bool:
@@ -611,15 +612,6 @@ def _matvec3(M, v):
     return np.einsum("ij...,j...->i...", _mat3(M), v)
 
 
-def _tmatvec3(M, v):
-    """``Mᵀ v`` (M a 9-block of row-major entries, v a 3-block)."""
-    if type(M) is list:
-        return [M[0] * v[0] + M[3] * v[1] + M[6] * v[2],
-                M[1] * v[0] + M[4] * v[1] + M[7] * v[2],
-                M[2] * v[0] + M[5] * v[1] + M[8] * v[2]]
-    return np.einsum("ji...,j...->i...", _mat3(M), v)
-
-
 def _matmul3(A, B):
     """Row-major entries of ``A B`` (3 × 3, 9-blocks)."""
     if type(A) is list:
@@ -635,19 +627,21 @@ def _matmul3(A, B):
     return C.reshape((9,) + C.shape[2:])
 
 
+def _t3(A):
+    """Row-major entries of ``Aᵀ`` (a 9-block)."""
+    if type(A) is list:
+        return [A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8]]
+    return A[_T9]
+
+
 def _tmatmul3(A, B):
     """Row-major entries of ``Aᵀ B`` (3 × 3, 9-blocks)."""
-    if type(A) is list:
-        a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
-        b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
-        return [a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7,
-                a0 * b2 + a3 * b5 + a6 * b8,
-                a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7,
-                a1 * b2 + a4 * b5 + a7 * b8,
-                a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7,
-                a2 * b2 + a5 * b5 + a8 * b8]
-    C = np.einsum("ki...,kj...->ij...", _mat3(A), _mat3(B))
-    return C.reshape((9,) + C.shape[2:])
+    return _matmul3(_t3(A), B)
+
+
+def _tmatvec3(M, v):
+    """``Mᵀ v`` (M a 9-block of row-major entries, v a 3-block)."""
+    return _matvec3(_t3(M), v)
 
 
 def _dexpinv_coefficient(p2, exact: bool):

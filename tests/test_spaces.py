@@ -113,14 +113,15 @@ def test_geodesic_error_on_s2_and_so3_is_angle_times_axis(rng):
     q_d = np.array([0.0, 0.0, 1.0])
     for angle in (0.3, 2.0, 3.0):  # beyond 90°, where q_d × q saturates
         q = np.array([np.sin(angle), 0.0, np.cos(angle)])
-        s = S2("q").error(np.r_[q, 0, 0, 0], np.r_[q_d, 0, 0, 0], "geodesic")
+        s = S2("q").error(np.r_[q, 0, 0, 0], np.r_[q_d, 0, 0, 0],
+                          convention="geodesic")
         np.testing.assert_allclose(s[:3], [0.0, angle, 0.0], atol=ROUND)
         R_d = so3_exp(rng.normal(size=3))
         eta = angle * np.array([0.6, 0.0, 0.8])
         x = np.r_[(R_d @ so3_exp(eta)).ravel(), 0, 0, 0]
         x_d = np.r_[R_d.ravel(), 0, 0, 0]
-        np.testing.assert_allclose(SO3("R").error(x, x_d, "geodesic")[:3], eta,
-                                   atol=ROUND)
+        eta_geo = SO3("R").error(x, x_d, convention="geodesic")[:3]
+        np.testing.assert_allclose(eta_geo, eta, atol=ROUND)
 
 
 @pytest.mark.parametrize("key", ["so3", "s2", "quadload"])
@@ -345,8 +346,9 @@ def test_product_composes_its_components(space, seed):
     for c, o in zip(space.components, space._offsets):
         np.testing.assert_allclose(y[:, o["x"]], c.act(x[:, o["x"]], th[:, o["s"]]),
                                    atol=ROUND)
-        np.testing.assert_allclose(e[:, o["s"]], c.error(x[:, o["x"]], xd[:, o["x"]],
-                                                          "paper"), atol=ROUND)
+        np.testing.assert_allclose(
+            e[:, o["s"]], c.error(x[:, o["x"]], xd[:, o["x"]], convention="paper"),
+            atol=ROUND)
 
 
 def test_batched_maps_match_loops(rng):

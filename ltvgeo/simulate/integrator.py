@@ -156,19 +156,51 @@ class ManifoldIntegrator:
     # containers ----------------------------------------------------------
     @staticmethod
     def rows(x: NDArray):
-        """Row container of states ``x`` of shape (n,) (a list) or (B, n)."""
+        """Row container of states (see :mod:`ltvgeo.spaces.base`).
+
+        Parameters
+        ----------
+        x : ndarray, shape (n,) or (B, n)
+
+        Returns
+        -------
+        list or ndarray
+            A list of floats for one state, an (n, B) array for a batch.
+        """
         return x.tolist() if x.ndim == 1 else np.ascontiguousarray(x.T)
 
     @staticmethod
     def array(y) -> NDArray:
-        """States of a row container as an array of shape (n,) or (B, n)."""
+        """States of a row container as an array (inverse of :meth:`rows`).
+
+        Parameters
+        ----------
+        y : list or ndarray
+            Row container.
+
+        Returns
+        -------
+        ndarray, shape (n,) or (B, n)
+        """
         return np.array(y) if isinstance(y, list) else y.T
 
     # the stages ----------------------------------------------------------
     def derivative(self, t: float, y, u: NDArray):
-        """The vector field at ``y`` (a row container) as an algebra element.
+        """The vector field at ``y`` as an algebra element.
 
-        ``u`` has shape (m,) for one state, (m, B) for a batch.
+        Parameters
+        ----------
+        t : float
+        y : list or ndarray
+            Row container of the state(s).
+        u : ndarray, shape (m,) or (m, B)
+            Plant input(s).
+
+        Returns
+        -------
+        list or ndarray
+            Row container of the algebra element (layout of ``s`` for the
+            Lie-group methods, of ``x`` for ``"rk4"``).
         """
         if type(y) is list:
             return self.group.algebra(
@@ -177,7 +209,21 @@ class ManifoldIntegrator:
 
     @staticmethod
     def combine(h: float, weights: NDArray, K: NDArray):
-        """``h Σⱼ wⱼ K[j]`` as a row container."""
+        """``h Σⱼ wⱼ K[j]``, a linear combination of stage derivatives.
+
+        Parameters
+        ----------
+        h : float
+            Step size.
+        weights : ndarray, shape (k,)
+        K : ndarray, shape (>= k, nalg) or (>= k, nalg, B)
+            Stage derivatives.
+
+        Returns
+        -------
+        list or ndarray
+            Row container of the algebra element.
+        """
         n = len(weights)
         if K.ndim == 2:
             th = (h * weights) @ K[:n]
@@ -188,10 +234,24 @@ class ManifoldIntegrator:
     def attempt(self, t: float, h: float, y0, K: NDArray, inputs):
         """Stages of one step of size ``h`` from ``(t, y0)``.
 
-        ``K[0]`` holds the derivative at ``y0``; stages 1 ... s − 1 are
-        written into ``K``. ``inputs(i, tᵢ, yᵢ)`` gives the plant input at
-        stage ``i``. Returns the new point (cleaned up) and its algebra
-        increment θ.
+        Parameters
+        ----------
+        t, h : float
+            Start and size of the step.
+        y0 : list or ndarray
+            Row container of the state(s) at ``t``.
+        K : ndarray
+            Stage derivatives: ``K[0]`` holds the derivative at ``y0``,
+            stages 1 ... s − 1 are written into it.
+        inputs : callable
+            ``inputs(i, tᵢ, yᵢ)``: the plant input at stage ``i``.
+
+        Returns
+        -------
+        y1 : list or ndarray
+            The new point, cleaned up (row container).
+        theta : list or ndarray
+            Its algebra increment ``h Σ bᵢ kᵢ``.
 
         Raises
         ------
@@ -228,6 +288,20 @@ class ManifoldIntegrator:
         ``h Σ eᵢ kᵢ / (atol + rtol · max(scale(y₀), scale(y₁)))`` per entry of
         the algebra; DOP853 combines its 5th- and 3rd-order estimates as in
         Hairer's code.
+
+        Parameters
+        ----------
+        K : ndarray
+            The ``s + 1`` derivatives of the step (the last at ``y1``).
+        h : float
+        y0, y1 : list or ndarray
+            Row containers at the start and end of the step.
+        atol, rtol : float
+
+        Returns
+        -------
+        float
+            ≤ 1 for an acceptable step; ``inf`` if not finite.
         """
         tab, g = self.tableau, self.group
         sc = atol + rtol * np.maximum(np.asarray(g.scale(y0)), np.asarray(g.scale(y1)))
@@ -256,10 +330,28 @@ class ManifoldIntegrator:
 
         The continuous extension of the tableau applied to the algebra
         coordinates θ(σ) (θ(0) = 0, θ(1) = ``th1``), mapped by
-        ``exp(θ(σ))·y₀``. ``K`` holds the ``s + 1`` derivatives of the step
-        (the last at the new point) and room for the extra stages, whose
-        inputs come from ``inputs(j, t_j, y_j)`` (``j`` = 0, 1, ...).
-        Returns one row container per fraction.
+        ``exp(θ(σ))·y₀``.
+
+        Parameters
+        ----------
+        t, h : float
+            Start and size of the step.
+        y0 : list or ndarray
+            Row container at ``t``.
+        K : ndarray
+            The ``s + 1`` derivatives of the step (the last at the new
+            point) and room for the extra stages.
+        th1 : list or ndarray
+            The step's algebra increment.
+        sigma : ndarray
+            Fractions of the step in (0, 1).
+        inputs : callable
+            ``inputs(j, t_j, y_j)``: the plant input at extra stage ``j``.
+
+        Returns
+        -------
+        list
+            One row container per fraction.
         """
         tab, g = self.tableau, self.group
         dn = tab.dense

@@ -26,6 +26,8 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = ["GAIN_SIGN"]  # the laws are used by ltvgeo.simulate.api
+
 #: Sign of the gain feedback: u = u_d + GAIN_SIGN · K s (today's tables hold
 #: K = −R⁻¹BᵀS; python-control's sign, K = R⁻¹BᵀS with u = u_d − K s, flips it).
 GAIN_SIGN = 1.0

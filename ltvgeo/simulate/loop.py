@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from .integrator import ManifoldIntegrator, StageDiverged
 from .laws import Law, Noisy
 
-__all__ = ["Settings", "Loop", "LoopResult", "fixed_grid"]
+__all__: list[str] = []  # used by ltvgeo.simulate.api
 
 _EPS16 = 16 * np.finfo(float).eps  # smallest relative adaptive step
 

@@ -16,7 +16,7 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["TrackingResponse", "CONVERGED_TOL", "build_response"]
+__all__ = ["TrackingResponse", "CONVERGED_TOL"]
 
 #: Final-error thresholds of a "converged" run (:meth:`TrackingResponse.outcome`):
 #: the paper's Ψ ≤ 1e-3 on S² and SO(3), 1 cm on Euclidean positions.

@@ -21,9 +21,9 @@ accept leading batch axes.
 from .base import ERROR_CONVENTIONS, Component
 from .circle import S1
 from .euclidean import Euclidean
-from .product import ProductSpace, RowKernels
+from .product import ProductSpace
 from .rotation import SO3
 from .sphere import S2
 
 __all__ = ["Component", "Euclidean", "S2", "SO3", "S1", "ProductSpace",
-           "RowKernels", "ERROR_CONVENTIONS"]
+           "ERROR_CONVENTIONS"]

@@ -30,7 +30,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Component", "ERROR_CONVENTIONS"]
+__all__ = ["Component", "BatchMaps", "ERROR_CONVENTIONS"]
 
 #: Error maps: ``"consistent"`` agrees with the variation to first order
 #: (design.md §3); ``"paper"`` is the paper's printed eqs. (2) and (4), whose
@@ -80,8 +80,196 @@ def apply_rows(kernel, arrays, nout: int) -> NDArray:
     return np.ascontiguousarray(np.moveaxis(out, 0, -1))
 
 
+class BatchMaps:
+    """The batch-first maps of components and products, from their row kernels.
+
+    A subclass provides the row kernels ``_rk_act``, ``_rk_retract``,
+    ``_rk_error``, ``_rk_dexpinv``, ``_rk_algebra``, ``_rk_renormalize``,
+    ``_rk_scale`` (on whole containers), the sizes and the argument checks
+    ``_x`` (states) and ``_s`` (variations).
+    """
+
+    def act(self, x: ArrayLike, theta: ArrayLike) -> NDArray:
+        """Group action ``exp(θ)·x`` used by the Lie-group integrators.
+
+        Euclidean entries and all velocities move additively, ``q ← exp(ŵ) q``
+        on S², ``R ← R exp(η̂)`` on SO(3), ``z ← Rot(φ) z`` on S¹. It equals
+        :meth:`retract` except that S²'s retraction also makes ω tangent to
+        the new ``q``.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+        theta : array_like, shape (..., nerror)
+            Algebra element in the layout of ``s``.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        return apply_rows(self._rk_act, (self._x(x, "x"), self._s(theta, "theta")),
+                          self.nstates)
+
+    def retract(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
+        """Point on the manifold reached from ``x_d`` along variation ``s``.
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+            Reference state.
+        s : array_like, shape (..., nerror)
+            Variation.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The retracted state: ``x_d + δx``, ``exp(ξ̂) q_d`` or
+            ``R_d exp(η̂)``, with the velocity shifted by its variation.
+        """
+        return apply_rows(self._rk_retract, (self._x(x_d, "x_d"), self._s(s, "s")),
+                          self.nstates)
+
+    def error(self, x: ArrayLike, x_d: ArrayLike, *, convention: str = "consistent"
+              ) -> NDArray:
+        """Error coordinates ``s`` of ``x`` relative to ``x_d``.
+
+        With the default ``convention="consistent"``,
+        ``error(retract(x_d, s), x_d) = s + O(|s|²)`` for ``s`` satisfying the
+        constraints. ``convention="paper"`` uses the paper's printed maps (2)
+        and (4), which differ at first order when the reference rotates;
+        ``convention="geodesic"`` is the exact inverse of :meth:`retract`
+        (``so3_log`` on SO(3), the angle-axis log on S²).
+
+        Parameters
+        ----------
+        x, x_d : array_like, shape (..., nstates)
+        convention : {"consistent", "paper", "geodesic"}, optional
+            See :data:`ERROR_CONVENTIONS`.
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        check_convention(convention)
+        return apply_rows(lambda a, b, o: self._rk_error(a, b, o, convention),
+                          (self._x(x, "x"), self._x(x_d, "x_d")), self.nerror)
+
+    def dexpinv(self, theta: ArrayLike, a: ArrayLike, *, exact: bool = True
+                ) -> NDArray:
+        """Inverse differential of the exponential, ``dexp⁻¹_θ(a)``.
+
+        The identity on commutative factors (ℝⁿ, S¹ and all velocities).
+
+        Parameters
+        ----------
+        theta, a : array_like, shape (..., nerror)
+            Algebra elements in the layout of ``s``.
+        exact : bool, optional
+            Closed form (default), or truncated after the second commutator
+            (enough for order 4).
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        return apply_rows(lambda t, b, o: self._rk_dexpinv(t, b, o, bool(exact)),
+                          (self._s(theta, "theta"), self._s(a, "a")), self.nerror)
+
+    def algebra(self, x: ArrayLike, accelerations: ArrayLike) -> NDArray:
+        """The vector field as an algebra element (velocities, accelerations).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+        accelerations : array_like, shape (..., nvel)
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+        """
+        return apply_rows(self._rk_algebra, (self._x(x, "x"), accelerations),
+                          self.nerror)
+
+    def renormalize(self, x: ArrayLike) -> NDArray:
+        """Cheap round-off clean-up, for states on the manifold to round-off.
+
+        One Newton–Schulz step for R, ``q/‖q‖`` and ``ω − (ω·q) q`` on S²: a
+        few flops per entry, after every integrator step. :meth:`project`
+        is the exact nearest point (an SVD per rotation), for states that
+        may be further off.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        return apply_rows(self._rk_renormalize, (self._x(x, "x"),), self.nstates)
+
+    def scale(self, x: ArrayLike) -> NDArray:
+        """Magnitudes of the entries of ``s`` at ``x``, for error norms.
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+
+        Returns
+        -------
+        ndarray, shape (..., nerror)
+            1 for rotation angles, ``|x|`` for positions and velocities.
+        """
+        return apply_rows(self._rk_scale, (self._x(x, "x"),), self.nerror)
+
+    def tangent(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
+        """Push-forward ``d/dε retract(x_d, ε s)`` at ε = 0 (linear in ``s``).
+
+        Parameters
+        ----------
+        x_d, s : array_like
+            As for :meth:`retract`.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+            The tangent vector in flattened state coordinates.
+        """
+        raise NotImplementedError
+
+    def constraint(self, x_d: ArrayLike) -> NDArray:
+        """Constraint matrix ``C(x_d)`` of the variation (``C s = 0``).
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+            Reference state.
+
+        Returns
+        -------
+        ndarray, shape (..., nconstraint, nerror)
+            The paper's eq. (3) rows for each S² (no rows for ℝⁿ, SO(3), S¹).
+        """
+        raise NotImplementedError
+
+    def project(self, x: ArrayLike) -> NDArray:
+        """Nearest point of the manifold (exact; rotation polar factor with
+        det +1, unit q, ω ⊥ q, unit z).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+            State, e.g. perturbed by round-off or noise.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        raise NotImplementedError
+
+
 @dataclass(frozen=True)
-class Component:
+class Component(BatchMaps):
     """Base class of a configuration component with its velocity.
 
     Subclasses define the sizes and the maps; the maps work on the
@@ -89,8 +277,9 @@ class Component:
     variation ``s`` (``nerror = 2 nvel`` entries: configuration variation,
     then velocity variation), with any leading batch axes.
 
-    A new component (a torus, SE(3), ...) is one subclass: the sizes, a
-    ``symbol``, the row kernels ``_act``, ``_error`` (and, if they are not
+    A new component (a torus, SE(3), ...) is one subclass: ``dims`` and
+    ``manifold`` (or the ``nconf``, ``nvel``, ``symbol`` properties), the
+    row kernels ``_act``, ``_error`` (and, if they are not
     the identity or the defaults, ``_dexpinv``, ``_renormalize``,
     ``_retract``), ``_scale``, ``_kinematics``, ``_psi``, and the array maps
     ``tangent``, ``linear_kinematics``, ``constraint``, ``project`` and
@@ -115,6 +304,10 @@ class Component:
     #: the metric whose final value decides "converged" (a key of
     #: :data:`ltvgeo.CONVERGED_TOL`)
     headline_metric: ClassVar[str | None] = None
+    #: (configuration size, velocity size) of a fixed-size component
+    dims: ClassVar[tuple[int, int]] = (0, 0)
+    #: name of the manifold of a fixed-size component (``str(space)``)
+    manifold: ClassVar[str] = ""
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -128,12 +321,12 @@ class Component:
     @property
     def nconf(self) -> int:
         """Length of the flattened configuration."""
-        raise NotImplementedError
+        return self.dims[0]
 
     @property
     def nvel(self) -> int:
         """Length of the velocity (and of its acceleration)."""
-        raise NotImplementedError
+        return self.dims[1]
 
     @property
     def nstates(self) -> int:
@@ -153,7 +346,7 @@ class Component:
     @property
     def symbol(self) -> str:
         """Name of the manifold, e.g. ``"S2"`` (used by ``str(space)``)."""
-        raise NotImplementedError
+        return self.manifold
 
     @property
     def velocity_name(self) -> str:
@@ -246,126 +439,32 @@ class Component:
         """The configuration error function Ψ (one entry), if any."""
         return None
 
-    # public maps (batch-first) ----------------------------------------------
-    def act(self, x: ArrayLike, theta: ArrayLike) -> NDArray:
-        """Group action ``exp(θ)·x`` used by the Lie-group integrators.
+    # the batch-first maps (BatchMaps) on this component alone --------------
+    def _x(self, x, name):
+        return np.asarray(x)
 
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-            State slice.
-        theta : array_like, shape (..., nerror)
-            Algebra element in the layout of ``s``.
+    _s = _x
 
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-        """
-        return apply_rows(lambda a, b, o: self._act(a, b, o, 0, 0), (x, theta),
-                          self.nstates)
+    def _rk_act(self, x, th, out):
+        self._act(x, th, out, 0, 0)
 
-    def retract(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
-        """Point on the manifold reached from ``x_d`` along variation ``s``.
+    def _rk_retract(self, x, s, out):
+        self._retract(x, s, out, 0, 0)
 
-        Parameters
-        ----------
-        x_d : array_like, shape (..., nstates)
-            Reference state slice.
-        s : array_like, shape (..., nerror)
-            Variation.
+    def _rk_error(self, x, xd, out, convention):
+        self._error(x, xd, out, 0, 0, convention)
 
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-            The retracted state: ``x_d + δx``, ``exp(ξ̂) q_d`` or
-            ``R_d exp(η̂)``, with the velocity shifted by its variation.
-        """
-        return apply_rows(lambda a, b, o: self._retract(a, b, o, 0, 0), (x_d, s),
-                          self.nstates)
+    def _rk_dexpinv(self, th, a, out, exact):
+        self._dexpinv(th, a, out, 0, exact)
 
-    def error(self, x: ArrayLike, x_d: ArrayLike,
-              convention: str = "consistent") -> NDArray:
-        """Error coordinates of ``x`` relative to ``x_d`` (≈ variation).
+    def _rk_algebra(self, x, acc, out):
+        self._algebra(x, acc, out, 0, 0, 0)
 
-        Parameters
-        ----------
-        x, x_d : array_like, shape (..., nstates)
-            State and reference state slices.
-        convention : {"consistent", "paper", "geodesic"}, optional
-            See :data:`ERROR_CONVENTIONS`.
+    def _rk_renormalize(self, x, out):
+        self._renormalize(x, out, 0)
 
-        Returns
-        -------
-        ndarray, shape (..., nerror)
-            The error coordinates.
-        """
-        check_convention(convention)
-        return apply_rows(lambda a, b, o: self._error(a, b, o, 0, 0, convention),
-                          (x, x_d), self.nerror)
-
-    def dexpinv(self, theta: ArrayLike, a: ArrayLike, exact: bool = True) -> NDArray:
-        """Inverse differential of the exponential, ``dexp⁻¹_θ(a)``.
-
-        Parameters
-        ----------
-        theta, a : array_like, shape (..., nerror)
-            Algebra elements in the layout of ``s``.
-        exact : bool, optional
-            Closed form (default), or truncated after the second commutator
-            (enough for order 4).
-
-        Returns
-        -------
-        ndarray, shape (..., nerror)
-        """
-        return apply_rows(lambda t, b, o: self._dexpinv(t, b, o, 0, bool(exact)),
-                          (theta, a), self.nerror)
-
-    def algebra(self, x: ArrayLike, acc: ArrayLike) -> NDArray:
-        """The vector field as an algebra element: (velocity, acceleration).
-
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-        acc : array_like, shape (..., nvel)
-
-        Returns
-        -------
-        ndarray, shape (..., nerror)
-        """
-        return apply_rows(lambda a, b, o: self._algebra(a, b, o, 0, 0, 0), (x, acc),
-                          self.nerror)
-
-    def renormalize(self, x: ArrayLike) -> NDArray:
-        """Cheap round-off clean-up, for states already on the manifold to
-        round-off (after a step of a Lie-group integrator).
-
-        Unlike :meth:`project`, it is not the nearest point for states far
-        off the manifold; it costs a few flops per entry.
-
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-        """
-        return apply_rows(lambda a, o: self._renormalize(a, o, 0), (x,), self.nstates)
-
-    def scale(self, x: ArrayLike) -> NDArray:
-        """Magnitudes of the entries of ``s`` at ``x``, for error norms.
-
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-
-        Returns
-        -------
-        ndarray, shape (..., nerror)
-            1 for rotation angles, ``|x|`` for positions and velocities.
-        """
-        return apply_rows(lambda a, o: self._scale(a, o, 0, 0), (x,), self.nerror)
+    def _rk_scale(self, x, out):
+        self._scale(x, out, 0, 0)
 
     def kinematics(self, x: ArrayLike) -> NDArray:
         """Time derivative of the configuration, given the state.
@@ -398,7 +497,7 @@ class Component:
         dict of str to ndarray
             Vector errors of shape (..., nvel), Ψ of shape (...).
         """
-        e = self.error(x, x_d, "paper")
+        e = self.error(x, x_d, convention="paper")
         names = self.metric_names
         out = {names[0]: e[..., : self.nvel], names[1]: e[..., self.nvel :]}
         if len(names) > 2:
@@ -408,23 +507,12 @@ class Component:
             out[names[2]] = apply_rows(psi, (x, x_d), 1)[..., 0]
         return out
 
-    # array maps (overridden) ----------------------------------------------
-    def tangent(self, x_d: NDArray, s: NDArray) -> NDArray:
-        """``d/dε retract(x_d, ε s)`` at ε = 0, in flattened state coordinates.
+    # array maps (overridden; documented on BatchMaps) ---------------------
+    def constraint(self, x_d):
+        return np.zeros(np.shape(x_d)[:-1] + (0, self.nerror))
 
-        Parameters
-        ----------
-        x_d : ndarray, shape (..., nstates)
-            Reference state slice.
-        s : ndarray, shape (..., nerror)
-            Variation.
-
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-            The push-forward of ``s`` (linear in ``s``).
-        """
-        raise NotImplementedError
+    def project(self, x):
+        return np.array(x, dtype=float)
 
     def linear_kinematics(self, x_d: NDArray) -> NDArray:
         """Rows of ``A`` for the configuration variation.
@@ -440,36 +528,6 @@ class Component:
             The linearized kinematics, e.g. ``η̇ = −Ω̂_d η + δΩ``.
         """
         raise NotImplementedError
-
-    def constraint(self, x_d: NDArray) -> NDArray:
-        """Constraint rows of this component.
-
-        Parameters
-        ----------
-        x_d : ndarray, shape (..., nstates)
-            Reference state slice.
-
-        Returns
-        -------
-        ndarray, shape (..., nconstraint, nerror)
-            Rows of ``C(x_d)`` (none for ℝⁿ and SO(3)).
-        """
-        return np.zeros(np.shape(x_d)[:-1] + (0, self.nerror))
-
-    def project(self, x: NDArray) -> NDArray:
-        """Nearest point of the manifold (exact; for any state near it).
-
-        Parameters
-        ----------
-        x : ndarray, shape (..., nstates)
-            State slice.
-
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-            The projected state.
-        """
-        return np.array(x, dtype=float)
 
     def validate(self, x: NDArray, name: str = "x", *, tol: float = 1e-9) -> None:
         """Raise ``ValueError`` if ``x`` is not a valid state of this component.

@@ -46,30 +46,15 @@ class S1(Component):
     >>> c.state_labels, c.error_labels
     (['z[0]', 'z[1]', 'omega_z[0]'], ['phi_z[0]', 'domega_z[0]'])
     >>> x_d = np.array([1.0, 0.0, 0.5])
-    >>> np.round(c.error(c.retract(x_d, [0.3, 0.1]), x_d, "geodesic"), 12)
+    >>> np.round(c.error(c.retract(x_d, [0.3, 0.1]), x_d, convention="geodesic"), 12)
     array([0.3, 0.1])
     """
 
     kind: ClassVar[str] = "s1"
     metric_names: ClassVar[tuple[str, ...]] = ("e_theta", "e_dtheta", "psi_theta")
+    dims: ClassVar[tuple[int, int]] = (2, 1)
+    manifold: ClassVar[str] = "S1"
     headline_metric: ClassVar[str] = "psi_theta"
-
-    def __init__(self, name: str, velocity: str | None = None):
-        object.__setattr__(self, "name", name)
-        object.__setattr__(self, "velocity", velocity)
-        self.__post_init__()
-
-    @property
-    def nconf(self) -> int:
-        return 2
-
-    @property
-    def nvel(self) -> int:
-        return 1
-
-    @property
-    def symbol(self) -> str:
-        return "S1"
 
     def _default_velocity(self) -> str:
         return "omega_" + self.name

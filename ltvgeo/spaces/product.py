@@ -14,9 +14,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import Component, apply_rows, broadcast_lead, check_convention
+from .base import BatchMaps, Component, apply_rows, broadcast_lead
 
-__all__ = ["ProductSpace", "RowKernels"]
+__all__ = ["ProductSpace"]
+
+
+def _container(out, k: int, like):
+    """``out``, or a new container of ``k`` entries of the kind of ``like``."""
+    if out is not None:
+        return out
+    return [0.0] * k if type(like) is list else np.empty((k,) + like.shape[1:])
 
 
 class RowKernels:
@@ -50,72 +57,56 @@ class RowKernels:
 
     def act(self, x, theta, out=None):
         """``exp(θ)·x`` (θ in the layout of ``s``). Returns ``out``."""
-        if out is None:
-            out = [0.0] * self._n if type(x) is list else \
-                np.empty((self._n,) + x.shape[1:])
+        out = _container(out, self._n, x)
         for c, i, j, _ in self._parts:
             c._act(x, theta, out, i, j)
         return out
 
     def retract(self, x_d, s, out=None):
         """``retract(x_d, s)``. Returns ``out``."""
-        if out is None:
-            out = [0.0] * self._n if type(x_d) is list else \
-                np.empty((self._n,) + x_d.shape[1:])
+        out = _container(out, self._n, x_d)
         for c, i, j, _ in self._parts:
             c._retract(x_d, s, out, i, j)
         return out
 
     def error(self, x, x_d, out=None, convention="consistent"):
         """Error coordinates of ``x`` relative to ``x_d``. Returns ``out``."""
-        if out is None:
-            out = [0.0] * self._ne if type(x) is list else \
-                np.empty((self._ne,) + x.shape[1:])
+        out = _container(out, self._ne, x)
         for c, i, j, _ in self._parts:
             c._error(x, x_d, out, i, j, convention)
         return out
 
     def dexpinv(self, theta, a, out=None, exact=True):
         """``dexp⁻¹_θ(a)`` (closed form, or truncated). Returns ``out``."""
-        if out is None:
-            out = [0.0] * self._ne if type(a) is list else \
-                np.empty((self._ne,) + a.shape[1:])
+        out = _container(out, self._ne, a)
         for c, _, j, _ in self._parts:
             c._dexpinv(theta, a, out, j, exact)
         return out
 
     def algebra(self, x, acc, out=None):
         """The vector field as an algebra element. Returns ``out``."""
-        if out is None:
-            out = [0.0] * self._ne if type(x) is list else \
-                np.empty((self._ne,) + x.shape[1:])
+        out = _container(out, self._ne, x)
         for c, i, j, k in self._parts:
             c._algebra(x, acc, out, i, k, j)
         return out
 
     def renormalize(self, x, out=None):
         """Round-off clean-up (unit q, ω ⊥ q, Newton–Schulz R). Returns ``out``."""
-        if out is None:
-            out = [0.0] * self._n if type(x) is list else \
-                np.empty((self._n,) + x.shape[1:])
+        out = _container(out, self._n, x)
         for c, i, _, _ in self._parts:
             c._renormalize(x, out, i)
         return out
 
     def scale(self, x, out=None):
         """Entry magnitudes in the layout of ``s``. Returns ``out``."""
-        if out is None:
-            out = [0.0] * self._ne if type(x) is list else \
-                np.empty((self._ne,) + x.shape[1:])
+        out = _container(out, self._ne, x)
         for c, i, j, _ in self._parts:
             c._scale(x, out, i, j)
         return out
 
     def vector_field(self, x, acc, out=None):
         """State derivative ``ẋ`` in the flattened layout. Returns ``out``."""
-        if out is None:
-            out = [0.0] * self._n if type(x) is list else \
-                np.empty((self._n,) + x.shape[1:])
+        out = _container(out, self._n, x)
         for c, i, _, k in self._parts:
             c._kinematics(x, out, i, i)
             for m in range(c.nvel):
@@ -124,7 +115,7 @@ class RowKernels:
 
 
 @dataclass(frozen=True)
-class ProductSpace:
+class ProductSpace(BatchMaps):
     """Product of components; states, variations and constraints are stacked.
 
     Parameters
@@ -288,66 +279,28 @@ class ProductSpace:
     def _s(self, s: ArrayLike, name: str = "s") -> NDArray:
         return self._check(s, name, self.nerror, "variation")
 
-    # maps on batch-first arrays ----------------------------------------------
-    def retract(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
-        """State reached from ``x_d`` along the variation ``s``.
+    # maps on batch-first arrays (act, retract, error, dexpinv, algebra,
+    # renormalize, scale: BatchMaps, from the row kernels) -------------------
+    def _rk_act(self, x, th, out):
+        self.rows.act(x, th, out)
 
-        Parameters
-        ----------
-        x_d : array_like, shape (..., nstates)
-        s : array_like, shape (..., nerror)
+    def _rk_retract(self, x, s, out):
+        self.rows.retract(x, s, out)
 
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-        """
-        x_d, s = self._x(x_d, "x_d"), self._s(s)
-        return apply_rows(self.rows.retract, (x_d, s), self.nstates)
+    def _rk_error(self, x, xd, out, convention):
+        self.rows.error(x, xd, out, convention)
 
-    def act(self, x: ArrayLike, theta: ArrayLike) -> NDArray:
-        """Group action ``exp(θ)·x`` of the Lie-group integrators.
+    def _rk_dexpinv(self, th, a, out, exact):
+        self.rows.dexpinv(th, a, out, exact)
 
-        Euclidean entries and all velocities move additively, ``q ← exp(ŵ) q``
-        on S², ``R ← R exp(η̂)`` on SO(3). It equals :meth:`retract` except
-        that S²'s retraction also makes ω tangent to the new ``q``.
+    def _rk_algebra(self, x, acc, out):
+        self.rows.algebra(x, acc, out)
 
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-        theta : array_like, shape (..., nerror)
-            Algebra element in the layout of ``s``.
+    def _rk_renormalize(self, x, out):
+        self.rows.renormalize(x, out)
 
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-        """
-        x, theta = self._x(x, "x"), self._s(theta, "theta")
-        return apply_rows(self.rows.act, (x, theta), self.nstates)
-
-    def error(self, x: ArrayLike, x_d: ArrayLike, *, convention: str = "consistent"
-              ) -> NDArray:
-        """Error coordinates ``s`` of ``x`` relative to ``x_d``.
-
-        With the default ``convention="consistent"``,
-        ``error(retract(x_d, s), x_d) = s + O(|s|²)`` for ``s`` satisfying the
-        constraints. ``convention="paper"`` uses the paper's printed maps (2)
-        and (4), which differ at first order when the reference rotates;
-        ``convention="geodesic"`` is the exact inverse of :meth:`retract`
-        (``so3_log`` on SO(3), the angle-axis log on S²).
-
-        Parameters
-        ----------
-        x, x_d : array_like, shape (..., nstates)
-        convention : {"consistent", "paper", "geodesic"}, optional
-
-        Returns
-        -------
-        ndarray, shape (..., nerror)
-        """
-        check_convention(convention)
-        x, x_d = self._x(x, "x"), self._x(x_d, "x_d")
-        return apply_rows(lambda a, b, o: self.rows.error(a, b, o, convention),
-                          (x, x_d), self.nerror)
+    def _rk_scale(self, x, out):
+        self.rows.scale(x, out)
 
     def interpolate(self, x_d: ArrayLike, x: ArrayLike, alpha: ArrayLike) -> NDArray:
         """States a fraction ``alpha`` of the way from ``x_d`` to ``x``.
@@ -376,17 +329,6 @@ class ProductSpace:
         return self.project(self.retract(x_d, a * s))
 
     def tangent(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
-        """Push-forward ``d/dε retract(x_d, ε s)|₀`` (linear in ``s``).
-
-        Parameters
-        ----------
-        x_d : array_like, shape (..., nstates)
-        s : array_like, shape (..., nerror)
-
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-        """
         x_d, s = self._x(x_d, "x_d"), self._s(s)
         x_d, s = broadcast_lead(x_d, s)
         return np.concatenate([c.tangent(x_d[..., o["x"]], s[..., o["s"]])
@@ -414,81 +356,16 @@ class ProductSpace:
 
         Parameters
         ----------
-        x : array_like, shape (..., nstates)
-        accelerations : array_like, shape (..., nvel)
+        x, accelerations : array_like
+            As for :meth:`algebra`.
 
         Returns
         -------
         ndarray, shape (..., nstates)
+            ``ẋ`` in the flattened layout (the plant's update function).
         """
         x = self._x(x, "x")
         return apply_rows(self.rows.vector_field, (x, accelerations), self.nstates)
-
-    def algebra(self, x: ArrayLike, accelerations: ArrayLike) -> NDArray:
-        """The vector field as an algebra element (velocities, accelerations).
-
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-        accelerations : array_like, shape (..., nvel)
-
-        Returns
-        -------
-        ndarray, shape (..., nerror)
-        """
-        x = self._x(x, "x")
-        return apply_rows(self.rows.algebra, (x, accelerations), self.nerror)
-
-    def dexpinv(self, theta: ArrayLike, a: ArrayLike, *, exact: bool = True
-                ) -> NDArray:
-        """``dexp⁻¹_θ(a)`` of the action (identity on commutative factors).
-
-        Parameters
-        ----------
-        theta, a : array_like, shape (..., nerror)
-        exact : bool, optional
-            Closed form (default) or truncated after the second commutator.
-
-        Returns
-        -------
-        ndarray, shape (..., nerror)
-        """
-        theta, a = self._s(theta, "theta"), self._s(a, "a")
-        return apply_rows(lambda t, b, o: self.rows.dexpinv(t, b, o, bool(exact)),
-                          (theta, a), self.nerror)
-
-    def renormalize(self, x: ArrayLike) -> NDArray:
-        """Round-off clean-up of a state that is on the manifold to round-off.
-
-        One Newton–Schulz step for R, ``q/‖q‖`` and ``ω − (ω·q) q`` on S²: a
-        few flops per entry, after every integrator step. :meth:`project`
-        is the exact nearest point (an SVD per rotation), for states that
-        may be further off.
-
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-        """
-        x = self._x(x, "x")
-        return apply_rows(self.rows.renormalize, (x,), self.nstates)
-
-    def scale(self, x: ArrayLike) -> NDArray:
-        """Entry magnitudes in the layout of ``s``, for step-size error norms.
-
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-
-        Returns
-        -------
-        ndarray, shape (..., nerror)
-        """
-        x = self._x(x, "x")
-        return apply_rows(self.rows.scale, (x,), self.nerror)
 
     def linear_kinematics(self, x_d: ArrayLike) -> NDArray:
         """The kinematic rows of ``A``: shape (..., nerror, nerror).
@@ -516,20 +393,6 @@ class ProductSpace:
         return A
 
     def constraint(self, x_d: ArrayLike) -> NDArray:
-        """Constraint matrix ``C(x_d)``: shape (..., nconstraint, nerror).
-
-        Zero rows when the space has no S² component.
-
-        Parameters
-        ----------
-        x_d : array_like, shape (..., nstates)
-            Reference state.
-
-        Returns
-        -------
-        ndarray, shape (..., nconstraint, nerror)
-            The stacked constraint rows (paper eq. (3) for each S²).
-        """
         x_d = self._x(x_d, "x_d")
         C = np.zeros(x_d.shape[:-1] + (self.nconstraint, self.nerror),
                      dtype=np.result_type(x_d.dtype, float))
@@ -539,18 +402,6 @@ class ProductSpace:
         return C
 
     def project(self, x: ArrayLike) -> NDArray:
-        """Nearest valid state (rotation polar factor, unit q, ω ⊥ q).
-
-        Parameters
-        ----------
-        x : array_like, shape (..., nstates)
-            State, e.g. perturbed by integration round-off.
-
-        Returns
-        -------
-        ndarray, shape (..., nstates)
-            The projected state.
-        """
         x = self._x(x, "x")
         return np.concatenate([c.project(x[..., o["x"]])
                                for c, o in zip(self.components, self._offsets)], -1)

@@ -68,24 +68,9 @@ class SO3(Component):
 
     kind: ClassVar[str] = "so3"
     metric_names: ClassVar[tuple[str, ...]] = ("e_R", "e_Omega", "psi_R")
+    dims: ClassVar[tuple[int, int]] = (9, 3)
+    manifold: ClassVar[str] = "SO(3)"
     headline_metric: ClassVar[str] = "psi_R"
-
-    def __init__(self, name: str, velocity: str | None = None):
-        object.__setattr__(self, "name", name)
-        object.__setattr__(self, "velocity", velocity)
-        self.__post_init__()
-
-    @property
-    def nconf(self) -> int:
-        return 9
-
-    @property
-    def nvel(self) -> int:
-        return 3
-
-    @property
-    def symbol(self) -> str:
-        return "SO(3)"
 
     def _default_velocity(self) -> str:
         return "Omega" if self.name == "R" else "Omega_" + self.name

@@ -71,28 +71,13 @@ class S2(Component):
 
     kind: ClassVar[str] = "s2"
     metric_names: ClassVar[tuple[str, ...]] = ("e_q", "e_omega", "psi_q")
+    dims: ClassVar[tuple[int, int]] = (3, 3)
+    manifold: ClassVar[str] = "S2"
     headline_metric: ClassVar[str] = "psi_q"
-
-    def __init__(self, name: str, velocity: str | None = None):
-        object.__setattr__(self, "name", name)
-        object.__setattr__(self, "velocity", velocity)
-        self.__post_init__()
-
-    @property
-    def nconf(self) -> int:
-        return 3
-
-    @property
-    def nvel(self) -> int:
-        return 3
 
     @property
     def nconstraint(self) -> int:
         return 2
-
-    @property
-    def symbol(self) -> str:
-        return "S2"
 
     def _default_velocity(self) -> str:
         return "omega" if self.name == "q" else "omega_" + self.name

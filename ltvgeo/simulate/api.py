@@ -8,8 +8,10 @@ stepping loop (:mod:`.loop`); the result is a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
+import control
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -19,8 +21,10 @@ from ..spaces.base import check_convention
 from .integrator import ADAPTIVE, METHODS, ManifoldIntegrator
 from .laws import (
     Disturbance,
+    GainSchedule,
     Limited,
     Noisy,
+    ReferenceLike,
     as_control_law,
     check_gain,
     check_reference,
@@ -34,11 +38,12 @@ __all__ = ["simulate"]
 
 def simulate(
     plant: ManifoldSystem,
-    controller: Any,
+    controller: GainSchedule | control.NonlinearIOSystem
+    | Callable[[float, Any], ArrayLike] | None,
     x0: ArrayLike,
     t_span: tuple[float, float] | ArrayLike | None = None,
     *,
-    reference: Any = None,
+    reference: ReferenceLike | None = None,
     dt: float | None = None,
     method: str = "rkmk4",
     rtol: float = 1e-6,
@@ -53,8 +58,9 @@ def simulate(
     save_every: int = 1,
     params: dict | None = None,
     vectorized: bool | None = None,
-    input_limits: Any = None,
-    disturbance: Any = None,
+    input_limits: tuple[ArrayLike, ArrayLike] | Callable[[Any], ArrayLike]
+    | None = None,
+    disturbance: Callable[[float, Any], ArrayLike] | None = None,
     measurement_noise: ArrayLike | None = None,
     seed: int | np.random.Generator | None = None,
     progress: bool = False,

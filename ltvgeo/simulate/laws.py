@@ -20,13 +20,67 @@ of shape (m,) or (m, B).
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import control
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["GAIN_SIGN"]  # the laws are used by ltvgeo.simulate.api
+__all__ = ["GAIN_SIGN"]  # (laws and protocols are used by ltvgeo.simulate.api)
+
+
+@runtime_checkable
+class ReferenceLike(Protocol):
+    """What :func:`ltvgeo.simulate` needs of a reference (duck-typed).
+
+    ``state(t)`` and ``input(t)`` for a scalar ``t`` (1-D arrays) or a 1-D
+    array of N times (N × n, N × m), and the interval ``t_span``.
+    """
+
+    t_span: tuple[float, float]
+
+    def state(self, t):
+        """Reference state(s) at ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+
+        Returns
+        -------
+        ndarray, shape (n,) or (N, n)
+        """
+
+    def input(self, t):
+        """Reference input(s) at ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like, shape (N,)
+
+        Returns
+        -------
+        ndarray, shape (m,) or (N, m)
+        """
+
+
+@runtime_checkable
+class GainSchedule(Protocol):
+    """A gain-scheduled controller (e.g. ``FiniteHorizonLQR``): a vectorized
+    ``K(t)`` returning (N, m, nerror) for N times, with its reference as
+    ``.reference`` (or ``.ltv.reference``)."""
+
+    def K(self, t):  # noqa: N802
+        """Gains at the times ``t``.
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+
+        Returns
+        -------
+        ndarray, shape (N, m, nerror)
+        """
 
 #: Sign of the gain feedback: u = u_d + GAIN_SIGN · K s (today's tables hold
 #: K = −R⁻¹BᵀS; python-control's sign, K = R⁻¹BᵀS with u = u_d − K s, flips it).

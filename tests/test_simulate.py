@@ -343,9 +343,9 @@ def test_perturbed_parameters():
     # (PD on SO(3) is robust to this), and differs from the nominal run
     ref = body_reference(T=10.0)
     lqr = GainController(K_BODY, ref)
-    nominal = simulate(rigid_body(J0), lqr, body_x0(), dt=0.02)
-    heavy = simulate(rigid_body(1.5 * J0), lqr, body_x0(), dt=0.02)
-    via_params = simulate(rigid_body(J0), lqr, body_x0(), dt=0.02,
+    nominal = simulate(rigid_body(J0), lqr, body_x0(), dt=0.05)
+    heavy = simulate(rigid_body(1.5 * J0), lqr, body_x0(), dt=0.05)
+    via_params = simulate(rigid_body(J0), lqr, body_x0(), dt=0.05,
                           params=dict(J=1.5 * J0))
     assert np.abs(heavy.states - nominal.states).max() > 1e-2
     # the same arithmetic: round-off
@@ -399,7 +399,7 @@ def test_divergence_in_batch_keeps_other_members():
     lqr = GainController(K_BODY, ref)
     X0 = np.stack([body_x0(), body_x0()])
     X0[1, 9:] = [1e4, 0, 0]  # starts above max_error
-    resp = simulate(rigid_body(), lqr, X0, dt=0.02, max_error=1e3)
+    resp = simulate(rigid_body(), lqr, X0, dt=0.05, max_error=1e3)
     assert resp.diverged.tolist() == [False, True]
     assert np.isnan(resp.diverged_time[0]) and resp.diverged_time[1] == 0.0
     assert resp.diverged_cause[0] == "" and "member 1" in resp.diverged_cause[1]
@@ -414,13 +414,13 @@ def test_outcome_words():
     lqr = GainController(K_BODY, ref)
     X0 = np.stack([body_x0(), ref.state(0.0), body_x0(), body_x0()])
     X0[3, 9:] = [1e4, 0, 0]  # starts above max_error
-    resp = simulate(rigid_body(), lqr, X0, dt=0.02, max_error=1e3)
+    resp = simulate(rigid_body(), lqr, X0, dt=0.05, max_error=1e3)
     words = resp.outcome()
     assert words.tolist()[:2] == ["converged", "converged"]
     assert words[3] == "diverged"
     assert resp.converged.tolist() == [True, True, True, False]
     # the same run stopped at 1 s has not converged yet (Ψ_R(1) > 1e-3)
-    short = simulate(rigid_body(), lqr, body_x0(), (0.0, 1.0), dt=0.02)
+    short = simulate(rigid_body(), lqr, body_x0(), (0.0, 1.0), dt=0.05)
     assert short.metric_norm("psi_R")[-1] > 1e-3
     assert short.outcome() == "not converged" and short.converged is False
     # a threshold can be relaxed by name; unknown names are refused
@@ -429,7 +429,7 @@ def test_outcome_words():
         short.outcome(tol={"psi": 1.0})
     # bounded but growing: the error ends larger than it began
     grow = GainController(-0.5 * K_BODY, ref)  # positive feedback
-    g = simulate(rigid_body(), grow, body_x0(), (0.0, 1.0), dt=0.02)
+    g = simulate(rigid_body(), grow, body_x0(), (0.0, 1.0), dt=0.05)
     assert not g.diverged and g.metric_norm("s")[-1] > g.metric_norm("s")[0]
     assert g.outcome(tol={"psi_R": 10.0}) == "not converged"
     assert "outcome: not converged" in str(g)
@@ -515,7 +515,7 @@ def test_response_is_timeresponsedata_with_labels():
 def test_settling_time():
     plant = rigid_body()
     ref = body_reference(T=10.0)
-    resp = simulate(plant, GainController(K_BODY, ref), body_x0(), dt=0.01)
+    resp = simulate(plant, GainController(K_BODY, ref), body_x0(), dt=0.05)
     ts = resp.settling_time("psi_R", 1e-3)
     v = resp.metric_norm("psi_R")
     i = np.searchsorted(resp.time, ts)

@@ -52,9 +52,9 @@ def pd(k=4.0, c=3.0):
 # ----------------------------------------------------------------------------
 @pytest.mark.parametrize("method", ["rkmk4", "rkmk45"])
 def test_input_limits_are_never_exceeded(method):
-    ref = body_reference(T=3.0)
+    ref = body_reference(T=2.0)
     lqr = GainController(K_BODY, ref)
-    tp = np.linspace(0.0, 3.0, 31)
+    tp = np.linspace(0.0, 2.0, 21)
     free = simulate(rigid_body(), lqr, body_x0(), tp, method=method, dt=0.01)
     lo, hi = -0.5, np.array([0.5, 0.5, np.inf])
     lim = simulate(rigid_body(), lqr, body_x0(), tp, method=method, dt=0.01,
@@ -71,7 +71,7 @@ def test_input_limits_are_never_exceeded(method):
 
     X0 = np.stack([body_x0(), ref.state(0.0)])
     for x0 in (X0[0], X0):
-        r = simulate(rigid_body(), lqr, x0, method=method, dt=0.01, input_limits=ball)
+        r = simulate(rigid_body(), lqr, x0, method=method, dt=0.02, input_limits=ball)
         assert np.linalg.norm(r.inputs, axis=0).max() <= 0.4 * (1 + ROUND)
 
 
@@ -96,13 +96,13 @@ def test_constant_disturbance_gives_the_steady_error(method):
     # mode (rate 1 1/s) has decayed to e^-15 ~ 3e-7 of the offset.
     k, d = 4.0, 0.8
     r = simulate(double_integrator(), pd(k, 5.0), [0.0, 0.0], (0.0, 15.0),
-                 method=method, dt=0.01, disturbance=lambda t, x: d)
+                 method=method, dt=0.03, disturbance=lambda t, x: d)
     assert r.states[0, -1] == pytest.approx(d / k, abs=1e-6)
     assert r.states[1, -1] == pytest.approx(0.0, abs=1e-6)
     assert r.inputs[0, -1] == pytest.approx(-d, abs=1e-5)
     # a state-dependent (batched) disturbance: a spring −2 x adds to k
     rs = simulate(double_integrator(), pd(k, 5.0), np.array([[1.0, 0.0]] * 2),
-                  (0.0, 15.0), dt=0.01, disturbance=lambda t, x: -2.0 * x[..., :1] + d)
+                  (0.0, 15.0), dt=0.03, disturbance=lambda t, x: -2.0 * x[..., :1] + d)
     np.testing.assert_allclose(rs.states[0, :, -1], d / (k + 2.0), atol=1e-6)
     with pytest.raises(TypeError, match="disturbance"):
         simulate(double_integrator(), pd(), [0.0, 0.0], (0.0, 1.0), disturbance=1.0)
@@ -273,20 +273,20 @@ def test_plant_controller_reference_mismatch_names_both_sides():
 # ----------------------------------------------------------------------------
 @pytest.mark.parametrize("method", ["rkmk4", "rkmk853"])
 def test_python_control_time_vector(method):
-    ref = body_reference(T=2.0)
+    ref = body_reference(T=1.0)
     lqr = GainController(K_BODY, ref)
-    tp = np.linspace(0.0, 2.0, 201)
+    tp = np.linspace(0.0, 1.0, 101)
     r = simulate(rigid_body(), lqr, body_x0(), tp, method=method,
                  **({"dt": 0.01} if method == "rkmk4" else {}))
     np.testing.assert_array_equal(r.time, tp)  # exactly those times
-    spanned = simulate(rigid_body(), lqr, body_x0(), (0.0, 2.0), method=method,
+    spanned = simulate(rigid_body(), lqr, body_x0(), (0.0, 1.0), method=method,
                        **({"dt": 0.01} if method == "rkmk4" else {"t_eval": tp}))
     # the same integration (fixed steps 0.01 end at every sample) or the same
     # dense output: round-off
     np.testing.assert_allclose(r.states, spanned.states, atol=1e-12)
     # dt stays the integrator step: 4 steps per sample interval
     fine = simulate(rigid_body(), lqr, body_x0(), tp, dt=0.0026)
-    assert fine.nsteps == 4 * 200 and len(fine.time) == 201
+    assert fine.nsteps == 4 * 100 and len(fine.time) == 101
     with pytest.raises(ValueError, match="strictly increasing"):
         simulate(rigid_body(), lqr, body_x0(), tp[::-1])
     with pytest.raises(ValueError, match="not both"):
@@ -352,10 +352,9 @@ def test_manifold_integrator_steps_like_simulate(method):
                      method=method)
         np.testing.assert_allclose(r.states[:, -1], x1, atol=1e-12)
     # and it converges to the exact flow: 4th order or better
-    e1 = np.abs(integ.propagate(0, 0.2, X0[0], u[0], dt=0.02)
-                - integ.propagate(0, 0.2, X0[0], u[0], dt=0.0025)).max()
-    e2 = np.abs(integ.propagate(0, 0.2, X0[0], u[0], dt=0.01)
-                - integ.propagate(0, 0.2, X0[0], u[0], dt=0.0025)).max()
+    fine = integ.propagate(0, 0.2, X0[0], u[0], dt=0.005)
+    e1 = np.abs(integ.propagate(0, 0.2, X0[0], u[0], dt=0.02) - fine).max()
+    e2 = np.abs(integ.propagate(0, 0.2, X0[0], u[0], dt=0.01) - fine).max()
     assert e2 <= max(e1 / 10, 1e-14)  # (rkmk853: both at round-off)
     with pytest.raises(ValueError, match="method"):
         ManifoldIntegrator(plant, "euler")

@@ -1,6 +1,6 @@
 """Benchmark: ``ltvgeo.simulate`` vs ``control.input_output_response``.
 
-The same closed loop (plant, controller u = u_d(t) + K(t) e(x, x_d(t)),
+The same closed loop (plant, controller u = u_d(t) - K(t) e(x, x_d(t)),
 reference) is integrated both ways; both are sampled every 0.1 s and
 compared against a tight solution (``solve_ivp`` DOP853, rtol 1e-12, in
 the embedding, with the exact reference). Accuracy is the largest state
@@ -82,7 +82,7 @@ def analytic_reference(plant, T):
 class GainTable:
     """K(t) tabulated on a grid and splined (what an LQR gain table costs).
 
-    A PD gain scaled by the inertia, K = -J [25 I, 10 I] (1 + 0.2 sin t):
+    A PD gain scaled by the inertia, K = J [25 I, 10 I] (1 + 0.2 sin t):
     the same closed-loop bandwidth about every axis, so the loop is not
     stiff (an unscaled gain on the thin pendulum's J₃ = 0.0127 would be).
     """
@@ -90,7 +90,7 @@ class GainTable:
     def __init__(self, reference, T, J=None):
         J = Pendulum3D().params["J"] if J is None else J
         tp = np.linspace(0.0, T, 201)
-        K0 = -np.hstack([25.0 * J, 10.0 * J])
+        K0 = np.hstack([25.0 * J, 10.0 * J])  # u = u_d - K s
         K = K0 * (1 + 0.2 * np.sin(tp))[:, None, None]
         self._sp = CubicSpline(tp, K, axis=0)
         self.reference = reference

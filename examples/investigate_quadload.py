@@ -62,7 +62,7 @@ class ThrustFloor:
 
 
 class GainLaw:
-    """``u = u_d + K(t) s`` with one of the package's error maps (callable)."""
+    """``u = u_d - K(t) s`` with one of the package's error maps (callable)."""
 
     def __init__(self, plant, lqr, ref, convention):
         self.plant, self.lqr, self.ref, self.conv = plant, lqr, ref, convention
@@ -71,7 +71,7 @@ class GainLaw:
         xd = self.ref.state(t)
         s = self.plant.space.error(x, np.broadcast_to(xd, np.shape(x)),
                                    convention=self.conv)
-        return self.ref.input(t) + s @ self.lqr.K(t).T
+        return self.ref.input(t) - s @ self.lqr.K(t).T
 
 
 def run(case, ctrl, X0, ref, dt, convention=None):

@@ -71,7 +71,7 @@ print(lin.states["xi[0]"][:3])
 # --------------------------------------------------------------------
 # :func:`~ltvgeo.create_tvlqr_iosystem` mirrors
 # :func:`control.create_statefbk_iosystem`: it returns the controller
-# ``u = u_d(t) + K(t) e(x, x_d(t))`` — with the *manifold* error ``e``, not
+# ``u = u_d(t) - K(t) e(x, x_d(t))`` — with the *manifold* error ``e``, not
 # ``x − x_d`` — and the closed loop, whose inputs are an additive input
 # disturbance ``d``.
 

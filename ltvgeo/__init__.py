@@ -38,7 +38,12 @@ from .linearize import (  # noqa: F401
     variation_matrices,
     verify_linearization,
 )
-from .lqr import FiniteHorizonLQR, create_tvlqr_iosystem, finite_horizon_lqr  # noqa: F401
+from .lqr import (  # noqa: F401
+    FiniteHorizonLQR,
+    GainFileError,
+    create_tvlqr_iosystem,
+    finite_horizon_lqr,
+)
 from .ltv import LTVSystem, ltvsys  # noqa: F401
 from .manifolds import S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
 from .plant import ManifoldSystem  # noqa: F401

@@ -79,7 +79,11 @@ __all__ = [
 ]
 
 _DEFAULT_RTOL = 1e-9  # rank tolerance relative to sigma_max (see module doc)
-_INVARIANCE_TOL = 1e-8  # relative invariance residual accepted as zero
+#: Relative residual of the invariance of N(C) accepted as zero, the one
+#: tolerance of :func:`invariance_residuals` (constrained_controllability and
+#: finite_horizon_lqr(coordinates="reduced")). Analytic and automatic
+#: linearizations along flat references give <= 1e-13.
+INVARIANCE_RTOL = 1e-8
 
 
 # ----------------------------------------------------------------------
@@ -446,14 +450,35 @@ def _nullspace(C: NDArray, n: int) -> tuple[NDArray, NDArray]:
     return Vt[r:].T.copy(), Vt[:r].T.copy()
 
 
-def _invariance_residuals(C: NDArray, Cdot: NDArray, A: NDArray, B: NDArray,
-                         N: NDArray) -> tuple[dict, dict]:
+def invariance_residuals(C: NDArray, Cdot: NDArray, A: NDArray, B: NDArray,
+                         N: NDArray, *, tol: float = INVARIANCE_RTOL
+                         ) -> tuple[dict, dict, bool]:
     """Residuals of the invariance of N(C): ``C B = 0``, ``(C A + Ċ) N = 0``.
 
-    Spectral norms, vectorized over leading axes (times). ``N`` may be an
-    orthonormal basis of N(C) or the orthogonal projector onto it (same
-    norms). Returns ``(absolute, relative)`` dicts with keys ``"CB"`` and
-    ``"(CA+Cdot)N"``; relative to ``‖C‖‖B‖`` and ``‖C‖‖A‖ + ‖Ċ‖``.
+    The one invariance check of the package (used by
+    :func:`constrained_controllability` and by
+    ``finite_horizon_lqr(coordinates="reduced")``). Spectral norms,
+    vectorized over leading axes (times). ``N`` may be an orthonormal basis
+    of N(C) or the orthogonal projector onto it (same norms).
+
+    Parameters
+    ----------
+    C, Cdot : ndarray, shape (..., k, n)
+        Constraint rows and their time derivative.
+    A : ndarray, shape (..., n, n)
+    B : ndarray, shape (..., n, m)
+    N : ndarray, shape (..., n, d) or (..., n, n)
+        Basis of, or projector onto, N(C).
+    tol : float, optional
+        Relative residual accepted as zero (default :data:`INVARIANCE_RTOL`).
+
+    Returns
+    -------
+    absolute, relative : dict
+        Keys ``"CB"`` and ``"(CA+Cdot)N"``; relative to ``‖C‖‖B‖`` and
+        ``‖C‖‖A‖ + ‖Ċ‖``.
+    invariant : bool
+        Every relative residual ≤ ``tol``.
     """
     def nrm(X):
         return np.linalg.norm(X, 2, axis=(-2, -1))
@@ -463,13 +488,14 @@ def _invariance_residuals(C: NDArray, Cdot: NDArray, A: NDArray, B: NDArray,
     rel = {"CB": res["CB"] / np.maximum(nC * nrm(B), 1e-300),
            "(CA+Cdot)N": res["(CA+Cdot)N"] / np.maximum(nC * nrm(A) + nrm(Cdot),
                                                         1e-300)}
-    return res, rel
+    ok = all(bool(np.all(v <= tol)) for v in rel.values())
+    return res, rel, ok
 
 
 def constrained_controllability(
     ltv: LTVSystem, t: float, *, order: int | None = None, sign: int = -1,
     rtol: float | None = None, timescale: float | None = None, stop: bool = True,
-    inv_tol: float = _INVARIANCE_TOL,
+    inv_tol: float = INVARIANCE_RTOL,
 ) -> ConstrainedCtrbResult:
     """State-constrained controllability at ``t`` (paper Definition 1).
 
@@ -520,7 +546,7 @@ def constrained_controllability(
     resid = {}
     rel = {}
     if C.shape[0]:
-        r, q = _invariance_residuals(C, Cdot, A, B, N)
+        r, q, _ = invariance_residuals(C, Cdot, A, B, N, tol=inv_tol)
         resid = {k: float(v) for k, v in r.items()}
         rel = {k: float(v) for k, v in q.items()}
     tau = res.timescale

@@ -473,7 +473,7 @@ def interpolate_state(space, x_d, x0, alpha) -> np.ndarray:
 
 
 class GeodesicFeedback:
-    """The LQR law ``u = u_d + K(t) s`` with the geodesic error map.
+    """The LQR law ``u = u_d - K(t) s`` with the geodesic error map.
 
     A vectorized callable ``u(t, x)`` for :func:`~ltvgeo.simulate`. The
     feedback coordinates are :func:`geodesic_error`, the exact inverse of
@@ -517,7 +517,7 @@ class GeodesicFeedback:
         """Input for state(s) ``x`` (shape (n,) or (B, n)) at time ``t``."""
         K, xd, ud = self._at(float(t))
         s = geodesic_error(self.plant.space, x, xd)
-        u = ud + s @ K.T
+        u = ud - s @ K.T
         return u[0] if np.ndim(x) == 1 else u
 
 

@@ -555,7 +555,7 @@ class _FeedforwardLaw(_Law):
 
 
 class _GainLaw(_Law):
-    """u = u_d(t) + K(t) error(x, x_d(t)), K, x_d, u_d precomputed."""
+    """u = u_d(t) - K(t) error(x, x_d(t)), K, x_d, u_d precomputed."""
 
     uses_error = True
 
@@ -575,7 +575,7 @@ class _GainLaw(_Law):
         self.xd = xd.reshape(len(tau), xd.shape[-1])
 
     def __call__(self, j, t, y, s):
-        return self.ud[j] + s @ self.K[j].T
+        return self.ud[j] - s @ self.K[j].T
 
 
 class _CallableLaw(_Law):
@@ -1438,7 +1438,7 @@ class _AdaptiveRun:
                             y = np.array(yl)
                             j = i - 1
                             sv = np.array(lay.error_list(yl, xdl[j], paper))
-                            a = acc_one(t + c[i] * h, y, law.ud[j] + law.K[j] @ sv)
+                            a = acc_one(t + c[i] * h, y, law.ud[j] - law.K[j] @ sv)
                             fl = yl + np.asarray(a, dtype=float).tolist()
                             Kst[i] = lay.dexpinv_list(tl, [fl[g] for g in gidx])
                     else:
@@ -1621,7 +1621,7 @@ def simulate(
         designed for: robustness studies simulate a perturbed plant).
     controller : FiniteHorizonLQR, NonlinearIOSystem, callable or None
         * a ``FiniteHorizonLQR`` (anything with a vectorized ``K(t)`` and a
-          reference): ``u = u_d(t) + K(t) s`` with
+          reference): ``u = u_d(t) - K(t) s`` with
           ``s = space.error(x, x_d(t), convention=convention)``; ``x_d``,
           ``u_d`` and ``K`` are evaluated at all stage times at once
           (adaptive methods: once per attempted step at its stage times);

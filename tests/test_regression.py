@@ -24,7 +24,7 @@ from ltvgeo.demos import paper_case
 DATA = json.loads((pathlib.Path(__file__).parent / "data" / "pre_refactor.json")
                   .read_text())
 #: Sign of K relative to the recorded tables (which used u = u_d + K s).
-K_SIGN = 1.0
+K_SIGN = -1.0
 T_OF = {"pendulum3d": 2.0, "spherical": 2.0, "quadload": 1.0}
 RUNS = [("rkmk4", dict(dt=2e-3)), ("rk4", dict(dt=2e-3)),
         ("rkmk853", dict(rtol=1e-8)), ("rkmk45", dict(rtol=1e-7))]

@@ -131,7 +131,7 @@ class GainController:
         return K.copy()
 
 
-K_BODY = -np.hstack([4 * np.eye(3), 3 * np.eye(3)])
+K_BODY = np.hstack([4 * np.eye(3), 3 * np.eye(3)])  # u = u_d - K s
 
 
 def body_x0():
@@ -225,7 +225,7 @@ def test_convergence_order_gain_law():
     space = plant.space
 
     def u(t, x):
-        return ref.input(t) + K.K(t) @ space.error(x, ref.state(t))
+        return ref.input(t) - K.K(t) @ space.error(x, ref.state(t))
 
     sol = solve_ivp(_embedded_rhs(plant, u), (0, 2.0), x0, method="DOP853",
                     rtol=1e-13, atol=1e-14)
@@ -273,7 +273,7 @@ def test_gain_law_equals_callable_and_iosystem():
     space = plant.space
 
     def u(t, x):
-        return ref.input(t) + lqr.K(t) @ space.error(x, ref.state(t))
+        return ref.input(t) - lqr.K(t) @ space.error(x, ref.state(t))
 
     io = control.nlsys(None, lambda t, x, uu, p: u(t, uu), inputs=plant.state_labels,
                        outputs=plant.input_labels, name="ctrl")
@@ -382,7 +382,8 @@ def test_progress_bar_runs():
 # --------------------------------------------------------------------------
 def test_divergence_absurd_gain_is_reported():
     ref = body_reference(T=10.0)
-    absurd = GainController(+1e3 * np.hstack([np.eye(3), np.eye(3)]), ref)
+    # positive feedback (u = u_d - K s)
+    absurd = GainController(-1e3 * np.hstack([np.eye(3), np.eye(3)]), ref)
     resp = simulate(rigid_body(), absurd, body_x0(), dt=0.01, max_error=1e4)
     assert resp.diverged is True
     assert 0 < resp.diverged_time < 10
@@ -644,14 +645,14 @@ def test_paper_plants_feedforward_follows_reference(case):
 def _python_control_body_loop(T=2.0):
     """The rigid body under a time-varying gain law, both as ltvgeo objects
     and as a python-control closed loop (interconnected plant and static
-    controller u = u_d + K e(x, x_d)), and its RK45 response at rtol 1e-10."""
+    controller u = u_d - K e(x, x_d)), and its RK45 response at rtol 1e-10."""
     plant = rigid_body()
     ref = body_reference(T=T)
     lqr = GainController(K_BODY, ref, time_varying=True)
     space = plant.space
 
     def out(t, x, u, params):
-        return ref.input(t) + lqr.K(t) @ space.error(u, ref.state(t))
+        return ref.input(t) - lqr.K(t) @ space.error(u, ref.state(t))
 
     ctrl = control.nlsys(None, out, inputs=plant.state_labels,
                          outputs=plant.input_labels, name="ctrl")
@@ -955,7 +956,7 @@ def test_adaptive_gain_law_agrees_with_input_output_response(method):
     resp = simulate(plant, lqr, body_x0(), method=method, rtol=1e-9, t_eval=te)
     np.testing.assert_allclose(respond(te).states, resp.states, atol=1e-7)
     # the inputs reported at the dense-output times are the law's
-    u = ref.input(te) + np.einsum("tij,tj->ti", lqr.K(te),
+    u = ref.input(te) - np.einsum("tij,tj->ti", lqr.K(te),
                                   plant.space.error(resp.states.T, ref.state(te)))
     np.testing.assert_allclose(resp.inputs, u.T, atol=1e-12)
 
@@ -1018,7 +1019,8 @@ def test_adaptive_zero_order_hold(method):
 @pytest.mark.parametrize("method", list(ADAPTIVE_ORDERS))
 def test_adaptive_divergence_absurd_gain(method):
     ref = body_reference(T=10.0)
-    absurd = GainController(+1e3 * np.hstack([np.eye(3), np.eye(3)]), ref)
+    # positive feedback (u = u_d - K s)
+    absurd = GainController(-1e3 * np.hstack([np.eye(3), np.eye(3)]), ref)
     resp = simulate(rigid_body(), absurd, body_x0(), method=method, max_error=1e4)
     assert resp.diverged is True
     assert 0 < resp.diverged_time < 10
@@ -1151,7 +1153,7 @@ def test_adaptive_fused_single_run_equals_batch_kernels(convention):
     xd = toy_x0(5)
     ref = FnReference(lambda t: np.broadcast_to(xd, np.shape(t) + (24,)).copy(),
                       lambda t: np.zeros(np.shape(t) + (9,)), (0.0, 1.0))
-    K = -0.5 * np.random.default_rng(0).uniform(0.5, 1.5, size=(9, 18))
+    K = 0.5 * np.random.default_rng(0).uniform(0.5, 1.5, size=(9, 18))
     lqr = GainController(K, ref, time_varying=True)
     te = np.linspace(0.0, 1.0, 6)
     kw = dict(method="rkmk853", rtol=1e-9, t_eval=te, convention=convention)

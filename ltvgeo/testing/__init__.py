@@ -216,7 +216,20 @@ def assert_gain_table_equal(a, b, *, rtol: float = 0.0, atol: float = 0.0) -> No
     AssertionError
         Naming the first differing item and the largest difference with
         its time.
+    TypeError
+        An argument is not a gain table (needs ``timepts``, ``K(t)`` and
+        ``S(t)``), or a tolerance is not a real number.
     """
+    from .. import _checks
+
+    for name, tab in (("a", a), ("b", b)):
+        if not (hasattr(tab, "timepts") and callable(getattr(tab, "K", None))
+                and callable(getattr(tab, "S", None))):
+            raise TypeError(f"{name} must be a gain table (a FiniteHorizonLQR, "
+                            f"with timepts, K(t) and S(t)), got "
+                            f"{_checks._show(tab)}")
+    rtol = _checks.nonnegative(rtol, "rtol")
+    atol = _checks.nonnegative(atol, "atol")
     ta, tb = np.asarray(a.timepts), np.asarray(b.timepts)
     if ta.shape != tb.shape:
         raise AssertionError(f"time grids differ in length: {ta.shape} vs {tb.shape}")

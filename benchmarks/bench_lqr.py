@@ -1,14 +1,25 @@
-"""Benchmark of ltvgeo.finite_horizon_lqr against plain solve_ivp RK45.
+"""Benchmark of ltvgeo.finite_horizon_lqr: against plain solve_ivp RK45,
+and against an earlier commit of ltvgeo in the same run.
 
-Run on demand:  python benchmarks/bench_lqr.py [--repeats 3]
+Run on demand:
+
+    python benchmarks/bench_lqr.py [--repeats 3] [--only quad]
+    python benchmarks/bench_lqr.py --baseline 5e1ffa3 --no-rk45   # speed guard
+    python benchmarks/bench_lqr.py --breakdown --only quad        # where time goes
 
 For each problem it prints the wall time (best of ``--repeats``), the maximal
 relative error max_t ‖S(t) - S_ref(t)‖_F / ‖S_ref(t)‖_F on a common set of
 evaluation times (2001 uniform points plus 61 points clustered geometrically
-at the end of the horizon, where S leaves Qf on the fast time scale), and the
-time ratio RK45 / ltvgeo. S_ref is ltvgeo's own Magnus solver on a very fine
-grid that contains the evaluation times (no interpolation); it is checked
-against solve_ivp DOP853 at rtol 1e-13 (printed as "ref check").
+at the end of the horizon, where S leaves Qf on the fast time scale), the
+model samples per node, and the time ratio RK45 / ltvgeo. S_ref is ltvgeo's
+own Magnus solver on a very fine grid that contains the evaluation times (no
+interpolation); it is checked against solve_ivp DOP853 at rtol 1e-13
+(printed as "ref check").
+
+``--baseline COMMIT`` extracts that commit (``git archive``) and times the
+same calls with both packages in fresh subprocesses, alternating, best of
+``--repeats`` each, with a fresh model per process: the ratio
+``baseline / this`` (> 1: this is faster).
 
 Problems: the paper's 3D pendulum along R_d(t) = R_z(1.5t) R_x(0.6 sin 2t)
 (closed-loop eigenvalues down to -3.1e4 s⁻¹ at t = T), once from the
@@ -21,8 +32,12 @@ problems (Section VI, T = 10 s); a random stiff LTV system.
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from functools import partial
 from pathlib import Path
@@ -31,9 +46,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+# the package to time: this checkout, or a baseline (--baseline workers)
+sys.path.insert(0, os.environ.get("LTVGEO_BENCH_PKG", str(ROOT)))
 
-from ltvgeo import lqr as lqrmod  # noqa: E402
 from ltvgeo.lqr import finite_horizon_lqr  # noqa: E402
 from ltvgeo.ltv import ltvsys  # noqa: E402
 
@@ -289,12 +305,14 @@ def rk45_full(sys_, Q, R, Qf, rhs=None, rtol=1e-6, method="RK45", atol=1e-6):
 
 
 def tight_reference(sys_, Q, R, Qf, te):
-    grid = finite_horizon_lqr(sys_, Q, R, Qf, rtol=1e-12).timepts
+    from ltvgeo.lqr import riccati
+
+    grid = finite_horizon_lqr(sys_, Q, R, Qf, rtol=1e-12, progress=False).timepts
     fine = np.unique(np.concatenate([grid, te, 0.5 * (grid[1:] + grid[:-1])]))
-    Rinv = np.linalg.inv(R)
     n, m = Q.shape[0], R.shape[0]
-    (E, G, W), _ = lqrmod._magnus_maps(sys_, Q, Rinv, fine, n, m)
-    S = lqrmod._backward(E, G, W, Qf)
+    W = riccati.Weights(Q, np.linalg.inv(R), Qf)
+    A3, B3 = riccati.Samples(riccati.Model(sys_, n, m)).gauss(fine)
+    S = riccati.backward(*riccati.interval_maps(np.diff(fine), A3, W.G(B3), Q), Qf)
     return S[np.searchsorted(fine, te)]
 
 
@@ -327,6 +345,112 @@ def best_time(f, repeats):
     return best, out
 
 
+def eval_grid(sys_):
+    t0, t1 = sys_.t_span
+    return np.unique(np.concatenate([
+        np.linspace(t0, t1, 2001), t1 - (t1 - t0) * np.logspace(-8, -1, 61)]))
+
+
+def _solve(sys_, Q, R, Qf, **kw):
+    import inspect
+
+    if "progress" in inspect.signature(finite_horizon_lqr).parameters:
+        kw["progress"] = False
+    return finite_horizon_lqr(sys_, Q, R, Qf, **kw)
+
+
+def worker(problem: str, rtol: float, out: str) -> None:
+    """One timed solve on a fresh model (run in a subprocess)."""
+    _, sys_, Q, R, Qf, _ = globals()[problem]()
+    t0 = time.perf_counter()
+    lqr = _solve(sys_, Q, R, Qf, rtol=rtol)
+    elapsed = time.perf_counter() - t0
+    np.save(out, lqr.S(eval_grid(sys_)))
+    print(json.dumps({"time": elapsed, "nodes": len(lqr.timepts),
+                      "samples": lqr.info.get("model_samples")}))
+
+
+def _run_worker(pkg: str, problem: str, rtol: float, out: str) -> dict:
+    env = dict(os.environ, LTVGEO_BENCH_PKG=pkg, PYTHONPATH=pkg)
+    res = subprocess.run([sys.executable, __file__, "--worker", problem,
+                          "--rtol", repr(rtol), "--out", out], env=env,
+                         capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def compare_baseline(commit: str, makers, repeats: int, rtols) -> None:
+    """Time each problem with this checkout and with ``commit`` in fresh
+    subprocesses, alternating, best of ``repeats``."""
+    tmp = tempfile.mkdtemp(prefix="bench_lqr_")
+    base = os.path.join(tmp, "base")
+    os.makedirs(base)
+    arch = subprocess.run(["git", "-C", str(ROOT), "archive", commit],
+                          capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", base], input=arch, check=True)
+    print(f"baseline {commit} extracted to {base}\n")
+    hdr = (f"{'problem':30s} {'rtol':>6s} {'base [s]':>9s} {'this [s]':>9s} "
+           f"{'base/this':>9s} {'err base':>9s} {'err this':>9s} {'nodes':>6s} "
+           f"{'samples/node':>12s}")
+    print(hdr)
+    print("-" * len(hdr))
+    for make in makers:
+        name, sys_, Q, R, Qf, _ = make()
+        Sref = tight_reference(sys_, Q, R, Qf, eval_grid(sys_))
+        for rtol in rtols:
+            best = {"base": None, "this": None}
+            for _ in range(repeats):
+                for key, pkg in (("base", base), ("this", str(ROOT))):
+                    out = os.path.join(tmp, f"{key}.npy")
+                    r = _run_worker(pkg, make.__name__, rtol, out)
+                    r["err"] = relerr(np.load(out), Sref)
+                    if best[key] is None or r["time"] < best[key]["time"]:
+                        best[key] = r
+            b, t = best["base"], best["this"]
+            spn = t["samples"] / t["nodes"] if t["samples"] else float("nan")
+            print(f"{name:30s} {rtol:6.0e} {b['time']:9.3f} {t['time']:9.3f} "
+                  f"{b['time'] / t['time']:9.2f} {b['err']:9.1e} {t['err']:9.1e} "
+                  f"{t['nodes']:6d} {spn:12.2f}", flush=True)
+
+
+def breakdown(makers, rtol: float) -> None:
+    """Where the time of one solve goes (cProfile, cumulative times)."""
+    import cProfile
+    import pstats
+
+    from ltvgeo.lqr import _expm, riccati
+
+    parts = [("model sampling", riccati.sample_model),
+             ("Magnus interval maps", riccati.interval_maps),
+             ("  of which exponentials", _expm.expm_multi),
+             ("map composition (backward)", riccati.backward)]
+    for make in makers:
+        name, sys_, Q, R, Qf, _ = make()
+        prof = cProfile.Profile()
+        t0 = time.perf_counter()
+        prof.enable()
+        lqr = _solve(sys_, Q, R, Qf, rtol=rtol)
+        prof.disable()
+        total = time.perf_counter() - t0
+        stats = pstats.Stats(prof).stats
+        cum = {}
+        for (fname, line, func), (_, _, _, ct, _) in stats.items():
+            for label, fn in parts:
+                code = fn.__code__
+                if (fname, line, func) == (code.co_filename, code.co_firstlineno,
+                                           code.co_name):
+                    # recursive functions: the top-level calls only
+                    cum[label] = cum.get(label, 0.0) + ct
+        print(f"{name} (rtol {rtol:g}, {len(lqr.timepts)} nodes, "
+              f"{lqr.info.get('samples_per_node', float('nan')):.2f} samples "
+              f"per node): {total:.2f} s under the profiler")
+        rest = total - sum(cum.get(lbl, 0.0) for lbl, _ in parts
+                           if not lbl.startswith("  "))
+        for label, _ in parts:
+            v = cum.get(label, 0.0)
+            print(f"  {label:28s} {v:7.2f} s  {100 * v / total:5.1f} %")
+        print(f"  {'the rest':28s} {rest:7.2f} s  {100 * rest / total:5.1f} %\n")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -338,8 +462,31 @@ def main(argv=None):
                     help="DOP853 reference check also for the plant problems")
     ap.add_argument("--no-dop853", action="store_true",
                     help="skip the (slow) DOP853 check of the reference")
+    ap.add_argument("--no-rk45", action="store_true",
+                    help="skip the RK45 comparison")
+    ap.add_argument("--baseline", metavar="COMMIT",
+                    help="compare with this commit of ltvgeo (subprocesses)")
+    ap.add_argument("--rtols", default="1e-9,1e-6",
+                    help="rtols of the --baseline comparison")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="where the time of a default solve goes")
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--rtol", type=float, help=argparse.SUPPRESS)
+    ap.add_argument("--out", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        return worker(args.worker, args.rtol, args.out)
+    makers = [m for m in PROBLEMS if args.only in m.__name__]
+    if args.breakdown:
+        breakdown(makers, 1e-9)
+    if args.baseline:
+        compare_baseline(args.baseline, makers, args.repeats,
+                         [float(r) for r in args.rtols.split(",")])
+    if not args.no_rk45:
+        compare_rk45(makers, args)
 
+
+def compare_rk45(makers, args):
     fd, fd_printed = check_pendulum_model()  # cheap
     print(f"3D pendulum A(t) vs finite differences of the nonlinear error "
           f"dynamics: max rel. mismatch {fd:.1e} (printed paper model: "
@@ -348,13 +495,9 @@ def main(argv=None):
            f"{'max rel err':>12s} {'RK45/this':>9s}")
     print(hdr)
     print("-" * len(hdr))
-    for make in PROBLEMS:
-        if args.only and args.only not in make.__name__:
-            continue
+    for make in makers:
         name, sys_, Q, R, Qf, lean = make()
-        t0, t1 = sys_.t_span
-        te = np.unique(np.concatenate([
-            np.linspace(t0, t1, 2001), t1 - (t1 - t0) * np.logspace(-8, -1, 61)]))
+        te = eval_grid(sys_)
         cheap = name in CHEAP
         Sref = tight_reference(sys_, Q, R, Qf, te)
         if not args.no_dop853 and (cheap or args.dop853_all):
@@ -388,7 +531,7 @@ def main(argv=None):
             runs.append((f"ltvgeo magnus rtol={rt_eq:.1g} (eq.)",
                          {"rtol": float(f"{rt_eq:.1g}")}))
         for label, kw in runs:
-            t_l, lqr = best_time(partial(finite_horizon_lqr, sys_, Q, R, Qf, **kw),
+            t_l, lqr = best_time(partial(_solve, sys_, Q, R, Qf, **kw),
                                  args.repeats)
             rows.append((f"{label} [{len(lqr.timepts)}]", t_l,
                          relerr(lqr.S(te), Sref)))

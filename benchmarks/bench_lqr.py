@@ -307,8 +307,12 @@ def rk45_full(sys_, Q, R, Qf, rhs=None, rtol=1e-6, method="RK45", atol=1e-6):
 def tight_reference(sys_, Q, R, Qf, te):
     from ltvgeo.lqr import riccati
 
-    grid = finite_horizon_lqr(sys_, Q, R, Qf, rtol=1e-12, progress=False).timepts
-    fine = np.unique(np.concatenate([grid, te, 0.5 * (grid[1:] + grid[:-1])]))
+    # rtol 1e-11 on the table's own grid refined by the evaluation times:
+    # 100x below the errors measured (the flat-reference models carry noise
+    # near 1e-12 that keeps rtol 1e-12 from converging within 1e5 nodes)
+    grid = finite_horizon_lqr(sys_, Q, R, Qf, rtol=1e-11, progress=False,
+                              max_nodes=400_000).timepts
+    fine = np.unique(np.concatenate([grid, te]))
     n, m = Q.shape[0], R.shape[0]
     W = riccati.Weights(Q, np.linalg.inv(R), Qf)
     A3, B3 = riccati.Samples(riccati.Model(sys_, n, m)).gauss(fine)

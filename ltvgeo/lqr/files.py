@@ -298,6 +298,12 @@ class GainExport:
     max_error : float
         Largest ``|K_exported(t) - lqr.K(t)|`` (entrywise, absolute) found
         at 15 points inside each sample interval and at the table's nodes.
+    max_error_time : float
+        Where it was found (usually in the fast transient at the end of
+        the horizon, which no fixed rate resolves).
+    interval_errors : ndarray
+        The largest error found in each sample interval (``timepts[k]`` to
+        ``timepts[k+1]``): the accuracy away from the end.
     error_bound : float or None
         Linear interpolation: ``max_k h_k²/8 max|K̈|`` over each sample
         interval (a bound for the interpolant of the gain table); None for
@@ -311,6 +317,8 @@ class GainExport:
     timepts: NDArray
     nbytes: int
     max_error: float
+    max_error_time: float
+    interval_errors: NDArray
     error_bound: float | None
 
 
@@ -341,11 +349,14 @@ def interpolate(t: NDArray, tp: NDArray, K: NDArray, dK: NDArray | None):
             + f * f * (3 - 2 * f) * K[k + 1] + f * f * (f - 1) * h * dK[k + 1])
 
 
-def export_errors(Kfun, Kdd, nodes, tp, K, dK) -> tuple[float, float | None]:
+def export_errors(Kfun, Kdd, nodes, tp, K, dK) -> tuple[NDArray, float,
+                                                         float | None]:
     """Measured interpolation error of the exported samples against the
     table ``Kfun`` (15 points per sample interval and the table's
     ``nodes``) and, for linear interpolation, the bound h²/8 max|K̈|.
 
+    Returns the largest error per sample interval, where the error is
+    largest and the bound (None for Hermite).
     ``Kdd``: the table's K̈, linear on each piece between its nodes, so its
     largest value on a sample interval is at the interval's ends or at a
     node inside (both one-sided limits are probed)."""
@@ -353,9 +364,13 @@ def export_errors(Kfun, Kdd, nodes, tp, K, dK) -> tuple[float, float | None]:
     inner = (tp[:-1, None] + frac * np.diff(tp)[:, None]).ravel()
     nodes = nodes[(nodes > tp[0]) & (nodes < tp[-1])]
     te = np.concatenate([inner, nodes])
-    err = float(np.abs(interpolate(te, tp, K, dK) - Kfun(te)).max())
+    dev = np.abs(interpolate(te, tp, K, dK) - Kfun(te)).max(axis=(1, 2))
+    err = np.zeros(len(tp) - 1)
+    np.maximum.at(err, np.clip(np.searchsorted(tp, te, side="right") - 1, 0,
+                               len(err) - 1), dev)
+    where = float(te[int(np.argmax(dev))])
     if dK is not None:
-        return err, None
+        return err, where, None
     h = np.diff(tp)
     eps = 1e-6 * h.min()
 
@@ -366,7 +381,7 @@ def export_errors(Kfun, Kdd, nodes, tp, K, dK) -> tuple[float, float | None]:
     probe = np.concatenate([nodes - eps, nodes + eps])
     k = np.clip(np.searchsorted(tp, probe, side="right") - 1, 0, len(h) - 1)
     np.maximum.at(worst, k, size(probe))
-    return err, float((h ** 2 / 8.0 * worst).max())
+    return err, where, float((h ** 2 / 8.0 * worst).max())
 
 
 def write_csv(name: str, lqr, tp, K, dK) -> None:
@@ -463,8 +478,8 @@ def write_c_header(name: str, lqr, exp: GainExport, K, dK, *, ctype: str,
         f" * horizon [{float(tp[0])!r}, {float(tp[-1])!r}] s, {exp.rate:g} "
         f"samples/s, {nt} samples, {exp.nbytes} bytes ({ctype}).",
         f" * interpolation {exp.interpolation}: error {bound};",
-        f" * measured max |K - K_ltvgeo| = {exp.max_error:.3g} (max |K| = "
-        f"{np.abs(K).max():.3g}).",
+        f" * measured max |K - K_ltvgeo| = {exp.max_error:.3g} at t = "
+        f"{exp.max_error_time:.6g} (max |K| = {np.abs(K).max():.3g}).",
         " */",
         f"#ifndef {guard}", f"#define {guard}", "",
         f"#define {prefix.upper()}_NINPUTS {m}",

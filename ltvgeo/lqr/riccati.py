@@ -559,8 +559,9 @@ def _out_of_nodes(tp, el, ei, est, rtol, max_nodes, wanted):
         f"finite_horizon_lqr ran out of nodes: the error control needs "
         f"{wanted} nodes, more than max_nodes = {max_nodes}, to reach rtol = "
         f"{rtol:.2g} (estimate so far {est:.2g}); the error is largest in "
-        f"[{tp[k]:.6g}, {tp[k + 1]:.6g}] s. Loosen rtol, raise max_nodes, or "
-        "check the model there (a non-smooth A(t), B(t) needs many nodes)")
+        f"[{tp[k]:.10g}, {tp[k + 1]:.10g}] s. Loosen rtol, raise max_nodes, or "
+        "check the model there (a non-smooth or noisy A(t), B(t) needs many "
+        "nodes)")
 
 
 def solve_magnus(model: Model, W: Weights, tp: NDArray, rtol: float, *,

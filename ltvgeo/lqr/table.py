@@ -485,13 +485,13 @@ def _export(lqr, path, rate, fmt, interpolation, ctype, prefix) -> GainExport:
         K = K.astype(np.float32).astype(float)
         dK = None if dK is None else dK.astype(np.float32).astype(float)
     Kdd = lqr._Ksp.derivative(2)
-    err, bound = files.export_errors(
+    err, where, bound = files.export_errors(
         lqr.K, lambda t: Kdd(t).reshape(t.shape + K.shape[1:]), lqr.timepts,
         tp, K, dK)
     size = 8 if ctype == "double" else 4
     mn = lqr.ninputs * lqr.nstates * (2 if dK is not None else 1)
     out = GainExport(name, fmt, interpolation, rate, tp,
-                     len(tp) * (8 + size * mn), err, bound)
+                     len(tp) * (8 + size * mn), float(err.max()), where, err, bound)
     if fmt == "csv":
         files.write_csv(name, lqr, tp, K, dK)
     else:

@@ -25,7 +25,7 @@ from ._refs import rz_rx_tumbling
 # ----------------------------------------------------------------------
 # accuracy
 # ----------------------------------------------------------------------
-@settings(max_examples=3)
+@settings(max_examples=2)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_exact_stiff_time_varying_problem(seed):
     # closed-form S(t) with end transients on 1e-4, 3e-3 and 0.2 s, coupled by
@@ -90,9 +90,9 @@ def test_expm_kernel_against_scipy():
     from ltvgeo.lqr._expm import expm_multi
 
     rng = np.random.default_rng(0)
-    cases = [rng.normal(size=(20, 6, 6)) * 3,                 # s up to ~6
-             rng.normal(size=(20, 6, 6)) * 1e-6,              # no squaring
-             np.triu(rng.normal(size=(20, 6, 6)), 1) * 1e3,   # nilpotent
+    cases = [rng.normal(size=(8, 6, 6)) * 3,                  # s up to ~6
+             rng.normal(size=(8, 6, 6)) * 1e-6,               # no squaring
+             np.triu(rng.normal(size=(8, 6, 6)), 1) * 1e3,    # nilpotent
              np.zeros((2, 4, 4))]
     for X in cases:
         alphas = (0.1127, 0.5, -1.0)

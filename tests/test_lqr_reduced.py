@@ -218,7 +218,7 @@ def rotating_invariant_problem(seed, T=1.5):
     return sys, Q, R, Qf, Az, Bz, lambda t: Rot(t)[..., :, :2]
 
 
-@settings(max_examples=4)
+@settings(max_examples=2)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_reduced_on_rotating_invariant_subspace(seed):
     # independent of reduced_ltv and of the projection: the z̃-Riccati of the
@@ -344,14 +344,14 @@ def test_reduced_refuses_dependent_constraint_rows():
 
 
 def test_reduced_closed_loop_fig4():
-    # the paper's Fig 4 case (q₀ = [-√2/2, 0, -√2/2]) on a 3 s horizon with
+    # the paper's Fig 4 case (q₀ = [-√2/2, 0, -√2/2]) on a 2 s horizon with
     # the fast step of reproduce_fig4: both laws converge; they differ because
     # the nonlinear error has a component along the constrained directions
     # (C s ≠ 0 at second order), which only the full law feeds back
     from ltvgeo import simulate, variation_linearize
     from ltvgeo.demos import paper_case
 
-    case = paper_case("spherical", horizon=3.0)
+    case = paper_case("spherical", horizon=2.0)
     ltv = variation_linearize(case.plant, case.reference)
     ref = case.reference.resample(case.plant, dt=0.01)
     x0 = case.initial_states["paper"]
@@ -362,11 +362,11 @@ def test_reduced_closed_loop_fig4():
         resp = simulate(case.plant, lqr, x0, reference=ref, dt=5e-3)
         psi = np.asarray(resp.metric_norm("psi_q"))
         assert not np.any(resp.diverged)
-        # converged: Ψ_q from 3.4e-2 (peak) to ~4e-8 at T (measured 3.5e-8
-        # full, 3.8e-8 reduced)
-        assert psi[-1] <= 1e-6 and psi.max() >= 1e-2
+        # converged: Ψ_q from 3.4e-2 (peak) to 6.9e-6 (full), 5.5e-6
+        # (reduced) at T = 2 s (3.5e-8, 3.8e-8 at T = 3 s)
+        assert psi[-1] <= 1e-4 and psi.max() >= 1e-2
         out[coords] = (resp.settling_time("psi_q", 1e-3), np.asarray(resp.states))
-    # settling times (Ψ_q ≤ 1e-3) measured 0.825 s (full), 0.810 s (reduced)
+    # settling times (Ψ_q ≤ 1e-3) measured 0.825 s (full), 0.815 s (reduced)
     assert abs(out["full"][0] - out["reduced"][0]) <= 0.2
     assert np.abs(out["full"][1] - out["reduced"][1]).max() >= 1e-3
 

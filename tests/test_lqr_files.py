@@ -335,3 +335,37 @@ def test_c_header_round_trip(tmp_path, table, interpolation, ctype):
     assert err <= 1.2 * out.max_error + 8 * eps * np.abs(Kt).max()
     if interpolation == "linear":
         assert err <= out.error_bound
+
+
+def test_file_written_before_the_sign_change(tmp_path):
+    # tests/data/gains_format1.json was written by ltvgeo at 5e1ffa3 (format
+    # /1, u = u_d + K s) for ṡ = (A + 0.3 sin t I) s + B u, Q = R = Qf = I on
+    # (0, 1): it loads with K = R⁻¹ Bᵀ S (the new sign), checked against its
+    # own S and the model's B = [0, 1]ᵀ, to round-off
+    import pathlib
+
+    path = pathlib.Path(__file__).parent / "data" / "gains_format1.json"
+    with pytest.warns(UserWarning, match="old gain sign"):
+        lqr = FiniteHorizonLQR.load(path)
+    B = np.array([[0.0], [1.0]])
+    assert np.allclose(lqr.K_table, B.T @ lqr.S_table, rtol=0,
+                       atol=1e-14 * np.abs(lqr.K_table).max())
+    assert np.all(lqr.K(0.0) > 0)  # damping and stiffness feedback
+    # saved again, it is a current file that loads without a warning
+    lqr.save(tmp_path / "new.json")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = FiniteHorizonLQR.load(tmp_path / "new.json")
+    assert np.array_equal(again.K_table, lqr.K_table)
+
+
+def test_complex_table_in_npz_is_refused(tmp_path, table):
+    path = tmp_path / "c.npz"
+    table.save(path)
+    _rewrite(path, lambda doc: doc.update(
+        K_table=np.asarray(doc["K_table"]) * (1 + 1e-3j)))
+    with pytest.raises(GainFileError, match="K_table must hold real numbers, "
+                                            "it holds complex numbers"):
+        FiniteHorizonLQR.load(path)

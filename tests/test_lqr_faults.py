@@ -100,6 +100,7 @@ def test_bad_timepts(small, timepts, err, match):
     (dict(method="euler"), ValueError, "method must be one of"),
     (dict(method=3), TypeError, "method must be one of"),
     (dict(extrapolate="linear"), ValueError, "extrapolate must be one of"),
+    (dict(integrator="euler"), ValueError, "integrator must be one of"),
     (dict(rtol=0.0), ValueError, r"rtol must lie in \[1e-12, 0.01\]"),
     (dict(rtol=1e-16), ValueError, "double precision"),
     (dict(rtol=0.5), ValueError, "asymptotic"),

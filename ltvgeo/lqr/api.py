@@ -28,6 +28,7 @@ from .table import FiniteHorizonLQR, check_plant, json_params
 __all__ = ["finite_horizon_lqr", "create_tvlqr_iosystem"]
 
 METHODS = ("magnus", "solve_ivp")
+INTEGRATORS = ("Radau", "BDF", "LSODA", "RK45", "RK23", "DOP853")
 #: range of rtol the solvers can deliver in double precision (see
 #: finite_horizon_lqr: below 1e-12 the interval maps' round-off and the
 #: error estimates themselves reach the requested accuracy)
@@ -152,9 +153,9 @@ def finite_horizon_lqr(
         1e-9), in [1e-12, 1e-2]: below 1e-12 double precision cannot
         certify the error; for ``"solve_ivp"`` it is the integrator's
         ``rtol``. The estimate reached is ``result.info["error_estimate"]``.
-    integrator : str
-        ``solve_ivp`` method for ``method="solve_ivp"`` (``"Radau"`` with an
-        analytic Jacobian, ``"BDF"``, ``"LSODA"``, ``"RK45"``, ``"DOP853"``...).
+    integrator : {"Radau", "BDF", "LSODA", "RK45", "RK23", "DOP853"}
+        ``solve_ivp`` method for ``method="solve_ivp"`` (the first three with
+        the analytic Jacobian).
     atol : float, optional
         ``solve_ivp`` absolute tolerance (default ``rtol * 1e-3 * max|Qf, Q|``).
     extrapolate : {"error", "hold"}
@@ -230,6 +231,7 @@ def finite_horizon_lqr(
     ('reduced', array([0., 0., 0.]))
     """
     method = _checks.choice(method, "method", METHODS)
+    integrator = _checks.choice(integrator, "integrator", INTEGRATORS)
     extrapolate = _checks.choice(extrapolate, "extrapolate", ("error", "hold"))
     if not (isinstance(coordinates, str) and coordinates in ("full", "reduced")):
         raise ValueError(

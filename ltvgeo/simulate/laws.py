@@ -26,7 +26,7 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["GAIN_SIGN"]  # (laws and protocols are used by ltvgeo.simulate.api)
+__all__: list[str] = []  # (laws and protocols are used by ltvgeo.simulate.api)
 
 
 @runtime_checkable
@@ -82,11 +82,6 @@ class GainSchedule(Protocol):
         ndarray, shape (N, m, nerror)
         """
 
-#: Sign of the gain feedback: u = u_d + GAIN_SIGN · K s (today's tables hold
-#: K = −R⁻¹BᵀS; python-control's sign, K = R⁻¹BᵀS with u = u_d − K s, flips it).
-GAIN_SIGN = 1.0
-
-
 def _new(k: int, like):
     return [0.0] * k if isinstance(like, list) else np.empty((k,) + like.shape[1:])
 
@@ -132,7 +127,10 @@ class FeedforwardLaw(Law):
 
 
 class GainLaw(Law):
-    """``u = u_d(t) + K(t) s``, ``s = error(x, x_d(t))``; K, x_d, u_d precomputed."""
+    """``u = u_d(t) − K(t) s``, ``s = error(x, x_d(t))``; K, x_d, u_d precomputed.
+
+    python-control's and Drake's sign: ``K = R⁻¹BᵀS`` for an LQR.
+    """
 
     uses_error = True
 
@@ -151,7 +149,7 @@ class GainLaw(Law):
             raise ValueError(
                 f"controller.K(t) must return shape (N, {self.m}, {self.nerr}) for "
                 f"N times, got {K.shape}")
-        self.K = GAIN_SIGN * K
+        self.K = K
         self.ud = np.asarray(self.reference.input(tau), dtype=float).reshape(
             len(tau), self.m)
         xd = np.asarray(self.reference.state(tau), dtype=float)
@@ -166,10 +164,10 @@ class GainLaw(Law):
         if type(y) is list:
             if s is None:
                 s = self._error(y, self.xd[j], None, self.convention)
-            return self.ud[j] + self.K[j] @ s
+            return self.ud[j] - self.K[j] @ s
         if s is None:
             s = self._error(y, self.xd_array[j][:, None], None, self.convention)
-        return self.K[j] @ s + self.ud[j][:, None]
+        return self.ud[j][:, None] - self.K[j] @ s
 
 
 class CallableLaw(Law):

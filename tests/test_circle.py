@@ -88,7 +88,7 @@ def tight(case):
     space = plant.space
 
     def rhs(t, x):
-        u = ref.input(t) + lqr.K(t) @ space.error(x, ref.state(t))
+        u = ref.input(t) - lqr.K(t) @ space.error(x, ref.state(t))
         return plant.vector_field(t, x, u)
 
     sol = solve_ivp(rhs, (0.0, 4.0), x0, method="DOP853", rtol=1e-12, atol=1e-13,

@@ -322,7 +322,7 @@ def test_geodesic_convention_is_the_gain_law_on_the_log():
     space = rigid_body().space
 
     def u(t, x):
-        return ref.input(t) + lqr.K(t) @ space.error(x, ref.state(t),
+        return ref.input(t) - lqr.K(t) @ space.error(x, ref.state(t),
                                                      convention="geodesic")
 
     a = simulate(rigid_body(), lqr, body_x0(), dt=0.01, convention="geodesic")

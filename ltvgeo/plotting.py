@@ -1,41 +1,87 @@
-"""Figures of tracking responses: error components, sphere and 3-D paths.
+"""Figures of tracking responses: error components, error norms, the sphere, 3-D paths.
 
-Each function takes one or several :class:`~ltvgeo.simulate.TrackingResponse`
-objects and returns a :class:`matplotlib.figure.Figure`. Nothing here calls
-``plt.show()``, and the figures are created with the object-oriented API
-(``matplotlib.figure.Figure`` when no ``fig`` is given), so the functions
-are safe on headless machines (Agg) and do not touch pyplot's state.
+Every function follows python-control's plotting conventions
+(:func:`control.time_response_plot`): without ``ax`` it draws into a new
+pyplot figure, so ``plt.show()`` and ``plt.savefig()`` work (close it with
+``plt.close(cplt.figure)``); with ``ax`` it draws into the given axes; it
+returns a :class:`control.ControlPlot` (``.lines``, ``.axes``, ``.figure``,
+``.legend``). ``fig=`` draws into a given figure instead. Nothing here calls
+``plt.show()``.
 
-The panels follow the paper: error vector components and Ψ versus time
-(Figs 3, 4, 6), the direction on the unit sphere, desired against actual
-(Fig 4), the 3-D load path with the desired path and the initial points
-(Fig 5), and overlays of several responses (robustness, Fig 7).
+Signals carry their names and units: the components of ``e_x`` and ``e_v``
+are the inertial axes x, y, z; those of ``e_R``, ``e_Ω`` (body frame),
+``e_q`` and ``e_ω`` are numbered ``e_R[0]``, …. Units assume an SI plant
+(m, m/s, rad/s; ``e_R``, ``e_q`` and Ψ are dimensionless, shown as
+``[-]``). Error norms and Ψ are drawn on logarithmic axes, where an
+exponential decay is a straight line.
+
+The panels follow the paper: error components and Ψ versus time (Figs 3, 4,
+6), the direction on the unit sphere with a close-up map around the desired
+path (Fig 4), the 3-D path with the desired path and the initial points
+(Fig 5), and error norms of several runs overlaid (Figs 6, 7).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
+import control
 import numpy as np
-from matplotlib.figure import Figure
 
-__all__ = ["plot_errors", "plot_sphere", "plot_path_3d", "plot_overlay"]
+__all__ = ["plot_response", "plot_errors", "plot_overlay", "plot_sphere",
+           "plot_path_3d"]
 
-_TEX = {
-    "e_R": r"$e_R$", "e_Omega": r"$e_\Omega$", "psi_R": r"$\Psi_R$",
-    "e_q": r"$e_q$", "e_omega": r"$e_\omega$", "psi_q": r"$\Psi_q$",
-    "e_x": r"$e_x$", "e_v": r"$e_v$",
+#: Generic metric name -> (mathtext symbol, unit, component naming).
+_METRICS = {
+    "e_x": ("e_x", "m", "axes"), "e_v": ("e_v", "m/s", "axes"),
+    "e_R": ("e_R", "-", "index"), "e_Omega": (r"e_\Omega", "rad/s", "index"),
+    "psi_R": (r"\Psi_R", "-", None),
+    "e_q": ("e_q", "-", "index"), "e_omega": (r"e_\omega", "rad/s", "index"),
+    "psi_q": (r"\Psi_q", "-", None),
 }
+_AXES = ("x", "y", "z")
 _COLORS = ("tab:blue", "tab:orange", "tab:green")
+#: Lowest decade shown on a log axis, relative to the largest value.
+_LOG_RANGE = 1e-12
 
 
-def _label(key: str) -> str:
-    base = next((k for k in sorted(_TEX, key=len, reverse=True)
-                 if key == k or key.startswith(k + "_")), None)
-    if base is None:
-        return key
-    suffix = key[len(base) + 1:]
-    return _TEX[base] + (f" ({suffix})" if suffix else "")
+def _base(key: str) -> tuple[str, str]:
+    """(generic metric name, component suffix) of a metric key."""
+    for k in sorted(_METRICS, key=len, reverse=True):
+        if key == k or key.startswith(k + "_"):
+            return k, key[len(k) + 1:]
+    return key, ""
+
+
+def _symbol(key: str) -> str:
+    base, suffix = _base(key)
+    sym = _METRICS[base][0] if base in _METRICS else key.replace("_", r"\_")
+    return f"${sym}$" + (f" ({suffix})" if suffix else "")
+
+
+def _unit(key: str) -> str:
+    base, _ = _base(key)
+    return _METRICS[base][1] if base in _METRICS else "-"
+
+
+def _axis_label(key: str, *, norm: bool = False) -> str:
+    """Axis label of a metric: symbol (its norm for vectors) and unit."""
+    base, suffix = _base(key)
+    sym = _METRICS[base][0] if base in _METRICS else key.replace("_", r"\_")
+    vector = base in _METRICS and _METRICS[base][2] is not None
+    if norm and vector:
+        sym = rf"\|{sym}\|"
+    return f"${sym}$" + (f" ({suffix})" if suffix else "") + f" [{_unit(key)}]"
+
+
+def _component_labels(key: str, n: int) -> list[str]:
+    """Legend names of the ``n`` components of a vector metric."""
+    base, _ = _base(key)
+    naming = _METRICS.get(base, (None, None, "index"))[2]
+    if naming == "axes" and n == 3:
+        return list(_AXES)
+    sym = _symbol(key)
+    return [f"{sym}[{i}]" for i in range(n)]
 
 
 def _check_response(resp, name="resp"):
@@ -43,6 +89,24 @@ def _check_response(resp, name="resp"):
         raise TypeError(f"{name} must be a TrackingResponse, got {type(resp).__name__}")
     if not resp.metrics:
         raise ValueError(f"{name} has no reference, hence no tracking errors to plot")
+
+
+def _responses(responses, labels):
+    """A list of responses and their labels (``run 1``, … by default)."""
+    if hasattr(responses, "metrics"):
+        responses = [responses]
+    responses = list(responses)
+    if not responses:
+        raise ValueError("responses must contain at least one TrackingResponse")
+    for k, r in enumerate(responses):
+        _check_response(r, f"responses[{k}]")
+    if labels is None:
+        return responses, [f"run {k + 1}" for k in range(len(responses))]
+    labels = [str(s) for s in labels]
+    if len(labels) != len(responses):
+        raise ValueError(f"labels must have {len(responses)} entries, got "
+                         f"{len(labels)}")
+    return responses, labels
 
 
 def _traces(val, batch: bool):
@@ -56,14 +120,79 @@ def _traces(val, batch: bool):
     return [val[:, b] for b in range(val.shape[1])]  # (3, B, N)
 
 
-def _new_figure(fig, figsize):
+def _new_grid(rows, *, fig=None, figsize=(6.0, 4.0)):
+    """Figure and (nrow, ncol) object array of axes; ``rows[i]`` panels in
+    row i, the unused cells removed (``None``). New figures are pyplot's."""
+    import matplotlib.pyplot as plt
+
+    nrow, ncol = len(rows), max(rows)
     if fig is None:
-        fig = Figure(figsize=figsize, layout="constrained")
-    return fig
+        fig = plt.figure(figsize=figsize, layout="constrained")
+    axes = np.full((nrow, ncol), None, dtype=object)
+    for i, n in enumerate(rows):
+        for j in range(n):
+            axes[i, j] = fig.add_subplot(nrow, ncol, i * ncol + j + 1)
+    return fig, axes
 
 
-def plot_errors(resp, metrics: Sequence[str] | None = None, *, logy: bool = False,
-                fig: Figure | None = None, title: str | None = None) -> Figure:
+def _given_axes(ax, n: int):
+    """The axes of ``ax`` (one or an array) in panel order, and as 2-D array."""
+    axes = np.atleast_2d(np.asarray(ax, dtype=object))
+    flat = [a for a in axes.ravel() if a is not None]
+    if len(flat) != n:
+        raise ValueError(f"ax must hold {n} axes (one per panel), got {len(flat)}")
+    return flat, axes
+
+
+def _place(axes, panel_axes, per_panel):
+    """Object array shaped like ``axes`` with ``per_panel[k]`` at the cell of
+    ``panel_axes[k]`` (None elsewhere)."""
+    out = np.full(axes.shape, None, dtype=object)
+    where = {id(a): idx for idx, a in np.ndenumerate(axes) if a is not None}
+    for a, item in zip(panel_axes, per_panel):
+        out[where[id(a)]] = item
+    return out
+
+
+def _log_floor(ax):
+    """Keep a log axis within ``_LOG_RANGE`` of its largest value (exact
+    zeros and round-off tails would otherwise set the scale)."""
+    ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()]
+    ys = np.concatenate([y[np.isfinite(y) & (y > 0)] for y in ys]) if ys else []
+    if len(ys):
+        top = ys.max()
+        ax.set_ylim(max(ys.min(), top * _LOG_RANGE) / 2, top * 2)
+
+
+def _finish(fig, axes, lines, title, legends=None):
+    if title:
+        fig.suptitle(title)
+    return control.ControlPlot(lines, axes, fig, legend=legends)
+
+
+def _panel_rows(resp, metrics):
+    """Metric keys laid out one row per space component (or 3 per row)."""
+    if metrics is not None:
+        keys = list(metrics)
+        if not keys:
+            raise ValueError("metrics must name at least one metric")
+        for k in keys:
+            if k not in resp.metrics:
+                raise ValueError(f"unknown metric {k!r}; have {list(resp.metrics)}")
+        return [keys[i:i + 3] for i in range(0, len(keys), 3)]
+    rows, row, comp = [], [], None
+    for k in resp.metrics:
+        c = resp.metric_component(k)
+        if row and c != comp:
+            rows.append(row)
+            row = []
+        row.append(k)
+        comp = c
+    return rows + [row]
+
+
+def plot_errors(resp, metrics: Sequence[str] | None = None, *, logy: bool = True,
+                ax=None, fig=None, title: str | None = None):
     """Error vector components and Ψ versus time (paper Figs 3, 4, 6).
 
     Parameters
@@ -71,71 +200,120 @@ def plot_errors(resp, metrics: Sequence[str] | None = None, *, logy: bool = Fals
     resp : TrackingResponse
         A single run or a batch (all members are drawn, thinner).
     metrics : sequence of str, optional
-        Keys of ``resp.metrics`` to draw, one panel each (default all, in the
-        order of the space's components).
+        Keys of ``resp.metrics`` to draw, one panel each (default all, one
+        row per space component, as in the paper's figures).
     logy : bool, optional
-        Draw Ψ panels on a logarithmic axis.
+        Draw the Ψ panels on a logarithmic axis (default); the signed
+        components stay linear.
+    ax : array of matplotlib.axes.Axes, optional
+        One axes per panel (in panel order), e.g. from ``plt.subplots``.
     fig : matplotlib.figure.Figure, optional
-        Figure to draw into (default: a new one).
+        Figure to add the panels to (default: a new pyplot figure).
     title : str, optional
-        Figure title.
+        Figure title (default: the system's name).
 
     Returns
     -------
-    matplotlib.figure.Figure
-        One axes per metric, laid out one row per component; vector metrics
-        have one line per component (labelled ``[0]``, ``[1]``, ``[2]``).
+    control.ControlPlot
+        ``.axes`` of shape (rows, columns) (unused cells ``None``), ``.lines``
+        the Line2D objects of each axes; vector metrics have one line per
+        component, labelled with the signal name (``x``, ``y``, ``z`` for
+        Euclidean errors, ``e_R[0]`` … otherwise).
     """
     _check_response(resp)
-    if metrics is None:  # one row per component, as in the paper's figures
-        rows, row = [], []
-        comp = None
-        for k in resp.metrics:
-            c = resp.metric_component(k)
-            if row and c != comp:
-                rows.append(row)
-                row = []
-            row.append(k)
-            comp = c
-        rows.append(row)
-    else:
-        keys = list(metrics)
-        if not keys:
-            raise ValueError("metrics must name at least one metric")
-        for k in keys:
-            if k not in resp.metrics:
-                raise ValueError(f"unknown metric {k!r}; have {list(resp.metrics)}")
-        rows = [keys[i:i + 3] for i in range(0, len(keys), 3)]
+    rows = _panel_rows(resp, metrics)
     keys = [k for r in rows for k in r]
-    ncol = max(len(r) for r in rows)
-    fig = _new_figure(fig, (4.0 * ncol, 2.6 * len(rows)))
-    axes = fig.subplots(len(rows), ncol, squeeze=False)
-    grid = [(axes[i, j], k) for i, r in enumerate(rows) for j, k in enumerate(r)]
-    t = resp.time
-    lw = 1.4 if not resp.batch else 0.8
-    for ax, key in grid:
+    if ax is not None:
+        panel_axes, axes = _given_axes(ax, len(keys))
+        fig = panel_axes[0].figure
+    else:
+        ncol = max(len(r) for r in rows)
+        fig, axes = _new_grid([len(r) for r in rows], fig=fig,
+                              figsize=(4.0 * ncol, 2.6 * len(rows)))
+        panel_axes = [a for a in axes.ravel() if a is not None]
+    lw = 0.8 if resp.batch else 1.4
+    per_panel = []
+    for a, key in zip(panel_axes, keys):
         traces = _traces(resp.metrics[key], resp.batch)
+        ncomp = traces[0].shape[0]
+        names = _component_labels(key, ncomp)
+        drawn = []
         for b, tr in enumerate(traces):
-            for i, comp in enumerate(tr):
-                ax.plot(t, comp, color=_COLORS[i % 3], lw=lw,
-                        alpha=1.0 if len(traces) == 1 else 0.6,
-                        label=(f"[{i}]" if tr.shape[0] > 1 else None) if b == 0
-                        else None)
-        ax.set_ylabel(_label(key))
-        ax.set_xlabel("t [s]")
-        ax.grid(True, alpha=0.3)
-        if key.startswith("psi") and logy:
-            ax.set_yscale("log")
-        if traces[0].shape[0] > 1:
-            ax.legend(loc="best", fontsize="small", ncol=3)
-    used = {id(ax) for ax, _ in grid}
-    for ax in axes.flat:
-        if id(ax) not in used:
-            ax.set_visible(False)
-    if title is None:
-        title = f"Tracking errors: {resp.sysname}"
-    fig.suptitle(title)
-    return fig
+            for c, comp in enumerate(tr):
+                drawn += a.plot(resp.time, comp, color=_COLORS[c % 3], lw=lw,
+                                alpha=1.0 if len(traces) == 1 else 0.6,
+                                label=names[c] if b == 0 and ncomp > 1 else None)
+        a.set_ylabel(_axis_label(key))
+        a.set_xlabel("t [s]")
+        a.grid(True, alpha=0.3)
+        if logy and ncomp == 1 and _base(key)[0].startswith("psi"):
+            a.set_yscale("log")
+            _log_floor(a)
+        if ncomp > 1:
+            a.legend(loc="best", fontsize="small", ncol=3)
+        per_panel.append(drawn)
+    return _finish(fig, axes, _place(axes, panel_axes, per_panel),
+                   title if title is not None else f"Tracking errors: {resp.sysname}")
+
+
+def plot_overlay(responses, metrics: Sequence[str] | None = None, *,
+                 labels: Sequence[str] | None = None, logy: bool = True,
+                 ax=None, fig=None, title: str | None = None):
+    """Error norms and Ψ of several responses overlaid (paper Figs 6, 7).
+
+    Parameters
+    ----------
+    responses : TrackingResponse or sequence of them
+        E.g. the trials of Table I, or nominal and perturbed-parameter runs.
+    metrics : sequence of str, optional
+        Metric keys, one panel each (default: those of the first response).
+        Vector metrics are drawn as their Euclidean norm.
+    labels : sequence of str, optional
+        Legend labels of the responses (default ``run 1``, …).
+    logy : bool, optional
+        Logarithmic vertical axes (default).
+    ax : array of matplotlib.axes.Axes, optional
+        One axes per metric.
+    fig : matplotlib.figure.Figure, optional
+    title : str, optional
+
+    Returns
+    -------
+    control.ControlPlot
+        One axes per metric, one line per response (per member of a batch).
+    """
+    responses, labels = _responses(responses, labels)
+    keys = list(responses[0].metrics) if metrics is None else list(metrics)
+    if not keys:
+        raise ValueError("metrics must name at least one metric")
+    if ax is not None:
+        panel_axes, axes = _given_axes(ax, len(keys))
+        fig = panel_axes[0].figure
+    else:
+        ncol = min(3, len(keys))
+        rows = [min(ncol, len(keys) - i) for i in range(0, len(keys), ncol)]
+        fig, axes = _new_grid(rows, fig=fig, figsize=(4.0 * ncol, 2.8 * len(rows)))
+        panel_axes = [a for a in axes.ravel() if a is not None]
+    per_panel = []
+    for a, key in zip(panel_axes, keys):
+        drawn = []
+        for k, r in enumerate(responses):
+            if key not in r.metrics:
+                raise ValueError(f"responses[{k}] has no metric {key!r}")
+            for b, vb in enumerate(np.atleast_2d(r.metric_norm(key))):
+                drawn += a.plot(r.time, vb, color=f"C{k % 10}", lw=1.3,
+                                label=labels[k] if b == 0 else None)
+        a.set_ylabel(_axis_label(key, norm=True))
+        a.set_xlabel("t [s]")
+        a.grid(True, alpha=0.3)
+        if logy:
+            a.set_yscale("log")
+            _log_floor(a)
+        per_panel.append(drawn)
+    leg = panel_axes[0].legend(loc="best", fontsize="small")
+    legends = _place(axes, panel_axes[:1], [leg])
+    return _finish(fig, axes, _place(axes, panel_axes, per_panel),
+                   title if title is not None else "Error norms", legends)
 
 
 def _component(resp, kind: str, component: str | None):
@@ -151,175 +329,259 @@ def _component(resp, kind: str, component: str | None):
     raise ValueError(f"{resp.space} has no {kind} component")
 
 
-def _states(resp, sl):
-    """Actual states of a component: list of (N, k) arrays, one per trace."""
+def _xyz(resp, i):
+    """Slice of the first three state entries of component ``i``."""
+    start = resp.space.slices(i)["x"].start
+    return slice(start, start + 3)
+
+
+def _members(resp, sl):
+    """Per trace: the (N, 3) samples of ``resp.x[sl]``."""
     x = resp.x[sl]
-    if x.ndim == 2:
-        return [x.T]
-    return [x[:, b].T for b in range(x.shape[1])]
+    return [x.T] if x.ndim == 2 else [x[:, b].T for b in range(x.shape[1])]
 
 
-def plot_sphere(resp, component: str | None = None, *, ax=None,
-                fig: Figure | None = None, title: str | None = None) -> Figure:
+def _tangent_map(q, center, e1, e2):
+    """Azimuthal equidistant map around ``center``: (N, 2) in degrees.
+
+    The map is continuous except at the antipode of ``center``; a path
+    crossing it would jump across the map, so the line is broken there
+    (a NaN row between samples more than 90° apart on the map).
+    """
+    c = np.clip(q @ center, -1.0, 1.0)
+    theta = np.degrees(np.arccos(c))
+    u, v = q @ e1, q @ e2
+    r = np.hypot(u, v)
+    r = np.where(r > 0, r, 1.0)
+    m = np.stack([theta * u / r, theta * v / r], axis=-1)
+    jump = np.flatnonzero(np.linalg.norm(np.diff(m, axis=0), axis=1) > 90.0)
+    return np.insert(m, jump + 1, np.nan, axis=0)
+
+
+def _sphere_panel(a, qd, runs, labels):
+    a.computed_zorder = False  # draw in call order: the desired path on top
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
+    a.plot_wireframe(np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v),
+                     color="0.85", lw=0.3)
+    drawn = []
+    for k, q in enumerate(runs):
+        drawn += a.plot(*q.T, color=f"C{k % 10}", lw=1.0, label=labels[k])
+        a.scatter(*q[0], color=f"C{k % 10}", marker="o", s=20, depthshade=False)
+    drawn += a.plot(*qd.T, color="k", lw=2.6, label="desired $q_d$")
+    a.scatter(*qd[0], color="k", marker="s", s=16, depthshade=False)
+    for setticks in (a.set_xticks, a.set_yticks, a.set_zticks):
+        setticks([-1.0, 0.0, 1.0])
+    a.set_xlabel("x [-]")
+    a.set_ylabel("y [-]")
+    a.set_zlabel("z [-]")
+    a.set_box_aspect((1, 1, 1))
+    a.view_init(elev=25.0 if qd[:, 2].mean() >= 0 else -25.0, azim=-60.0)
+    return drawn
+
+
+def _detail_panel(a, qd, runs, labels):
+    """Close-up around the mean desired direction (angles in degrees)."""
+    center = qd.mean(axis=0)
+    center /= np.linalg.norm(center)
+    e1 = np.cross(center, [0.0, 0.0, 1.0] if abs(center[2]) < 0.9 else [1.0, 0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(center, e1)
+    d = _tangent_map(qd, center, e1, e2)
+    radius = max(np.abs(d).max(), 1.0)
+    lim = 3.0 * radius
+    drawn = []
+    for k, q in enumerate(runs):
+        m = _tangent_map(q, center, e1, e2)
+        drawn += a.plot(*m.T, color=f"C{k % 10}", lw=1.0, label=labels[k])
+    drawn += a.plot(*d.T, color="k", lw=2.6, label="desired $q_d$")
+    a.plot(*d[0], "ks", ms=5)
+    a.set_xlim(-lim, lim)
+    a.set_ylim(-lim, lim)
+    a.set_aspect("equal")
+    a.set_xlabel("angle from mean $q_d$, along $e_1$ [deg]")
+    a.set_ylabel("along $e_2$ [deg]")
+    a.grid(True, alpha=0.3)
+    a.set_title("close-up (azimuthal equidistant map)", fontsize="medium")
+    return drawn
+
+
+def plot_sphere(responses, component: str | None = None, *,
+                labels: Sequence[str] | None = None, detail: bool = True,
+                ax=None, fig=None, title: str | None = None):
     """Direction ``q(t)`` on the unit sphere, desired against actual (Fig 4).
 
     Parameters
     ----------
-    resp : TrackingResponse
+    responses : TrackingResponse or sequence of them
+        Runs drawn together (each member of a batch gets its own colour);
+        the desired path is taken from the first.
     component : str, optional
         Name of the S² component (default: the first one).
-    ax : mpl_toolkits.mplot3d.Axes3D, optional
-        3-D axes to draw into.
+    labels : sequence of str, optional
+        Legend labels of the runs (default ``run 1``, …; ``actual`` for a
+        single run).
+    detail : bool, optional
+        Add a close-up panel: an azimuthal equidistant map (angles in
+        degrees) around the mean desired direction, where a small desired
+        circle (e.g. the quadrotor's cable, a few degrees off the vertical)
+        is visible.
+    ax : matplotlib axes, optional
+        A 3-D axes (and, with ``detail``, a 2-D one after it).
     fig : matplotlib.figure.Figure, optional
     title : str, optional
 
     Returns
     -------
-    matplotlib.figure.Figure
-        Lines labelled ``"desired"`` (dashed), ``"actual"``; initial points
-        as markers.
+    control.ControlPlot
+        Axes of shape (1, 1) or (1, 2); the desired path is the thick black
+        line labelled ``"desired $q_d$"``, initial points are markers.
     """
-    _check_response(resp)
-    i, c = _component(resp, "s2", component)
-    sl = slice(resp.space.slices(i)["x"].start, resp.space.slices(i)["x"].start + 3)
-    if ax is None:
-        fig = _new_figure(fig, (5.5, 5.0))
-        ax = fig.add_subplot(projection="3d")
+    responses, labels = _responses(responses, labels)
+    if labels == ["run 1"] and not responses[0].batch:
+        labels = ["actual"]
+    i, c = _component(responses[0], "s2", component)
+    sl = _xyz(responses[0], i)
+    qd = responses[0].reference.x[sl].T
+    runs, names = [], []
+    for r, lab in zip(responses, labels):
+        qs = _members(r, sl)
+        runs += qs
+        names += [lab] if len(qs) == 1 else [f"{lab} [{b}]" for b in range(len(qs))]
+    npan = 2 if detail else 1
+    if ax is not None:
+        axs = list(np.asarray(ax, dtype=object).ravel())
+        if len(axs) != npan:
+            raise ValueError(f"ax must hold {npan} axes (3-D first), got {len(axs)}")
+        fig = axs[0].figure
     else:
-        fig = ax.figure
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 37), np.linspace(0, np.pi, 19))
-    ax.plot_wireframe(np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v),
-                      color="0.8", lw=0.4)
-    qd = resp.reference.x[sl].T
-    for b, q in enumerate(_states(resp, sl)):
-        ax.plot(*q.T, color="tab:blue", lw=1.4, label="actual" if b == 0 else None)
-        ax.scatter(*q[0], color="tab:blue", marker="o", s=25)
-    ax.plot(*qd.T, "--", color="tab:red", lw=2.0, label="desired")
-    ax.scatter(*qd[0], color="tab:red", marker="s", s=25)
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_zlabel("z")
-    ax.set_box_aspect((1, 1, 1))
-    ax.legend(loc="upper left")
-    ax.set_title(title if title is not None else f"{c.name} on the unit sphere")
-    return fig
+        import matplotlib.pyplot as plt
+
+        fig = fig if fig is not None else plt.figure(
+            figsize=(5.2 * npan, 4.8), layout="constrained")
+        axs = [fig.add_subplot(1, npan, 1, projection="3d")]
+        if detail:
+            axs.append(fig.add_subplot(1, npan, 2))
+    lines = np.empty((1, npan), dtype=object)
+    lines[0, 0] = _sphere_panel(axs[0], qd, runs, names)
+    if detail:
+        lines[0, 1] = _detail_panel(axs[1], qd, runs, names)
+    leg = axs[-1].legend(loc="upper right", fontsize="small")
+    legends = np.array([[None] * (npan - 1) + [leg]], dtype=object)
+    axes = np.array([axs], dtype=object)
+    return _finish(fig, axes, lines, title if title is not None
+                   else f"{c.name} on the unit sphere", legends)
+
+
+#: Runs reaching farther than this many times the size of the desired path
+#: and initial points are clipped (:func:`plot_path_3d`).
+_FAR = 3.0
+
+
+def _path_box(xd, runs, margin):
+    """Cube (centre, half side) around the desired path, the initial points
+    and every run that stays within ``_FAR`` times their size."""
+    pts = np.vstack([xd, [x[0] for x in runs]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    center = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo).max() + margin
+    reach = [np.nanmax(np.abs(x - center)) for x in runs]
+    near = [r for r in reach if r <= _FAR * half]
+    return center, max([half] + [r + 0.05 * half for r in near])
 
 
 def plot_path_3d(responses, component: str | None = None, *,
-                 labels: Sequence[str] | None = None, ax=None,
-                 fig: Figure | None = None, title: str | None = None) -> Figure:
+                 labels: Sequence[str] | None = None, margin: float = 1.0,
+                 ax=None, fig=None, title: str | None = None):
     """3-D path of a Euclidean component with the desired path (Fig 5).
+
+    The axes are equal and span a cube around the desired path, the initial
+    points (plus ``margin``) and every run that stays within three times
+    that size. A run going farther is drawn up to where it leaves the cube,
+    marked ✕, and its legend entry says when: every run is shown without a
+    far-off one shrinking the others.
 
     Parameters
     ----------
     responses : TrackingResponse or sequence of them
-        Runs (e.g. the trials of Table I) drawn in one axes; the desired
-        path is taken from the first.
+        Runs (e.g. the trials of Table I); the desired path is taken from
+        the first.
     component : str, optional
         Name of the ℝ³ component (default: the first Euclidean one).
     labels : sequence of str, optional
-        Legend labels of the runs.
-    ax, fig, title : optional
-        As in :func:`plot_sphere`.
+        Legend labels of the runs (default ``run 1``, …).
+    margin : float, optional
+        Margin of the cube around the desired path and the initial points,
+        in the component's unit (default 1).
+    ax : mpl_toolkits.mplot3d.Axes3D, optional
+    fig : matplotlib.figure.Figure, optional
+    title : str, optional
 
     Returns
     -------
-    matplotlib.figure.Figure
-        A dashed ``"desired"`` line, one line per run (per member of a
-        batch) and a marker at every initial point.
+    control.ControlPlot
+        One 3-D axes: a dashed ``"desired"`` line, one line per run (per
+        member of a batch) and a marker at every initial point.
     """
-    if hasattr(responses, "metrics"):
-        responses = [responses]
-    responses = list(responses)
-    if not responses:
-        raise ValueError("responses must contain at least one TrackingResponse")
-    for k, r in enumerate(responses):
-        _check_response(r, f"responses[{k}]")
-    if labels is not None and len(labels) != len(responses):
-        raise ValueError(f"labels must have {len(responses)} entries, got "
-                         f"{len(labels)}")
+    responses, labels = _responses(responses, labels)
     i, c = _component(responses[0], "euclidean", component)
     if c.dim != 3:
         raise ValueError(f"component {c.name!r} must be 3-dimensional, got {c.dim}")
-    x0 = responses[0].space.slices(i)["x"].start
-    sl = slice(x0, x0 + 3)
+    sl = _xyz(responses[0], i)
     if ax is None:
-        fig = _new_figure(fig, (6.0, 5.0))
+        import matplotlib.pyplot as plt
+
+        fig = fig if fig is not None else plt.figure(figsize=(6.4, 5.6),
+                                                     layout="constrained")
         ax = fig.add_subplot(projection="3d")
     else:
+        ax = np.asarray(ax, dtype=object).ravel()[0]
         fig = ax.figure
     xd = responses[0].reference.x[sl].T
-    ax.plot(*xd.T, "--", color="k", lw=1.8, label="desired")
-    for k, r in enumerate(responses):
-        color = f"C{k % 10}"
-        name = labels[k] if labels is not None else f"run {k + 1}"
-        for b, x in enumerate(_states(r, sl)):
-            ax.plot(*x.T, color=color, lw=1.3, label=name if b == 0 else None)
-            ax.scatter(*x[0], color=color, marker="o", s=30)
-    ax.set_xlabel(f"{c.name}[0]")
-    ax.set_ylabel(f"{c.name}[1]")
-    ax.set_zlabel(f"{c.name}[2]")
-    ax.legend(loc="upper left")
-    ax.set_title(title if title is not None else f"path of {c.name}")
-    return fig
+    runs = [(r, lab, x) for r, lab in zip(responses, labels) for x in _members(r, sl)]
+    center, half = _path_box(xd, [x for *_, x in runs], margin)
+    ax.computed_zorder = False  # draw in call order: the desired path on top
+    drawn = []
+    for k, (r, lab, x) in enumerate(runs):
+        out = np.flatnonzero(~(np.abs(x - center) <= half).all(axis=1))
+        end = out[0] if len(out) else len(x)
+        note = f" (leaves the plot at t = {r.time[end]:.2f} s, ✕)" if len(out) else ""
+        drawn += ax.plot(*x[:end].T, color=f"C{k % 10}", lw=1.3, label=lab + note)
+        ax.scatter(*x[0], color=f"C{k % 10}", marker="o", s=40, depthshade=False)
+        if len(out):
+            ax.scatter(*x[end - 1], color=f"C{k % 10}", marker="x", s=60,
+                       depthshade=False)
+    drawn = ax.plot(*xd.T, "--", color="k", lw=1.8, label="desired") + drawn
+    for setlim, j in ((ax.set_xlim, 0), (ax.set_ylim, 1), (ax.set_zlim, 2)):
+        setlim(center[j] - half, center[j] + half)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel(f"{c.name} x [m]")
+    ax.set_ylabel(f"{c.name} y [m]")
+    ax.set_zlabel(f"{c.name} z [m]")
+    leg = ax.legend(handles=drawn, loc="upper left", fontsize="small")
+    return _finish(fig, np.array([[ax]], dtype=object),
+                   np.array([[drawn]], dtype=object),
+                   title if title is not None else f"path of {c.name}",
+                   np.array([[leg]], dtype=object))
 
 
-def plot_overlay(responses, metrics: Sequence[str] | None = None, *,
-                 labels: Sequence[str] | None = None, logy: bool = False,
-                 fig: Figure | None = None, title: str | None = None) -> Figure:
-    """Overlay the error magnitudes of several responses (robustness, Fig 7).
+def plot_response(resp, kind: str = "errors", **kwargs):
+    """Plot a :class:`~ltvgeo.TrackingResponse` (``TrackingResponse.plot``).
 
     Parameters
     ----------
-    responses : sequence of TrackingResponse
-        E.g. nominal and perturbed-parameter runs.
-    metrics : sequence of str, optional
-        Metric keys, one panel each (default: those of the first response).
-        Vector metrics are drawn as their Euclidean norm.
-    labels : sequence of str, optional
-        Legend labels of the responses.
-    logy : bool, optional
-        Logarithmic vertical axes.
-    fig, title : optional
+    resp : TrackingResponse
+    kind : {"errors", "states"}, optional
+        ``"errors"``: :func:`plot_errors`; ``"states"``: python-control's
+        :func:`control.time_response_plot` of the states and inputs.
+    **kwargs
+        Passed on (e.g. ``ax=``, ``title=``).
 
     Returns
     -------
-    matplotlib.figure.Figure
-        One axes per metric, one line per response (per member of a batch).
+    control.ControlPlot
     """
-    if hasattr(responses, "metrics"):
-        responses = [responses]
-    responses = list(responses)
-    if not responses:
-        raise ValueError("responses must contain at least one TrackingResponse")
-    for k, r in enumerate(responses):
-        _check_response(r, f"responses[{k}]")
-    if labels is not None and len(labels) != len(responses):
-        raise ValueError(f"labels must have {len(responses)} entries, got "
-                         f"{len(labels)}")
-    keys = list(responses[0].metrics) if metrics is None else list(metrics)
-    ncol = min(3, len(keys))
-    nrow = int(np.ceil(len(keys) / ncol))
-    fig = _new_figure(fig, (4.0 * ncol, 2.6 * nrow))
-    axes = fig.subplots(nrow, ncol, squeeze=False, sharex=True)
-    for ax, key in zip(axes.flat, keys):
-        for k, r in enumerate(responses):
-            if key not in r.metrics:
-                raise ValueError(f"responses[{k}] has no metric {key!r}")
-            v = np.atleast_2d(r.metric_norm(key))
-            name = labels[k] if labels is not None else f"run {k + 1}"
-            for b, vb in enumerate(v):
-                ax.plot(r.time, vb, color=f"C{k % 10}", lw=1.3,
-                        label=name if b == 0 else None)
-        norm = "" if key.startswith("psi") else "‖·‖ "
-        ax.set_ylabel(norm + _label(key))
-        ax.grid(True, alpha=0.3)
-        if logy:
-            ax.set_yscale("log")
-    axes.flat[0].legend(loc="upper right", fontsize="small")
-    for ax in axes.flat[len(keys):]:
-        ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    fig.suptitle(title if title is not None else "Error magnitudes")
-    return fig
+    if kind == "errors":
+        return plot_errors(resp, **kwargs)
+    if kind == "states":
+        return control.time_response_plot(resp, **kwargs)
+    raise ValueError(f"kind must be 'errors' or 'states', got {kind!r}")

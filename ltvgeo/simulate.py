@@ -103,6 +103,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _checks
 from .geometry import (
     cross,
     hat,
@@ -1016,7 +1017,11 @@ class TrackingResponse(control.TimeResponseData):
         return bool(out) if out.ndim == 0 else out
 
     def plot(self, kind: str = "errors", **kwargs):
-        """Plot the response.
+        """Plot the response, as python-control's ``TimeResponseData.plot``.
+
+        The figure is made with pyplot (``plt.show()``, ``plt.savefig()``
+        work), ``ax=`` draws into given axes, and the result is a
+        :class:`control.ControlPlot`; see :func:`ltvgeo.plotting.plot_response`.
 
         Parameters
         ----------
@@ -1029,15 +1034,11 @@ class TrackingResponse(control.TimeResponseData):
 
         Returns
         -------
-        matplotlib.figure.Figure or control.ControlPlot
+        control.ControlPlot
         """
-        if kind == "errors":
-            from .plotting import plot_errors
+        from .plotting import plot_response
 
-            return plot_errors(self, **kwargs)
-        if kind == "states":
-            return super().plot(**kwargs)
-        raise ValueError(f"kind must be 'errors' or 'states', got {kind!r}")
+        return plot_response(self, kind, **kwargs)
 
     def __str__(self) -> str:
         t0, t1 = (self.t[0], self.t[-1]) if len(self.t) else (np.nan, np.nan)
@@ -1073,6 +1074,51 @@ class TrackingResponse(control.TimeResponseData):
         return "\n".join(lines)
 
     __repr__ = object.__repr__
+
+    def member(self, b: int) -> TrackingResponse:
+        """The single-run response of member ``b`` of a batch.
+
+        Parameters
+        ----------
+        b : int
+            Index of the member (negative indices count from the end).
+
+        Returns
+        -------
+        TrackingResponse
+            States, inputs, ``s``, metrics and divergence report of that
+            member; time, reference and settings are shared with the batch.
+
+        Raises
+        ------
+        TypeError
+            If ``b`` is not an integer.
+        ValueError
+            If the response is not a batch, or ``b`` is out of range.
+        """
+        import copy
+
+        if not self.batch:
+            raise ValueError("member() needs a batch response, this is a single run")
+        B = self.ntraces
+        b = _checks.integer(b, "b", lo=-B, hi=B - 1) % B
+        x, u = self.x[:, b], self.u[:, b]
+        div = bool(np.atleast_1d(self.diverged)[b])
+        cause = np.atleast_1d(self.diverged_cause)[b] if div else ""
+        one = copy.copy(self)
+        control.TimeResponseData.__init__(
+            one, self.time, x, states=x, inputs=u, output_labels=self.state_labels,
+            state_labels=self.state_labels, input_labels=self.input_labels,
+            issiso=False, sysname=self.sysname, params=self.params,
+            title=self.title, success=not div, message=str(cause) or None)
+        one.batch = False
+        one.s = None if self.s is None else self.s[:, b]
+        one.metrics = {k: np.asarray(v)[..., b, :] for k, v in self.metrics.items()}
+        one.diverged = div
+        one.diverged_time = float(np.atleast_1d(self.diverged_time)[b])
+        one.diverged_cause = str(cause)
+        one.stats = dict(self.stats)
+        return one
 
 
 # ----------------------------------------------------------------------------

@@ -1,14 +1,14 @@
 """
-Why Table I's trials 2 and 3 do not converge
-============================================
+Why Table I's trials 2 and 3 do not converge with m_L = 0.087 kg
+================================================================
 
-Why Table I's trials 2 and 3 do not converge with the default parameters.
-
-With the default quadrotor-load parameters (m_Q = 0.5, m_L = 0.087, L = 1;
-the paper gives none) trial 1 converges, trials 2 and 3 leave the reference
-under both the consistent and the paper's error maps. This script tests
-the candidate causes one at a time, each against the same three trials
-(and trial 3 with q₀'s z mirrored), and prints ‖e_x(T)‖:
+With the quadrotor-load parameter set ``"printed"`` (ltvgeo's defaults,
+m_Q = 0.5, m_L = 0.087, L = 1; the paper gives none) trial 1 converges,
+trials 2 and 3 leave the reference under both the consistent and the
+paper's error maps; with the authors' lab's m_L = 0.5 kg (set ``"lab"``,
+the demo's default) all three converge. This script tests the candidate
+causes one at a time, each against the same three trials (and trial 3 with
+q₀'s z mirrored), and prints ‖e_x(T)‖:
 
 * the horizon (T = 10 s, the paper's, against 20 s);
 * the error map (consistent, the paper's printed maps, geodesic);
@@ -28,17 +28,11 @@ import time
 import numpy as np
 
 import ltvgeo
-import ltvgeo.lqr
-from ltvgeo.demos import GeodesicFeedback, paper_case
+from ltvgeo.paper import GeodesicFeedback, paper_case
 
 
 def _fast() -> bool:
     return os.environ.get("LTVGEO_FAST", "").strip() not in ("", "0", "false", "no")
-
-
-def _lqr_for(case):
-    ltv = ltvgeo.variation_linearize(case.plant, case.reference)
-    return ltvgeo.lqr.finite_horizon_lqr(ltv, case.Q, case.R, case.Qf)
 
 
 def _quad_trials(case) -> dict:
@@ -98,9 +92,9 @@ def main() -> list[dict]:
             if T != horizons[0] and params:
                 continue  # the longer horizon only with the default parameters
             tic = time.perf_counter()
-            case = paper_case("quadload", horizon=T, plant_params=params)
-            lqr = _lqr_for(case)
-            ref = case.reference.resample(case.plant, dt=0.01)
+            case = paper_case("quadload", params="printed", horizon=T,
+                              plant_params=params)
+            ref, lqr = case.design()
             trials = _quad_trials(case)
             X0 = np.stack(list(trials.values()))
             geo = GeodesicFeedback(case.plant, lqr, ref, dt=dt)

@@ -154,9 +154,16 @@ def _place(axes, panel_axes, per_panel):
     return out
 
 
-def _log_floor(ax):
-    """Keep a log axis within ``_LOG_RANGE`` of its largest value (exact
-    zeros and round-off tails would otherwise set the scale)."""
+def _log_axis(ax):
+    """Logarithmic y axis with decade ticks, kept within ``_LOG_RANGE`` of
+    its largest value (exact zeros and round-off tails would otherwise set
+    the scale). No minor ticks: over many decades they only cost drawing
+    time (about half of a figure's)."""
+    from matplotlib.ticker import LogLocator, NullLocator
+
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(LogLocator(numticks=7))
+    ax.yaxis.set_minor_locator(NullLocator())
     ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()]
     ys = np.concatenate([y[np.isfinite(y) & (y > 0)] for y in ys]) if ys else []
     if len(ys):
@@ -247,10 +254,10 @@ def plot_errors(resp, metrics: Sequence[str] | None = None, *, logy: bool = True
         a.set_xlabel("t [s]")
         a.grid(True, alpha=0.3)
         if logy and ncomp == 1 and _base(key)[0].startswith("psi"):
-            a.set_yscale("log")
-            _log_floor(a)
-        if ncomp > 1:
-            a.legend(loc="best", fontsize="small", ncol=3)
+            _log_axis(a)
+        if ncomp > 1:  # above the axes: never over the data
+            a.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3,
+                     fontsize="small", frameon=False, borderaxespad=0.1)
         per_panel.append(drawn)
     return _finish(fig, axes, _place(axes, panel_axes, per_panel),
                    title if title is not None else f"Tracking errors: {resp.sysname}")
@@ -307,10 +314,10 @@ def plot_overlay(responses, metrics: Sequence[str] | None = None, *,
         a.set_xlabel("t [s]")
         a.grid(True, alpha=0.3)
         if logy:
-            a.set_yscale("log")
-            _log_floor(a)
+            _log_axis(a)
         per_panel.append(drawn)
-    leg = panel_axes[0].legend(loc="best", fontsize="small")
+    # upper right: where decaying errors on a log axis leave room
+    leg = panel_axes[0].legend(loc="upper right", fontsize="small")
     legends = _place(axes, panel_axes[:1], [leg])
     return _finish(fig, axes, _place(axes, panel_axes, per_panel),
                    title if title is not None else "Error norms", legends)
@@ -375,7 +382,7 @@ def _sphere_panel(a, qd, runs, labels):
     a.set_ylabel("y [-]")
     a.set_zlabel("z [-]")
     a.set_box_aspect((1, 1, 1))
-    a.view_init(elev=25.0 if qd[:, 2].mean() >= 0 else -25.0, azim=-60.0)
+    a.view_init(elev=20.0, azim=-60.0)
     return drawn
 
 

@@ -801,7 +801,7 @@ def test_reduced_closed_loop_fig4():
     case = paper_case("spherical", horizon=3.0)
     ltv = variation_linearize(case.plant, case.reference)
     ref = case.reference.resample(case.plant, dt=0.01)
-    x0 = case.initial_states["paper"]
+    x0 = case.initial_states["fig4"]
     out = {}
     for coords in ("full", "reduced"):
         lqr = finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-6,

@@ -41,7 +41,7 @@ _CACHE = {}
 def _setup(system):
     if system not in _CACHE:
         T = T_OF[system]
-        case = paper_case(system, horizon=T)
+        case = paper_case(system, horizon=T, params="printed")
         ltv = lg.variation_linearize(case.plant, case.reference)
         lqr = lg.finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-8)
         _CACHE[system] = case, ltv, lqr

@@ -1,9 +1,12 @@
-"""The paper's simulations (Section VI) as reproduced, and what does not.
+"""The paper's simulations (Section VI) as reproduced, its errata, and what
+does not reproduce.
 
-Default (fast) tests: the geodesic error map and the interpolation used for
-the attraction fractions, the spherical pendulum, and the examples and the
-``reproduce`` command in fast mode. The long reproduction runs are marked
-``slow`` (each 20–60 s here; CI runs them, see docs/reproduction.rst).
+Default (fast) tier: the geodesic error map and the interpolation used for
+the attraction fractions, the errata items the reproduction page adds
+(constraint rows of eq. (3), Proposition 1's [B 𝒜B]), Fig. 4 with both
+readings of the tension, and the table's outcome words. The long
+reproduction runs are marked ``slow`` (each 10–60 s here; CI runs them,
+see docs/reproduction.rst).
 """
 
 import json
@@ -16,34 +19,35 @@ import pytest
 
 from ltvgeo import simulate
 from ltvgeo.__main__ import main as cli_main
-from ltvgeo.demos import (
+from ltvgeo.controllability import ltv_ctrb
+from ltvgeo.geometry import hat, psi_s2, so3_exp
+from ltvgeo.linearize import variation_linearize
+from ltvgeo.paper import (
     GeodesicFeedback,
     attraction_fraction,
+    format_reproduction,
     geodesic_error,
     interpolate_state,
     paper_case,
     reproduce_fig3,
+    reproduce_fig4,
     reproduce_quadload,
+    run_demo,
 )
-from ltvgeo.geometry import so3_exp
-from ltvgeo.linearize import variation_linearize
-from ltvgeo.lqr import finite_horizon_lqr
+from ltvgeo.systems import Pendulum3D, SphericalPendulum
+
+from ._jet_refs import pendulum3d_reference, spherical_reference
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-
-
-def _lqr(case):
-    return finite_horizon_lqr(variation_linearize(case.plant, case.reference),
-                              case.Q, case.R, case.Qf)
+EPS = np.finfo(float).eps
 
 
 # --------------------------------------------------------------------------
 # geodesic error map and interpolation (fast)
 # --------------------------------------------------------------------------
 def test_geodesic_error_inverts_retract(rng):
-    space = paper_case("quadload", horizon=1.0).plant.space
-    ref = paper_case("quadload", horizon=1.0).reference
-    xd = ref.state(0.3)
+    case = paper_case("quadload", horizon=1.0)
+    space, xd = case.plant.space, case.reference.state(0.3)
     # configuration errors up to 3 rad (beyond 90°, where the sine maps fold)
     s = rng.normal(size=(50, 18))
     for sl in (slice(6, 9), slice(12, 15)):
@@ -95,11 +99,10 @@ def test_interpolate_state_endpoints():
 def test_geodesic_feedback_matches_gain_law_for_small_errors():
     # near the reference the geodesic and consistent maps agree to first
     # order, so the two closed loops agree to second order in the error
-    case = paper_case("spherical", horizon=2.0)
-    lqr = _lqr(case)
-    ref = case.reference.resample(case.plant, dt=0.01)
+    case = paper_case("spherical", horizon=1.0)
+    ref, lqr = case.design()
     x0 = interpolate_state(case.plant.space, ref.state(0.0),
-                           case.initial_states["paper"], [0.01])
+                           case.initial_states["fig4"], [0.01])
     r1 = simulate(case.plant, lqr, x0, reference=ref, dt=2e-3)
     r2 = simulate(case.plant, GeodesicFeedback(case.plant, lqr, ref, dt=2e-3), x0,
                   reference=ref, dt=2e-3, vectorized=True)
@@ -108,22 +111,115 @@ def test_geodesic_feedback_matches_gain_law_for_small_errors():
 
 
 # --------------------------------------------------------------------------
-# Done-when items
+# errata items added with the reproduction page (fast)
 # --------------------------------------------------------------------------
-def test_spherical_pendulum_converges():
-    # Section VI-B from q0 = [-√2/2, 0, -√2/2], ω0 = [0, 1.5, 0]: the paper's
-    # Fig. 4 settles in about 1 s; measured Ψ_q < 1e-3 from t = 0.85 s on.
-    case = paper_case("spherical", horizon=4.0)
-    lqr = _lqr(case)
-    ref = case.reference.resample(case.plant, dt=0.01)
-    for conv in ("consistent", "paper"):
-        r = simulate(case.plant, lqr, case.initial_states["paper"], reference=ref,
-                     dt=2e-3, convention=conv)
-        assert not r.diverged
-        assert r.settling_time("psi_q", 1e-3) < 2.0
-        # measured 2.4e-4 at T = 4 s (the small terminal weight P_T = I lets
-        # the error decay slower near the end of the horizon)
-        assert r.final_errors()["e_q"] < 1e-3
+def test_constraint_second_row_is_the_variation_of_omega_dot_q(rng):
+    # errata 11: C's second row is δ(ω·q) = 0 (eq. (3)); d/dt(q_d·ξ) = 0 is
+    # no source for it: along the model's own A it vanishes for every s
+    plant = SphericalPendulum()
+    ref = spherical_reference(plant, rng, speed=1.3)
+    ltv = variation_linearize(plant, ref, "analytic")
+    for t in (0.3, 1.1):
+        xd = ref.state(t)
+        qd, wd = xd[:3], xd[3:]
+        C = plant.space.constraint(xd)
+        s = rng.normal(size=(20, 6))
+        # (a) δ(ω·q) at x(ε) = (exp(εξ̂) q_d, ω_d + ε δω), central differences:
+        # truncation ε²·O(|s|²) ≈ 1e-10, round-off ~eps/ε ≈ 1e-11
+        h = 1e-5
+        dwq = [((wd + h * si[3:]) @ so3_exp(h * si[:3]) @ qd
+                - (wd - h * si[3:]) @ so3_exp(-h * si[:3]) @ qd) / (2 * h) for si in s]
+        np.testing.assert_allclose(dwq, s @ C[1], atol=1e-8)
+        np.testing.assert_allclose(s @ C[0], s[:, :3] @ qd, atol=10 * EPS)
+        # (b) d/dt(q_d·ξ) = (C₁A + Ċ₁)s = 0 for every s, with ltvgeo's
+        # A₁₁ = ω̂_d and with the printed q_d q_dᵀ ω̂_d (same first row of CA)
+        A, _, Cs = ltv.taylor(t, 1)
+        A0, C0, C1 = A[0], Cs[0], Cs[1]
+        row = C0[0] @ A0 + C1[0]
+        assert np.abs(row).max() <= 100 * EPS * np.abs(A0).max()
+        A_printed = A0.copy()
+        A_printed[:3, :3] = np.outer(qd, qd) @ hat(wd)
+        assert np.abs(C0[0] @ A_printed + C1[0]).max() <= 100 * EPS * np.abs(A0).max()
+        # (c) Lemma 1's printed value q̇_dᵀξ − q_dᵀδω of that derivative is
+        # not zero off the second constraint (δω ∥ q_d breaks only row 2)
+        s_bad = np.r_[0, 0, 0, qd]
+        assert abs(s_bad @ C[1]) == pytest.approx(1.0, abs=10 * EPS)
+        assert abs(np.cross(wd, qd) @ s_bad[:3] - qd @ s_bad[3:]) > 0.5
+        assert abs(row @ s_bad) <= 100 * EPS * np.abs(A0).max()
+
+
+def test_proposition1_corrected_B_AB(rng):
+    # errata 12: with B = [0; J⁻¹] (errata 3) and M₁ = Ḃ − AB (errata 7),
+    # [B M₁] = [[0, −J⁻¹], [J⁻¹, −A₂₂J⁻¹]], A₂₂ = J⁻¹((JΩ_d)^ − Ω̂_dJ);
+    # the printed [[0, I], [I, J⁻¹(JΩ̂_d − Ω̂_dJ)]] differs unless J = I;
+    # both have rank 6
+    J = np.array([[0.12, 0.01, -0.02], [0.01, 0.09, 0.0], [-0.02, 0.0, 0.05]])
+    plant = Pendulum3D(J=J)
+    ref = pendulum3d_reference(plant, rng, speed=1.7)
+    ltv = variation_linearize(plant, ref, "analytic")
+    Ji = np.linalg.inv(J)
+    Z, I3 = np.zeros((3, 3)), np.eye(3)
+    for t in (0.2, 0.9):
+        W = ref.state(t)[9:]
+        A22 = Ji @ (hat(J @ W) - hat(W) @ J)
+        want = np.block([[Z, -Ji], [Ji, -A22 @ Ji]])
+        M = ltv_ctrb(ltv, t, order=1, stop=False)
+        np.testing.assert_allclose(M, want, atol=1e-12 * np.abs(want).max())
+        printed = np.block([[Z, I3], [I3, Ji @ (J @ hat(W) - hat(W) @ J)]])
+        assert np.abs(M - printed).max() > 1.0
+        assert np.linalg.matrix_rank(M) == np.linalg.matrix_rank(printed) == 6
+
+
+def test_fig4_tension_sign_sets_the_initial_error():
+    # ltvgeo's reading of T_d (the cable's force on the mass) starts 15°
+    # off (Ψ_q(0) = 0.034); the opposite sign 165° off (1.97), the paper's
+    # "very large initial error"
+    psi = {}
+    for sign in (1, -1):
+        case = paper_case("spherical", horizon=1.0, tension_sign=sign)
+        psi[sign] = float(psi_s2(case.initial_states["fig4"][:3],
+                                 case.reference.state(0.0)[:3]))
+    c30 = np.cos(np.pi / 6)
+    # q₀ · q_d(0) = ±(√2/2)(cos 30° + sin 30°)
+    assert psi[1] == pytest.approx(1 - np.sqrt(0.5) * (c30 + 0.5), abs=1e-14)
+    assert psi[-1] == pytest.approx(1 + np.sqrt(0.5) * (c30 + 0.5), abs=1e-14)
+    assert round(psi[1], 3) == 0.034 and round(psi[-1], 2) == 1.97
+    with pytest.raises(ValueError, match="spherical"):
+        paper_case("quadload", tension_sign=-1)
+
+
+def test_fig4_both_signs_converge_and_table_words():
+    # Section VI-B on a 3 s horizon (coarse step): both readings of the
+    # tension converge under both error maps; measured Ψ_q(3) = 3.5e-8 and
+    # 2.3e-5 (consistent), settling (Ψ_q ≤ 1e-3) at 0.85 s and 2.15 s
+    res = reproduce_fig4(None, fast=True)
+    rows = {(r["variant"], r["error_map"]): r for r in res["rows"]}
+    assert len(rows) == 4
+    for (variant, em), r in rows.items():
+        assert r["outcome"] == "converged", (variant, em)
+        assert r["final"] <= 1e-3 and r["settling_time"] < 3.0
+        resp = res["responses"][(variant, em)]
+        assert r["outcome"] == resp.outcome()[0]  # the library's word
+    table = format_reproduction(res)
+    assert table.count(" converged") >= 4 and "opposite sign" in table
+    assert "not converged" not in table
+
+
+# --------------------------------------------------------------------------
+# Done-when items (slow)
+# --------------------------------------------------------------------------
+@pytest.mark.slow
+def test_demo_quadload_converges_on_all_three_trials(tmp_path):
+    # issue 19: the first run of `python -m ltvgeo demo quadload` (params
+    # "lab", m_L = 0.5 kg) converges on every Table I trial. Measured
+    # ‖e_x(10)‖ = 8.03e-4, 2.90e-4, 5.02e-3 m (dt = 2 ms)
+    summary = run_demo("quadload", tmp_path, figures=False, verbose=False)
+    finals = {n: t["e_x_final"] for n, t in summary["trials"].items()}
+    assert {t["outcome"] for t in summary["trials"].values()} == {"converged"}
+    np.testing.assert_allclose(list(finals.values()), [8.03e-4, 2.90e-4, 5.02e-3],
+                               rtol=0.02)
+    saved = json.loads((tmp_path / "quadload" / "summary.json").read_text())
+    assert saved["trials"] == json.loads(json.dumps(summary["trials"]))
 
 
 @pytest.mark.slow
@@ -137,39 +233,42 @@ def test_pendulum3d_recovers_from_psi_2():
     for em in ("consistent", "paper"):
         assert rows[(10.0, em)]["initial"] == pytest.approx(2.0, abs=1e-12)
         assert 1e-3 < rows[(10.0, em)]["final"] < 5e-3
+        assert rows[(10.0, em)]["outcome"] == "not converged"
         assert rows[(20.0, em)]["final"] <= 1e-3
+        assert rows[(20.0, em)]["outcome"] == "converged"
         assert rows[(20.0, em)]["settling_time"] < 15.0
 
 
 @pytest.fixture(scope="module")
-def quad_nominal():
-    case = paper_case("quadload", horizon=10.0)
-    lqr = _lqr(case)
-    ref = case.reference.resample(case.plant, dt=0.01)
+def quad_printed():
+    case = paper_case("quadload", params="printed", horizon=10.0)
+    ref, lqr = case.design()
     return case, lqr, ref
 
 
 @pytest.mark.slow
-def test_quadload_trial1_converges(quad_nominal):
-    # Done when: trial 1 (quadrotor inverted) converges to ‖e_x‖ ≤ 1 cm.
+def test_quadload_trial1_converges(quad_printed):
+    # Done when: trial 1 (quadrotor inverted) converges to ‖e_x‖ ≤ 1 cm, with
+    # either parameter set (here the printed one, m_L = 0.087 kg).
     # Measured ‖e_x(10)‖ = 1.0e-3 (consistent), 1.7e-3 (paper).
-    case, lqr, ref = quad_nominal
+    case, lqr, ref = quad_printed
     for conv in ("consistent", "paper"):
         r = simulate(case.plant, lqr, case.initial_states["trial1"], reference=ref,
                      dt=2e-3, convention=conv)
-        assert not r.diverged
+        assert r.outcome() == "converged"
         assert r.final_errors()["e_x"] <= 0.01
         assert r.final_errors()["psi_R"] <= 1e-6  # measured 2e-9, 1e-8
 
 
 @pytest.mark.slow
-def test_quadload_trials_2_3_as_documented(quad_nominal):
+def test_quadload_trials_2_3_with_the_printed_parameters(quad_printed):
     # Not a reproduction of the paper: the documented behaviour with the
-    # default parameters (docs/reproduction.rst). Trials 2 and 3 leave the
-    # reference (‖e_x(10)‖ > 100 m) under both error maps; trial 3 with q0's
-    # z mirrored converges; trial 2 is at the edge of the region of
-    # attraction (α* = 0.95), trial 3 far outside (α* = 0.55).
-    case, lqr, ref = quad_nominal
+    # printed set (m_L = 0.087 kg, docs/reproduction.rst). Trials 2 and 3
+    # leave the reference (‖e_x(10)‖ > 100 m, "not converged") under both
+    # error maps; trial 3 with q0's z mirrored converges; trial 2 is at the
+    # edge of the region of attraction (α* = 0.95), trial 3 far outside
+    # (α* = 0.55).
+    case, lqr, ref = quad_printed
     trials = dict(case.initial_states)
     x3m = trials["trial3"].copy()
     x3m[8] *= -1
@@ -179,6 +278,7 @@ def test_quadload_trials_2_3_as_documented(quad_nominal):
                      max_error=1e3, save_every=50)
         ex = r.final_errors()["e_x"]
         assert ex[0] > 10 and ex[1] > 10 and ex[2] < 0.01
+        assert list(r.outcome()) == ["not converged", "not converged", "converged"]
     a2 = attraction_fraction(case, lqr, trials["trial2"], reference=ref)
     a3 = attraction_fraction(case, lqr, trials["trial3"], reference=ref)
     assert a2["alpha_star"] == pytest.approx(0.95)
@@ -186,47 +286,52 @@ def test_quadload_trials_2_3_as_documented(quad_nominal):
 
 
 @pytest.mark.slow
-def test_quadload_geodesic_map_and_heavier_load():
-    # The two changes under which more trials converge (docs): the geodesic
-    # error map recovers trial 2 (‖e_x(10)‖ = 1.4e-2 m, still decaying), not
-    # trial 3; with m_L = 0.5 kg all three trials converge under every map.
+def test_quadload_lab_parameters_and_geodesic_map():
+    # With the lab's m_L = 0.5 kg all three trials converge under every
+    # error map; with the printed set the geodesic map recovers trial 2
+    # (‖e_x(10)‖ = 1.4e-2 m, still decaying: "not converged" at T), not
+    # trial 3.
     res = reproduce_quadload(None, fast=False, attraction=False)
     rows = {(r["params"], r["error_map"], r["trial"]): r for r in res["rows"]}
-    assert rows[("default", "geodesic", "trial2")]["final"] < 0.05
-    assert rows[("default", "geodesic", "trial3")]["final"] > 10
     for em in ("consistent", "paper", "geodesic"):
         for tr in ("trial1", "trial2", "trial3"):
-            assert rows[('{"mL": 0.5}', em, tr)]["final"] <= 0.01
+            assert rows[("lab", em, tr)]["outcome"] == "converged", (em, tr)
+            assert rows[("lab", em, tr)]["final"] <= 0.01
+    assert rows[("printed", "geodesic", "trial2")]["final"] < 0.05
+    assert rows[("printed", "geodesic", "trial3")]["final"] > 10
 
 
 # --------------------------------------------------------------------------
-# examples and command line in fast mode
+# examples and command line in fast mode (slow: a minute together)
 # --------------------------------------------------------------------------
+@pytest.mark.slow
 def test_reproduce_cli_fast(tmp_path, capsys):
     assert cli_main(["reproduce", "--out", str(tmp_path), "--fast"]) == 0
     summary = json.loads((tmp_path / "reproduce.json").read_text())
     assert summary["fast"] is True
-    figs = {r["figure"] for r in summary["rows"]}
-    assert figs == {"3", "4", "5-6", "7"}
-    maps = {r["error_map"] for r in summary["rows"]}
-    assert {"consistent", "paper"} <= maps
+    assert {r["figure"] for r in summary["rows"]} == {"3", "4", "5-6", "7"}
+    assert {r["error_map"] for r in summary["rows"]} >= {"consistent", "paper"}
+    assert {r["outcome"] for r in summary["rows"]} <= {
+        "converged", "not converged", "diverged"}
     for name in summary["files"]:
         path = tmp_path / name
-        assert path.suffix == ".png" and 0 < path.stat().st_size < 200_000
-    assert {"fig3_T3.png", "fig4_sphere.png", "fig5.png", "fig7.png"} <= set(
-        summary["files"])
+        assert path.suffix == ".png" and 0 < path.stat().st_size < 300_000
+    assert {"fig3_T3.png", "fig4_sphere.png", "fig5.png", "fig6_lab.png",
+            "fig7_lab.png"} <= set(summary["files"])
     out = capsys.readouterr().out
     assert "settles" in out and "spherical" in out
+    assert f"wrote {tmp_path / 'fig5.png'}" in out
     # the spherical pendulum converges even on the short horizon
     sph = [r for r in summary["rows"] if r["system"] == "spherical"]
-    assert all(r["status"] == "converged" for r in sph)
+    assert all(r["outcome"] == "converged" for r in sph)
 
 
+@pytest.mark.slow
 def test_examples_run_fast(monkeypatch, capsys):
     monkeypatch.setenv("LTVGEO_FAST", "1")
     ns = runpy.run_path(str(EXAMPLES / "reproduce_paper.py"), run_name="example")
     res = ns["fig4"]()
-    assert all(r["status"] == "converged" for r in res["rows"])
+    assert all(r["outcome"] == "converged" for r in res["rows"])
     ns = runpy.run_path(str(EXAMPLES / "investigate_quadload.py"), run_name="example")
     rows = ns["main"]()
     assert {r["variant"] for r in rows} == {"consistent", "geodesic"}

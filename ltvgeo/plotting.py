@@ -120,6 +120,23 @@ def _traces(val, batch: bool):
     return [val[:, b] for b in range(val.shape[1])]  # (3, B, N)
 
 
+#: Margins of the panel grids drawn into new figures [in]: left, right,
+#: bottom, top (suptitle and a legend row), between columns, between rows
+#: (x label and the legend above the next row).
+_MARGINS = (0.8, 0.15, 0.5, 0.85, 0.75, 0.9)
+
+
+def _fixed_layout(fig, nrow, ncol):
+    """Place a grid by fixed margins in inches. A layout engine would do
+    the same for these known labels at about half the cost of a figure."""
+    W, H = fig.get_size_inches()
+    left, right, bottom, top, ws, hs = _MARGINS
+    axw = (W - left - right - (ncol - 1) * ws) / ncol
+    axh = (H - bottom - top - (nrow - 1) * hs) / nrow
+    fig.subplots_adjust(left=left / W, right=1 - right / W, bottom=bottom / H,
+                        top=1 - top / H, wspace=ws / axw, hspace=hs / axh)
+
+
 def _new_grid(rows, *, fig=None, figsize=(6.0, 4.0)):
     """Figure and (nrow, ncol) object array of axes; ``rows[i]`` panels in
     row i, the unused cells removed (``None``). New figures are pyplot's."""
@@ -127,7 +144,8 @@ def _new_grid(rows, *, fig=None, figsize=(6.0, 4.0)):
 
     nrow, ncol = len(rows), max(rows)
     if fig is None:
-        fig = plt.figure(figsize=figsize, layout="constrained")
+        fig = plt.figure(figsize=figsize)
+        _fixed_layout(fig, nrow, ncol)
     axes = np.full((nrow, ncol), None, dtype=object)
     for i, n in enumerate(rows):
         for j in range(n):
@@ -154,15 +172,25 @@ def _place(axes, panel_axes, per_panel):
     return out
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _decade(y, pos=None) -> str:
+    """Tick label 10ⁿ in plain text (mathtext costs ~10 ms per label)."""
+    n = int(round(np.log10(y))) if y > 0 else 0
+    return "10" + str(n).translate(_SUPERSCRIPT)
+
+
 def _log_axis(ax):
     """Logarithmic y axis with decade ticks, kept within ``_LOG_RANGE`` of
     its largest value (exact zeros and round-off tails would otherwise set
     the scale). No minor ticks: over many decades they only cost drawing
     time (about half of a figure's)."""
-    from matplotlib.ticker import LogLocator, NullLocator
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
     ax.set_yscale("log")
     ax.yaxis.set_major_locator(LogLocator(numticks=7))
+    ax.yaxis.set_major_formatter(FuncFormatter(_decade))
     ax.yaxis.set_minor_locator(NullLocator())
     ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()]
     ys = np.concatenate([y[np.isfinite(y) & (y > 0)] for y in ys]) if ys else []
@@ -236,7 +264,7 @@ def plot_errors(resp, metrics: Sequence[str] | None = None, *, logy: bool = True
     else:
         ncol = max(len(r) for r in rows)
         fig, axes = _new_grid([len(r) for r in rows], fig=fig,
-                              figsize=(4.0 * ncol, 2.6 * len(rows)))
+                              figsize=(4.2 * ncol, 0.85 + 2.9 * len(rows)))
         panel_axes = [a for a in axes.ravel() if a is not None]
     lw = 0.8 if resp.batch else 1.4
     per_panel = []
@@ -299,7 +327,8 @@ def plot_overlay(responses, metrics: Sequence[str] | None = None, *,
     else:
         ncol = min(3, len(keys))
         rows = [min(ncol, len(keys) - i) for i in range(0, len(keys), ncol)]
-        fig, axes = _new_grid(rows, fig=fig, figsize=(4.0 * ncol, 2.8 * len(rows)))
+        fig, axes = _new_grid(rows, fig=fig,
+                              figsize=(4.2 * ncol, 0.85 + 2.9 * len(rows)))
         panel_axes = [a for a in axes.ravel() if a is not None]
     per_panel = []
     for a, key in zip(panel_axes, keys):
@@ -316,8 +345,10 @@ def plot_overlay(responses, metrics: Sequence[str] | None = None, *,
         if logy:
             _log_axis(a)
         per_panel.append(drawn)
-    # upper right: where decaying errors on a log axis leave room
-    leg = panel_axes[0].legend(loc="upper right", fontsize="small")
+    # above the first row of panels: never over the data
+    leg = panel_axes[0].legend(loc="lower left", bbox_to_anchor=(0.0, 1.0),
+                               ncol=min(4, len(responses)), fontsize="small",
+                               frameon=False, borderaxespad=0.1)
     legends = _place(axes, panel_axes[:1], [leg])
     return _finish(fig, axes, _place(axes, panel_axes, per_panel),
                    title if title is not None else "Error norms", legends)

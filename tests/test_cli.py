@@ -38,9 +38,9 @@ def test_demo_fast_writes_summary_in_its_folder(tmp_path, capsys):
 def test_demo_quadload_defaults_to_the_lab_parameters(tmp_path, capsys):
     # the default set is the one that reproduces Table I, named for its
     # source, the other one a flag away; both printed with their reason.
-    # (A 1 s horizon: the words and the files, not the convergence, which
+    # (A 0.5 s horizon: the words and the files, not the convergence, which
     # test_reproduction.py checks on the full horizon.)
-    run_demo("quadload", tmp_path, horizon=1.0, figures=False)
+    run_demo("quadload", tmp_path, horizon=0.5, fast=True, figures=False)
     summary = json.loads((tmp_path / "quadload" / "summary.json").read_text())
     assert summary["params"]["name"] == "lab"
     assert summary["params"]["values"]["mL"] == 0.5
@@ -96,6 +96,7 @@ def test_module_entry_point(capsys, monkeypatch):
     # ``python -m ltvgeo`` runs __main__ (in-process: a new interpreter
     # would spend seconds importing python-control)
     monkeypatch.setattr(sys, "argv", ["ltvgeo", "demo", "--help"])
+    monkeypatch.delitem(sys.modules, "ltvgeo.__main__", raising=False)
     with pytest.raises(SystemExit) as exc:
         runpy.run_module("ltvgeo", run_name="__main__")
     assert exc.value.code == 0

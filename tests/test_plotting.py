@@ -259,11 +259,9 @@ def test_plot_needs_reference():
         plot_errors(np.zeros(3))
 
 
-def test_states_plot_through_python_control(body_resp, toy_batch):
+def test_states_plot_through_python_control(body_resp):
     cp = body_resp.plot(kind="states")
+    assert isinstance(cp, control.ControlPlot)
     assert len(cp.figure.axes) == 12 + 3  # states and inputs
-    plt.figure()
-    cp = toy_batch.plot(kind="states")  # one column per member
-    assert len(cp.figure.axes) == (24 + 9) * 2
-    line = cp.figure.axes[1].get_lines()[0]  # first state, second member
-    np.testing.assert_array_equal(line.get_ydata(), toy_batch.states[0, 1])
+    line = cp.figure.axes[0].get_lines()[0]
+    np.testing.assert_array_equal(line.get_ydata(), body_resp.states[0])

@@ -190,18 +190,18 @@ def test_fig4_tension_sign_sets_the_initial_error():
 
 def test_fig4_both_signs_converge_and_table_words():
     # Section VI-B on a 3 s horizon (coarse step): both readings of the
-    # tension converge under both error maps; measured Ψ_q(3) = 3.5e-8 and
-    # 2.3e-5 (consistent), settling (Ψ_q ≤ 1e-3) at 0.85 s and 2.15 s
-    res = reproduce_fig4(None, fast=True)
+    # tension converge; measured Ψ_q(3) = 3.5e-8 and 2.3e-5, settling
+    # (Ψ_q ≤ 1e-3) at 0.85 s and 2.15 s (the printed error map: slow tier)
+    res = reproduce_fig4(None, fast=True, maps=("consistent",))
     rows = {(r["variant"], r["error_map"]): r for r in res["rows"]}
-    assert len(rows) == 4
+    assert len(rows) == 2
     for (variant, em), r in rows.items():
         assert r["outcome"] == "converged", (variant, em)
         assert r["final"] <= 1e-3 and r["settling_time"] < 3.0
         resp = res["responses"][(variant, em)]
         assert r["outcome"] == resp.outcome()[0]  # the library's word
     table = format_reproduction(res)
-    assert table.count(" converged") >= 4 and "opposite sign" in table
+    assert table.count(" converged") >= 2 and "opposite sign" in table
     assert "not converged" not in table
 
 

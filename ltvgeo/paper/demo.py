@@ -6,11 +6,12 @@ reports each stage as it finishes, with its wall time:
 1. reference — the flat-output reference and its dynamics residual, and a
    spline copy (``Reference.resample``) that the later stages evaluate;
 2. linearization check — :func:`~ltvgeo.verify_linearization` (analytic
-   against automatic model, ε² scaling against the nonlinear dynamics);
+   against automatic model, ε² scaling against the nonlinear dynamics
+   over the first 0.5 s);
 3. controllability — :func:`~ltvgeo.constrained_controllability` at a few
    times (exact Taylor coefficients of the flat-output reference);
-4. LQR — :func:`~ltvgeo.finite_horizon_lqr` with rtol 1e-6 (gains far more
-   accurate than the feedback needs);
+4. LQR — :func:`~ltvgeo.finite_horizon_lqr` with a loose rtol (the
+   feedback needs far less accuracy than the default's);
 5. simulation — every initial state in one batch
    (:func:`~ltvgeo.simulate`, fixed-step RKMK4, tqdm progress bar);
 6. figures — PNGs of the errors, error norms, sphere and paths.
@@ -43,7 +44,12 @@ _NORMS = {"pendulum3d": ["e_R", "e_Omega", "psi_R"],
           "spherical": ["e_q", "e_omega", "psi_q"],
           "quadload": ["e_x", "psi_q", "psi_R"]}
 _HEADLINE = {"pendulum3d": "psi_R", "spherical": "psi_q", "quadload": "e_x"}
-_LQR_RTOL = 1e-6
+#: LQR tolerance: on the quadrotor-load the gains then differ from an
+#: rtol = 1e-6 table by 1e-6 relative, far below what the feedback resolves,
+#: at half the nodes.
+_LQR_RTOL = 1e-4
+#: Horizon of the linearization check [s] (41 samples of the ε² mismatch).
+_CHECK_HORIZON = 0.5
 #: Spacing of the saved samples [s] (figures and metrics).
 _SAMPLE = 0.01
 
@@ -185,8 +191,7 @@ def run_demo(system: str, out: str | Path = "results", *, params: str | None = N
         sim_ref = case.reference.resample(plant, dt=0.01)
         note["text"] = f"flat outputs → x_d, u_d; dynamics residual {residual:.1e}"
     with log.stage("linearization check") as note:
-        lin, note["text"] = _check_model(plant, sim_ref,
-                                         min(0.5 if fast else 1.0, t1 - t0))
+        lin, note["text"] = _check_model(plant, sim_ref, min(_CHECK_HORIZON, t1 - t0))
     with log.stage("controllability") as note:
         ctrb, note["text"] = _controllability(case, 3 if fast else 5)
     with log.stage("LQR") as note:

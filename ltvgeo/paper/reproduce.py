@@ -38,8 +38,10 @@ REPRO_MAPS = ("consistent", "paper", "geodesic")
 
 #: The metric a figure's table reports, per system.
 _HEADLINE = {"pendulum3d": "psi_R", "spherical": "psi_q", "quadload": "e_x"}
-#: Fig 7's "bounded" verdict: ‖e_x(T)‖ within this of the reference [m].
-BOUNDED = 1.0
+#: Fig 7's "bounded" verdict: ‖e_x(t)‖ stays within this of the reference
+#: over the whole horizon [m] (twice the extent of the desired path; the
+#: runs that leave it end 40–500 m away).
+BOUNDED = 10.0
 
 
 def _fast() -> bool:
@@ -384,8 +386,9 @@ def reproduce_fig7(out=None, *, fast: bool | None = None,
 
     For each parameter set the plant is built with ``m_L = factor × m_L``
     while the reference, its feedforward ``u_d`` and the LQR stay those of
-    the nominal model. A row's ``bounded`` says whether ‖e_x(T)‖ ≤ 1 m (the
-    paper's claim for this figure: "keeps the error bounded"). Writes
+    the nominal model. A row's ``bounded`` says whether ‖e_x(t)‖ ≤
+    :data:`BOUNDED` (10 m) over the whole horizon (the paper's claim for
+    this figure: "keeps the error bounded"). Writes
     ``fig7_<set>.png`` (load paths, one panel per factor) if ``out`` is given.
 
     Parameters
@@ -430,7 +433,7 @@ def reproduce_fig7(out=None, *, fast: bool | None = None,
                             error_map=em, horizon=T,
                             extra=dict(params=pset, mL=round(mL, 5), factor=fac))
                 for r in new:
-                    r["bounded"] = r["outcome"] != "diverged" and r["final"] <= BOUNDED
+                    r["bounded"] = r["outcome"] != "diverged" and r["max"] <= BOUNDED
                 rows += new
     if out is not None:
         _fig7_figures(responses, designs, factors, maps[0], out, files)
@@ -550,7 +553,7 @@ def format_reproduction(summary: dict) -> str:
                  + ", ".join(f"{k} ≤ {v:g}" for k, v in CONVERGED_TOL.items())
                  + " at T and ‖s(T)‖ ≤ ‖s(0)‖ (TrackingResponse.outcome); settles: "
                    "time from which the metric stays below its threshold; "
-                   f"bounded (Fig. 7): ‖e_x(T)‖ ≤ {BOUNDED:g} m")
+                   f"bounded (Fig. 7): ‖e_x(t)‖ ≤ {BOUNDED:g} m throughout")
     attr = summary.get("attraction") or {}
     if attr:
         lines.append("")

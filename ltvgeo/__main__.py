@@ -27,7 +27,7 @@ def _out_dir_problem(out: str) -> str | None:
     Creates the directory (as the run would) and a probe file in it.
     """
     if not out.strip():
-        return "must name a directory, got ''"
+        return f"must name a directory, got {out!r}"
     path = Path(out)
     for p in (path, *path.parents):
         if p.exists() and not p.is_dir():

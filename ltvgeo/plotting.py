@@ -182,10 +182,10 @@ def _decade(y, pos=None) -> str:
 
 
 def _log_axis(ax):
-    """Logarithmic y axis with decade ticks, kept within ``_LOG_RANGE`` of
-    its largest value (exact zeros and round-off tails would otherwise set
-    the scale). No minor ticks: over many decades they only cost drawing
-    time (about half of a figure's)."""
+    """Logarithmic y axis with decade ticks, spanning at least two decades
+    and at most ``_LOG_RANGE`` below its largest value (exact zeros and
+    round-off tails would otherwise set the scale). No minor ticks: over
+    many decades they only cost drawing time (about half of a figure's)."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
     ax.set_yscale("log")
@@ -194,9 +194,9 @@ def _log_axis(ax):
     ax.yaxis.set_minor_locator(NullLocator())
     ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()]
     ys = np.concatenate([y[np.isfinite(y) & (y > 0)] for y in ys]) if ys else []
-    if len(ys):
+    if len(ys):  # at least two decades, so that decade ticks are labelled
         top = ys.max()
-        ax.set_ylim(max(ys.min(), top * _LOG_RANGE) / 2, top * 2)
+        ax.set_ylim(min(max(ys.min(), top * _LOG_RANGE) / 2, top / 100), top * 2)
 
 
 def _finish(fig, axes, lines, title, legends=None):

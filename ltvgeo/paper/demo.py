@@ -233,9 +233,10 @@ def _controllability(case, n):
     ltv = variation_linearize(case.plant, case.reference)
     rows = _ctrb_summary(ltv, np.linspace(*case.t_span, n))
     ok = all(r["controllable"] for r in rows)
-    ranks = "/".join(str(k) for k in sorted({r["rank"] for r in rows}))
-    return rows, (f"rank {ranks} on the {rows[0]['dim']}-dim. constraint space "
-                  f"at {n} times: " + ("controllable" if ok else "NOT controllable"))
+    ranks = ", ".join(str(k) for k in sorted({r["rank"] for r in rows}))
+    where = " on N(C)" if case.plant.space.nconstraint else ""
+    return rows, (f"rank {ranks} of {rows[0]['dim']}{where} at {n} times: "
+                  + ("controllable" if ok else "NOT controllable"))
 
 
 def _simulate(case, lqr, sim_ref, convention, step, max_error, progress):

@@ -193,7 +193,8 @@ def _pendulum3d(plant, T):
     return dict(reference=ref, Q=np.diag([2.0, 2, 2, 5, 5, 5]), R=0.5 * np.eye(3),
                 Qf=2.5 * np.eye(6), initial_states={"fig3": x0}, dt=1e-3,
                 notes="Section VI-A: R_0 = diag(1, -1, -1) (Ψ_R(0) = 2), "
-                      "Ω_0 = [-1.5, 0.8, 1.0]; u_d ≡ 0 on this reference (errata).")
+                      "Ω_0 = [-1.5, 0.8, 1.0]; u_d ≡ 0 on this reference "
+                      "(errata item 6).")
 
 
 def _spherical(plant, T, tension_sign):

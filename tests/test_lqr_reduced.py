@@ -349,12 +349,12 @@ def test_reduced_closed_loop_fig4():
     # the nonlinear error has a component along the constrained directions
     # (C s ≠ 0 at second order), which only the full law feeds back
     from ltvgeo import simulate, variation_linearize
-    from ltvgeo.demos import paper_case
+    from ltvgeo.paper import paper_case
 
     case = paper_case("spherical", horizon=2.0)
     ltv = variation_linearize(case.plant, case.reference)
     ref = case.reference.resample(case.plant, dt=0.01)
-    x0 = case.initial_states["paper"]
+    x0 = case.initial_states["fig4"]
     out = {}
     for coords in ("full", "reduced"):
         lqr = finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-6,
@@ -379,7 +379,7 @@ def test_full_and_reduced_closed_loops_differ_at_the_predicted_order():
     # order, so they differ by O(ε). Measured ratios for ε = 0.1 → 0.05:
     # 3.99 (consistent), 2.00 (paper).
     from ltvgeo import simulate, variation_linearize
-    from ltvgeo.demos import paper_case
+    from ltvgeo.paper import paper_case
 
     case = paper_case("spherical", horizon=3.0)
     ltv = variation_linearize(case.plant, case.reference)

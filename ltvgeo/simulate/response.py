@@ -336,7 +336,11 @@ class TrackingResponse(control.TimeResponseData):
         return bool(out) if out.ndim == 0 else out
 
     def plot(self, kind: str = "errors", **kwargs):
-        """Plot the response.
+        """Plot the response, as python-control's ``TimeResponseData.plot``.
+
+        The figure is made with pyplot (``plt.show()``, ``plt.savefig()``
+        work), ``ax=`` draws into given axes, and the result is a
+        :class:`control.ControlPlot`; see :func:`ltvgeo.plotting.plot_response`.
 
         Parameters
         ----------
@@ -349,15 +353,11 @@ class TrackingResponse(control.TimeResponseData):
 
         Returns
         -------
-        matplotlib.figure.Figure or control.ControlPlot
+        control.ControlPlot
         """
-        if kind == "errors":
-            from ..plotting import plot_errors
+        from ..plotting import plot_response
 
-            return plot_errors(self, **kwargs)
-        if kind == "states":
-            return super().plot(**kwargs)
-        raise ValueError(f"kind must be 'errors' or 'states', got {kind!r}")
+        return plot_response(self, kind, **kwargs)
 
     def __str__(self) -> str:
         t0, t1 = (self.t[0], self.t[-1]) if len(self.t) else (np.nan, np.nan)

@@ -10,7 +10,7 @@ import pathlib
 import numpy as np
 
 import ltvgeo as lg
-from ltvgeo.demos import paper_case
+from ltvgeo.paper import paper_case
 
 
 def main():

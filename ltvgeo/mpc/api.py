@@ -218,9 +218,9 @@ class VariationMPC:
         self._Bbar = _extend(Br, K + N, np.zeros((nz, m)))
         W = h * (TT @ self.Q @ T)
         S_end = TT[-1] @ self.Qf @ T[-1]
-        if terminal == "lqr":
+        if isinstance(terminal, str) and terminal == "lqr":
             Pt = TT @ d.S @ T
-        elif terminal == "none":
+        elif isinstance(terminal, str):  # "none"
             Pt = W.copy()
         else:
             Pt = TT @ terminal @ T

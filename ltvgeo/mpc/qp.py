@@ -257,7 +257,7 @@ class OSQPSolver:
         if x0 is not None:
             self.prob.warm_start(x=x0, y=y0)
         t1 = time.perf_counter()
-        res = self.prob.solve()
+        res = self.prob.solve(raise_error=False)
         t2 = time.perf_counter()
         status = str(res.info.status)
         return QPResult(res.x, res.y, status, status in self.OK, int(res.info.iter),

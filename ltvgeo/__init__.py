@@ -41,6 +41,15 @@ from .linearize import (  # noqa: F401
 from .lqr import FiniteHorizonLQR, create_tvlqr_iosystem, finite_horizon_lqr  # noqa: F401
 from .ltv import LTVSystem, ltvsys  # noqa: F401
 from .manifolds import S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
+from .mpc import (  # noqa: F401
+    DiscreteTVLQR,
+    VariationMPC,
+    create_variation_mpc_iosystem,
+    discrete_tvlqr,
+    rotor_thrust_limits,
+    variation_mpc,
+    zoh_discretize,
+)
 from .plant import ManifoldSystem  # noqa: F401
 from .reference import FlatSingularityError, Reference  # noqa: F401
 from .simulate import CONVERGED_TOL, INTEGRATORS, TrackingResponse, simulate  # noqa: F401

@@ -79,12 +79,25 @@ class MPCFallbackWarning(RuntimeWarning):
 
 
 class MPCStepRecord(NamedTuple):
-    """One control step of a :class:`VariationMPC`.
+    """One control step of a :class:`VariationMPC` (times in seconds).
 
-    ``status`` is the solver's; ``fallback`` is ``""`` (QP solution applied),
-    ``"shift"`` or ``"lqr"``; times in seconds: ``build_time`` (error map and
-    the step's QP data), ``update_time`` (the solver's value update and
-    refactorization), ``solve_time`` (its iterations).
+    Parameters
+    ----------
+    t : float
+        Sample instant.
+    k : int
+        Its index on the reference grid.
+    status : str
+        The solver's status.
+    iterations : int
+    build_time : float
+        Error map and the step's QP data.
+    update_time : float
+        The solver's value update and refactorization.
+    solve_time : float
+        Its iterations.
+    fallback : str
+        ``""`` (the QP solution was applied), ``"shift"`` or ``"lqr"``.
     """
 
     t: float
@@ -157,14 +170,29 @@ class VariationMPC:
 
     Call it as ``u = mpc(t, x)`` at the sample instants ``t0 + k dt`` (in
     :func:`~ltvgeo.simulate`, pass ``sample_time=mpc.dt``); :meth:`solve`
-    returns the whole plan.
+    returns the whole plan. Build it with :func:`variation_mpc`, which
+    checks the arguments.
+
+    Parameters
+    ----------
+    plant, ref, ltv
+        The plant, reference and LTV error model.
+    Q, R, Qf : ndarray
+        Weights (checked).
+    horizon : int
+    dt : float
+    limits : InputLimits or None
+    sbounds : tuple or None
+        ``(lo, hi, rows)`` of the finite state bounds.
+    terminal : str or ndarray
+    solver : str
+    convention : str
+    solver_options : dict or None
+    warm_start : bool
 
     Attributes
     ----------
-    plant, reference, ltv
-        The plant, reference and LTV error model.
-    dt : float
-    horizon : int
+    reference : Reference
     timepts : ndarray, shape (K+1,)
         Sample instants of the reference grid.
     input_limits : InputLimits or None
@@ -308,7 +336,9 @@ class VariationMPC:
         return self._T[k] @ self._coords(k, x)
 
     def _coords(self, k: int, x) -> NDArray:
-        x = _checks.real_array(x, "x", shape=(self.plant.nstates,))
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.plant.nstates,):
+            x = _checks.real_array(x, "x", shape=(self.plant.nstates,))  # raises
         s = self.plant.space.error(x, self._xd[k], convention=self.convention)
         return self._TT[k] @ s
 
@@ -388,7 +418,18 @@ class VariationMPC:
                 stacklevel=4)
 
     def __call__(self, t: float, x: ArrayLike) -> NDArray:
-        """Applied input ``u`` at the sample instant ``t`` (limits included)."""
+        """Applied input ``u`` at the sample instant ``t`` (limits included).
+
+        Parameters
+        ----------
+        t : float
+            A sample instant ``t0 + k dt``.
+        x : array_like, shape (nstates,)
+
+        Returns
+        -------
+        ndarray, shape (m,)
+        """
         return self._step(t, x)[3]
 
     def reset(self) -> None:
@@ -398,7 +439,13 @@ class VariationMPC:
         self._warned = False
 
     def history(self) -> dict[str, NDArray]:
-        """The records as arrays (keys: the fields of :class:`MPCStepRecord`)."""
+        """The records as arrays.
+
+        Returns
+        -------
+        dict of str to ndarray
+            Keyed by the fields of :class:`MPCStepRecord`.
+        """
         cols = list(zip(*self.records)) if self.records else [()] * 8
         return {f: np.asarray(c) for f, c in zip(MPCStepRecord._fields, cols)}
 
@@ -454,9 +501,11 @@ def variation_mpc(plant, ref, Q: ArrayLike, R: ArrayLike, horizon: int, dt: floa
     solver_options : dict, optional
         Solver settings (OSQP: ``eps_abs``, ``eps_rel``, ``max_iter``,
         ``polishing``, ``time_limit`` …; defaults in
-        :class:`~ltvgeo.mpc.qp.OSQPSolver`).
+        ``ltvgeo.mpc.qp.OSQPSolver``).
     warm_start : bool, optional
         Start each solve from the previous solution shifted by one sample.
+    **kwargs
+        Unknown keywords raise ``TypeError``.
 
     Returns
     -------
@@ -483,7 +532,7 @@ def variation_mpc(plant, ref, Q: ArrayLike, R: ArrayLike, horizon: int, dt: floa
     >>> mpc = lg.variation_mpc(case.plant, case.reference, case.Q, case.R,
     ...                        horizon=10, dt=0.02, input_bounds=(-2.0, 2.0))
     >>> x0 = case.reference.state(0.0)
-    >>> np.abs(mpc(0.0, x0)).max() < 1e-6      # on the reference: u = u_d = 0
+    >>> bool(np.abs(mpc(0.0, x0)).max() < 1e-6)      # on the reference: u = u_d = 0
     True
     """
     _checks.no_unknown(kwargs, "variation_mpc()")

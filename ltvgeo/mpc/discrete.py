@@ -51,8 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _checks
 from ._merge import expm
 
-__all__ = ["zoh_discretize", "discrete_tvlqr", "DiscreteTVLQR", "nullspace_bases",
-           "sample_grid", "held_feedforward"]
+__all__ = ["zoh_discretize", "discrete_tvlqr", "DiscreteTVLQR", "held_feedforward"]
 
 # Gauss–Legendre points of the fourth-order Magnus step on [0, 1]
 _G2 = np.array([0.5 - math.sqrt(3.0) / 6.0, 0.5 + math.sqrt(3.0) / 6.0])
@@ -216,24 +215,31 @@ class DiscreteTVLQR:
     instant ``t = t_k`` (use it in :func:`~ltvgeo.simulate` with
     ``sample_time=dt``).
 
-    Attributes
+    Parameters
     ----------
     timepts : ndarray, shape (K+1,)
         The sample grid ``t0 + k dt``.
-    dt : float
     gains : ndarray, shape (K, m, n)
         ``K_k`` on the full error s (python-control's sign).
-    feedforward : ndarray, shape (K, m) or None
-        The held feedforward ``ū_k`` (None without a reference).
     S : ndarray, shape (K+1, n, n)
         Cost-to-go matrices, ``J_k = s_kᵀ S_k s_k``.
     Ad, Bd : ndarray
         The ZOH model (:func:`zoh_discretize`) on the grid.
-    coordinates : {"full", "reduced"}
     Q, R, Qf : ndarray
         The (continuous-time) weights.
+    coordinates : {"full", "reduced"}, optional
+    bases : ndarray, shape (K+1, n, n − k), optional
+        The orthonormal bases of N(C(t_k)) of reduced coordinates.
     plant, reference, ltv : optional
         What the design is along.
+    convention : {"consistent", "paper"}, optional
+        Error map of :meth:`__call__`.
+
+    Attributes
+    ----------
+    dt : float
+    feedforward : ndarray, shape (K, m) or None
+        The held feedforward ``ū_k`` (None without a reference).
     """
 
     def __init__(self, timepts, gains, S, Ad, Bd, Q, R, Qf, *, coordinates="full",
@@ -257,25 +263,59 @@ class DiscreteTVLQR:
         return float(self.timepts[0]), float(self.timepts[-1])
 
     def index(self, t: float) -> int:
-        """Index k of the sample instant ``t = t_k`` (ValueError off the grid)."""
+        """Index k of the sample instant ``t = t_k``.
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        ValueError
+            ``t`` is not a sample instant.
+        """
         return sample_index(t, self.timepts, "DiscreteTVLQR")
 
     def gain(self, t: float) -> NDArray:
-        """Gain ``K_k`` at the sample instant ``t = t_k`` (held through the last
-        interval at ``t = timepts[-1]``)."""
+        """Gain ``K_k`` at the sample instant ``t = t_k``.
+
+        Parameters
+        ----------
+        t : float
+            A sample instant (at ``timepts[-1]`` the last gain is held).
+
+        Returns
+        -------
+        ndarray, shape (m, n)
+        """
         return self.gains[min(self.index(t), len(self.gains) - 1)]
 
     def __call__(self, t: float, x: ArrayLike) -> NDArray:
-        """Applied input ``ū_k − K_k error(x, x_d(t_k))`` at ``t = t_k``."""
+        """Applied input ``ū_k − K_k error(x, x_d(t_k))`` at ``t = t_k``.
+
+        Parameters
+        ----------
+        t : float
+            A sample instant.
+        x : array_like, shape (nstates,) or (B, nstates)
+
+        Returns
+        -------
+        ndarray, shape (m,) or (B, m)
+        """
         if self.reference is None or self.plant is None:
             raise ValueError("this DiscreteTVLQR has no plant/reference to track")
         k = self.index(t)
         if self._xd is None:
             self._xd = np.asarray(self.reference.state(self.timepts), dtype=float)
-        x = _checks.real_array(x, "x", shape=(self.plant.nstates,))
+        x = _checks.real_array(x, "x", shape=(..., self.plant.nstates), ndim=(1, 2))
         s = self.plant.space.error(x, self._xd[k], convention=self.convention)
         j = min(k, len(self.gains) - 1)
-        return self.feedforward[j] - self.gains[j] @ s
+        return self.feedforward[j] - s @ self.gains[j].T
 
     def __repr__(self) -> str:
         t0, t1 = self.t_span
@@ -338,6 +378,8 @@ def discrete_tvlqr(ltv, Q: ArrayLike, R: ArrayLike, Qf: ArrayLike, dt: float, *,
         tables still act on the full s.
     convention : {"consistent", "paper"}, optional
         Error map used when the result is called as a controller.
+    **kwargs
+        Unknown keywords raise ``TypeError``.
 
     Returns
     -------

@@ -40,21 +40,38 @@ class InputLimits:
     hi: NDArray
     names: tuple = ()
     Ginv: NDArray = field(init=False, repr=False)
+    is_box: bool = field(init=False, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "Ginv", np.linalg.inv(self.G))
-
-    @property
-    def is_box(self) -> bool:
-        """Whether ``G`` is the identity (a box on u)."""
-        return bool(np.array_equal(self.G, np.eye(len(self.G))))
+        # whether G is the identity (a box on u)
+        object.__setattr__(self, "is_box",
+                           bool(np.array_equal(self.G, np.eye(len(self.G)))))
 
     def values(self, u: ArrayLike) -> NDArray:
-        """The limited quantities ``G u`` (any leading axes)."""
+        """The limited quantities ``G u``.
+
+        Parameters
+        ----------
+        u : array_like, shape (..., m)
+
+        Returns
+        -------
+        ndarray, shape (..., m)
+        """
         return np.asarray(u, dtype=float) @ self.G.T
 
     def clip(self, u: ArrayLike) -> NDArray:
-        """``G⁻¹ clip(G u, lo, hi)``: u itself where it satisfies the limits."""
+        """``G⁻¹ clip(G u, lo, hi)``: u itself where it satisfies the limits.
+
+        Parameters
+        ----------
+        u : array_like, shape (..., m)
+
+        Returns
+        -------
+        ndarray, shape (..., m)
+        """
         u = np.asarray(u, dtype=float)
         if self.is_box:
             return np.clip(u, self.lo, self.hi)
@@ -63,7 +80,16 @@ class InputLimits:
         return np.where(inside, u, np.clip(y, self.lo, self.hi) @ self.Ginv.T)
 
     def violation(self, u: ArrayLike) -> NDArray:
-        """Largest violation ``max(lo − G u, G u − hi, 0)`` over the rows."""
+        """Largest violation ``max(lo − G u, G u − hi, 0)`` over the rows.
+
+        Parameters
+        ----------
+        u : array_like, shape (..., m)
+
+        Returns
+        -------
+        ndarray, shape (...)
+        """
         y = self.values(u)
         return np.maximum(np.maximum(self.lo - y, y - self.hi), 0.0).max(axis=-1)
 
@@ -72,6 +98,20 @@ def input_limits(bounds: Any, m: int, labels=None,
                  name: str = "input_bounds") -> InputLimits | None:
     """Parse ``input_bounds``: ``None``, ``(lo, hi)``, ``(G, lo, hi)`` or an
     :class:`InputLimits`; scalars broadcast, ``±inf`` means unbounded.
+
+    Parameters
+    ----------
+    bounds : None, tuple or InputLimits
+    m : int
+        Number of inputs.
+    labels : list of str, optional
+        Input names (for messages of a box).
+    name : str, optional
+        Argument name for messages.
+
+    Returns
+    -------
+    InputLimits or None
 
     Raises
     ------

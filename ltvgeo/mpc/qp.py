@@ -50,8 +50,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["condense", "CondensedQP", "OSQPSolver", "PIQPSolver", "SOLVERS",
-           "make_solver", "QPResult"]
+__all__ = ["condense"]
 
 
 def _upper_csc(n: int) -> tuple[NDArray, NDArray]:
@@ -228,16 +227,19 @@ class OSQPSolver:
     """OSQP set up once on the fixed pattern; values updated between steps.
 
     ``settings`` are OSQP settings; the defaults here are ``eps_abs =
-    eps_rel = 1e-5``, ``check_termination=5``, ``warm_starting=True``,
-    ``polishing=False``, ``max_iter=4000``, ``verbose=False`` (measured on
-    the benchmark). Accepted statuses: ``"solved"`` and
-    ``"solved inaccurate"`` (recorded as such).
+    eps_rel = 1e-4``, ``check_termination=5``, ``adaptive_rho_interval=25``,
+    ``warm_starting=True``, ``polishing=False``, ``max_iter=4000``,
+    ``verbose=False`` (chosen on ``benchmarks/bench_mpc.py``: they cut the
+    99th percentile of the iterations in saturated phases about threefold
+    against OSQP's defaults at a median first-move error of ~1e-5 relative;
+    OSQP prints a polishing message even with ``verbose=False``). Accepted
+    statuses: ``"solved"`` and ``"solved inaccurate"`` (recorded as such).
     """
 
     name = "osqp"
-    DEFAULTS = dict(eps_abs=1e-5, eps_rel=1e-5, check_termination=5,
-                    warm_starting=True, polishing=False, max_iter=4000,
-                    verbose=False)
+    DEFAULTS = dict(eps_abs=1e-4, eps_rel=1e-4, check_termination=5,
+                    adaptive_rho_interval=25, warm_starting=True, polishing=False,
+                    max_iter=4000, verbose=False)
     OK = ("solved", "solved inaccurate")
 
     def __init__(self, P, A, q, l, u, settings=None):

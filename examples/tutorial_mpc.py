@@ -100,6 +100,18 @@ def clipped_dlqr(t, x):
     return limits.clip(dlqr(t, x))
 
 
+# "recovered": ran to the end with Ψ_R, Ψ_q ≤ 1e-2 and ‖e_x‖ ≤ 0.5 m, and the
+# error smaller than at the start (the runs that recover end near 1e-4 m at
+# T = 10 s, the others hundreds of metres away: the verdict does not hinge
+# on the thresholds, and it holds for the short CI horizon too)
+RECOVERED = {"psi_R": 1e-2, "psi_q": 1e-2, "e_x": 0.5}
+
+
+def recovered(resp):
+    out = np.atleast_1d(resp.outcome(RECOVERED))
+    return out == "converged"
+
+
 def run(ctrl, x0, **kw):
     kw = dict(sample_time=dt, dt=0.005) | kw
     with warnings.catch_warnings():
@@ -114,10 +126,11 @@ if not FAST:
     from ltvgeo.mpc._merge import tvlqr_gain
 
     lqr = lg.finite_horizon_lqr(ltv, case.Q, case.R, case.Qf)
+    fast_ref = ref.resample(quad, dt=0.01)  # spline copy: cheap per call
 
     def clipped_lqr(t, x):
-        s = space.error(x, ref.state(t))
-        return limits.clip(ref.input(t) - tvlqr_gain(lqr, t) @ s)
+        s = space.error(x, fast_ref.state(t))
+        return limits.clip(fast_ref.input(t) - tvlqr_gain(lqr, t) @ s)
 
     controllers["clipped continuous TV-LQR"] = clipped_lqr
 
@@ -133,17 +146,19 @@ for alpha in (0.5, 1.0):
         r = run(ctrl, x0, **kw)
         runs[alpha, name] = r
         demanded = rotor_thrusts(r.inputs.T)
-        print(f"α = {alpha}: {name:<26} {r.outcome():>13}: final ‖e_x‖ = "
+        verdict = "recovered" if recovered(r)[0] else "lost"
+        print(f"α = {alpha}: {name:<26} {verdict:>9}: final ‖e_x‖ = "
               f"{r.metric_norm('e_x')[-1]:.2e} m, Ψ_R = "
               f"{r.metric_norm('psi_R')[-1]:.1e}; rotor thrusts in "
               f"[{demanded.min():.3f}, {demanded.max():.3f}] N, max violation "
               f"{limits.violation(r.inputs.T).max():.1e} N")
 
 # %%
-# The rotor thrusts against their limits, and the errors (α = 0.5). The
-# MPC rides the limits for the first second and recovers; the clipped LQR
-# saturates the same rotors but its unclipped demand keeps pulling the
-# attitude the wrong way, and the vehicle leaves.
+# The rotor thrusts against their limits, and the errors (α = 0.5). The MPC
+# rides the upper limit for about a second (one rotor briefly at zero),
+# then leaves it and converges; the clipped LQR keeps the rotors at the
+# upper limit most of the time — its demand, computed as if there were no
+# limit, is never met — and the load drifts away.
 
 fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
 for col, name in enumerate(["MPC", "clipped discrete TV-LQR"]):
@@ -156,7 +171,6 @@ for col, name in enumerate(["MPC", "clipped discrete TV-LQR"]):
     ax.axhline(0.0, color="k", ls="--", lw=1)
     ax.set_title(name)
     ax.set_ylabel("rotor thrust [N]")
-    ax.set_xlim(0, 3)
     ax = axes[1, col]
     ax.semilogy(r.time, r.metric_norm("e_x"), label="‖e_x‖ [m]")
     ax.semilogy(r.time, r.metric_norm("psi_q"), label="Ψ_q")
@@ -172,10 +186,10 @@ fig.tight_layout()
 # %%
 # Random initial errors
 # ---------------------
-# A success rate: the load 2.5 m off in a random direction, the cable 0.4 rad
-# and the attitude 1.2 rad (69°) off about random axes, at rest relative to
-# the reference. "Converged" is :meth:`~ltvgeo.TrackingResponse.outcome`
-# (Ψ ≤ 1e-3, ‖e_x‖ ≤ 1 cm at the end, error smaller than at the start).
+# A success rate: the load 3.75 m off in a random direction, the cable
+# 0.6 rad and the attitude 1.8 rad (103°) off about random axes, at rest
+# relative to the reference. (With 2.5 m, 0.4 rad and 1.2 rad every
+# controller recovers every trial.)
 
 trials = 4 if FAST else 20
 X0 = []
@@ -185,18 +199,21 @@ for _ in range(trials):
     d = rng.normal(size=(3, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     xi = d[1] - (d[1] @ q0) * q0
-    s[0:3], s[6:9], s[12:15] = 2.5 * d[0], 0.4 * xi / np.linalg.norm(xi), 1.2 * d[2]
+    s[0:3], s[6:9], s[12:15] = 3.75 * d[0], 0.6 * xi / np.linalg.norm(xi), 1.8 * d[2]
     X0.append(space.project(space.retract(xd0, s)))
 X0 = np.array(X0)
 
-outcomes = {name: [] for name in ("MPC", "clipped discrete TV-LQR")}
+success = {"MPC": 0}
 for x0 in X0:
     mpc.reset()
-    outcomes["MPC"].append(run(mpc, x0).outcome())
-batch = run(clipped_dlqr, X0, vectorized=True)  # the clipped law is batched
-outcomes["clipped discrete TV-LQR"] = list(batch.outcome())
-for name, out in outcomes.items():
-    print(f"{name:<24}: {out.count('converged')}/{trials} converged")
+    success["MPC"] += int(recovered(run(mpc, x0))[0])
+# the (clipped) discrete TV-LQR law is batched: one simulate call for all
+success["clipped discrete TV-LQR"] = int(
+    recovered(run(clipped_dlqr, X0, vectorized=True)).sum())
+success["discrete TV-LQR, no limits"] = int(
+    recovered(run(dlqr, X0, vectorized=True)).sum())
+for name, n_ok in success.items():
+    print(f"{name:<28}: {n_ok}/{trials} recovered")
 
 # %%
 # Time per control step

@@ -6,7 +6,8 @@ Closed loops on the paper's references, 20-step horizon at dt = 0.02 s:
    limits 0 ≤ f_i ≤ 1.3 × hover, from half of the paper's trial-1 error
    (the limits are active in about a tenth of the samples);
 2. ``pendulum3d``: the 3D pendulum (paper VI-A, 20 s) with torque limits
-   |M_i| ≤ 0.5 N m from the paper's initial state (Ψ_R = 2).
+   |M_i| ≤ 2 N m from the paper's initial state (Ψ_R = 2; the limits are
+   reached only at the start; with 0.5 N m it never recovers).
 
 Each control step ``u = mpc(t, x)`` is timed from outside (wall time of the
 call: error map, reading the step's rows of the precomputed tables, the
@@ -75,7 +76,7 @@ def _case(name, T=None):
                                np.array([0.5]))[0]
         return case, rotor_thrust_limits(1.3 * HOVER), x0
     case = paper_case("pendulum3d", horizon=T)
-    return case, (-0.5, 0.5), case.initial_states["paper"]
+    return case, (-2.0, 2.0), case.initial_states["paper"]
 
 
 class _Timed:

@@ -247,6 +247,10 @@ def online_model_cost(mpc, k, repeat=5):
 
 
 def bench_case(name, repeat, quick, solvers=("osqp", "piqp")):
+    import importlib.util
+
+    # PIQP is optional (not a dependency of ltvgeo): measured when installed
+    solvers = [s for s in solvers if importlib.util.find_spec(s) is not None]
     T = 4.0 if quick else None
     case, lim, x0 = _case(name, T)
     ltv = lg.variation_linearize(case.plant, case.reference)

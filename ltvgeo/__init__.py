@@ -45,6 +45,15 @@ from .lqr import (  # noqa: F401
     finite_horizon_lqr,
 )
 from .ltv import LTVSystem, ltvsys  # noqa: F401
+from .mpc import (  # noqa: F401
+    DiscreteTVLQR,
+    VariationMPC,
+    create_variation_mpc_iosystem,
+    discrete_tvlqr,
+    rotor_thrust_limits,
+    variation_mpc,
+    zoh_discretize,
+)
 from .plant import ManifoldSystem  # noqa: F401
 from .reference import FlatSingularityError, Reference  # noqa: F401
 from .simulate import (  # noqa: F401

@@ -55,7 +55,6 @@ import scipy.sparse as sp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import ltvgeo as lg  # noqa: E402
-from ltvgeo.paper import paper_case  # noqa: E402
 from ltvgeo.mpc import (  # noqa: E402
     discrete_tvlqr,
     rotor_thrust_limits,
@@ -64,6 +63,7 @@ from ltvgeo.mpc import (  # noqa: E402
 )
 from ltvgeo.mpc.discrete import held_feedforward, reduced_model  # noqa: E402
 from ltvgeo.mpc.qp import condense  # noqa: E402
+from ltvgeo.paper import paper_case  # noqa: E402
 
 HOVER = (0.5 + 0.087) * 9.81 / 4
 

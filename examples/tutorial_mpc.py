@@ -25,8 +25,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import ltvgeo as lg
-from ltvgeo.paper import paper_case
 from ltvgeo.mpc import MPCFallbackWarning, rotor_thrust_limits, rotor_thrusts
+from ltvgeo.paper import paper_case
 
 FAST = os.environ.get("LTVGEO_FAST") == "1"  # shorter horizon for CI builds
 

@@ -18,7 +18,6 @@ import pytest
 import scipy.linalg as sla
 
 import ltvgeo as lg
-from ltvgeo.paper import paper_case
 from ltvgeo.mpc import (
     InputLimits,
     MPCFallbackWarning,
@@ -30,6 +29,7 @@ from ltvgeo.mpc import (
     variation_mpc,
     zoh_discretize,
 )
+from ltvgeo.paper import paper_case
 
 TIGHT = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=200000)
 HOVER = (0.5 + 0.087) * 9.81 / 4  # per-rotor hover thrust of the default plant

@@ -2,8 +2,9 @@
 does not reproduce.
 
 Default (fast) tier: the geodesic error map in closed loop, the errata
-items the reproduction page adds (constraint rows of eq. (3), Proposition 1's [B 𝒜B]), Fig. 4 with both
-readings of the tension, and the table's outcome words. The long
+items the reproduction page adds (constraint rows of eq. (3), Proposition
+1's [B 𝒜B]), Fig. 4 with both readings of the tension, and the table's
+outcome words. The long
 reproduction runs are marked ``slow`` (each 10–60 s here; CI runs them,
 see docs/reproduction.rst).
 """

@@ -210,7 +210,9 @@ def run_demo(system: str, out: str | Path = "results", *, params: str | None = N
         reference_residual_rel=residual, linearization=lin, controllability=ctrb,
         state_constrained_controllable=all(r["controllable"] for r in ctrb),
         lqr=dict(nodes=int(len(lqr.timepts)), method="magnus", rtol=_LQR_RTOL),
-        converged_tol=dict(CONVERGED_TOL), trials=trials, timings_s=log.timings)
+        converged_tol={k: CONVERGED_TOL[k] for _i, k, _key in plant.space.metric_keys()
+                       if k in CONVERGED_TOL},
+        trials=trials, timings_s=log.timings)
     folder = Path(out) / system
     folder.mkdir(parents=True, exist_ok=True)
     files = []

@@ -425,11 +425,13 @@ def _detail_panel(a, qd, runs, labels):
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(center, e1)
     d = _tangent_map(qd, center, e1, e2)
-    radius = max(np.abs(d).max(), 1.0)
-    lim = 3.0 * radius
+    maps = [_tangent_map(q, center, e1, e2) for q in runs]
+    # tight around the desired path and the runs (a margin of 15 %, at
+    # least 5° and at most the whole map, 180°)
+    extent = max([np.nanmax(np.abs(d))] + [np.nanmax(np.abs(m)) for m in maps])
+    lim = float(np.clip(1.15 * extent, 5.0, 180.0))
     drawn = []
-    for k, q in enumerate(runs):
-        m = _tangent_map(q, center, e1, e2)
+    for k, m in enumerate(maps):
         drawn += a.plot(*m.T, color=f"C{k % 10}", lw=1.0, label=labels[k])
     drawn += a.plot(*d.T, color="k", lw=2.6, label="desired $q_d$")
     a.plot(*d[0], "ks", ms=5)

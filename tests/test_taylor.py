@@ -13,6 +13,8 @@ from ltvgeo import taylor as tl
 from ltvgeo.taylor import (
     FlatOutput,
     Jet,
+    SlowCallableWarning,
+    TimeFunction,
     derivatives,
     evaluate,
     taylor_coefficients,
@@ -280,7 +282,10 @@ def test_non_finite_names_time():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         with pytest.raises(ValueError, match=r"not finite at t=0\.29999"):
-            taylor_coefficients(lambda t: np.log(t - 0.3), [0.1, 0.3], 3)
+            taylor_coefficients(lambda t: np.log(t - 0.3), [0.4, 0.3], 3)
+        # NaN (log of a negative number) is named with its time and entry
+        with pytest.raises(ValueError, match=r"not finite at t=0\.1.*entry 1 = nan"):
+            taylor_coefficients(lambda t: np.array([t, np.log(t - 0.3)]), [0.1], 3)
 
 
 def test_wrong_shape_message():
@@ -297,7 +302,7 @@ def test_argument_validation():
         taylor_coefficients(np.cos, 0.0, -1)
     with pytest.raises(TypeError, match="real times"):
         taylor_coefficients(np.cos, 1j, 2)
-    with pytest.raises(ValueError, match="1-D"):
+    with pytest.raises(ValueError, match="1 dimension"):
         taylor_coefficients(np.cos, np.zeros((2, 2)), 2)
     with pytest.raises(TypeError, match="callable"):
         taylor_coefficients(object(), 0.0, 2)
@@ -930,17 +935,36 @@ def test_one_vectorized_call():
         return np.array([np.cos(t), np.sin(t), 0.5 * t])
 
     t = np.linspace(0.0, 10.0, 100)
-    taylor_coefficients(f, t, 6)
-    vector_calls = [c for c in calls if c != ()]
-    # one scalar probe for the shape, then ONE call on all complex points:
-    # 100 times x (1 centre + 6 radii x 33 half-circle points) + 6 x 31
-    # lower-half points for the reflection check
-    assert calls[0] == ()
-    # ladder of 3 radii: 100 times x (1 centre + 3 x 33) + 3 x 31 reflection
-    # points in the first call; extensions of the ladder (at most _MAX_ROUNDS)
-    # only for the times that need them
-    assert vector_calls[0] == (100 * (1 + 3 * 33) + 3 * 31,)
-    assert len(vector_calls) <= 1 + 4
+    tf = TimeFunction(f)
+    taylor_coefficients(tf, t, 6)
+    # a scalar probe for the shape, the 100 real times, then ONE call on all
+    # circles: order 6 (+1) takes 32 points per circle, 17 on the upper half,
+    # a ladder of 3 radii; the Schwarz reflection of the first time is checked
+    # once (17 + 15 points); further rounds only for the times that need them
+    assert calls[:3] == [(), (100,), (100 * 3 * 17,)]
+    assert calls[3:5] == [(17,), (15,)]
+    assert len(calls) <= 5 + 4 + 8
+    calls.clear()
+    taylor_coefficients(tf, t, 6)  # known vectorized and symmetric
+    assert calls[:2] == [(100,), (100 * 3 * 17,)] and (17,) not in calls
+
+
+def test_scalar_callable_learned_once_and_warned():
+    calls = []
+
+    def f(t):  # scalar only: float() fails on arrays of more than one time
+        calls.append(np.shape(t))
+        return np.array([np.cos(float(np.real(t))) if np.isrealobj(t) else np.cos(t),
+                         2.0 + 0 * t])
+
+    tf = TimeFunction(f, name="my_f", hint="tabulate it")
+    with pytest.warns(SlowCallableWarning, match=r"my_f is not vectorized.*tabulate"):
+        for _ in range(30):
+            tf(np.linspace(0.0, 1.0, 100))
+    assert tf.vectorized is False
+    # one failed vectorized attempt in all (the first call), then loops only
+    assert sum(1 for c in calls if c == (100,)) == 1
+    assert tf.calls == len(calls)
 
 
 @settings(max_examples=50, deadline=None)

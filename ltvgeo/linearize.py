@@ -26,6 +26,8 @@ taken as a Cauchy integral on a small circle in ε instead.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -37,7 +39,6 @@ __all__ = ["variation_matrices", "variation_linearize", "verify_linearization",
 _H_CS = 1e-30  # complex-step size: error O(h²) relative, no cancellation
 _CAUCHY_N = 8  # points on the ε-circle at complex base points
 _CAUCHY_R = 1e-2  # ε-circle radius; aliasing error O(r^N) ~ 1e-16
-_NOISE_FLOOR = 1e-12  # relative level of the ε-Cauchy round-off (see taylor)
 
 
 def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
@@ -52,12 +53,15 @@ def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
         U = u_d[..., None, :] + 1j * _H_CS * dU
         a = plant.acceleration(t[..., None], X, U)
         return np.imag(a) / _H_CS
-    # complex base point: f'(0) = 1/(N r) Σ f(r ζ_j) ζ_j^-1 (Cauchy, N points)
+    # complex base point: f'(0) = 1/(N r) Σ (f(r ζ_j) - f(0)) ζ_j^-1 (Cauchy on
+    # N points; subtracting f(0), which Σ ζ_j^-1 = 0 removes analytically,
+    # makes directions the accelerations do not depend on exactly zero)
     zeta = np.exp(2j * np.pi * np.arange(_CAUCHY_N) / _CAUCHY_N)
     eps = _CAUCHY_R * zeta
     X = x_d[..., None, None, :] + eps[:, None, None] * dX[..., None, :, :]
     U = u_d[..., None, None, :] + eps[:, None, None] * dU[..., None, :, :]
     a = plant.acceleration(t[..., None, None], X, U)
+    a = a - plant.acceleration(t, x_d, u_d)[..., None, None, :]
     return np.einsum("...jdk,j->...dk", a, 1 / zeta) / (_CAUCHY_N * _CAUCHY_R)
 
 
@@ -255,55 +259,76 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
     return ltv
 
 
-def _series_radii(xc, uc, groups=None):
-    """Root-test radii ``ρ_j`` (one per order j = 1..K) of the reference series.
+def _series_radius(xc: NDArray, uc: NDArray, groups: list[slice]) -> NDArray:
+    """First radius per time from the root test on the reference's series.
 
-    ``ρ_j = min (‖c_j‖/‖c_0‖)^(-1/j)`` over groups of the state (each
+    ``ρ = min_j (‖c_j‖/‖c_0‖)^(-1/j)`` over groups of the state (each
     component's configuration and velocity, so that e.g. a large position
     offset does not hide a fast rotation) and the input, each relative to
-    its own size: on the circle ``|z| = ρ_j`` term j of the truncated
-    polynomials is as large as the group itself, which balances the two
-    errors of coefficient j — larger circles blow the polynomials (and the
-    round-off of the model values) up, smaller ones amplify round-off by
-    ``(ρ_j/r)^j``. Returned quantized to powers of two (few distinct circles).
+    its own size: on ``|z| = ρ`` term j of the truncated polynomial is as
+    large as the group itself. Rounded to a power of two. The Cauchy engine
+    adapts from there to the model composed with the polynomial.
     """
-    K = xc.shape[0] - 1
-    rho = np.full(K + 1, np.inf)
-    parts = [xc[:, g] for g in (groups or [slice(None)])] + [uc]
-    for c in parts:
-        size = np.linalg.norm(c, axis=-1)
-        if size[0] == 0:
-            continue
-        with np.errstate(divide="ignore"):
-            r = (size[1:] / size[0]) ** (-1.0 / np.arange(1, K + 1))
-        rho[1:] = np.minimum(rho[1:], r)
-    rho[~np.isfinite(rho)] = 1.0
-    rho = np.clip(rho, 1e-6, 1e6)
-    return 2.0 ** np.round(np.log2(rho))
+    M, K1 = xc.shape[:2]
+    rho = np.full(M, np.inf)
+    if K1 < 2:
+        return np.ones(M)
+    j = np.arange(1, K1)
+    for c in [xc[..., g] for g in groups] + [uc]:
+        size = np.linalg.norm(c, axis=-1)  # (M, K+1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = (size[:, 1:] / size[:, :1]) ** (-1.0 / j)
+        r = np.where(np.isfinite(r) & (size[:, :1] > 0), r, np.inf)
+        rho = np.minimum(rho, r.min(axis=1))
+    rho = np.where(np.isfinite(rho), rho, 1.0)
+    return 2.0 ** np.round(np.log2(np.clip(rho, 1e-6, 1e6)))
 
 
-def _linearization_taylor(plant, ref, method):
-    """``taylor(t, K)`` for a linearization: coefficients of A, B, C at times t.
+def _entry_names(space, plant) -> Callable[[int], str]:
+    """``describe(p)`` for the flat entries of (A, B, C) in messages."""
+    n, m = space.nerror, plant.ninputs
+    err, inp = space.error_labels, list(plant.input_labels)
+
+    def describe(p: int) -> str:
+        if p < n * n:
+            i, j = divmod(p, n)
+            return f"A[{i}, {j}] (row {err[i]}, column {err[j]})"
+        if p < n * (n + m):
+            i, j = divmod(p - n * n, m)
+            return f"B[{i}, {j}] (row {err[i]}, input {inp[j]})"
+        i, j = divmod(p - n * (n + m), n)
+        return f"constraint[{i}, {j}] (column {err[j]})"
+
+    return describe
+
+
+def _linearization_taylor(plant, ref, method: str) -> Callable:
+    """``taylor(t, K, radius=None)``: coefficients of A, B, C at times t.
 
     The reference's Taylor coefficients (``ref.taylor``) give the polynomials
     ``x_d(t + z) ≈ Σ_j x_j z^j`` and ``u_d(t + z)``; the model (analytic
     ``plant.variation_matrices`` or the automatic one, which works at complex
     points) is evaluated at these polynomials on complex circles ``|z| = r``
-    and :func:`ltvgeo.taylor.taylor_coefficients` recovers its coefficients.
-    Coefficients up to order K of the composition depend only on the
-    reference's coefficients up to order K, so the truncation is exact; the
-    off-manifold values at complex z do not matter (both models agree with
-    the true one on the manifold, hence as analytic functions of t).
+    and :func:`ltvgeo.taylor.cauchy.cauchy_series` recovers its coefficients,
+    for all times and circles in one batched evaluation, the radius adapting
+    to the model (a rational model's singularities are usually closer than
+    the reference's). Coefficients up to order K of the composition depend
+    only on the reference's coefficients up to order K, so the truncation is
+    exact; the off-manifold values at complex z do not matter (both models
+    agree with the true one on the manifold, hence as analytic functions of
+    t). The entries of A, B and C each form a group that shares the model's
+    round-off (see :mod:`ltvgeo.taylor.cauchy`).
     """
-    from .taylor import taylor_coefficients
+    from .taylor.cauchy import TaylorError, cauchy_series, default_npoints
 
     space = plant.space
     n, m, k = space.nerror, plant.ninputs, space.nconstraint
-    sizes = np.cumsum([n * n, n * m])
-    groups = []
-    for o in getattr(space, "_offsets", []):
-        x, v = o["x"], o["vel"]
-        groups += [slice(x.start, v.start), v]
+    P = n * (n + m + k)
+    groups = [slice(0, n * n), slice(n * n, n * (n + m)), slice(n * (n + m), P)]
+    comps = [space.slices(i) for i in range(len(space.components))]
+    series_groups = [g for c in comps
+                     for g in (slice(c["x"].start, c["vel"].start), c["vel"])]
+    describe = _entry_names(space, plant)
 
     def model(x, u, z):
         if method == "analytic":
@@ -311,53 +336,46 @@ def _linearization_taylor(plant, ref, method):
         else:
             A, B, C = variation_matrices(plant, x, u, z, check=False)
         lead = np.shape(x)[:-1]
-        out = np.concatenate([np.reshape(A, lead + (-1,)), np.reshape(B, lead + (-1,)),
-                              np.reshape(C, lead + (-1,))], axis=-1)
-        # Entries that vanish identically on the reference come out as
-        # round-off (ε-Cauchy rule: ~1e-14 relative; cancellations in the
-        # analytic formulas), which never "decays" on a circle: zero the
-        # components that stay at noise level over the whole call.
-        absout = np.abs(out)
-        floor = _NOISE_FLOOR * absout.max(initial=0.0)
-        return np.where(absout.max(axis=0) <= floor, 0.0, out)
+        return np.concatenate([np.reshape(A, lead + (-1,)), np.reshape(B, lead + (-1,)),
+                               np.reshape(C, lead + (-1,))], axis=-1)
 
-    def taylor(tt, K):
+    def taylor(tt, K, radius=None):
         try:
             xc, uc = ref.taylor(tt, K)
         except (TypeError, ValueError) as exc:
             raise type(exc)(
                 f"cannot compute the Taylor coefficients of the reference (needed "
-                f"for the time derivatives of A, B and C): {exc}. Use a flat-output "
-                f"reference, Reference(..., taylor=...), or analytic callables."
-            ) from exc
-        # The composition is a polynomial of degree (model degree) x K for the
-        # paper's plants (degree <= 5 in x_d, u_d); enough points that its
-        # coefficients do not alias: 64 up to order 6, 8 (K + 1) rounded up to
-        # a power of two above.
-        npts = max(64, 1 << int(np.ceil(np.log2(8 * (K + 1)))))
-        out = []
-        for i, ti in enumerate(tt):
-            def f(z, ti=ti, xi=xc[i], ui=uc[i]):
-                z = np.atleast_1d(np.asarray(z))
-                powers = (z - ti)[:, None] ** np.arange(K + 1)
-                return model(powers @ xi, powers @ ui, z)
+                f"for the time derivatives of A, B and C): {exc}") from exc
+        center = np.real(model(xc[:, 0], uc[:, 0], tt)).reshape(len(tt), P)
 
-            radii = _series_radii(xc[i], uc[i], groups)
-            c = np.empty((K + 1, n * (n + m + k)))
-            for r in np.unique(radii[1:]) if K else [1.0]:
-                use = np.flatnonzero(radii == r)
-                use = use[use > 0] if K else np.array([0])
-                top = int(use.max()) if use.size else 0
-                cr = taylor_coefficients(f, float(ti), top, shape=(c.shape[1],),
-                                         radius=r, adapt=False, npoints=npts)
-                c[0] = cr[0]  # the value at the real time (exact)
-                c[use] = cr[use]
-            out.append(c)
-        c = np.asarray(out)
+        def g(idx, w):
+            X, U = xc[idx, K][:, None], uc[idx, K][:, None]
+            for j in range(K - 1, -1, -1):  # Horner in the offset z - t
+                X = X * w[..., None] + xc[idx, j][:, None]
+                U = U * w[..., None] + uc[idx, j][:, None]
+            return model(X, U, tt[idx, None] + w)
+
+        r0 = _series_radius(xc, uc, series_groups) if radius is None else \
+            np.broadcast_to(np.asarray(radius, float), tt.shape).copy()
+        J = default_npoints(K) // 2 + 1
+        per_row = J * max(1, space.nstates) * (1 if method == "analytic" else
+                                               8 * (n + m))
+        try:
+            c, _, _ = cauchy_series(g, tt, center, K, r0, absolute=False,
+                                    groups=groups, describe=describe,
+                                    chunk=max(1, (1 << 20) // per_row))
+        except TaylorError as exc:
+            raise TaylorError(
+                f"time derivatives of the linearized model of {plant.name!r}: "
+                f"{exc.detail}",
+                "pass radius= a time scale below the smallest radius tried (it "
+                "is the first circle tried), or check that the accelerations are "
+                "analytic near the reference", t=exc.t, entry=exc.entry,
+                radii=exc.radii) from exc
         N = len(tt)
-        return (c[..., :sizes[0]].reshape(N, K + 1, n, n),
-                c[..., sizes[0]:sizes[1]].reshape(N, K + 1, n, m),
-                c[..., sizes[1]:].reshape(N, K + 1, k, n))
+        return (c[..., :n * n].reshape(N, K + 1, n, n),
+                c[..., n * n:n * (n + m)].reshape(N, K + 1, n, m),
+                c[..., n * (n + m):].reshape(N, K + 1, k, n))
 
     return taylor
 

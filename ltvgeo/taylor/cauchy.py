@@ -213,10 +213,13 @@ class _Best:
     def merge(self, idx: np.ndarray, rows: _Rows, groups, k: int) -> None:
         gsize = rows.fmax if groups is None else np.zeros_like(rows.fmax)
         for g in groups or ():
-            gsize[:, g] = rows.fmax[:, g].max(axis=1, keepdims=True)
+            if rows.fmax[:, g].size:
+                gsize[:, g] = rows.fmax[:, g].max(axis=1, keepdims=True)
         ok = rows.finite & (rows.tail <= _TAIL_TOL * rows.fmax + _GROUP_TOL * gsize)
+        # entries of a group share its round-off: eps times the group's size
+        noise = np.maximum(rows.noise, 4.0 * _EPS * gsize)
         rk = rows.r[:, None, None] ** np.arange(k + 1)
-        err = np.where(ok, rows.tail + rows.noise, np.inf)[..., None] / rk
+        err = np.where(ok, rows.tail + noise, np.inf)[..., None] / rk
         coef = rows.a[..., : k + 1] / rk
         # rows of one round are grouped by time; merge rank by rank so that
         # the fancy-indexed updates never see a repeated time
@@ -257,7 +260,8 @@ class _Best:
         if groups is not None:  # entries far below their group: group-relative
             gk = np.zeros_like(scl)
             for g in groups:
-                gk[:, g] = scl[:, g].max(axis=1, keepdims=True)
+                if scl[:, g].size:
+                    gk[:, g] = scl[:, g].max(axis=1, keepdims=True)
             scl = np.maximum(scl, 1e-4 * gk)
         miss = (scl > 2.0 * err) & (err > _TARGET_RTOL * scl)
         miss[..., 0] = miss[..., -1] = False

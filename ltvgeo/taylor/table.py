@@ -39,7 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from fractions import Fraction
-from functools import lru_cache
+from functools import cache
 from math import comb, factorial
 
 import numpy as np
@@ -53,7 +53,7 @@ _SAFETY = 4.0  # tables are refined until the checked error is below rtol / 4
 _FLOOR = 1e-6  # entry scales are floored at this fraction of their group's
 
 
-@lru_cache(maxsize=None)
+@cache
 def _hermite_inverse(p: int) -> NDArray:
     """Exact inverse of the two-point Hermite conditions at s = -1, 1."""
     d = 2 * p + 2
@@ -78,7 +78,7 @@ def _hermite_inverse(p: int) -> NDArray:
     return np.array([[float(v) for v in row] for row in inv])
 
 
-@lru_cache(maxsize=None)
+@cache
 def _chebyshev_points(n: int) -> NDArray:
     """Chebyshev points of the second kind, cos(πj/n), j = 0..n (descending)."""
     s = np.cos(np.pi * np.arange(n + 1) / n)

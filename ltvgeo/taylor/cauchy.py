@@ -37,11 +37,11 @@ each coefficient takes the circle that minimizes it. The radius adapts to
 the function: the first circles are centred on a guess (``radius``: the
 time scale, default 1); where some entry is not resolved the radius shrinks
 by 4 per round (at most 8 times, i.e. down to ``radius/65536``); where an
-order misses ``1e-13`` relative accuracy on the smallest (largest) circle
+order misses ``1e-12`` relative accuracy (estimated; the estimate is pessimistic, the errors measured are ~1e-14) on the smallest (largest) circle
 and that error is dominated by the tail (the round-off), one more circle
 half (twice) that size is tried, only for those times. ``c_0`` is the value
-at the real time itself. Points per circle: 16 up to order 3, 32 up to 7,
-64 up to 15, then ``4 (order + 2)`` rounded up to a power of two.
+at the real time itself. Points per circle: 16 up to order 2, 32 up to 6,
+64 up to 14, then ``4 (order + 2)`` rounded up to a power of two.
 
 References: J. N. Lyness and C. B. Moler, SIAM J. Numer. Anal. 4 (1967);
 B. Fornberg, ACM TOMS 7 (1981).
@@ -61,12 +61,12 @@ from .jet import Jet
 from .protocol import TAYLOR_PROTOCOL, protocol
 
 __all__ = ["TaylorError", "cauchy_series", "default_npoints", "derivatives",
-           "taylor_coefficients", "FlatOutput"]
+           "estimate_radius", "taylor_coefficients", "FlatOutput"]
 
 _EPS = np.finfo(float).eps
 _TAIL_TOL = 1e-8  # tail / own size below which a circle resolves an entry
 _GROUP_TOL = 1e-11  # tail / group size accepted as the computation's round-off
-_TARGET_RTOL = 1e-13  # adapt while an order misses this on an end circle
+_TARGET_RTOL = 1e-12  # adapt while an order misses this on an end circle
 _SYMMETRY_TOL = 1e-8  # |f(conj z) - conj f(z)| / max|f| allowed
 _SHRINK = 4.0  # radius factor per round where an entry is not resolved
 _MAX_SHRINK = 8  # rounds of shrinking: radii down to radius / 4**8
@@ -158,9 +158,9 @@ def _two_sum_points(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarra
 class _Rows:
     """Spectra of one round of circles (one row per (time, radius))."""
 
-    def __init__(self, a, finite, fmax, tail, noise, r):
+    def __init__(self, a, finite, fmax, tail, noise, r, rho):
         self.a, self.finite, self.fmax = a, finite, fmax
-        self.tail, self.noise, self.r = tail, noise, r
+        self.tail, self.noise, self.r, self.rho = tail, noise, r, rho
 
 
 def _spectra(vals: np.ndarray, e: np.ndarray | None, r: np.ndarray, wh: np.ndarray,
@@ -191,8 +191,14 @@ def _spectra(vals: np.ndarray, e: np.ndarray | None, r: np.ndarray, wh: np.ndarr
     absa = np.abs(a)
     fmax = np.abs(vals).max(axis=-1)
     noise = _EPS * (4.0 * fmax + absa[..., :h] @ np.arange(h, dtype=float))
-    tail = absa[..., n - max(4, n // 8):].max(axis=-1)
-    return _Rows(a, finite, fmax, tail, noise, r)
+    w = max(4, n // 8)
+    tail = absa[..., n - w:].max(axis=-1)
+    prev = absa[..., n - 2 * w: n - w].max(axis=-1)
+    # decay per index over the last two windows: the aliased c_(k+N) r^(k+N)
+    # is ~ tail * rho^(k+1) (rho ~ 1 on a plateau: then just the tail)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho = np.where(prev > 0, np.minimum(tail / prev, 1.0), 1.0) ** (1.0 / w)
+    return _Rows(a, finite, fmax, tail, noise, r, rho)
 
 
 class _Best:
@@ -219,7 +225,8 @@ class _Best:
         # entries of a group share its round-off: eps times the group's size
         noise = np.maximum(rows.noise, 4.0 * _EPS * gsize)
         rk = rows.r[:, None, None] ** np.arange(k + 1)
-        err = np.where(ok, rows.tail + noise, np.inf)[..., None] / rk
+        alias = rows.tail[..., None] * rows.rho[..., None] ** np.arange(1, k + 2)
+        err = np.where(ok[..., None], alias + noise[..., None], np.inf) / rk
         coef = rows.a[..., : k + 1] / rk
         # rows of one round are grouped by time; merge rank by rank so that
         # the fancy-indexed updates never see a repeated time
@@ -523,6 +530,38 @@ def callable_series(tf: TimeFunction, t: np.ndarray, order: int, radius: np.ndar
     return coef, err, rad
 
 
+def estimate_radius(tf: TimeFunction, t_span: tuple[float, float], order: int,
+                    *, probes: int = 5) -> float:
+    """Measure a function's time scale and store it as ``tf.radius``.
+
+    The coefficients up to ``order`` are computed at ``probes`` times
+    spread over ``t_span`` (adapting from ``tf.radius`` or 1); the radius
+    stored is the smallest, over the probes, of the median radius the
+    orders ``1..order`` used, rounded to a power of two. Later calls start
+    there, which usually saves the adaptation rounds.
+
+    Parameters
+    ----------
+    tf : TimeFunction
+    t_span : (float, float)
+    order : int
+        The order typically asked for.
+    probes : int, optional
+
+    Returns
+    -------
+    float
+        The radius stored.
+    """
+    t0, t1 = t_span
+    t = t0 + (t1 - t0) * (np.arange(probes) + 0.5) / probes
+    _, info = taylor_coefficients(tf, t, max(order, 1), full_output=True)
+    rad = info["radius"].reshape(t.size, max(order, 1) + 1, -1)[:, 1:]
+    r = float(np.min(np.median(rad.reshape(t.size, -1), axis=1)))
+    tf.radius = float(2.0 ** np.round(np.log2(r)))
+    return tf.radius
+
+
 def _check_times(t: Any) -> tuple[np.ndarray, bool]:
     t_arr = np.asarray(t)
     if t_arr.dtype.kind not in "biuf":
@@ -574,10 +613,11 @@ def taylor_coefficients(
         Output shape of ``f`` at one time; learned from ``f(t[0])`` if omitted.
     radius : float or array_like, optional
         Time scale of ``f`` (per time if an array): the first radius tried.
-        Default 1.0. With ``adapt=False`` the single radius used.
+        Default: the :class:`TimeFunction`'s ``radius`` if set, else 1.0.
+        With ``adapt=False`` the single radius used.
     npoints : int, optional
-        Points per circle ``N`` (even, >= ``2 (K + 1) + 8``); default 16 for
-        ``K <= 2``, 32 for ``K <= 6``, 64 for ``K <= 14``, more above.
+        Points per circle ``N`` (even, >= ``2 (K + 1) + 8``); default for
+        ``K <= 2`` (16), 32 for ``K <= 6``, 64 for ``K <= 14``, more above.
     adapt : bool, default True
         Adapt the radius to the function (see the module documentation).
     full_output : bool, default False
@@ -631,7 +671,7 @@ def taylor_coefficients(
             if tv.size == 0:
                 raise ValueError("cannot learn the output shape from zero times")
             tf.learn_shape(tv[0])
-        r0 = 1.0 if radius is None else radius
+        r0 = (tf.radius or 1.0) if radius is None else radius
         r0 = np.broadcast_to(np.asarray(r0, dtype=float), tv.shape).copy()
         if not (np.isfinite(r0).all() and (r0 > 0).all()):
             raise ValueError(f"radius must be positive and finite, got {radius!r}")

@@ -143,6 +143,10 @@ class TimeFunction:
     symmetric : bool
         True once the Schwarz reflection ``f(conj z) = conj f(z)`` has been
         verified (done once per function by :mod:`ltvgeo.taylor.cauchy`).
+    radius : float or None
+        Time scale of the function: the first circle radius tried by
+        :func:`ltvgeo.taylor.taylor_coefficients` (None: 1.0). Set it, or let
+        :func:`ltvgeo.taylor.cauchy.estimate_radius` measure it.
 
     Examples
     --------
@@ -170,6 +174,7 @@ class TimeFunction:
         self.loop_points = 0
         self.loop_seconds = 0.0
         self.symmetric = False
+        self.radius: float | None = None
         self._warned = False
 
     def __repr__(self) -> str:

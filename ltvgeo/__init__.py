@@ -46,4 +46,4 @@ from .reference import FlatSingularityError, Reference  # noqa: F401
 from .simulate import CONVERGED_TOL, INTEGRATORS, TrackingResponse, simulate  # noqa: F401
 from .systems import Pendulum3D, QuadrotorLoad, SphericalPendulum  # noqa: F401
 from .taylor import FlatOutput, Jet, derivatives, taylor_coefficients  # noqa: F401
-from .trajectories import waypoint_trajectory, yaw_trajectory  # noqa: F401
+from .reference import waypoint_trajectory, yaw_trajectory  # noqa: F401

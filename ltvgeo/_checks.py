@@ -42,6 +42,7 @@ __all__ = [
     "times_in_span",
     "time_grid",
     "weight",
+    "labels",
     "no_unknown",
 ]
 
@@ -362,6 +363,35 @@ def weight(value: Any, name: str, n: int, *, definite: bool = False,
             raise ValueError(f"{name} must be symmetric positive semidefinite "
                              f"(smallest eigenvalue {lam.min():.3g}){hint}")
     return M
+
+
+def labels(value: Any, name: str, n: int, prefix: str, *,
+           allow_prefix: bool = True) -> list[str]:
+    """Signal names: None → ``prefix[i]``; a str → that prefix (python-control's
+    habit; the name itself when ``n == 1``); else ``n`` strings.
+
+    Raises
+    ------
+    TypeError
+        Not None, a str (when ``allow_prefix``) or a sequence of str.
+    ValueError
+        Not ``n`` names.
+    """
+    if value is None:
+        return [f"{prefix}[{i}]" for i in range(n)]
+    if isinstance(value, str):
+        if not allow_prefix:
+            raise TypeError(f"{name} must be a sequence of {n} str, got {value!r}")
+        return [value] if n == 1 else [f"{value}[{i}]" for i in range(n)]
+    try:
+        out = list(value)
+    except TypeError:
+        raise TypeError(f"{name} must be a sequence of str, got {_show(value)}") from None
+    if not all(isinstance(s, str) for s in out):
+        raise TypeError(f"{name} must be a sequence of str, got {_show(value)}")
+    if len(out) != n:
+        raise ValueError(f"{name} must have {n} names, got {len(out)}")
+    return out
 
 
 def no_unknown(kwargs: Mapping[str, Any], where: str) -> None:

@@ -276,6 +276,69 @@ class Component:
             Tolerance of the manifold checks.
         """
 
+    # --- spline-fit hooks (taylor branch) ---
+    # How ltvgeo.reference fits sampled states on the manifold: the
+    # configuration is interpolated in fit coordinates and mapped back onto
+    # the manifold at every time; the maps act on arrays and on
+    # ltvgeo.taylor.Jet (exact truncated Taylor arithmetic), so the fit's
+    # derivatives of every order are exact derivatives of the interpolant.
+    def fit_coordinates(self, conf: NDArray) -> NDArray:
+        """Coordinates in which sampled configurations are interpolated.
+
+        Parameters
+        ----------
+        conf : ndarray, shape (N, nconf)
+            Configurations sampled in time order.
+
+        Returns
+        -------
+        ndarray, shape (N, ncoord)
+        """
+        return np.asarray(conf, dtype=float)
+
+    def fit_configuration(self, p):
+        """Configuration on the manifold from interpolated fit coordinates.
+
+        Parameters
+        ----------
+        p : ndarray or Jet, shape (..., ncoord)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., nconf)
+        """
+        return p
+
+    def fit_velocity(self, conf, vel):
+        """Interpolated velocity made consistent with the configuration.
+
+        Parameters
+        ----------
+        conf : ndarray or Jet, shape (..., nconf)
+        vel : ndarray or Jet, shape (..., nvel)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., nvel)
+        """
+        return vel
+
+    def kinematic_velocity(self, conf):
+        """Velocity from the time derivative of a configuration Jet.
+
+        Parameters
+        ----------
+        conf : Jet, shape (..., nconf)
+            Of order K.
+
+        Returns
+        -------
+        Jet, shape (..., nvel)
+            Of order K - 1.
+        """
+        raise NotImplementedError
+    # --- end of spline-fit hooks ---
+
 
 @dataclass(frozen=True)
 class Euclidean(Component):
@@ -338,6 +401,21 @@ class Euclidean(Component):
 
     def validate(self, x, name="x", *, tol=1e-9):
         pass
+
+    # --- spline-fit hooks (taylor branch) ---
+    def kinematic_velocity(self, conf):
+        """``v = ẋ`` of a configuration Jet (see :meth:`Component.kinematic_velocity`).
+
+        Parameters
+        ----------
+        conf : Jet, shape (..., dim)
+
+        Returns
+        -------
+        Jet, shape (..., dim)
+        """
+        return conf.derivative()
+    # --- end of spline-fit hooks ---
 
 
 @dataclass(frozen=True)
@@ -450,6 +528,48 @@ class S2(Component):
                 f"(ω·q = 0 within tol={tol:g}), got |ω·q| = {float(np.max(dot)):.3g}"
             )
 
+    # --- spline-fit hooks (taylor branch) ---
+    def fit_configuration(self, p):
+        """``q = p/‖p‖``: exactly unit for every ``p ≠ 0``.
+
+        Parameters
+        ----------
+        p : ndarray or Jet, shape (..., 3)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., 3)
+        """
+        return p / np.sqrt((p * p).sum(axis=-1))[..., None]
+
+    def fit_velocity(self, conf, vel):
+        """``ω - (ω·q) q``: the interpolated ω made tangent to S² at q.
+
+        Parameters
+        ----------
+        conf : ndarray or Jet, shape (..., 3)
+        vel : ndarray or Jet, shape (..., 3)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., 3)
+        """
+        return vel - (vel * conf).sum(axis=-1)[..., None] * conf
+
+    def kinematic_velocity(self, conf):
+        """``ω = q × q̇`` of a Jet of unit vectors (⊥ q exactly).
+
+        Parameters
+        ----------
+        conf : Jet, shape (..., 3)
+
+        Returns
+        -------
+        Jet, shape (..., 3)
+        """
+        return np.cross(conf, conf.derivative())
+    # --- end of spline-fit hooks ---
+
 
 @dataclass(frozen=True)
 class SO3(Component):
@@ -554,6 +674,87 @@ class SO3(Component):
 
     def validate(self, x, name="x", *, tol=1e-9):
         check_rotation(self.rotation(np.asarray(x)), f"{name} ({self.name})", tol=tol)
+
+    # --- spline-fit hooks (taylor branch) ---
+    def fit_coordinates(self, conf):
+        """Sign-continuous unit quaternions ``(x, y, z, w)`` of sampled attitudes.
+
+        Interpolating quaternions interpolates on the group (through the
+        double cover S³), with no chart singularity and no entry-wise
+        interpolation of R.
+
+        Parameters
+        ----------
+        conf : ndarray, shape (N, 9)
+            Rotations (row-major) in time order.
+
+        Returns
+        -------
+        ndarray, shape (N, 4)
+
+        Raises
+        ------
+        ValueError
+            If neighbouring samples are more than 90° apart.
+        """
+        from scipy.spatial.transform import Rotation
+
+        p = Rotation.from_matrix(np.asarray(conf, float).reshape(-1, 3, 3)).as_quat()
+        d = np.sum(p[1:] * p[:-1], axis=-1)
+        p *= np.cumprod(np.r_[1.0, np.where(d < 0, -1.0, 1.0)])[:, None]
+        # |p_k · p_k-1| = cos(θ/2) for a rotation θ between neighbouring samples
+        bad = np.abs(d) < np.cos(np.pi / 4)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            angle = np.degrees(2 * np.arccos(min(1.0, abs(d[k]))))
+            raise ValueError(f"attitude samples {k} and {k + 1} of {self.name!r} are "
+                             f"{angle:.0f}° apart (more than 90°): sample the "
+                             "attitude more densely")
+        return p
+
+    def fit_configuration(self, p):
+        """Flattened ``R(p/‖p‖)`` of quaternions ``(x, y, z, w)``, rational in p.
+
+        Exactly orthogonal for every ``p ≠ 0`` (arrays and Jets).
+
+        Parameters
+        ----------
+        p : ndarray or Jet, shape (..., 4)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., 9)
+        """
+        x, y, z, w = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+        xx, yy, zz, ww = x * x, y * y, z * z, w * w
+        xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+        R = np.stack([ww + xx - yy - zz, 2 * (xy - wz), 2 * (xz + wy),
+                      2 * (xy + wz), ww - xx + yy - zz, 2 * (yz - wx),
+                      2 * (xz - wy), 2 * (yz + wx), ww - xx - yy + zz], axis=-1)
+        return R / (xx + yy + zz + ww)[..., None]
+
+    def kinematic_velocity(self, conf):
+        """Body angular velocity ``Ω = (RᵀṘ)^∨`` of a Jet of rotations.
+
+        Takes the skew part of ``RᵀṘ`` (exactly skew for an exact rotation),
+        so round-off in R does not leak into Ω. The one implementation of
+        this map in ltvgeo (flat maps and fits use it).
+
+        Parameters
+        ----------
+        conf : Jet, shape (..., 9)
+            Row-major rotations, order K.
+
+        Returns
+        -------
+        Jet, shape (..., 3)
+            Order K - 1.
+        """
+        R = conf.reshape(conf.shape[:-1] + (3, 3))
+        S = R.swapaxes(-1, -2) @ R.derivative()
+        return np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0],
+                         S[..., 1, 0] - S[..., 0, 1]], axis=-1) * 0.5
+    # --- end of spline-fit hooks ---
 
 
 @dataclass(frozen=True)

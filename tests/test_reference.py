@@ -146,7 +146,7 @@ def test_reference_from_callables_and_span_checks():
     assert np.allclose(xd[2], -ref.state(1.0), atol=1e-12)
     with pytest.raises(ValueError, match="t_span"):
         ref.state(2.5)
-    with pytest.raises(ValueError, match="t0 < t1"):
+    with pytest.raises(ValueError, match="t1 > t0"):
         Reference(np.cos, np.sin, (1.0, 1.0))
     with pytest.raises(TypeError, match="callable"):
         Reference(None, np.sin, (0.0, 1.0))

@@ -290,7 +290,7 @@ def test_non_finite_names_time():
 
 def test_wrong_shape_message():
     with pytest.raises(
-        ValueError, match=r"returned shape \(2,\).*expected shape \(3,\)"
+        ValueError, match=r"must return shape \(3,\), got shape \(2,\)"
     ):
         taylor_coefficients(lambda t: np.array([np.cos(t), np.sin(t)]), 0.3, 4, shape=3)
 
@@ -381,7 +381,7 @@ def test_evaluate_loop_fallback_and_errors():
     out = evaluate(scalar_only, np.array([1.0, 2.0, 3.0]))
     np.testing.assert_array_equal(out, [[1, 2], [2, 2], [3, 2]])
     assert len(calls) >= 4  # probe + vector attempt + loop
-    with pytest.raises(ValueError, match="expected shape"):
+    with pytest.raises(ValueError, match=r"must return shape \(3,\), got shape \(2,\)"):
         evaluate(lambda t: np.zeros(2), [0.0, 1.0], shape=3)
     with pytest.raises(TypeError, match="callable"):
         evaluate(1.0, [0.0])

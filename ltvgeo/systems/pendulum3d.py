@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..geometry import check_rotation, cross, hat
 from ..manifolds import SO3, ProductSpace
 from ..plant import ManifoldSystem
-from ..reference import Reference, body_angular_velocity
+from ..reference import Reference
 from ._params import inv3, nonnegative, positive, spd_matrix, vector3
 
 __all__ = ["Pendulum3D"]
@@ -100,20 +100,22 @@ class Pendulum3D(ManifoldSystem):
         """
         p = self.params
         J, m, rho, g = p["J"], p["m"], p["rho"], p["g"]
+        rotation = self.space.components[0]
 
         def flat_map(t, R):
             check_rotation(R.value, "attitude(t)", tol=1e-8)
             Rt = R.swapaxes(-1, -2)
-            W = body_angular_velocity(R)  # Ω̂_d = R_dᵀ Ṙ_d
+            M = len(t)
+            W = rotation.kinematic_velocity(R.reshape(M, 9))  # Ω̂_d = R_dᵀ Ṙ_d
             Wdot = W.derivative()
             u = (Wdot @ J.T + np.cross(W, W @ J.T)
                  + m * g * np.cross(np.broadcast_to(rho, W.shape), Rt[..., :, 2]))
-            M = len(t)
             x = np.concatenate([R.reshape(M, 9), W], axis=-1)
             return x, u
 
         return Reference.from_flat_outputs(flat_map, [attitude], [2], t_span,
-                                           shapes=[(3, 3)], name=name,
+                                           shapes=[(3, 3)], names=["attitude"],
+                                           name=name,
                                            state_labels=self.state_labels,
                                            input_labels=self.input_labels)
 

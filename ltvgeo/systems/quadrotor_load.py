@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._checks import real
 from ..geometry import cross, hat
 from ..manifolds import S2, SO3, Euclidean, ProductSpace
 from ..plant import ManifoldSystem
-from ..reference import Reference, body_angular_velocity, require_nonzero
+from ..taylor.protocol import protocol
+from ..reference import Reference, require_nonzero
 from ._params import inv3, nonnegative, positive, spd_matrix
 
 __all__ = ["QuadrotorLoad"]
@@ -105,6 +107,9 @@ class QuadrotorLoad(ManifoldSystem):
 
         Raises
         ------
+        TypeError
+            If ``yaw`` is neither callable nor a real number, or
+            ``load_position`` is not callable.
         FlatSingularityError
             At free fall of the load (``ẍ_L = -g e₃``), zero thrust, or a yaw
             direction parallel to the thrust.
@@ -120,11 +125,16 @@ class QuadrotorLoad(ManifoldSystem):
         """
         p = self.params
         mQ, mL, L, J, g = (p[k] for k in ("mQ", "mL", "L", "J", "g"))
-        if np.isscalar(yaw) or np.ndim(yaw) == 0 and not callable(yaw):
-            psi0 = float(yaw)
+        rotation = self.space.component("R")[1]
+        if not callable(yaw):
+            psi0 = real(yaw, "yaw")  # a constant yaw angle (radians)
 
             def yaw(t, psi0=psi0):
                 return psi0 + 0 * np.asarray(t)
+        if not callable(load_position) and protocol(load_position) is None:
+            raise TypeError("load_position must be a callable x_L(t) or an object "
+                            "with known derivatives (e.g. a scipy spline), got "
+                            f"{type(load_position).__name__}")
 
         def flat_map(t, xL, psi):
             vL = xL.derivative()
@@ -151,15 +161,16 @@ class QuadrotorLoad(ManifoldSystem):
             b2 = c / nc[..., None]
             b1 = np.cross(b2, b3)
             R = np.stack([b1, b2, b3], axis=-1)  # columns b1, b2, b3
-            W = body_angular_velocity(R)  # Ω̂ = RᵀṘ
-            M = W.derivative() @ J.T + np.cross(W, W @ J.T)
             n = len(t)
+            W = rotation.kinematic_velocity(R.reshape(n, 9))  # Ω̂ = RᵀṘ
+            M = W.derivative() @ J.T + np.cross(W, W @ J.T)
             x = np.concatenate([xL, vL, q, w, R.reshape(n, 9), W], axis=-1)
             u = np.concatenate([f[..., None], M], axis=-1)
             return x, u
 
         return Reference.from_flat_outputs(flat_map, [load_position, yaw], [6, 2],
-                                           t_span, shapes=[(3,), ()], name=name,
+                                           t_span, shapes=[(3,), ()],
+                                           names=["load_position", "yaw"], name=name,
                                            state_labels=self.state_labels,
                                            input_labels=self.input_labels)
 

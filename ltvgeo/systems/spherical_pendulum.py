@@ -104,7 +104,8 @@ class SphericalPendulum(ManifoldSystem):
             return np.concatenate([q, w], axis=-1), f
 
         return Reference.from_flat_outputs(flat_map, [tension], [2], t_span,
-                                           shapes=[(3,)], name=name,
+                                           shapes=[(3,)], names=["tension"],
+                                           name=name,
                                            state_labels=self.state_labels,
                                            input_labels=self.input_labels)
 

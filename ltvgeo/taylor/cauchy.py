@@ -60,7 +60,7 @@ from .evaluate import TimeFunction, evaluate, normalize_shape
 from .jet import Jet
 from .protocol import TAYLOR_PROTOCOL, protocol
 
-__all__ = ["TaylorError", "cauchy_series", "default_npoints", "derivatives",
+__all__ = ["MAX_ORDER", "TaylorError", "cauchy_series", "default_npoints", "derivatives",
            "estimate_radius", "taylor_coefficients", "FlatOutput"]
 
 _EPS = np.finfo(float).eps
@@ -72,6 +72,11 @@ _SHRINK = 4.0  # radius factor per round where an entry is not resolved
 _MAX_SHRINK = 8  # rounds of shrinking: radii down to radius / 4**8
 _MAX_TARGET = 4  # rounds of accuracy-driven growing/shrinking
 _MAX_VALUES = 1 << 21  # complex values per call of the function (~32 MB)
+
+#: Highest Taylor order computed: coefficient k carries the round-off of the
+#: values amplified by about 2^k (the circle stays within half the distance to
+#: the nearest singularity), so beyond ~40 no digit is left in double precision.
+MAX_ORDER = 40
 
 
 class TaylorError(ValueError):
@@ -473,7 +478,7 @@ def _complex_values(tf: TimeFunction, z: np.ndarray) -> np.ndarray:
         with np.errstate(all="ignore"):
             vals = tf(z)
     except ValueError as exc:
-        if "expected shape" in str(exc):
+        if "must return shape" in str(exc):
             raise
         raise TypeError(f"evaluating {tf.name} at complex times failed ({exc}); "
                         + analyticity_hint()) from exc
@@ -560,6 +565,17 @@ def estimate_radius(tf: TimeFunction, t_span: tuple[float, float], order: int,
     r = float(np.min(np.median(rad.reshape(t.size, -1), axis=1)))
     tf.radius = float(2.0 ** np.round(np.log2(r)))
     return tf.radius
+
+
+def check_order(order: Any) -> int:
+    """The one check of a Taylor order (``0 <= order <= MAX_ORDER``)."""
+    order = integer(order, "order", lo=0)
+    if order > MAX_ORDER:
+        raise ValueError(
+            f"order={order} is above {MAX_ORDER}, the highest order whose Taylor "
+            "coefficients double precision resolves (coefficient k carries the "
+            "round-off of the values amplified by about 2^k)")
+    return order
 
 
 def _check_times(t: Any) -> tuple[np.ndarray, bool]:
@@ -655,7 +671,7 @@ def taylor_coefficients(
     >>> taylor_coefficients(f, np.linspace(0, 1, 5), 6).shape
     (5, 7, 3)
     """
-    order = integer(order, "order", lo=0)
+    order = check_order(order)
     tv, scalar = _check_times(t)
     shape = normalize_shape(shape)
     proto = protocol(f.fun if isinstance(f, TimeFunction) else f)

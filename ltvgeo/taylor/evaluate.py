@@ -32,9 +32,9 @@ from .jet import Jet
 
 __all__ = ["SlowCallableWarning", "TimeFunction", "evaluate"]
 
-#: Points evaluated in a per-time loop before a slow-callable warning.
-_WARN_POINTS = 2000
-#: Seconds spent in a per-time loop before a slow-callable warning.
+#: A slow-callable warning needs this many points evaluated one by one ...
+_WARN_POINTS = 1000
+#: ... and this many seconds spent doing so.
 _WARN_SECONDS = 0.5
 
 
@@ -280,10 +280,8 @@ class TimeFunction:
             yi = to_array(self.fun(ti))
             if yi.shape != self.shape:
                 tr = float(np.real(ti))
-                raise ValueError(
-                    f"{self.name} returned shape {yi.shape} at t={tr:.17g}; "
-                    f"expected shape {self.shape}"
-                )
+                raise ValueError(f"{self.name} must return shape {self.shape}, got "
+                                 f"shape {yi.shape} at t={tr:.17g}")
             rows.append(yi)
         self.loop_seconds += time.perf_counter() - start
         self.loop_points += tv.size
@@ -292,7 +290,7 @@ class TimeFunction:
 
     def _maybe_warn(self) -> None:
         if self._warned or not (self.loop_points >= _WARN_POINTS
-                                or self.loop_seconds >= _WARN_SECONDS):
+                                and self.loop_seconds >= _WARN_SECONDS):
             return
         self._warned = True
         per = 1e6 * self.loop_seconds / max(self.loop_points, 1)

@@ -31,8 +31,11 @@ Two adaptive builders:
   would need circles.
 
 Errors are relative to each entry's largest size over the samples, floored
-at ``1e-6`` times the largest entry of its group (so that entries that
-vanish identically do not drive refinement).
+at ``max(1e-6, 50 eps/rtol)`` times the largest entry of its group (the
+state, the input; each matrix of a model): an entry cannot be resolved
+more finely than the round-off of the computation it shares with its
+group, ~eps times the group's size (so entries that vanish identically do
+not drive refinement).
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ from .._checks import integer, real_array
 __all__ = ["PiecewisePolynomial", "fit_taylor", "fit_values"]
 
 _SAFETY = 4.0  # tables are refined until the checked error is below rtol / 4
-_FLOOR = 1e-6  # entry scales are floored at this fraction of their group's
+_FLOOR = 50 * np.finfo(float).eps  # / rtol: floor of an entry's scale (x group)
 
 
 @cache
@@ -126,9 +129,9 @@ class PiecewisePolynomial:
     Examples
     --------
     >>> import numpy as np
-    >>> tab = fit_taylor(lambda t, k: np.stack([np.cos(t), -np.sin(t),
-    ...                  -np.cos(t) / 2, np.sin(t) / 6], axis=1)[:, : k + 1, None],
-    ...                  (0.0, 3.0), p=3, rtol=1e-10)
+    >>> tab, info = fit_taylor(lambda t, k: np.stack([np.cos(t), -np.sin(t),
+    ...     -np.cos(t) / 2, np.sin(t) / 6], axis=1)[:, : k + 1, None],
+    ...     (0.0, 3.0), p=3, rtol=1e-10)
     >>> bool(abs(tab(1.234)[0] - np.cos(1.234)) < 1e-10)
     True
     """
@@ -193,14 +196,13 @@ class PiecewisePolynomial:
 
     def _basis(self, s: NDArray, n: int) -> NDArray:
         """Basis functions (s^j or T_j(s), j < n) at s: (M, n)."""
+        if self.basis == "monomial":
+            return np.power(s[:, None], np.arange(n))
         B = np.empty((s.size, n))
         B[:, 0] = 1.0
         if n == 1:
             return B
         B[:, 1] = s
-        if self.basis == "monomial":
-            B[:, 2:] = s[:, None]
-            return np.cumprod(B, axis=1, out=B)
         for j in range(2, n):  # T_j = 2 s T_(j-1) - T_(j-2), |T_j| <= 1 on [-1, 1]
             B[:, j] = 2.0 * s * B[:, j - 1] - B[:, j - 2]
         return B
@@ -256,11 +258,16 @@ class PiecewisePolynomial:
         ndarray, shape (M, order + 1, *shape) or (order + 1, *shape)
         """
         order = integer(order, "order", lo=0)
+        if order == 0:
+            v = self(t)
+            return v[None] if np.ndim(t) == 0 else v[:, None]
         tt, scalar = self._times(t)
         i, s = self._locate(tt)
         scale = self._inv[i, None] ** np.arange(order + 1)
         if self.basis == "monomial":
-            out = _local_taylor(self.coef[i], s[:, None], order)[:, 0]
+            out = np.concatenate([_local_taylor(self.coef[i[j: j + 4096]],
+                                                s[j: j + 4096, None], order)[:, 0]
+                                  for j in range(0, tt.size, 4096)])
         else:
             out = np.empty((tt.size, order + 1, self.coef.shape[2]))
             for k in range(order + 1):
@@ -284,16 +291,20 @@ class PiecewisePolynomial:
         return self.taylor(np.atleast_1d(t), order)
 
 
-def _scales(samples: NDArray, groups: Sequence[slice] | None) -> NDArray:
+def _scales(samples: NDArray, groups: Sequence[slice] | None, rtol: float) -> NDArray:
     """Per entry (and order) size over the samples, floored within groups.
 
-    ``samples`` has the entry axis last; returns the max over axis 0.
+    ``samples`` has the entry axis last; returns the max over axis 0. The
+    floor, ``max(1e-6, 50 eps/rtol)`` times the group's largest entry, is
+    where the round-off of the computation an entry shares with its group
+    (~eps times the group) would exceed ``rtol`` relative.
     """
     size = np.abs(samples).max(axis=0)
+    frac = max(1e-6, _FLOOR / rtol)
     for g in groups or [slice(None)]:
         part = size[..., g]
         if part.size:
-            size[..., g] = np.maximum(part, _FLOOR * part.max(axis=-1, keepdims=True))
+            size[..., g] = np.maximum(part, frac * part.max(axis=-1, keepdims=True))
     return np.where(size > 0, size, 1.0)
 
 
@@ -311,18 +322,22 @@ def _hermite(ca: NDArray, cb: NDArray, h: NDArray) -> NDArray:
 def _local_taylor(c: NDArray, s: NDArray, order: int) -> NDArray:
     """Taylor coefficients in s (orders 0..order) of monomial pieces.
 
-    ``c`` (I, D + 1, P), ``s`` (I, Q) → (I, Q, order + 1, P).
+    ``c`` (I, D + 1, P), ``s`` (I, Q) → (I, Q, order + 1, P): one matrix
+    product with the weights ``C(j, k) s^(j-k)``.
     """
     d = c.shape[1] - 1
-    out = np.zeros(s.shape + (order + 1, c.shape[2]))
+    B = np.power(s[..., None], np.arange(d + 1))
+    W = np.zeros(s.shape + (order + 1, d + 1))
     for k in range(min(order, d) + 1):
-        w = np.array([comb(j, k) for j in range(k, d + 1)], dtype=float)
-        ck = c[:, k:] * w[None, :, None]
-        v = np.broadcast_to(ck[:, -1:], (c.shape[0], s.shape[1], c.shape[2])).copy()
-        for j in range(ck.shape[1] - 2, -1, -1):
-            v = v * s[..., None] + ck[:, j: j + 1]
-        out[:, :, k] = v
-    return out
+        W[..., k, k:] = B[..., : d + 1 - k] * _binomials(d)[k, k:]
+    out = W.reshape(c.shape[0], -1, d + 1) @ c
+    return out.reshape(s.shape + (order + 1, c.shape[2]))
+
+
+@cache
+def _binomials(d: int) -> NDArray:
+    return np.array([[comb(j, k) for j in range(d + 1)] for k in range(d + 1)],
+                    dtype=float)
 
 
 def fit_taylor(
@@ -379,7 +394,7 @@ def fit_taylor(
     keep_a, keep_d, worst = [], [], 0.0
     seen = [data[:, : order + 1], qd.reshape((-1,) + data.shape[1:])[:, : order + 1]]
     while a.size:
-        scale = _scales(np.concatenate(seen), groups)
+        scale = _scales(np.concatenate(seen), groups, rtol)
         h = b - a
         got = _local_taylor(_hermite(da, db, h), np.array([[-0.5, 0.0, 0.5]]) + 0 * h[
             :, None], order)
@@ -497,7 +512,7 @@ def fit_values(
                 vals = np.zeros((a.size, n + 1, fresh.shape[2]))
                 vals[todo] = full
             seen.append(vals[todo].reshape(-1, vals.shape[2]))
-            scale = _scales(np.concatenate(seen), groups)
+            scale = _scales(np.concatenate(seen), groups, rtol)
             coef = _chebyshev_coefficients(vals[todo])
             tail = np.abs(coef[:, -2:]).max(axis=1) / scale
             good = (tail <= rtol / _SAFETY).all(axis=1)

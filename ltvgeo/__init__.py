@@ -42,8 +42,12 @@ from .lqr import FiniteHorizonLQR, create_tvlqr_iosystem, finite_horizon_lqr  # 
 from .ltv import LTVSystem, ltvsys  # noqa: F401
 from .manifolds import S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
 from .plant import ManifoldSystem  # noqa: F401
-from .reference import FlatSingularityError, Reference  # noqa: F401
+from .reference import (  # noqa: F401  # noqa: F401
+    FlatSingularityError,
+    Reference,
+    waypoint_trajectory,
+    yaw_trajectory,
+)
 from .simulate import CONVERGED_TOL, INTEGRATORS, TrackingResponse, simulate  # noqa: F401
 from .systems import Pendulum3D, QuadrotorLoad, SphericalPendulum  # noqa: F401
 from .taylor import FlatOutput, Jet, derivatives, taylor_coefficients  # noqa: F401
-from .reference import waypoint_trajectory, yaw_trajectory  # noqa: F401

@@ -386,8 +386,8 @@ def labels(value: Any, name: str, n: int, prefix: str, *,
     try:
         out = list(value)
     except TypeError:
-        raise TypeError(f"{name} must be a sequence of str, got {_show(value)}") from None
-    if not all(isinstance(s, str) for s in out):
+        out = None
+    if out is None or not all(isinstance(s, str) for s in out):
         raise TypeError(f"{name} must be a sequence of str, got {_show(value)}")
     if len(out) != n:
         raise ValueError(f"{name} must have {n} names, got {len(out)}")

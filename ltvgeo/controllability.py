@@ -66,7 +66,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._checks import positive, real
 from .ltv import LTVSystem
+from .taylor.cauchy import TaylorError, check_order
 
 __all__ = [
     "CtrbResult",
@@ -94,20 +96,13 @@ def _check_ltv(ltv) -> LTVSystem:
 def _check_time(ltv, t) -> float:
     if np.ndim(t) != 0:
         raise ValueError(f"t must be a scalar time, got shape {np.shape(t)}")
-    try:
-        t = float(t)
-    except (TypeError, ValueError):
-        raise TypeError(f"t must be a real number, got {t!r}") from None
-    ltv._check_t(t)  # finite and inside t_span, else ValueError
+    t = real(t, "t")
+    ltv._times(t)  # inside t_span, else ValueError
     return t
 
 
 def _check_order(order, n) -> int:
-    if order is None:
-        return max(n - 1, 0)
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
-        raise ValueError(f"order must be a non-negative integer or None, got {order!r}")
-    return int(order)
+    return max(n - 1, 0) if order is None else check_order(order)
 
 
 def _check_sign(sign) -> int:
@@ -117,16 +112,15 @@ def _check_sign(sign) -> int:
     return int(sign)
 
 
-def _check_positive(x, name, allow_none=True):
-    if x is None and allow_none:
-        return None
+def _taylor(ltv, t, K, radius, what):
+    """``ltv.taylor`` with the failure said in terms of this function's options."""
     try:
-        x = float(x)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a positive float, got {x!r}") from None
-    if not (np.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be a positive finite float, got {x!r}")
-    return x
+        return ltv.taylor(t, K, radius=radius)
+    except TaylorError as exc:
+        raise TaylorError(
+            f"{what} at t = {t:g}: {exc.detail}",
+            exc.hint or "pass radius= a time scale below the smallest radius tried",
+            t=exc.t, entry=exc.entry, radii=exc.radii) from exc
 
 
 # ----------------------------------------------------------------------
@@ -257,16 +251,17 @@ def _stages(K: int, stop: bool) -> list[int]:
 
 
 def _ctrb(ltv, t, order, sign, rtol, timescale, stop, basis=None, target=None,
-          min_order=0):
+          min_order=0, radius=None, what="ltv_ctrb"):
     """Shared driver: returns (CtrbResult, Ac, Bc, Cc) of the last stage."""
     n = ltv.nstates
     K = _check_order(order, n)
     sign = _check_sign(sign)
-    rtol = _DEFAULT_RTOL if rtol is None else _check_positive(rtol, "rtol", False)
-    timescale = _check_positive(timescale, "timescale")
+    rtol = _DEFAULT_RTOL if rtol is None else positive(rtol, "rtol")
+    timescale = positive(timescale, "timescale", allow_none=True)
+    radius = positive(radius, "radius", allow_none=True)
     target = n if target is None else target
     for Ks in _stages(K, stop):
-        Ac, Bc, Cc = ltv.taylor(t, max(Ks, min_order))
+        Ac, Bc, Cc = _taylor(ltv, t, max(Ks, min_order), radius, what)
         blocks = _ctrb_blocks(Ac[:Ks + 1], Bc[:Ks + 1], sign)
         if timescale is None:
             tau = _timescale(_magnitude_blocks(Ac[:Ks + 1], Bc[:Ks + 1]))
@@ -292,7 +287,7 @@ def _ctrb(ltv, t, order, sign, rtol, timescale, stop, basis=None, target=None,
 def ltv_ctrb(
     ltv: LTVSystem, t: float, *, order: int | None = None, sign: int = -1,
     rtol: float | None = None, timescale: float | None = None, stop: bool = True,
-    full_output: bool = False,
+    radius: float | None = None, full_output: bool = False,
 ) -> NDArray | CtrbResult:
     """LTV controllability matrix ``[M₀ … M_k]`` at time ``t``.
 
@@ -308,7 +303,8 @@ def ltv_ctrb(
     t : float
         Time in ``ltv.t_span``.
     order : int, optional
-        Highest order k (default n − 1).
+        Highest order k (default n − 1; at most 40, the highest order whose
+        derivatives double precision resolves).
     sign : {-1, +1}, optional
         −1: ``Ṁ − A M`` (correct). +1: the paper's printed ``Ṁ + A M``
         (errata item 4), for comparison only.
@@ -319,6 +315,9 @@ def ltv_ctrb(
         ``min_j (‖M₀‖/‖M_j‖)^(1/j)``, see the module documentation).
     stop : bool, optional
         Stop at the first order where the rank is n (default True).
+    radius : float, optional
+        First circle radius for the time derivatives of A and B (see
+        :meth:`LTVSystem.taylor`); default guessed and adapted.
     full_output : bool, optional
         Return a :class:`CtrbResult` (rank, singular values, tolerance,
         orders) instead of the matrix.
@@ -333,7 +332,8 @@ def ltv_ctrb(
         If ``ltv`` is not an :class:`LTVSystem`.
     ValueError
         For a time outside ``t_span``, a bad ``order``, ``sign`` or ``rtol``,
-        or matrices whose derivatives cannot be computed.
+        or matrices whose derivatives cannot be computed (the message says
+        which entry, where, and the radii tried).
 
     Examples
     --------
@@ -349,7 +349,7 @@ def ltv_ctrb(
     """
     _check_ltv(ltv)
     t = _check_time(ltv, t)
-    res = _ctrb(ltv, t, order, sign, rtol, timescale, stop)[0]
+    res = _ctrb(ltv, t, order, sign, rtol, timescale, stop, radius=radius)[0]
     return res if full_output else res.matrix
 
 
@@ -469,7 +469,7 @@ def _invariance_residuals(C: NDArray, Cdot: NDArray, A: NDArray, B: NDArray,
 def constrained_controllability(
     ltv: LTVSystem, t: float, *, order: int | None = None, sign: int = -1,
     rtol: float | None = None, timescale: float | None = None, stop: bool = True,
-    inv_tol: float = _INVARIANCE_TOL,
+    inv_tol: float = _INVARIANCE_TOL, radius: float | None = None,
 ) -> ConstrainedCtrbResult:
     """State-constrained controllability at ``t`` (paper Definition 1).
 
@@ -487,6 +487,8 @@ def constrained_controllability(
         As in :func:`ltv_ctrb` (``stop`` at rank ``dim N(C)``).
     inv_tol : float, optional
         Relative invariance residual accepted as zero (default 1e-8).
+    radius : float, optional
+        As in :func:`ltv_ctrb`.
 
     Returns
     -------
@@ -510,12 +512,13 @@ def constrained_controllability(
     """
     _check_ltv(ltv)
     t = _check_time(ltv, t)
-    inv_tol = _check_positive(inv_tol, "inv_tol", False)
+    inv_tol = positive(inv_tol, "inv_tol")
     n = ltv.nstates
     C = ltv.constraint(t)
     N, N_perp = _nullspace(C, n)
     res, Ac, Bc, Cc = _ctrb(ltv, t, order, sign, rtol, timescale, stop, basis=N,
-                            target=N.shape[1], min_order=1)
+                            target=N.shape[1], min_order=1, radius=radius,
+                            what="constrained_controllability")
     A, B, Cdot = Ac[0], Bc[0], Cc[1]
     resid = {}
     rel = {}
@@ -652,8 +655,8 @@ def ctrb_gramian(
     t0, t1 = _check_time(ltv, t0), _check_time(ltv, t1)
     if not t1 > t0:
         raise ValueError(f"t1 must be larger than t0, got t0={t0:g}, t1={t1:g}")
-    rtol = _check_positive(rtol, "rtol", False)
-    atol = _check_positive(atol, "atol", False)
+    rtol = positive(rtol, "rtol")
+    atol = positive(atol, "atol")
     n = ltv.nstates
     nn = n * n
 
@@ -698,22 +701,59 @@ def _series_inv(s: NDArray) -> NDArray:
     return x
 
 
+def _transport(tab: LTVSystem, N0: NDArray, rtol: float, atol: float):
+    """Dense solution of ``Ṅ = (I - N Nᵀ) A N`` over the span from ``N0``."""
+    from scipy.integrate import solve_ivp
+
+    n, d = N0.shape
+    t0, t1 = tab.t_span
+
+    def rhs(t, y):
+        N = y.reshape(n, d)
+        AN = tab.A(t) @ N
+        return (AN - N @ (N.T @ AN)).ravel()
+
+    sol = solve_ivp(rhs, (t0, t1), N0.ravel(), method="DOP853", rtol=rtol, atol=atol,
+                    dense_output=True)
+    if not sol.success:
+        raise ValueError(f"transport of the basis failed: {sol.message}")
+    return sol.sol, sol.t
+
+
+def _check_transport(tab: LTVSystem, basis, tgrid: NDArray, tol: float) -> None:
+    """The transported basis must stay in N(C): else N(C) is not invariant."""
+    tt = np.unique(np.r_[tgrid, np.linspace(*tab.t_span, 201)])
+    C = tab.constraint(tt)
+    Nt = basis(tt)
+    drift = np.linalg.norm(C @ Nt, 2, axis=(-2, -1)) / np.maximum(
+        np.linalg.norm(C, 2, axis=(-2, -1)), 1e-300)
+    if drift.max() > tol:
+        i = int(np.argmax(drift))
+        raise ValueError(
+            f"the basis of N(C) transported by the dynamics leaves N(C): |C N| / |C| "
+            f"= {drift[i]:.2e} at t = {tt[i]:g} (> {tol:g}), so N(C) is not invariant "
+            "and the reduced model is not valid; see "
+            "constrained_controllability(...).invariance_relative")
+
+
 def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e-10,
-                atol: float = 1e-12, name: str | None = None) -> LTVSystem:
+                atol: float = 1e-12, radius: float | None = None,
+                name: str | None = None) -> LTVSystem:
     """The LTV model restricted to N(C(t)), in unconstrained coordinates z.
 
     With ``s = N(t) z`` for an orthonormal basis N(t) of N(C(t)) that is
-    *smooth* in t, ``ż = Nᵀ(A N − Ṅ) z + Nᵀ B δu``, valid when N(C) is
+    smooth in t, ``ż = Nᵀ(A N − Ṅ) z + Nᵀ B δu``, valid when N(C) is
     invariant (check :func:`constrained_controllability`). SVD null spaces
     are not smooth in t (sign flips, rotations within the subspace), so N is
-    transported along the span from ``N(t_span[0])``:
-    ``Ṅ = −C⁺ Ċ N`` (``C⁺ = Cᵀ(C Cᵀ)⁻¹``), which keeps ``C N = 0`` and
-    ``Nᵀ N = I`` exactly and has ``Nᵀ Ṅ = 0`` (parallel transport), so the
-    reduced state matrix is ``Nᵀ A N`` (the ``Ṅ`` term vanishes; it is
-    omitted). N is integrated once over the span with DOP853 (``rtol``,
-    ``atol``; ~400 evaluations of ``Ċ`` from :meth:`LTVSystem.taylor` for a
-    2 s span, ~1 s) and evaluated by dense output, so ``C N`` and
-    ``Nᵀ N − I`` stay at the integration tolerance (~1e-10).
+    transported along the span from ``N(t_span[0])`` by the dynamics itself:
+    ``Ṅ = (I − N Nᵀ) A N``. Invariance carries the columns of ``A N`` (the
+    velocities of solutions in N(C)) into N(C), the projection keeps
+    ``Nᵀ N = I``, and ``Nᵀ Ṅ = 0`` (parallel transport), so the reduced
+    state matrix is ``Nᵀ A N``. Only values of A are needed: the transport
+    runs on a table of the model (:meth:`LTVSystem.tabulate`, made here if
+    ``ltv`` is not one) with DOP853 (``rtol``, ``atol``) and is evaluated by
+    dense output; the basis is checked to stay in N(C) over the span
+    (``|C N| ≤ 1e-6 |C|``), which fails when N(C) is not invariant.
 
     Parameters
     ----------
@@ -723,6 +763,9 @@ def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e
         Orthonormal basis of N(C) at ``t_span[0]`` (default from the SVD).
     rtol, atol : float, optional
         Tolerances of the transport of N.
+    radius : float, optional
+        Passed to the full model's :meth:`LTVSystem.taylor` by the reduced
+        model's :meth:`~LTVSystem.taylor`.
     name : str, optional
 
     Returns
@@ -732,15 +775,15 @@ def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e
         attributes ``basis(t)`` → N(t) ((n, d) or (N, n, d)) and
         ``full_system`` (``ltv``). Its :meth:`~LTVSystem.taylor` is exact
         given the full model's: the series of N follows from
-        ``Ṅ = −C⁺Ċ N`` around N(t), so :func:`ltv_ctrb` applies to it (its
-        blocks are ``Nᵀ`` times the full model's). Its matrices are not
-        analytic callables (dense output): complex times are refused.
+        ``Ṅ = −C⁺Ċ N`` (equal to the transport under invariance) around
+        N(t), so :func:`ltv_ctrb` applies to it (its blocks are ``Nᵀ`` times
+        the full model's).
 
     Raises
     ------
     TypeError, ValueError
-        For a non-LTVSystem, an unbounded span, a bad ``N0``, or rank
-        deficient constraint rows.
+        For a non-LTVSystem, an unbounded span, a bad ``N0``, rank deficient
+        constraint rows, or a constraint subspace that is not invariant.
 
     Examples
     --------
@@ -751,79 +794,76 @@ def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e
     >>> red.nstates, red.basis(0.5).shape
     (2, (3, 2))
     """
-    from scipy.integrate import solve_ivp
-
     _check_ltv(ltv)
     t0, t1 = ltv.t_span
     if not (np.isfinite(t0) and np.isfinite(t1)):
         raise ValueError("ltv must have a finite t_span for reduced_ltv")
+    rtol, atol = positive(rtol, "rtol"), positive(atol, "atol")
     n, k = ltv.nstates, ltv.nconstraint
-    C0 = ltv.constraint(t0)
+    N0 = _initial_basis(ltv, N0)
+    d = N0.shape[1]
+    tab = ltv if ltv.table is not None else ltv.tabulate()
+    if k:
+        dense, tgrid = _transport(tab, N0, rtol, atol)
+    else:
+        dense, tgrid = None, np.array([t0, t1])
+
+    def basis(t):
+        tt = np.asarray(ltv._times(t), dtype=float)
+        if dense is None:
+            return np.broadcast_to(np.eye(n), tt.shape + (n, n)).copy()
+        Nt = np.moveaxis(np.asarray(dense(np.atleast_1d(tt))), -1, 0).reshape(-1, n, d)
+        return Nt[0] if tt.ndim == 0 else Nt
+
+    if k:
+        _check_transport(tab, basis, tgrid, 1e-6)
+
+    def sampler(t):
+        # Nᵀ(A N − Ṅ) with Nᵀ Ṅ = 0 for the transported basis
+        A, B, _ = tab.sample(t)
+        Nt = basis(t)
+        NT = np.swapaxes(Nt, -1, -2)
+        return NT @ A @ Nt, NT @ B, np.zeros((len(t), 0, d))
+
+    red = LTVSystem(_unused, _unused, None, ltv.t_span, nstates=d, ninputs=ltv.ninputs,
+                    states=[f"z[{i}]" for i in range(d)], inputs=ltv.input_labels,
+                    name=name or (f"{ltv.name}_reduced" if ltv.name else None),
+                    plant=ltv.plant, reference=ltv.reference,
+                    taylor=_reduced_taylor(ltv, basis, n, k, d, radius),
+                    sampler=sampler, breakpoints=tab.breakpoints)
+    red.basis = basis
+    red.full_system = ltv
+    return red
+
+
+def _unused(t):
+    raise AssertionError("not called: the matrices come from the sampler")
+
+
+def _initial_basis(ltv: LTVSystem, N0) -> NDArray:
+    n, k = ltv.nstates, ltv.nconstraint
+    C0 = ltv.constraint(ltv.t_span[0])
     Nsvd, _ = _nullspace(C0, n)
     if Nsvd.shape[1] != n - k:
         raise ValueError(f"the constraint rows must be linearly independent; C(t0) "
                          f"has rank {n - Nsvd.shape[1]} < {k}")
-    d = n - k
     if N0 is None:
-        N0 = Nsvd
-    else:
-        N0 = np.asarray(N0, dtype=float)
-        if N0.shape != (n, d):
-            raise ValueError(f"N0 must have shape ({n}, {d}), got {N0.shape}")
-        if not (np.allclose(N0.T @ N0, np.eye(d), atol=1e-10)
-                and np.allclose(C0 @ N0, 0, atol=1e-10 * max(1, np.abs(C0).max()))):
-            raise ValueError("N0 must be an orthonormal basis of N(C(t_span[0]))")
+        return Nsvd
+    d = n - k
+    N0 = np.asarray(N0, dtype=float)
+    if N0.shape != (n, d):
+        raise ValueError(f"N0 must have shape ({n}, {d}), got {N0.shape}")
+    if not (np.allclose(N0.T @ N0, np.eye(d), atol=1e-10)
+            and np.allclose(C0 @ N0, 0, atol=1e-10 * max(1, np.abs(C0).max()))):
+        raise ValueError("N0 must be an orthonormal basis of N(C(t_span[0]))")
+    return N0
 
-    def ndot(C, Cdot, N):
-        # Ṅ = −Cᵀ (C Cᵀ)⁻¹ Ċ N, batched over a leading axis
-        if k == 0:
-            return np.zeros_like(N)
-        G = np.linalg.solve(C @ np.swapaxes(C, -1, -2), Cdot @ N)
-        return -np.swapaxes(C, -1, -2) @ G
 
-    def rhs(t, y):
-        _, _, Cc = ltv.taylor(t, 1)
-        return ndot(Cc[0], Cc[1], y.reshape(n, d)).ravel()
+def _reduced_taylor(ltv, basis, n, k, d, radius):
+    """Series of Nᵀ A N and Nᵀ B from the full model's and ``Ṅ = −C⁺Ċ N``."""
 
-    if k:
-        sol = solve_ivp(rhs, (t0, t1), N0.ravel(), method="DOP853", rtol=rtol,
-                        atol=atol, dense_output=True)
-        if not sol.success:
-            raise ValueError(f"transport of the basis failed: {sol.message}")
-        dense = sol.sol
-    else:
-        dense = None
-
-    def _real_times(t):
-        t = np.asarray(t)
-        if np.iscomplexobj(t):
-            raise TypeError("the reduced model is not analytic in t (its basis is "
-                            "a numerical solution); complex times are not supported")
-        return np.asarray(ltv._check_t(t), dtype=float)
-
-    def basis(t):
-        tt = _real_times(t)
-        if dense is None:
-            return np.broadcast_to(np.eye(n), tt.shape + (n, n)).copy()
-        vals = np.asarray(dense(np.atleast_1d(tt)))  # (n d, N)
-        Nt = np.moveaxis(vals, -1, 0).reshape(-1, n, d)
-        return Nt[0] if tt.ndim == 0 else Nt
-
-    def A_r(t):
-        # Nᵀ(A N − Ṅ) with Nᵀ Ṅ = −(C N)ᵀ (C Cᵀ)⁻¹ Ċ N = 0 for the transported
-        # basis: the Ṅ term vanishes (to the transport error) and is omitted.
-        tt = np.atleast_1d(_real_times(t))
-        Nt = basis(tt)
-        return np.swapaxes(Nt, -1, -2) @ ltv.A(tt) @ Nt
-
-    def B_r(t):
-        tt = np.atleast_1d(_real_times(t))
-        return np.swapaxes(basis(tt), -1, -2) @ ltv.B(tt)
-
-    def taylor(tt, K):
-        # Series of N from Ṅ = G N, G = −C⁺Ċ, around N(t) (dense output);
-        # then Nᵀ A N and Nᵀ B (the Nᵀ Ṅ term vanishes identically).
-        Ac, Bc, Cc = ltv.taylor(tt, K + 1)
+    def taylor(tt, K, radius=radius):
+        Ac, Bc, Cc = _taylor(ltv, tt, K + 1, radius, "reduced_ltv")
         Nc = np.zeros((len(tt), K + 1, n, d))
         Nc[:, 0] = basis(tt)
         if k:
@@ -839,10 +879,4 @@ def reduced_ltv(ltv: LTVSystem, *, N0: ArrayLike | None = None, rtol: float = 1e
         Br = _series_mul(NT, Bc[:, :K + 1])
         return Ar, Br, np.zeros((len(tt), K + 1, 0, d))
 
-    red = LTVSystem(A_r, B_r, None, ltv.t_span, nstates=d, ninputs=ltv.ninputs,
-                    states=[f"z[{i}]" for i in range(d)], inputs=ltv.input_labels,
-                    name=name or (f"{ltv.name}_reduced" if ltv.name else None),
-                    plant=ltv.plant, reference=ltv.reference, taylor=taylor)
-    red.basis = basis
-    red.full_system = ltv
-    return red
+    return taylor

@@ -26,12 +26,15 @@ taken as a Cauchy integral on a small circle in ε instead.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._checks import boolean, choice, real, real_array
 from .ltv import LTVSystem
+from .reference.core import check_plant
 
 __all__ = ["variation_matrices", "variation_linearize", "verify_linearization",
            "LinearizationReport"]
@@ -39,6 +42,7 @@ __all__ = ["variation_matrices", "variation_linearize", "verify_linearization",
 _H_CS = 1e-30  # complex-step size: error O(h²) relative, no cancellation
 _CAUCHY_N = 8  # points on the ε-circle at complex base points
 _CAUCHY_R = 1e-2  # ε-circle radius; aliasing error O(r^N) ~ 1e-16
+_RESIDUAL_WARN = 1e-6  # relative dynamics residual of a reference worth a warning
 
 
 def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
@@ -128,6 +132,8 @@ def variation_matrices(
     dU = np.broadcast_to(dU, lead + dU.shape)
     D = _acceleration_derivatives(plant, t, x_d, u_d, dX, dU)  # (..., ne+m, nvel)
 
+    if not np.iscomplexobj(D):
+        _check_finite(plant, t, D)
     if check and D.size and not np.iscomplexobj(D):
         _check_analytic(plant, t, x_d, u_d, dX, dU, D)
 
@@ -141,6 +147,27 @@ def variation_matrices(
     return A, B, space.constraint(x_d)
 
 
+def _direction_names(plant) -> tuple[list[str], list[str]]:
+    space = plant.space
+    dirs = list(space.error_labels) + list(plant.input_labels)
+    outs = [lb for c in space.components for lb in c.state_labels[c.nconf:]]
+    return dirs, outs
+
+
+def _check_finite(plant, t, D) -> None:
+    """Non-finite derivatives: say NaN (or inf) and where, not 'not analytic'."""
+    if np.isfinite(D).all():
+        return
+    idx = tuple(int(i) for i in np.argwhere(~np.isfinite(D))[0])
+    dirs, outs = _direction_names(plant)
+    tt = np.broadcast_to(np.asarray(t), D.shape[:-2])[idx[:-2]] if D.ndim > 2 else t
+    raise ValueError(
+        f"the accelerations of plant {plant.name!r} are not finite near the "
+        f"reference at t = {float(np.real(tt)):g}: their derivative along "
+        f"{dirs[idx[-2]]} is {D[idx]} in d/dt {outs[idx[-1]]} (the accelerations "
+        f"return NaN or inf there)")
+
+
 def _check_analytic(plant, t, x_d, u_d, dX, dU, D):
     """Raise if complex-step and central differences disagree at one point."""
     idx = (0,) * (x_d.ndim - 1)
@@ -151,16 +178,75 @@ def _check_analytic(plant, t, x_d, u_d, dX, dU, D):
     am = plant.acceleration(t0, x0 - h * dX[idx], u0 - h * dU[idx])
     fd = (ap - am) / (2 * h)
     cs = D[idx]
+    _check_finite(plant, t0, fd[None])
     err = np.abs(fd - cs).max()
     tol = 1e-5 * max(1.0, float(np.abs(fd).max()))
     if not err <= tol:
         k = np.unravel_index(np.argmax(np.abs(fd - cs)), cs.shape)
+        dirs, outs = _direction_names(plant)
         raise ValueError(
-            f"the accelerations of {plant.name!r} are not complex-analytic: the "
-            f"complex-step derivative differs from central differences by "
-            f"{err:.3g} (direction {k[0]}, output {k[1]}). Write them with "
-            f"analytic operations (use np.sqrt(x @ x), not np.linalg.norm or abs)."
+            f"the accelerations of plant {plant.name!r} are not complex-analytic: "
+            f"at t = {float(t0):g} the complex-step derivative along {dirs[k[0]]} "
+            f"of d/dt {outs[k[1]]} differs from central differences by {err:.3g}. "
+            f"Write them with analytic operations (use np.sqrt(x @ x), not "
+            f"np.linalg.norm or abs)."
         )
+
+
+def _check_arguments(plant, ref, method: str) -> None:
+    """Types first, naming both arguments (``variation_linearize(space, 'x')``)."""
+    from .plant import ManifoldSystem
+    from .reference import Reference
+
+    bad = []
+    if not isinstance(plant, ManifoldSystem):
+        bad.append(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
+    if not isinstance(ref, Reference):
+        bad.append(f"ref must be a Reference, got {type(ref).__name__}")
+    if bad:
+        raise TypeError("variation_linearize(plant, ref): " + "; ".join(bad))
+    choice(method, "method", ("auto", "analytic"))
+    if method == "analytic" and not hasattr(plant, "variation_matrices"):
+        raise ValueError(f"plant {plant.name!r} has no analytic model "
+                         f"(variation_matrices); use method='auto'")
+    check_plant(ref, plant)
+
+
+def _check_at_start(plant, ref, method: str) -> None:
+    """Evaluate the plant once at t0: manifold, finiteness, analyticity, residual."""
+    t0 = ref.t_span[0]
+    x0, u0 = ref.sample(t0)
+    plant.space.validate(x0, "ref.state(t0)", tol=1e-8)
+    where = f"the accelerations of plant {plant.name!r}"
+    with np.errstate(all="ignore"):
+        a0 = np.asarray(plant.acceleration(t0, x0, u0))
+    if not np.isfinite(a0).all():
+        i = int(np.argmax(~np.isfinite(a0)))
+        lab = [lb for c in plant.space.components for lb in c.state_labels[c.nconf:]]
+        raise ValueError(f"{where} returned {a0[i]} for d/dt {lab[i]} at the start "
+                         f"of the reference, t = {t0:g} (x_d = {np.round(x0, 6)}, "
+                         f"u_d = {np.round(u0, 6)}): they must be finite along it")
+    if method == "auto":
+        variation_matrices(plant, x0, u0, t0, check=True)
+    else:
+        plant.variation_matrices(x0, u0)
+    # dynamics residual from central differences of the states (any
+    # reference, derivatives available or not; error h^2 |d3x/dt3| ~ 1e-10)
+    t1 = ref.t_span[1]
+    h = 1e-5 * (t1 - t0)
+    tt = np.linspace(t0 + h, t1 - h, 5)
+    (xp, _), (xm, _), (x, u) = ref.sample(tt + h), ref.sample(tt - h), ref.sample(tt)
+    xdot, f = (xp - xm) / (2 * h), plant.vector_field(tt, x, u)
+    res = np.linalg.norm(xdot - f, axis=-1) / np.maximum.reduce(
+        [np.ones(len(tt)), np.linalg.norm(xdot, axis=-1), np.linalg.norm(f, axis=-1)])
+    if res.max() > _RESIDUAL_WARN:
+        i = int(np.argmax(res))
+        warnings.warn(
+            f"the reference {ref.name or ''} is not a trajectory of plant "
+            f"{plant.name!r}: relative dynamics residual {res[i]:.3g} at t = "
+            f"{tt[i]:g} (> {_RESIDUAL_WARN:g}); the linear model describes the "
+            "error dynamics only along solutions (check the reference's input or "
+            "the plant's parameters)", UserWarning, stacklevel=3)
 
 
 def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
@@ -173,25 +259,36 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
         The plant; for ``method="analytic"`` it must provide
         ``variation_matrices(x_d, u_d)`` (the paper's three plants do).
     ref : Reference
-        Reference trajectory with ``.state(t)``, ``.input(t)``, ``.t_span``.
+        Reference trajectory of the plant (same states and inputs).
     method : {"auto", "analytic"}, optional
         ``"auto"`` differentiates the plant's own accelerations (exact to
         round-off, any plant); ``"analytic"`` uses the plant's closed-form
         model.
     check : bool, optional
-        Validate the reference state on the manifold at the start of the
-        span, and (``"auto"``) the analyticity of the accelerations.
+        Evaluate the plant once at the start of the span and raise there,
+        naming the plant, if the reference state is off the manifold, the
+        accelerations are not finite or (``"auto"``) not analytic; warn if
+        the reference's dynamics residual exceeds 1e-6 (relative).
 
     Returns
     -------
     LTVSystem
         States named by the variation labels (``eta[0]``, ``dOmega[0]``, …),
         inputs ``d`` + the plant's input names; ``.plant`` and
-        ``.reference`` are set. Its :meth:`LTVSystem.taylor` (time
+        ``.reference`` are set. :meth:`LTVSystem.sample` gives A, B and C
+        from one evaluation of the model. Its :meth:`LTVSystem.taylor` (time
         derivatives of A, B, C, used by :func:`ltvgeo.ltv_ctrb`) composes the
         reference's Taylor coefficients (``ref.taylor``) with the model on
-        complex circles; measured accuracy ≤ 5e-14 relative up to order 12
-        for both methods (``tests/test_controllability.py``).
+        complex circles whose radius adapts to the model.
+
+    Raises
+    ------
+    TypeError
+        If ``plant`` is not a ManifoldSystem or ``ref`` not a Reference (the
+        message names both).
+    ValueError
+        If they do not match (sizes, state names), or a check at the start
+        fails.
 
     Examples
     --------
@@ -204,59 +301,32 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
     >>> ltv.A(0.5).shape, ltv.state_labels[:2]
     ((6, 6), ['eta[0]', 'eta[1]'])
     """
-    if method not in ("auto", "analytic"):
-        raise ValueError(f"method must be 'auto' or 'analytic', got {method!r}")
-    space = getattr(plant, "space", None)
-    if space is None:
-        raise TypeError(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
-    if ref.nstates != plant.nstates or ref.ninputs != plant.ninputs:
-        raise ValueError(
-            f"ref must have {plant.nstates} states and {plant.ninputs} inputs to "
-            f"match plant {plant.name!r}, got {ref.nstates} and {ref.ninputs}"
-        )
-    if method == "analytic" and not hasattr(plant, "variation_matrices"):
-        raise ValueError(
-            f"plant {plant.name!r} has no analytic model (variation_matrices); "
-            f"use method='auto'"
-        )
-    t0 = ref.t_span[0]
-    if check:
-        space.validate(ref.state(t0), "ref.state(t0)", tol=1e-8)
+    _check_arguments(plant, ref, method)
+    if boolean(check, "check"):
+        _check_at_start(plant, ref, method)
+    space = plant.space
 
-    checked = [not check]
-    cache: dict = {}
-
-    def matrices(t):
-        # A(t) and B(t) come from one evaluation; remember the last one.
-        key = np.asarray(t, dtype=float).tobytes()
-        if key not in cache:
-            x, u = ref.state(t), ref.input(t)
-            if method == "analytic":
-                out = plant.variation_matrices(x, u)
-            else:
-                out = variation_matrices(plant, x, u, t, check=not checked[0])
-                checked[0] = True
-            cache.clear()
-            cache[key] = out
-        return cache[key]
+    def sampler(t):
+        x, u = ref.sample(t)
+        if method == "analytic":
+            return plant.variation_matrices(x, u)
+        return variation_matrices(plant, x, u, t, check=False)
 
     ltv = LTVSystem(
-        lambda t: matrices(t)[0],
-        lambda t: matrices(t)[1],
-        lambda t: space.constraint(ref.state(t)),
-        ref.t_span,
-        nstates=space.nerror,
-        ninputs=plant.ninputs,
-        nconstraint=space.nconstraint,
-        states=space.error_labels,
+        _from_sampler, _from_sampler, _from_sampler if space.nconstraint else None,
+        ref.t_span, nstates=space.nerror, ninputs=plant.ninputs,
+        nconstraint=space.nconstraint, states=space.error_labels,
         inputs=["d" + lab for lab in plant.input_labels],
-        name=f"{plant.name}_ltv" if plant.name else None,
-        plant=plant,
-        reference=ref,
-        taylor=_linearization_taylor(plant, ref, method),
+        name=f"{plant.name}_ltv" if plant.name else None, plant=plant,
+        reference=ref, taylor=_linearization_taylor(plant, ref, method),
+        sampler=sampler, breakpoints=ref.breakpoints,
     )
     ltv.method = method
     return ltv
+
+
+def _from_sampler(t):
+    raise AssertionError("not called: the matrices come from the sampler")
 
 
 def _series_radius(xc: NDArray, uc: NDArray, groups: list[slice]) -> NDArray:
@@ -501,63 +571,93 @@ def verify_linearization(
     -------
     LinearizationReport
     """
-    from scipy.integrate import solve_ivp
-    from scipy.linalg import null_space
-
-    eps = np.asarray(eps, dtype=float)
-    if eps.ndim != 1 or len(eps) < 2 or not np.all(eps > 0):
+    eps = real_array(eps, "eps", ndim=1)
+    if len(eps) < 2 or not np.all(eps > 0):
         raise ValueError(f"eps must be at least two positive sizes, got {eps!r}")
-    space = plant.space
+    _check_arguments(plant, ref, "auto")
     t0, t1 = ref.t_span
-    T = min(1.0, t1 - t0) if horizon is None else float(horizon)
+    T = min(1.0, t1 - t0) if horizon is None else real(horizon, "horizon")
     if not 0 < T <= t1 - t0 + 1e-12:
         raise ValueError(f"horizon must be in (0, {t1 - t0:g}], got {horizon!r}")
     rng = np.random.default_rng(seed)
+    # a table of the reference (rtol 1e-12, far below the ε² mismatches
+    # resolved) makes the integrations cheap; splines are cheap already
+    fast = ref
+    if ref.breakpoints is None:
+        try:
+            fast = ref.tabulate()
+        except (TypeError, ValueError):  # no derivatives (not analytic): as is
+            fast = ref
+    models, analytic_difference = _verify_models(plant, ref, fast, ltv, times)
+    s0 = _initial_variation(plant.space, fast.state(t0), s0, rng)
+    du = _input_variation(plant, next(iter(models.values())), t0, du, rng)
+    mismatch = _mismatch(plant, fast, models, s0, du, eps, T, rtol)
+    return LinearizationReport(eps, mismatch, analytic_difference, slope_tol,
+                               match_tol, T)
 
-    models = {}
-    if ltv is None:
-        models["auto"] = variation_linearize(plant, ref, "auto")
-        if hasattr(plant, "variation_matrices"):
-            models["analytic"] = variation_linearize(plant, ref, "analytic")
-    elif isinstance(ltv, dict):
-        models = dict(ltv)
-    else:
-        models["model"] = ltv
 
-    analytic_difference = None
-    if ltv is None and "analytic" in models:
-        tt = np.linspace(t0, t1, 11) if times is None else np.asarray(times, float)
-        Aa, Ba = models["analytic"].A(tt), models["analytic"].B(tt)
-        Au, Bu = models["auto"].A(tt), models["auto"].B(tt)
-        analytic_difference = {
-            "A": float(np.abs(Aa - Au).max() / max(np.abs(Au).max(), 1e-300)),
-            "B": float(np.abs(Ba - Bu).max() / max(np.abs(Bu).max(), 1e-300)),
-        }
+def _verify_models(plant, ref, fast, ltv, times):
+    """The models to check and, for the plant's own two, their difference."""
+    if ltv is not None:
+        return (dict(ltv) if isinstance(ltv, dict) else {"model": ltv}), None
+    models = {"auto": variation_linearize(plant, fast, "auto")}
+    if not hasattr(plant, "variation_matrices"):
+        return models, None
+    models["analytic"] = variation_linearize(plant, fast, "analytic")
+    t0, t1 = ref.t_span
+    tt = np.linspace(t0, t1, 11) if times is None else real_array(times, "times",
+                                                                  ndim=1)
+    x, u = ref.sample(tt)
+    Aa, Ba, _ = plant.variation_matrices(x, u)
+    Au, Bu, _ = variation_matrices(plant, x, u, tt, check=False)
+    return models, {
+        "A": float(np.abs(Aa - Au).max() / max(np.abs(Au).max(), 1e-300)),
+        "B": float(np.abs(Ba - Bu).max() / max(np.abs(Bu).max(), 1e-300)),
+    }
 
-    x_d0 = ref.state(t0)
+
+def _initial_variation(space, x_d0, s0, rng) -> NDArray:
+    """``s0`` checked, projected onto N(C(t0)) and normalized."""
+    from scipy.linalg import null_space
+
     C0 = space.constraint(x_d0)
     N = null_space(C0) if C0.shape[0] else np.eye(space.nerror)
-    s0 = rng.normal(size=space.nerror) if s0 is None else np.asarray(s0, float)
-    s0 = N @ (N.T @ s0)
-    s0 = s0 / np.linalg.norm(s0)
+    if s0 is None:
+        s0 = rng.normal(size=space.nerror)
+    s0 = real_array(s0, "s0", shape=(space.nerror,),
+                    what=f"a variation of {space}: {', '.join(space.error_labels)}")
+    inside = N @ (N.T @ s0)
+    if np.linalg.norm(s0) == 0 or np.linalg.norm(inside) <= 1e-8 * np.linalg.norm(s0):
+        raise ValueError(
+            "s0 must have a component in N(C(t0)), the variations that satisfy the "
+            "constraints: the s0 given lies along the constraint rows C(t0)ᵀ (or "
+            "is zero), so there is nothing to check")
+    return inside / np.linalg.norm(inside)
+
+
+def _input_variation(plant, model, t0, du, rng) -> Callable:
+    """``du(t)``: default a random constant, each input scaled by |B e_k|."""
+    m = plant.ninputs
     if du is None:
-        # Random direction, each input scaled so that its effect |B e_k| = 1:
-        # every input channel (thrust and moments alike) is exercised.
-        B0 = next(iter(models.values())).B(t0)
-        gain = np.linalg.norm(B0, axis=0)
-        du_vec = rng.normal(size=plant.ninputs) / np.where(gain > 0, gain, 1.0)
-        du_vec /= np.sqrt(plant.ninputs)
+        # every input channel (thrust and moments alike) is exercised
+        gain = np.linalg.norm(model.B(t0), axis=0)
+        vec = rng.normal(size=m) / np.where(gain > 0, gain, 1.0) / np.sqrt(max(m, 1))
+    elif callable(du):
+        return du
+    else:
+        vec = real_array(du, "du", shape=(m,))
+    return lambda t: vec
 
-        def du(t, du_vec=du_vec):
-            return du_vec
-    elif not callable(du):
-        du_const = np.asarray(du, dtype=float)
 
-        def du(t, du_const=du_const):
-            return du_const
+def _mismatch(plant, ref, models, s0, du, eps, T, rtol) -> dict:
+    """``max_t ‖error(x(t), x_d(t)) - ε s(t)‖`` per model and ε."""
+    from scipy.integrate import solve_ivp
 
+    space = plant.space
+    t0 = ref.t_span[0]
     t_eval = np.linspace(t0, t0 + T, 41)
     x_ref = ref.state(t_eval)
+    x_d0 = x_ref[0]
     tol = dict(rtol=rtol, atol=rtol, method="DOP853")
 
     def plant_rhs(t, x, e):
@@ -571,17 +671,13 @@ def verify_linearization(
             raise RuntimeError(f"nonlinear integration failed at eps={e:g}: "
                                f"{sol.message}")
         errors.append(space.error(sol.y.T, x_ref))
-
     mismatch = {}
     for name, model in models.items():
         def lin_rhs(t, s, model=model):
-            return model.A(t) @ s + model.B(t) @ np.asarray(du(t))
+            A, B, _ = model.sample(t)
+            return A @ s + B @ np.asarray(du(t))
 
-        sol = solve_ivp(lin_rhs, (t0, t0 + T), s0, t_eval=t_eval, **tol)
-        s_lin = sol.y.T
-        mismatch[name] = np.array([
-            np.linalg.norm(err - e * s_lin, axis=-1).max()
-            for e, err in zip(eps, errors)
-        ])
-    return LinearizationReport(eps, mismatch, analytic_difference, slope_tol,
-                               match_tol, T)
+        s_lin = solve_ivp(lin_rhs, (t0, t0 + T), s0, t_eval=t_eval, **tol).y.T
+        mismatch[name] = np.array([np.linalg.norm(err - e * s_lin, axis=-1).max()
+                                   for e, err in zip(eps, errors)])
+    return mismatch

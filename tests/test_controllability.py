@@ -9,6 +9,7 @@ from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
 from scipy.linalg import subspace_angles
 
+import ltvgeo.taylor
 from ltvgeo import LTVSystem, ltvsys, variation_linearize
 from ltvgeo.controllability import (
     ConstrainedCtrbResult,
@@ -109,8 +110,11 @@ def test_taylor_errors():
     with pytest.raises((TypeError, ValueError), match="A"):
         sys.taylor(0.5, 3)
     ok = ltvsys([[0.0]], [[1.0]], t_span=(0, 1))
-    for bad in (-1, 1.5, True):
-        with pytest.raises(ValueError, match="order"):
+    # order is checked one way: the wrong kind is a TypeError, the wrong
+    # value a ValueError, and orders above 40 are refused at once
+    for bad, exc in ((-1, ValueError), (1.5, TypeError), (True, TypeError),
+                     (1000, ValueError)):
+        with pytest.raises(exc, match="order"):
             ok.taylor(0.5, bad)
     with pytest.raises(ValueError, match="t_span"):
         ok.taylor(2.0, 1)
@@ -310,8 +314,9 @@ def test_bad_inputs():
 
     red = reduced_ltv(sys)
     with pytest.raises(TypeError, match="complex"):
-        # the reduced model's callables refuse complex times (not analytic)
-        _matrix_taylor(red._A, np.array([0.5]), 2)
+        # the reduced basis is a numerical solution: not analytic in t
+        _matrix_taylor(ltvgeo.taylor.TimeFunction(red.basis, (2, 2), "basis"),
+                       np.array([0.5]), 2, None)
 
 
 # ----------------------------------------------------------------------

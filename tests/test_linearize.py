@@ -99,7 +99,7 @@ def test_verify_linearization_slope_two(kind, seed):
 def paper_spinning_reference():
     # Section VI-A: R_d(t) = R_z(-1.5 t) as printed, Omega_d = -1.5 e3, u_d = 0.
     def state(t):
-        t = np.asarray(t, dtype=float)
+        t = np.asarray(t)
         c, s = np.cos(1.5 * t), np.sin(1.5 * t)
         z = 0 * t
         R = np.stack([c, s, z, -s, c, z, z, z, z + 1], -1)

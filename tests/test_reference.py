@@ -152,7 +152,7 @@ def test_reference_from_callables_and_span_checks():
         Reference(None, np.sin, (0.0, 1.0))
     with pytest.raises(ValueError, match="1-D"):
         Reference(lambda t: np.eye(2), lambda t: np.zeros(1), (0.0, 1.0))
-    with pytest.raises(ValueError, match="plant must have 2 states"):
+    with pytest.raises(ValueError, match="has 2 states.*has 12 states"):
         ref.residual(Pendulum3D(), 0.5)
 
 

@@ -627,8 +627,8 @@ def check_plant(ref: Reference, plant: Any) -> None:
     rname = f" {ref.name!r}" if ref.name else ""
     if (n, m) != (ref.nstates, ref.ninputs):
         raise ValueError(
-            f"plant must have {ref.nstates} states and {ref.ninputs} inputs to match "
-            f"the reference{rname}, got {n} and {m} (plant {name!r})")
+            f"the reference{rname} has {ref.nstates} states and {ref.ninputs} inputs, "
+            f"but plant {name!r} has {n} states and {m} inputs: they do not match")
     default = [f"x[{i}]" for i in range(ref.nstates)]
     if ref.state_labels != default and list(plant.state_labels) != ref.state_labels:
         raise ValueError(

@@ -9,8 +9,8 @@ from .._checks import real
 from ..geometry import cross, hat
 from ..manifolds import S2, SO3, Euclidean, ProductSpace
 from ..plant import ManifoldSystem
-from ..taylor.protocol import protocol
 from ..reference import Reference, require_nonzero
+from ..taylor.protocol import protocol
 from ._params import inv3, nonnegative, positive, spd_matrix
 
 __all__ = ["QuadrotorLoad"]

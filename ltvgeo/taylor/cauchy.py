@@ -32,16 +32,18 @@ Per entry of the output and per circle two numbers decide:
   every entry is its own group);
 * the round-off ``eps (4 max|f| + Σ k |a_k|)``.
 
-The error estimate of ``c_k`` from a circle is ``(tail + round-off)/r^k``;
-each coefficient takes the circle that minimizes it. The radius adapts to
-the function: the first circles are centred on a guess (``radius``: the
-time scale, default 1); where some entry is not resolved the radius shrinks
-by 4 per round (at most 8 times, i.e. down to ``radius/65536``); where an
-order misses ``1e-12`` relative accuracy (estimated; the estimate is pessimistic, the errors measured are ~1e-14) on the smallest (largest) circle
-and that error is dominated by the tail (the round-off), one more circle
-half (twice) that size is tried, only for those times. ``c_0`` is the value
-at the real time itself. Points per circle: 16 up to order 2, 32 up to 6,
-64 up to 14, then ``4 (order + 2)`` rounded up to a power of two.
+The error estimate of ``c_k`` from a circle is ``(alias + round-off)/r^k``
+with ``alias`` the tail extrapolated by its own decay; each coefficient
+takes the circle that minimizes it. The radius adapts to the function: the
+first circles are centred on a guess (``radius``: the time scale, default
+1, or the one measured by :func:`estimate_radius`); where some entry is not
+resolved the radius shrinks by 4 per round (at most 8 times, down to
+``radius/65536``); where an order misses ``1e-12`` estimated relative
+accuracy on the smallest (largest) circle that resolves its entry, one
+more circle beyond it is tried (halfway, in log scale, to the nearest one
+tried on that side), only for those times. ``c_0`` is the value at the
+real time itself. Points per circle: 16 up to order 2, 32 up to 6, 64 up
+to 14, then ``4 (order + 2)`` rounded up to a power of two.
 
 References: J. N. Lyness and C. B. Moler, SIAM J. Numer. Anal. 4 (1967);
 B. Fornberg, ACM TOMS 7 (1981).
@@ -60,8 +62,8 @@ from .evaluate import TimeFunction, evaluate, normalize_shape
 from .jet import Jet
 from .protocol import TAYLOR_PROTOCOL, protocol
 
-__all__ = ["MAX_ORDER", "TaylorError", "cauchy_series", "default_npoints", "derivatives",
-           "estimate_radius", "taylor_coefficients", "FlatOutput"]
+__all__ = ["MAX_ORDER", "TaylorError", "cauchy_series", "default_npoints",
+           "derivatives", "estimate_radius", "taylor_coefficients", "FlatOutput"]
 
 _EPS = np.finfo(float).eps
 _TAIL_TOL = 1e-8  # tail / own size below which a circle resolves an entry

@@ -494,9 +494,11 @@ def fit_values(
             if vals is None:
                 todo = np.arange(a.size)
                 new = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * s
-                vals = np.asarray(fun(new.ravel()), dtype=float).reshape(
+                new[:, 0], new[:, -1] = b, a  # exact ends, shared by neighbours
+                pts, back = np.unique(new.ravel(), return_inverse=True)
+                vals = np.asarray(fun(pts), dtype=float)[back].reshape(
                     a.size, n + 1, -1)
-                evaluations += new.size
+                evaluations += pts.size
                 out_c = np.zeros((a.size, dmax + 1, vals.shape[2]))
             else:  # nested grid: only the new (odd) points
                 todo = np.flatnonzero(~ok)

@@ -431,9 +431,9 @@ def _linearization_taylor(plant, ref, method: str) -> Callable:
         per_row = J * max(1, space.nstates) * (1 if method == "analytic" else
                                                8 * (n + m))
         try:
-            c, _, _ = cauchy_series(g, tt, center, K, r0, absolute=False,
-                                    groups=groups, describe=describe,
-                                    chunk=max(1, (1 << 20) // per_row))
+            c = cauchy_series(g, tt, center, K, r0, absolute=False,
+                              groups=groups, describe=describe,
+                              chunk=max(1, (1 << 20) // per_row))[0]
         except TaylorError as exc:
             raise TaylorError(
                 f"time derivatives of the linearized model of {plant.name!r}: "

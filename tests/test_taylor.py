@@ -949,7 +949,14 @@ def test_one_vectorized_call():
     assert calls[:2] == [(100,), (100 * 3 * 17,)] and (17,) not in calls
 
 
-def test_scalar_callable_learned_once_and_warned():
+def test_scalar_callable_learned_once_and_warned(monkeypatch):
+    import importlib
+
+    # the module (ltvgeo.taylor.evaluate the attribute is the function)
+    ev = importlib.import_module("ltvgeo.taylor.evaluate")
+
+    # warn once the loop has cost _WARN_SECONDS (0.5 s): here at once
+    monkeypatch.setattr(ev, "_WARN_SECONDS", 0.0)
     calls = []
 
     def f(t):  # scalar only: float() fails on arrays of more than one time

@@ -358,6 +358,8 @@ def cauchy_series(
     -------
     coef, err, rad : ndarray, shape (M, K + 1, P)
         Coefficients, error estimates and the radius each coefficient used.
+    resolved : ndarray, shape (M, P)
+        The largest radius that resolved each entry.
 
     Raises
     ------
@@ -404,7 +406,7 @@ def cauchy_series(
     slope = np.abs(coef[:, 1]) if order else 0.0
     err[:, 0] = _EPS * (np.abs(center) + np.abs(t)[:, None] * slope)
     rad[:, 0] = 0.0
-    return coef, err, rad
+    return coef, err, rad, best.hi_ok
 
 
 def _round(g, t, idx, r, wh, n, absolute) -> _Rows:
@@ -496,7 +498,7 @@ def _complex_values(tf: TimeFunction, z: np.ndarray) -> np.ndarray:
 
 def callable_series(tf: TimeFunction, t: np.ndarray, order: int, radius: np.ndarray,
                     *, npoints: int | None = None, adapt: bool = True
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    ) -> tuple[np.ndarray, ...]:
     """Cauchy coefficients ``(M, K + 1, P)`` of a wrapped user callable.
 
     Parameters
@@ -514,6 +516,7 @@ def callable_series(tf: TimeFunction, t: np.ndarray, order: int, radius: np.ndar
     Returns
     -------
     coef, err, rad : ndarray, shape (M, K + 1, P)
+    resolved : ndarray, shape (M, P)
     """
     with np.errstate(all="ignore"):
         center = np.asarray(tf(t)).reshape(t.size, -1)
@@ -530,11 +533,11 @@ def callable_series(tf: TimeFunction, t: np.ndarray, order: int, radius: np.ndar
             return tf.name
         return f"entry {list(np.unravel_index(pe, tf.shape))} of {tf.name}"
 
-    coef, err, rad = cauchy_series(
-        g, t, center.real, order, radius, npoints=npoints, adapt=adapt,
-        describe=describe, symmetry=None if tf.symmetric else sym)
+    out = cauchy_series(g, t, center.real, order, radius, npoints=npoints,
+                        adapt=adapt, describe=describe,
+                        symmetry=None if tf.symmetric else sym)
     tf.symmetric = True
-    return coef, err, rad
+    return out
 
 
 def estimate_radius(tf: TimeFunction, t_span: tuple[float, float], order: int,
@@ -543,9 +546,8 @@ def estimate_radius(tf: TimeFunction, t_span: tuple[float, float], order: int,
 
     The coefficients up to ``order`` are computed at ``probes`` times
     spread over ``t_span`` (adapting from ``tf.radius`` or 1); the radius
-    stored is the smallest, over the probes, of the median radius the
-    orders ``1..order`` used, rounded to a power of two. Later calls start
-    there, which usually saves the adaptation rounds.
+    stored is the largest that resolved every entry at every probe, rounded
+    to a power of two: a first circle that needs no shrinking.
 
     Parameters
     ----------
@@ -563,9 +565,8 @@ def estimate_radius(tf: TimeFunction, t_span: tuple[float, float], order: int,
     t0, t1 = t_span
     t = t0 + (t1 - t0) * (np.arange(probes) + 0.5) / probes
     _, info = taylor_coefficients(tf, t, max(order, 1), full_output=True)
-    rad = info["radius"].reshape(t.size, max(order, 1) + 1, -1)[:, 1:]
-    r = float(np.min(np.median(rad.reshape(t.size, -1), axis=1)))
-    tf.radius = float(2.0 ** np.round(np.log2(r)))
+    r = float(np.min(info["resolved"]))
+    tf.radius = float(2.0 ** np.floor(np.log2(r)))
     return tf.radius
 
 
@@ -641,8 +642,10 @@ def taylor_coefficients(
     full_output : bool, default False
         Also return a dictionary with ``"error"`` (estimated absolute error,
         same shape as the coefficients), ``"radius"`` (radius used per
-        coefficient; 0 for ``c_0``, NaN for protocol objects) and
-        ``"method"`` (``"cauchy"`` or ``"protocol"``).
+        coefficient; 0 for ``c_0``, NaN for protocol objects),
+        ``"method"`` (``"cauchy"`` or ``"protocol"``) and, for Cauchy,
+        ``"resolved"`` (per time and entry, the largest radius tried whose
+        circle resolved the entry).
 
     Returns
     -------
@@ -699,15 +702,19 @@ def taylor_coefficients(
                              f"{2 * order + 10}, got {n}")
         full = (tv.size, order + 1) + tf.shape
         if tv.size:
-            coef, err, rad = (a.reshape(full) for a in callable_series(
-                tf, tv, order, r0, npoints=n, adapt=adapt))
+            *cer, resolved = callable_series(tf, tv, order, r0, npoints=n, adapt=adapt)
+            coef, err, rad = (a.reshape(full) for a in cer)
         else:
             coef = err = rad = np.zeros(full)
+            resolved = np.zeros((0, int(np.prod(tf.shape))))
         method = "cauchy"
     if scalar:
         coef, err, rad = coef[0], err[0], rad[0]
     if full_output:
-        return coef, {"error": err, "radius": rad, "method": method}
+        info = {"error": err, "radius": rad, "method": method}
+        if method == "cauchy":
+            info["resolved"] = resolved[0] if scalar else resolved
+        return coef, info
     return coef
 
 

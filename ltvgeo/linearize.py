@@ -42,7 +42,7 @@ __all__ = ["variation_matrices", "variation_linearize", "verify_linearization",
 _H_CS = 1e-30  # complex-step size: error O(h²) relative, no cancellation
 _CAUCHY_N = 8  # points on the ε-circle at complex base points
 _CAUCHY_R = 1e-2  # ε-circle radius; aliasing error O(r^N) ~ 1e-16
-_RESIDUAL_WARN = 1e-6  # relative dynamics residual of a reference worth a warning
+_RESIDUAL_WARN = 1e-4  # relative residual worth a warning (splines: ~1e-8..1e-6)
 
 
 def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
@@ -268,7 +268,8 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
         Evaluate the plant once at the start of the span and raise there,
         naming the plant, if the reference state is off the manifold, the
         accelerations are not finite or (``"auto"``) not analytic; warn if
-        the reference's dynamics residual exceeds 1e-6 (relative).
+        the reference's dynamics residual exceeds 1e-4 (relative; fits
+        through samples reach ~1e-8, and ~1e-6 near their ends).
 
     Returns
     -------

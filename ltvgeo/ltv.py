@@ -400,7 +400,9 @@ class LTVSystem(control.NonlinearIOSystem):
     def at(self, t: float) -> control.StateSpace:
         """The system frozen at time ``t`` as a :class:`control.StateSpace`.
 
-        Outputs are the states (C = I, D = 0); signal names are copied.
+        Outputs are the states (C = I, D = 0); signal names are copied; the
+        name is ``"<name>@t=<t>"`` (``"."`` written ``"p"``: python-control
+        forbids dots in names).
 
         Parameters
         ----------
@@ -418,7 +420,8 @@ class LTVSystem(control.NonlinearIOSystem):
         return control.ss(
             A, B, np.eye(n), np.zeros((n, m)),
             states=self.state_labels, inputs=self.input_labels,
-            outputs=self.output_labels, name=f"{self.name}@t={t:g}",
+            outputs=self.output_labels,
+            name=f"{self.name}@t={t:g}".replace(".", "p"),  # no '.' in names
         )
 
     def linearize(self, x0=None, u0=None, t=0, params=None, eps=1e-6,
@@ -500,16 +503,19 @@ def _matrix_taylor(tf: TimeFunction, tt: NDArray, K: int, radius) -> NDArray:
     """Taylor coefficients (N, K+1, *shape) of a wrapped matrix function."""
     if 0 in tf.shape:
         return np.zeros((len(tt), K + 1) + tf.shape)
+    hint = (f"{tf.name} must be an analytic numpy expression of t that accepts "
+            "complex times, or pass radius= a time scale below the smallest radius "
+            "tried if a singularity is close; otherwise pass taylor= to LTVSystem "
+            "or sample it with ltvsys(..., timepts=...)")
     try:
         return np.asarray(taylor_coefficients(tf, tt, K, radius=radius))
+    except TaylorError as exc:
+        raise TaylorError(f"cannot compute Taylor coefficients of {tf.name}: "
+                          f"{exc.detail}", hint, t=exc.t, entry=exc.entry,
+                          radii=exc.radii) from exc
     except (TypeError, ValueError) as exc:
-        detail = exc.detail if isinstance(exc, TaylorError) else str(exc)
-        raise type(exc)(
-            f"cannot compute Taylor coefficients of {tf.name}: {detail} "
-            f"({tf.name} must be an analytic numpy expression of t that accepts "
-            f"complex times; otherwise pass taylor= to LTVSystem, sample it with "
-            f"ltvsys(..., timepts=...), or pass radius= a smaller time scale when "
-            f"a singularity is close)") from exc
+        raise type(exc)(f"cannot compute Taylor coefficients of {tf.name}: {exc}; "
+                        f"{hint}") from exc
 
 
 def _as_matrix_function(M, timepts, name):

@@ -668,3 +668,31 @@ def test_linearization_taylor_invariant_to_position_offset():
     a, b = coeffs(0.0), coeffs(1e4)
     scale = np.abs(a).max(axis=(1, 2), keepdims=True)
     assert np.all(np.abs(a - b) <= 1e-12 * scale)
+
+
+# ----------------------------------------------------------------------
+# faults (issues 13, 18): bounded orders, messages that name the options
+# ----------------------------------------------------------------------
+def test_order_bound_and_failure_messages():
+    B = np.array([[0.0], [1.0]])
+    sys = ltvsys(lambda t: np.array([[0.0, 1.0], [-np.cos(t), 0.0]]), B, t_span=(0, 1))
+    with pytest.raises(ValueError, match=r"order=1000 is above 40"):
+        ltv_ctrb(sys, 0.5, order=1000)
+    with pytest.raises(TypeError, match="order"):
+        ltv_ctrb(sys, 0.5, order=2.0)
+    # sqrt has a branch point at t = 0: no circle resolves it; the message
+    # names the entry, the time, the radii tried and an option ltv_ctrb takes
+    bad = ltvsys(lambda t: np.array([[np.sqrt(t), 1.0], [0.0 * t, 0.0 * t]]), B,
+                 t_span=(0, 1))
+    with pytest.raises(ValueError, match=r"entry \[0, 0\] of A\(t\) do not decay on "
+                                         r"any circle around t=0 \(radii 1 down to "
+                                         r"1\.53e-05\).*radius=") as exc:
+        ltv_ctrb(bad, 0.0)
+    assert "flat output" not in str(exc.value) and "FlatOutput(" not in str(exc.value)
+    with pytest.raises(ValueError, match="do not decay"):
+        ltv_ctrb(bad, 0.0, radius=1e-3)  # the option exists on this path
+    res = ltv_ctrb(bad, 0.5, radius=0.1, full_output=True)  # away from the branch
+    assert res.rank == 2
+    with pytest.raises(ValueError, match="radius"):
+        constrained_controllability(sys, 0.5, radius=-1.0)
+    assert reduced_ltv(sys, radius=0.5).nstates == 2

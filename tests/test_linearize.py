@@ -262,3 +262,114 @@ def test_bad_inputs():
                             method="analytic")
     with pytest.raises(ValueError, match=r"x_d must have shape"):
         variation_matrices(plant, np.zeros(5), np.zeros(3))
+
+
+# --------------------------------------------------------------------------
+# faults on the linearization path (issues 13, 19 §3): each with a clear error
+# --------------------------------------------------------------------------
+def _swing_plant(bad=None):
+    """Spherical pendulum written by a user; ``bad`` corrupts its output."""
+    def acc(t, x, u, params):
+        q = x[..., :3]
+        a = np.cross(q, u - 9.81 * E3)
+        if bad == "nan" and np.all(np.real(t) > 0.5):
+            a = a * np.nan
+        if bad == "nan0":
+            a = a * np.nan
+        return a
+
+    return ManifoldSystem(ProductSpace([S2("q")]), acc, inputs=3, name="swing",
+                          vectorized=True)
+
+
+def _swing_reference(plant, offset=0.0):
+    sp = SphericalPendulum()
+    T = lambda t: np.array([np.sin(t), np.cos(t), 10.0 + 0 * t])  # noqa: E731
+    ref = sp.reference(T, (0.0, 1.0))
+    if not offset:
+        return ref
+    return Reference(ref.state, lambda t: ref.input(t) + offset, ref.t_span)
+
+
+def test_nan_accelerations_reported_as_nan_with_where():
+    plant = _swing_plant("nan0")
+    with pytest.raises(ValueError, match=r"plant 'swing' returned nan for d/dt "
+                                         r"omega\[0\] at the start.*t = 0"):
+        variation_linearize(plant, _swing_reference(plant))
+    # NaN later along the span: named at its time, not blamed on analyticity
+    plant = _swing_plant("nan")
+    ltv = variation_linearize(plant, _swing_reference(plant))
+    with pytest.raises(ValueError, match=r"not finite near the reference at "
+                                         r"t = 0\.7.*NaN or inf") as exc:
+        ltv.A(0.7)
+    assert "analytic" not in str(exc.value)
+
+
+def test_arguments_named_both():
+    plant = SphericalPendulum()
+    with pytest.raises(TypeError, match=r"plant must be a ManifoldSystem, got "
+                                        r"ProductSpace; ref must be a Reference, "
+                                        r"got str"):
+        variation_linearize(plant.space, "x")
+    ref3d = Pendulum3D().reference(lambda t: so3_exp_z(t), (0.0, 1.0))
+    with pytest.raises(ValueError, match=r"has 12 states.*plant 'spherical_pendulum'"
+                                         r" has 6 states"):
+        variation_linearize(plant, ref3d)
+    # same sizes, another plant's states: refused, both named
+    user = ManifoldSystem(ProductSpace([Euclidean("p", velocity="v")]),
+                          lambda t, x, u, p: u,
+                          inputs=3, name="point")
+    ref = SphericalPendulum().reference(
+        lambda t: np.array([np.sin(t), np.cos(t), 10.0 + 0 * t]), (0.0, 1.0))
+    with pytest.raises(ValueError, match=r"made for states \['q\[0\]'.*plant "
+                                         r"'point' has states \['p\[0\]'"):
+        variation_linearize(user, ref)
+
+
+def so3_exp_z(t):
+    c, s, z = np.cos(t), np.sin(t), 0 * t
+    return np.array([[c, -s, z], [s, c, z], [z, z, 1 + z]])
+
+
+def test_residual_of_another_plants_reference_warned():
+    plant = SphericalPendulum()
+    with pytest.warns(UserWarning, match=r"not a trajectory of plant "
+                                         r"'spherical_pendulum': relative dynamics "
+                                         r"residual"):
+        variation_linearize(plant, _swing_reference(plant, offset=3.0))
+
+
+def test_eager_check_names_the_plant():
+    def acc(t, x, u, params):  # wrong length: checked at t0, not deep inside
+        return np.zeros(2)
+
+    plant = ManifoldSystem(ProductSpace([S2("q")]), acc, inputs=3, name="mine")
+    with pytest.raises(ValueError, match=r"accelerations of 'mine' must return "
+                                         r"shape \(3,\)"):
+        variation_linearize(plant, _swing_reference(plant))
+
+
+def test_verify_s0_shape_and_constraint_direction():
+    plant = SphericalPendulum()
+    ref = plant.reference(lambda t: np.array([np.sin(t), np.cos(t), 10.0 + 0 * t]),
+                          (0.0, 1.0))
+    with pytest.raises(ValueError, match=r"s0 must have shape \(6,\) \(a variation"):
+        verify_linearization(plant, ref, s0=np.ones(4))
+    C0 = plant.space.constraint(ref.state(0.0))
+    with pytest.raises(ValueError, match=r"s0 must have a component in N\(C\(t0\)\)"):
+        verify_linearization(plant, ref, s0=C0.T @ np.array([1.0, -2.0]))
+    with pytest.raises(ValueError, match=r"du must have shape \(3,\)"):
+        verify_linearization(plant, ref, du=np.ones(2))
+
+
+def test_ltv_linearize_keywords():
+    sys = ltvsys(np.zeros((2, 2)), np.ones((2, 1)), t_span=(0, 1), name="sys")
+    ss = sys.linearize([0.0, 0.0], [0.0], t=0.5, eps=1e-8, copy_names=True)
+    assert ss.name == "sys$linearized"
+    assert sys.linearize(None, None, 0.5, name="frozen").name == "frozen"
+    with pytest.raises(TypeError, match="bogus"):
+        sys.linearize([0.0, 0.0], [0.0], t=0.5, bogus=1)
+    with pytest.raises(ValueError, match=r"x0 must have shape \(2,\)"):
+        sys.linearize(np.zeros(3), [0.0])
+    with pytest.raises(ValueError, match="no parameters"):
+        sys.linearize(None, None, 0.5, params={"m": 1.0})

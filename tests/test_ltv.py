@@ -115,3 +115,22 @@ def test_bad_input(kwargs, match):
 def test_is_nonlinear_iosystem():
     sys = ltvsys(A0, B0)
     assert isinstance(sys, LTVSystem) and isinstance(sys, control.NonlinearIOSystem)
+
+
+def test_tabulated_model():
+    """LTVSystem.tabulate: A, B from a Chebyshev table to rtol = 1e-12 (tails
+    below rtol/4 of each entry's scale; 1e-11 relative to the matrix between
+    the samples), one model evaluation per sample, taylor from the source."""
+    sys = ltvsys(rotating_A, lambda t: np.stack([0 * t, 1 + 0.5 * np.sin(3 * t)],
+                                                -1)[..., None], t_span=(0, 4))
+    tab = sys.tabulate()
+    assert tab.source is sys and tab.table.basis == "chebyshev"
+    t = np.linspace(0, 4, 1001)
+    assert np.abs(tab.A(t) - sys.A(t)).max() <= 1e-11 * np.abs(sys.A(t)).max()
+    assert np.abs(tab.B(t) - sys.B(t)).max() <= 1e-11 * np.abs(sys.B(t)).max()
+    A, B, C = tab.sample(0.3)
+    assert A.shape == (2, 2) and B.shape == (2, 1) and C.shape == (0, 2)
+    np.testing.assert_array_equal(tab.taylor(0.3, 3)[0], sys.taylor(0.3, 3)[0])
+    assert tab.table_info["evaluations"] < 500
+    with pytest.raises(ValueError, match="finite t_span"):
+        ltvsys(A0, B0).tabulate()

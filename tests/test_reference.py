@@ -165,3 +165,54 @@ def test_hat_used_in_flat_map_is_consistent():
     Rdot = (tumbling_attitude(3.0 + h) - tumbling_attitude(3.0 - h)) / (2 * h)
     W = ref.state(3.0)[9:]
     assert np.abs(R.T @ Rdot - hat(W)).max() <= 1e-8
+
+
+# ---------------------------------------------------------------- tables
+@pytest.mark.parametrize("make", [
+    lambda: (Pendulum3D(), Pendulum3D().reference(rz_rx_tumbling, (0.0, 4.0))),
+    lambda: (QuadrotorLoad(), QuadrotorLoad().reference(figure_eight,
+                                                         lambda t: 0.3 * t,
+                                                         (0.0, 3.0))),
+], ids=["pendulum3d-tumbling", "quadload-figure-eight"])
+def test_tabulated_reference_certified(make):
+    """The table agrees with the flat reference to rtol = 1e-12 relative to
+    each entry's largest size (checked at three points per interval with a
+    margin of 4, so 1e-11 anywhere) for x_d, u_d, and to 1e-10 for ẋ_d
+    (checked at 1e-10/4: 4e-10 anywhere), stays a solution (residual
+    <= 1e-9), and gives higher orders from the source exactly."""
+    plant, ref = make()
+    tab = ref.tabulate()
+    assert tab.source is ref and tab.table.degree == 11
+    t = np.linspace(*ref.t_span, 997)
+    x, u = ref.sample(t)
+    xt, ut = tab.sample(t)
+    for a, b in ((xt, x), (ut, u)):
+        scale = np.maximum(np.abs(b).max(axis=0), 1e-3 * np.abs(b).max())
+        assert (np.abs(a - b) / scale).max() <= 1e-11
+    xd = ref.rate(t)
+    scale = np.maximum(np.abs(xd).max(axis=0), 1e-3 * np.abs(xd).max())
+    assert (np.abs(tab.rate(t) - xd) / scale).max() <= 4e-10
+    assert tab.residual(plant, t, relative=True).max() <= 1e-9
+    # orders above the certified one come from the source
+    np.testing.assert_array_equal(tab.taylor(t[:3], 3)[0], ref.taylor(t[:3], 3)[0])
+    # one evaluation for both signals; the copy of a copy is tabulated anew
+    assert tab.tabulate(rtol=1e-10).source is ref
+
+
+def test_tabulate_spline_reference_keeps_knots():
+    p = SphericalPendulum()
+    ref = p.reference(paper_tension, (0.0, 2.0)).resample(p, dt=0.05)
+    tab = ref.tabulate()
+    assert set(ref.breakpoints) <= set(tab.breakpoints)
+    t = np.linspace(0.0, 2.0, 301)
+    assert np.abs(tab.state(t) - ref.state(t)).max() <= 1e-11
+
+
+def test_yaw_and_load_position_types():
+    quad = QuadrotorLoad()
+    with pytest.raises(TypeError, match="yaw must be a real number"):
+        quad.reference(figure_eight, "abc", (0.0, 1.0))
+    with pytest.raises(TypeError, match="load_position"):
+        quad.reference("path", 0.0, (0.0, 1.0))
+    ref = quad.reference(figure_eight, np.float32(0.3), (0.0, 1.0))  # numpy scalar
+    assert ref.nstates == 24

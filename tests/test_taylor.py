@@ -1014,3 +1014,110 @@ def test_hypothesis_random_trig_sums(amp, freq, t0):
     scale = sum(abs(a) * w**k / FACT[:9] for a, w in zip(amp, freq))
     # the acceptance criterion (1e-8) with margin: measured ~1e-15 * scale
     assert np.all(np.abs(c - exact) <= 1e-12 * scale + 1e-300)
+
+
+# --------------------------------------------------------------------------
+# adaptive radius, noise floors relative to each entry / its group (issue 18)
+# --------------------------------------------------------------------------
+def test_entries_judged_on_their_own_scale():
+    # a tiny entry among large ones: its coefficients are accurate relative
+    # to itself (1e-12; measured ~1e-15), not lost under the large entry
+    f = lambda t: np.array([1e6 * np.cos(t), 1e-7 * np.sin(2 * t)])  # noqa: E731
+    c = taylor_coefficients(f, 0.4, 6)
+    exact = 1e-7 * cos_coeffs(0.4, 2.0, -np.pi / 2, order=6)
+    assert rel_errors(c[:, 1], exact)[1:].max() <= 1e-12
+
+
+def test_group_noise_floor_and_shrinking_for_compositions():
+    """cauchy_series with groups: an entry of size 1e-11 that carries its
+    group's round-off (1e-16 x the group's O(1) size, which never decays) is
+    resolved at the group's noise floor instead of failing; without groups it
+    fails, because relative to its own size it is noise (1e-5)."""
+    from ltvgeo.taylor.cauchy import TaylorError, cauchy_series
+
+    rng = np.random.default_rng(0)
+    t = np.array([0.3, 1.1])
+
+    def g(idx, w):
+        z = t[idx, None] + w
+        noise = 1e-16 * (rng.normal(size=z.shape) + 1j * rng.normal(size=z.shape))
+        return np.stack([np.exp(z), 1e-11 * np.exp(2 * z) + noise], axis=-1)
+
+    center = np.stack([np.exp(t), 1e-11 * np.exp(2 * t)], axis=-1)
+    coef, err, rad, _ = cauchy_series(g, t, center, 4, np.ones(2), absolute=False,
+                                      groups=[slice(0, 2)])
+    exact = 1e-11 * np.exp(2 * t)[:, None] * 2.0 ** np.arange(5) / FACT[:5]
+    # accurate to the group's floor: 1e-13 absolute on entries of O(1)
+    assert np.abs(coef[:, :, 1] - exact).max() <= 1e-13
+    assert np.all(np.abs(coef[:, :, 1] - exact) <= 5 * err[:, :, 1] + 1e-300)
+    with pytest.raises(TaylorError, match="entry 1 do not decay"):
+        cauchy_series(g, t, center, 4, np.ones(2), absolute=False)
+
+
+def test_shrink_ladder_reaches_a_close_pole_and_reports_failure():
+    # poles at ±1e-3 i around t = 0: shrinking by 4 from radius 1 (5 rounds)
+    f = lambda t: 1.0 / (t**2 + 1e-6)  # noqa: E731
+    c, info = taylor_coefficients(f, 0.0, 4, full_output=True)
+    exact = np.array([1e6, 0.0, -1e12, 0.0, 1e18])
+    assert rel_errors(c, exact).max() <= 1e-10
+    assert info["radius"][1:].max() < 1e-3
+    # a branch point at t = 0: no circle helps; the smallest radius is said
+    with pytest.raises(ValueError, match=r"do not decay on any circle around t=0 "
+                                         r"\(radii 1 down to 1\.53e-05\)"):
+        taylor_coefficients(np.sqrt, 0.0, 3)
+
+
+def test_radius_learned_once_per_function():
+    from ltvgeo.taylor.cauchy import estimate_radius
+
+    tf = TimeFunction(lambda t: np.cos(40 * t))
+    r = estimate_radius(tf, (0.0, 1.0), 2)
+    assert r == tf.radius and r <= 1 / 16  # a fast function: small circles
+    c = taylor_coefficients(tf, 0.3, 2)
+    assert rel_errors(c, cos_coeffs(0.3, 40.0, order=2)).max() <= 1e-12
+
+
+# --------------------------------------------------------------------------
+# piecewise polynomial tables
+# --------------------------------------------------------------------------
+def _trig(t, K):
+    """Taylor coefficients of [cos 2t, sin t / (2 + cos t)] (exact for cos)."""
+    c = np.stack([cos_coeffs(ti, 2.0, order=K) for ti in np.atleast_1d(t)])
+    s = taylor_coefficients(lambda z: np.sin(z) / (2 + np.cos(z)), t, K)
+    return np.stack([c, s], axis=-1)
+
+
+def test_hermite_table_is_checked_and_exact_at_nodes():
+    from ltvgeo.taylor.table import fit_taylor
+
+    tab, info = fit_taylor(_trig, (0.0, 6.0), p=5, order=1, rtol=1e-12)
+    # node data reproduced to a few eps (exact rational inverse, norm 20)
+    nodes = tab.breaks
+    np.testing.assert_allclose(tab(nodes), _trig(nodes, 0)[:, 0], rtol=0,
+                               atol=64 * np.finfo(float).eps)
+    t = np.linspace(0.0, 6.0, 1237)
+    exact = _trig(t, 1)
+    # checked at three points per interval to rtol/4; between them 1e-11
+    # (scale 1 for both entries and orders)
+    assert np.abs(tab(t) - exact[:, 0]).max() <= 1e-11
+    assert np.abs(tab(t, 1) - exact[:, 1]).max() <= 1e-11
+    np.testing.assert_allclose(tab.taylor(t[:5], 1), exact[:5], rtol=0, atol=1e-11)
+    assert info["evaluations"] < 400 and tab.nbytes < 1e5
+    # the table follows the derivative protocol
+    np.testing.assert_array_equal(taylor_coefficients(tab, t[:3], 2),
+                                  tab.taylor(t[:3], 2))
+    with pytest.raises(ValueError, match=r"max_nodes=10 nodes for rtol=1e-12"):
+        fit_taylor(_trig, (0.0, 6.0), rtol=1e-12, max_nodes=10)
+
+
+def test_chebyshev_table_keeps_breaks_and_meets_rtol():
+    from ltvgeo.taylor.table import fit_values
+
+    f = lambda t: np.stack([np.abs(t - 1.5) ** 3, np.exp(np.sin(t))], -1)  # noqa
+    tab, info = fit_values(f, (0.0, 3.0), rtol=1e-12, breaks=[1.5])
+    assert 1.5 in tab.breaks  # a kink of |t - 1.5|^3: kept as a break
+    t = np.linspace(0.0, 3.0, 1001)
+    # Chebyshev tails below rtol/4 of each entry's scale (3.4, e)
+    assert np.abs(tab(t) - f(t)).max() <= 1e-11 * np.e
+    dx = np.stack([3 * (t - 1.5) * np.abs(t - 1.5), np.cos(t) * np.exp(np.sin(t))], -1)
+    assert np.abs(tab(t, 1) - dx).max() <= 1e-9  # derivatives: not certified

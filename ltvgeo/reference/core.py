@@ -321,8 +321,11 @@ class Reference:
         Piecewise Hermite interpolation of degree 11 from the exact Taylor
         coefficients (orders 0–5) at adaptively chosen nodes
         (:func:`ltvgeo.taylor.table.fit_taylor`), refined until the
-        relative error of ``x_d``, ``u_d`` and their derivatives up to
-        ``order``, checked at three points per interval, is below ``rtol``.
+        relative error of ``x_d`` and ``u_d``, checked against the exact
+        values at three points per interval, is below ``rtol/4``, and that
+        of their derivatives up to ``order`` below ``max(rtol, 1e-10)/4``
+        (derivative data from Cauchy integrals carry ~1e-13 errors, which
+        interpolation on short intervals amplifies).
         The copy's :meth:`taylor` uses the table up to ``order`` and the
         source reference above it (exact coefficients for controllability
         tests). Spline references keep their knots as nodes.
@@ -333,8 +336,8 @@ class Reference:
             Relative error bound per entry (relative to the entry's largest
             size over the span).
         order : int, optional
-            Highest derivative order certified (default 1: ``ẋ_d``, what the
-            linearization needs).
+            Highest derivative order checked (default 1: ``ẋ_d``, what the
+            linearization needs; at most 5).
         max_nodes : int, optional
             Node budget.
 

@@ -172,19 +172,28 @@ class _Rows:
 
 def _spectra(vals: np.ndarray, e: np.ndarray | None, r: np.ndarray, wh: np.ndarray,
              n: int) -> _Rows:
-    """FFT statistics of values (R, P, h+1) on the upper half circles."""
+    """FFT statistics of values (R, P, h+1) on the upper half circles.
+
+    Real values on a whole circle (not constant) cannot come from an
+    analytic function: for user callables (``e`` given) that is a
+    TypeError; for compositions a numerical breakdown at this radius (e.g. a
+    difference quotient absorbed by huge values), and the entry counts as
+    not finite there.
+    """
     h = n // 2
     finite = np.isfinite(vals).all(axis=-1)
-    if not finite.all():
-        vals = np.where(finite[..., None], vals, 0.0)
     real_on_circle = ~np.any(vals.imag[..., 1:h], axis=-1) & finite
     if real_on_circle.any():
         dev = np.abs(vals - vals[..., :1]).max(axis=-1)
-        if np.any(real_on_circle & (dev > 0)):
+        broken = real_on_circle & (dev > 0)
+        if np.any(broken) and e is not None:
             raise TypeError(
                 "the function returns real values for complex times, so it is "
                 "not analytic (it probably uses abs, norm or .real); "
                 + analyticity_hint())
+        finite &= ~broken
+    if not finite.all():
+        vals = np.where(finite[..., None], vals, 0.0)
     # a_k = (1/N) sum_j f_j w_j^-k for conjugate-symmetric f_j: a real
     # inverse FFT of the conjugated half (numpy's irfft includes the 1/N)
     a = np.fft.irfft(np.conj(vals), n=n, axis=-1)
@@ -391,8 +400,8 @@ def cauchy_series(
         lost = ~best.ok.all(axis=1) & (shrunk < _MAX_SHRINK)
         mt, mr = best.misses(groups) if target_rounds < _MAX_TARGET else (
             np.zeros(0, int), np.zeros(0))
-        target_rounds += 1
         keep = ~lost[mt]
+        target_rounds += bool(keep.any())
         shrunk += lost
         idx = np.concatenate([np.flatnonzero(lost), mt[keep]])
         rr = np.concatenate([best.lo[lost] / _SHRINK, mr[keep]])
@@ -417,7 +426,7 @@ def _round(g, t, idx, r, wh, n, absolute) -> _Rows:
         s, e = _two_sum_points(t[idx, None], x)
         z = s + 1j * y
     else:
-        z, e = x + 1j * y, None
+        z, e = x + 1j * y, None  # offsets: exact, no rounding to remove
     with np.errstate(all="ignore"):
         vals = np.asarray(g(idx, z))
     vals = np.ascontiguousarray(np.moveaxis(vals, 1, -1), dtype=complex)
@@ -531,7 +540,7 @@ def callable_series(tf: TimeFunction, t: np.ndarray, order: int, radius: np.ndar
     def describe(pe):
         if not tf.shape:
             return tf.name
-        return f"entry {list(np.unravel_index(pe, tf.shape))} of {tf.name}"
+        return f"entry {[int(i) for i in np.unravel_index(pe, tf.shape)]} of {tf.name}"
 
     out = cauchy_series(g, t, center.real, order, radius, npoints=npoints,
                         adapt=adapt, describe=describe,

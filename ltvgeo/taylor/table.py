@@ -350,6 +350,7 @@ def fit_taylor(
     nodes: ArrayLike | None = None,
     groups: Sequence[slice] | None = None,
     max_nodes: int = 20000,
+    drtol: float = 1e-10,
 ) -> tuple[PiecewisePolynomial, dict]:
     """Hermite table from exact Taylor coefficients, refined adaptively.
 
@@ -370,13 +371,18 @@ def fit_taylor(
         Groups of entries for the scale floors (module documentation).
     max_nodes : int, optional
         Node budget.
+    drtol : float, optional
+        Derivatives (orders ``1..order``) are checked against
+        ``max(rtol, drtol)``: their exact data come from Cauchy integrals
+        with ~1e-13 relative errors, amplified by ~1/h in the interpolant.
 
     Returns
     -------
     table : PiecewisePolynomial
     info : dict
         ``"evaluations"`` (times at which ``fun`` was evaluated),
-        ``"error"`` (largest checked relative error).
+        ``"error"`` and ``"derivative_error"`` (largest relative errors
+        checked, of the values and of the derivatives).
 
     Raises
     ------
@@ -391,7 +397,7 @@ def fit_taylor(
     q = a[:, None] + (b - a)[:, None] * np.array([0.25, 0.5, 0.75])
     qd = np.asarray(fun(q.ravel(), p), dtype=float).reshape(q.shape + data.shape[1:])
     evaluations = x.size + q.size
-    keep_a, keep_d, worst = [], [], 0.0
+    keep_a, keep_d, worst = [], [], np.zeros(order + 1)
     seen = [data[:, : order + 1], qd.reshape((-1,) + data.shape[1:])[:, : order + 1]]
     while a.size:
         scale = _scales(np.concatenate(seen), groups, rtol)
@@ -399,9 +405,13 @@ def fit_taylor(
         got = _local_taylor(_hermite(da, db, h), np.array([[-0.5, 0.0, 0.5]]) + 0 * h[
             :, None], order)
         got = got * ((2.0 / h[:, None]) ** np.arange(order + 1))[:, None, :, None]
-        err = (np.abs(got - qd[:, :, : order + 1]) / scale).max(axis=(1, 2, 3))
-        bad = err > rtol / _SAFETY
-        worst = max(worst, float(err[~bad].max(initial=0.0)))
+        # orders >= 1 against max(rtol, drtol): their data carry the Cauchy
+        # integrals' ~1e-13 errors, which the interpolant amplifies by ~1/h
+        rel = (np.abs(got - qd[:, :, : order + 1]) / scale).max(axis=(1, 3))
+        tol = np.r_[rtol, np.full(order, max(rtol, drtol))] / _SAFETY
+        bad = (rel > tol).any(axis=1)
+        err = rel[:, 0]
+        worst = np.maximum(worst, rel[~bad].max(axis=0, initial=0.0))
         keep_a.append(a[~bad])
         keep_d.append(da[~bad])
         nodes_now = sum(k.size for k in keep_a) + 2 * int(bad.sum()) + 1
@@ -433,7 +443,8 @@ def fit_taylor(
     srt = np.argsort(bx)
     bx, bd = bx[srt], bd[srt]
     table = PiecewisePolynomial(bx, _hermite(bd[:-1], bd[1:], np.diff(bx)))
-    return table, {"evaluations": evaluations, "error": worst}
+    return table, {"evaluations": evaluations, "error": float(worst[0]),
+                   "derivative_error": float(worst[1:].max(initial=0.0))}
 
 
 def fit_values(

@@ -50,6 +50,8 @@ class _Constant:
         self.M = M
 
     def __call__(self, t: ArrayLike) -> NDArray:
+        if np.ndim(t) == 0:
+            return self.M
         return np.broadcast_to(self.M, np.shape(t) + self.M.shape)
 
     def __ltvgeo_taylor__(self, t: NDArray, order: int) -> NDArray:
@@ -394,7 +396,11 @@ class LTVSystem(control.NonlinearIOSystem):
         return out
 
     def _update(self, t, x, u, params):
-        A, B, _ = self.sample(float(t))
+        t = float(t)
+        if self._sampler is not None:
+            A, B, _ = self.sample(t)
+        else:
+            A, B = self._matrix(t, 0), self._matrix(t, 1)
         return A @ x + B @ u
 
     def at(self, t: float) -> control.StateSpace:

@@ -82,8 +82,8 @@ def test_linearization_against_finite_differences(chain):
         assert np.abs(A[vel, k] - fd).max() <= 1e-7 * max(1.0, np.abs(fd).max())
     for j in range(plant.ninputs):
         du = np.eye(plant.ninputs)[j]
-        fd = (plant.acceleration(t, x, u + h * du) - plant.acceleration(t, x, u - h * du)
-              ) / (2 * h)
+        fd = (plant.acceleration(t, x, u + h * du)
+              - plant.acceleration(t, x, u - h * du)) / (2 * h)
         assert np.abs(B[vel, j] - fd).max() <= 1e-7 * max(1.0, np.abs(fd).max())
 
 

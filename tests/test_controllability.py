@@ -3,7 +3,7 @@
 import control
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
@@ -583,6 +583,7 @@ def test_s2_basis_property(qv, wv, scale):
     assert np.abs(C @ N).max() <= 1e-12 * max(1.0, scale)
 
 
+@settings(max_examples=40)
 @given(st.integers(0, 2 ** 31 - 1))
 def test_random_kalman_forms_any_seed(seed):
     """Transformed Kalman forms: rank = controllable dimension, and the

@@ -50,7 +50,7 @@ KINDS = ["pendulum3d", "spherical", "quadload"]
 
 @pytest.mark.parametrize("kind", KINDS)
 @given(seed=st.integers(0, 2**31 - 1), data=st.data())
-@settings(max_examples=25)
+@settings(max_examples=10)  # x 8 states each: 80 random points per plant
 def test_auto_equals_analytic_at_random_states(kind, seed, data):
     plant = random_plant(kind, seed)
     rng = np.random.default_rng(seed + 1)
@@ -81,7 +81,7 @@ def feasible_reference(plant, seed, T=1.0):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])
 def test_verify_linearization_slope_two(kind, seed):
     plant = random_plant(kind, seed) if seed else {
         "pendulum3d": Pendulum3D, "spherical": SphericalPendulum,

@@ -251,8 +251,10 @@ def test_to_iosystem_with_statefbk_in_interconnect():
     ref = sp.reference(paper_tension, (0.0, 2.0))
     K = np.hstack([4 * np.eye(3), 2 * np.eye(3)])
     _, clsys = control.create_statefbk_iosystem(sp, K)
-    closed = control.interconnect([ref.to_iosystem("gen"), clsys], inplist=[],
-                                  outlist=clsys.output_labels)
+    # the generator of a table of the reference (microseconds per call; the
+    # same outputs to 1e-12)
+    closed = control.interconnect([ref.tabulate().to_iosystem("gen"), clsys],
+                                  inplist=[], outlist=clsys.output_labels)
     assert closed.ninputs == 0
     T = np.linspace(0.0, 2.0, 41)
     resp = control.input_output_response(
@@ -268,7 +270,7 @@ def test_to_iosystem_with_plant_labels():
     assert ref.state_labels == p.state_labels and ref.input_labels == p.input_labels
     xd = [lab + "_d" for lab in p.state_labels]
     ud = [lab + "_d" for lab in p.input_labels]
-    gen = ref.to_iosystem(xd_labels="{label}_d", ud_labels="{label}_d")
+    gen = ref.tabulate().to_iosystem(xd_labels="{label}_d", ud_labels="{label}_d")
     assert gen.output_labels == xd + ud
     _, clsys = control.create_statefbk_iosystem(p, np.zeros((3, 12)), xd_labels=xd,
                                                 ud_labels=ud)

@@ -219,6 +219,16 @@ class TimeFunction:
         numpy.ndarray
             ``shape`` for scalar ``t``, ``(M, *shape)`` for 1-D ``t``.
         """
+        if self.shape is not None and (isinstance(t, (float, complex)) or (
+                isinstance(t, (np.ndarray, np.generic)) and t.ndim == 0
+                and t.dtype.kind in "fc")):
+            try:  # scalar time, known shape: one plain call
+                self.calls += 1
+                y = to_array(self.fun(t))
+            except Exception:
+                y = None  # e.g. array-only callables: the general path below
+            if y is not None and y.shape == self.shape:
+                return y
         t_arr = np.asarray(t)
         if t_arr.dtype.kind not in "biufc":
             raise TypeError(f"t must be real or complex numbers, got dtype "

@@ -33,7 +33,7 @@ import numpy as np
 
 sys.path.insert(0, os.getcwd())
 
-from ltvgeo import Pendulum3D, QuadrotorLoad, Reference, SphericalPendulum, so3_exp  # noqa: E402,E501
+from ltvgeo import Pendulum3D, QuadrotorLoad, SphericalPendulum, so3_exp  # noqa: E402
 
 try:
     from ltvgeo.reference import waypoint_trajectory, yaw_trajectory
@@ -177,6 +177,21 @@ def measure():
     return rows
 
 
+def _us(r, k):
+    return f"{1e3 * r[k]:9.2f}" if k in r else f"{'-':>9s}"
+
+
+def _usc(r, k):
+    return f"{1e6 * r[k]:8.0f}" if k in r else f"{'-':>8s}"
+
+
+def _table(r):
+    if "tab_build" not in r:
+        return ""
+    return (f"{r['tab_build']:7.2f} {r['tab_nodes']:5d} {r['tab_err']:8.0e} "
+            f"{r['tab_residual']:8.0e}")
+
+
 def report(rows):
     print(f"{'reference':34s} {'flat':>9s} {'table':>9s} {'scipy':>9s} "
           f"{'flat':>8s} {'table':>8s} {'scipy':>8s} {'table':>7s} {'nodes':>5s} "
@@ -185,17 +200,9 @@ def report(rows):
           f"{'µs/call':>8s} {'µs/call':>8s} {'build s':>7s} {'':>5s} {'|err|':>8s} "
           f"{'table':>8s}")
     for r in rows:
-        def us(k):
-            return f"{1e3 * r[k]:9.2f}" if k in r else f"{'-':>9s}"
-
-        def usc(k):
-            return f"{1e6 * r[k]:8.0f}" if k in r else f"{'-':>8s}"
-
-        tb = f"{r['tab_build']:7.2f} {r['tab_nodes']:5d} {r['tab_err']:8.0e} " \
-            f"{r['tab_residual']:8.0e}" if "tab_build" in r else ""
-        print(f"{r['label']:34s} {us('flat_batch')} {us('tab_batch')} "
-              f"{us('scipy_batch')} {usc('flat_scalar')} {usc('tab_scalar')} "
-              f"{usc('scipy_scalar')} {tb}")
+        print(f"{r['label']:34s} {_us(r, 'flat_batch')} {_us(r, 'tab_batch')} "
+              f"{_us(r, 'scipy_batch')} {_usc(r, 'flat_scalar')} "
+              f"{_usc(r, 'tab_scalar')} {_usc(r, 'scipy_scalar')} {_table(r)}")
     print("\nratios in this run (flat / table, scipy / table):")
     for r in rows:
         if "tab_batch" in r:

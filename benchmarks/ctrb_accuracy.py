@@ -1,6 +1,8 @@
 """Accuracy of the Silverman–Meadows blocks and the numbers of docs/controllability.rst.
 
-Run from the repository root: ``python benchmarks/ctrb_accuracy.py``.
+Run from the repository root: ``python benchmarks/ctrb_accuracy.py
+[--compare DIR]`` (``DIR``: another tree, e.g. the pre-refactor commit, run
+in the same session; accuracies side by side and time ratios).
 
 1. Block accuracy per order: the blocks M_k of :func:`ltv_ctrb` along random
    spherical-pendulum and 3D-pendulum references, against blocks computed
@@ -78,12 +80,12 @@ def exact_pendulum(p, ref, t):
 
 def block_accuracy():
     rng = np.random.default_rng(0)
-    worst = {}
+    worst, seconds = {}, {}
     for name, P, mkref, exact in (
             ("spherical", SphericalPendulum, spherical_reference, exact_spherical),
             ("pendulum3d", Pendulum3D, pendulum3d_reference, exact_pendulum)):
         for method in ("analytic", "auto"):
-            err = np.zeros(K + 1)
+            err, spent = np.zeros(K + 1), 0.0
             for _ in range(5):
                 p = P()
                 ref = mkref(p, rng, speed=rng.uniform(0.5, 3))
@@ -91,20 +93,19 @@ def block_accuracy():
                 t = rng.uniform(0, 2)
                 Ae, Be = exact(p, ref, t)
                 want = _ctrb_blocks(Ae, Be, -1)
+                t0 = time.perf_counter()
                 got = np.hsplit(ltv_ctrb(ltv, t, order=K, stop=False), K + 1)
+                spent += time.perf_counter() - t0
                 e = [np.linalg.norm(g - w) / np.linalg.norm(w)
                      for g, w in zip(got, want)]
                 err = np.maximum(err, e)
-            worst[(name, method)] = err
-    print(f"Relative error of block M_k (worst of 5 references), k = 0..{K}")
-    for (name, method), e in worst.items():
-        print(f"  {name:10s} {method:8s} " + " ".join(f"{v:.0e}" for v in e))
+            worst[f"{name} {method}"] = [float(v) for v in err]
+            seconds[f"{name} {method}"] = spent / 5
+    return worst, seconds
 
 
 def systems_table():
     rng = np.random.default_rng(1)
-    print("\nPaper systems (analytic models; ratio = sigma_min / sigma_max of the")
-    print("scaled matrix; rank on N(C) for the constrained ones)")
     cases = []
     for _ in range(4):
         p = Pendulum3D()
@@ -116,22 +117,26 @@ def systems_table():
     cases.append(("quadload paper", p, quadrotor_reference(p)))
     for _ in range(3):
         cases.append(("quadload random", p, quadrotor_reference(p, rng)))
+    lines, total = [], 0.0
     for name, p, ref in cases:
         ltv = variation_linearize(p, ref, "analytic")
         for t in (0.25, 1.0, 1.75):
             t0 = time.perf_counter()
             res = constrained_controllability(ltv, t)
             dt = time.perf_counter() - t0
+            total += dt
             sv = res.singular_values
             paper = ltv_ctrb(ltv, t, sign=+1, full_output=True)
             full = ltv_ctrb(ltv, t, full_output=True, order=min(ltv.nstates - 1, 8),
                             stop=False)
             inv = max(res.invariance_relative.values(), default=0.0)
-            print(f"  {name:16s} t={t:4.2f}: rank {res.rank}/{res.dim} "
-                  f"orders 0..{res.ctrb.order} ratio {sv[-1] / sv[0]:.1e} "
-                  f"inv {inv:.0e} | unconstrained rank {full.rank}/{ltv.nstates}"
-                  f" (next sv {_next_sv(full):.0e}) | paper sign {paper.rank} | "
-                  f"{dt * 1e3:.0f} ms")
+            lines.append(
+                f"  {name:16s} t={t:4.2f}: rank {res.rank}/{res.dim} "
+                f"orders 0..{res.ctrb.order} ratio {sv[-1] / sv[0]:.1e} "
+                f"inv {inv:.0e} | unconstrained rank {full.rank}/{ltv.nstates}"
+                f" (next sv {_next_sv(full):.0e}) | paper sign {paper.rank} | "
+                f"{dt * 1e3:.0f} ms")
+    return lines, total
 
 
 def _next_sv(res):
@@ -139,6 +144,46 @@ def _next_sv(res):
     return s[res.rank] / s[0] if res.rank < len(s) else 0.0
 
 
+def main():
+    import argparse
+    import json
+    import os
+    import subprocess
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--compare", metavar="DIR",
+                    help="also run on another tree (e.g. the pre-refactor commit)")
+    args = ap.parse_args()
+    worst, seconds = block_accuracy()
+    lines, total = systems_table()
+    if args.json:
+        print(json.dumps(dict(worst=worst, seconds=seconds, total=total)))
+        return
+    base = None
+    if args.compare:
+        env = dict(os.environ, PYTHONPATH=args.compare)
+        out = subprocess.run([sys.executable, __file__, "--json"], env=env,
+                             cwd=args.compare, capture_output=True, text=True,
+                             check=True).stdout
+        base = json.loads(out.splitlines()[-1])
+    print(f"Relative error of block M_k (worst of 5 references), k = 0..{K}; "
+          "seconds per ltv_ctrb(order=10)")
+    for key, e in worst.items():
+        print(f"  {key:20s} " + " ".join(f"{v:.0e}" for v in e)
+              + f"  {seconds[key]:.3f} s")
+        if base:
+            b = base["worst"][key]
+            print(f"  {'  (baseline)':20s} " + " ".join(f"{v:.0e}" for v in b)
+                  + f"  {base['seconds'][key]:.3f} s: "
+                  f"{base['seconds'][key] / seconds[key]:.2f}x")
+    print("\nPaper systems (analytic models; ratio = sigma_min / sigma_max of the")
+    print("scaled matrix; rank on N(C) for the constrained ones)")
+    print("\n".join(lines))
+    print(f"constrained_controllability, all cases: {total:.2f} s"
+          + (f"; baseline {base['total']:.2f} s: {base['total'] / total:.2f}x"
+             if base else ""))
+
+
 if __name__ == "__main__":
-    block_accuracy()
-    systems_table()
+    main()

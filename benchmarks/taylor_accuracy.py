@@ -6,9 +6,10 @@ relative error per group of orders (relative to |c_k|, or where c_k = 0 to
 the geometric mean of its neighbours), and the smallest ratio of the
 estimated error (full_output) to the true error.  The timing line compares
 with one real evaluation of f measured in the same run.  Run from the repo
-root:
+root (``--compare DIR`` also runs it on another tree, e.g. the
+pre-refactor commit, in the same session):
 
-    PYTHONPATH=. python benchmarks/taylor_accuracy.py
+    PYTHONPATH=. python benchmarks/taylor_accuracy.py [--compare DIR]
 """
 
 import math
@@ -16,7 +17,6 @@ import time
 
 import numpy as np
 
-from ltvgeo import taylor
 from ltvgeo.taylor import taylor_coefficients
 
 K = 13  # one more than reported, so that order 12 has two neighbours
@@ -108,13 +108,9 @@ def rel_errors(c, ex):
     return (np.abs(c - ex) / den).max(axis=(0, 2))
 
 
-def main():
+def accuracy_rows():
     groups = [(1, 6), (7, 9), (10, 12)]
-    print(
-        f"{'function':34s}"
-        + "".join(f"  k={a}-{b:<5d}" for a, b in groups)
-        + "  est/true (min)"
-    )
+    rows = []
     for name, f, t, exact in CASES:
         c, info = taylor_coefficients(f, t, K, full_output=True)
         c = c.reshape(t.size, K + 1, -1)
@@ -122,45 +118,72 @@ def main():
         rel = rel_errors(c, ex)
         err = np.abs(c - ex)
         est = info["error"].reshape(c.shape)
-        ratio = np.min(
-            np.where(
-                err[:, 1:] > 0, est[:, 1:] / np.maximum(err[:, 1:], 1e-300), np.inf
-            )
-        )
-        cols = [np.max(rel[a : b + 1]) for a, b in groups]
-        print(f"{name:34s}" + "".join(f"  {x:9.1e}" for x in cols) + f"  {ratio:8.2g}")
-    print("\nnpoints=128 on the functions with singularities:")
-    for name, f, t, exact in CASES[3:5]:
-        c = taylor_coefficients(f, t, K, npoints=128).reshape(t.size, K + 1, -1)
-        rel = rel_errors(c, exact(t).reshape(c.shape))
-        print(
-            f"{name:34s}" + "".join(f"  {rel[a : b + 1].max():9.1e}" for a, b in groups)
-        )
-    print("\nwithout the first-order correction of the rounded points:")
-    taylor._ROUNDING_CORRECTION = False
-    for name, f, t, exact in CASES[-2:]:
-        c = taylor_coefficients(f, t, K).reshape(t.size, K + 1, -1)
-        rel = rel_errors(c, exact(t).reshape(c.shape))
-        print(
-            f"{name:34s}" + "".join(f"  {rel[a : b + 1].max():9.1e}" for a, b in groups)
-        )
-    taylor._ROUNDING_CORRECTION = True
-    print()
+        ratio = np.min(np.where(err[:, 1:] > 0,
+                                est[:, 1:] / np.maximum(err[:, 1:], 1e-300), np.inf))
+        rows.append(dict(name=name, groups=[float(np.max(rel[a: b + 1]))
+                                            for a, b in groups], ratio=float(ratio)))
+    return rows
+
+
+def timing_rows():
     t = np.linspace(0, 10, 1000)
     f = lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t])  # noqa: E731
     taylor_coefficients(f, t, 2)  # warm-up
-    for order in (6, 12):
-        t0 = time.perf_counter()
-        taylor_coefficients(f, t, order)
-        dt = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        for _ in range(10):
-            f(t)
-        base = (time.perf_counter() - t0) / 10
-        print(
-            f"1000 times, order {order}, 3 components: {dt * 1e3:.0f} ms "
-            f"= {dt / base:.0f} x one real evaluation of f on the same times"
-        )
+    t0 = time.perf_counter()
+    for _ in range(10):
+        f(t)
+    base = (time.perf_counter() - t0) / 10
+    rows = []
+    for order in (2, 6, 12):
+        best = np.inf
+        for i in range(3):
+            t0 = time.perf_counter()
+            taylor_coefficients(f, t * (1 - 1e-9 * i), order)
+            best = min(best, time.perf_counter() - t0)
+        rows.append(dict(order=order, seconds=best, base=base))
+    return rows
+
+
+def main():
+    import argparse
+    import json
+    import os
+    import subprocess
+    import sys
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--compare", metavar="DIR")
+    args = ap.parse_args()
+    acc, tim = accuracy_rows(), timing_rows()
+    if args.json:
+        print(json.dumps(dict(acc=acc, tim=tim)))
+        return
+    base = None
+    if args.compare:
+        env = dict(os.environ, PYTHONPATH=args.compare)
+        out = subprocess.run([sys.executable, __file__, "--json"], env=env,
+                             cwd=args.compare, capture_output=True, text=True,
+                             check=True).stdout
+        base = json.loads(out)
+    print(f"{'function':34s}  k=1-6      k=7-9      k=10-12    est/true (min)")
+    for i, r in enumerate(acc):
+        print(f"{r['name']:34s}" + "".join(f"  {x:9.1e}" for x in r["groups"])
+              + f"  {r['ratio']:8.2g}")
+        if base:
+            b = base["acc"][i]
+            print(f"{'  (baseline)':34s}" + "".join(f"  {x:9.1e}" for x in b["groups"])
+                  + f"  {b['ratio']:8.2g}")
+    print()
+    for i, r in enumerate(tim):
+        line = (f"1000 times, order {r['order']:2d}, 3 components: "
+                f"{r['seconds'] * 1e3:6.1f} ms = {r['seconds'] / r['base']:5.0f} x one "
+                "real evaluation")
+        if base:
+            b = base["tim"][i]
+            line += (f"; baseline {b['seconds'] * 1e3:6.1f} ms: "
+                     f"{b['seconds'] / r['seconds']:.2f}x")
+        print(line)
 
 
 if __name__ == "__main__":

@@ -1,64 +1,48 @@
 """Controllability of LTV models, with and without the S² state constraints.
 
 Paper Section II-B and Section IV (Definition 1, Propositions 1–2,
-Lemmas 1–3).
+Lemmas 1–3); measured accuracies and singular-value levels are on the docs
+page "Is my reference controllable?".
 
 **Silverman–Meadows sequence.** For ``ṡ = A(t) s + B(t) u`` let
 ``M₀ = B`` and ``M_{k+1} = Ṁ_k − A M_k``. If
 ``rank [M₀(t) … M_{n−1}(t)] = n`` at one time ``t`` the system is
 controllable on every interval containing ``t`` (Silverman & Meadows 1967;
-for analytic A, B the span of all ``M_k(t)`` *is* the controllable subspace,
-which is what makes the test exact for the variation models along analytic
-references). The paper's Section II-B writes the operator as
-``d/dt + A``; that sign is wrong (errata item 4): with ``+`` the ranks are
-those of the system ``ṡ = −A s + B u``, which can be larger or smaller than
-the true ones. ``sign=+1`` reproduces the printed operator; the tests show
-where the two disagree, against the finite-interval Gramian.
+for analytic A, B the span of all ``M_k(t)`` *is* the controllable subspace).
+The paper's Section II-B writes the operator as ``d/dt + A``; that sign is
+wrong (errata item 4): with ``+`` the ranks are those of ``ṡ = −A s + B u``.
+``sign=+1`` reproduces the printed operator, for comparison.
 
-**Derivatives.** ``M_k`` needs the k-th derivatives of A and B. They are
-taken from :meth:`LTVSystem.taylor` (the reference's Taylor coefficients
-composed with the model for linearizations, exact spline derivatives for
-sampled systems, Cauchy integrals for analytic callables) and the recursion
-runs *exactly* in truncated Taylor arithmetic: each step differentiates a
+**Derivatives.** ``M_k`` needs the k-th derivatives of A and B. They come
+from :meth:`LTVSystem.taylor` (the reference's Taylor coefficients composed
+with the model on complex circles whose radius adapts to the model, exact
+spline derivatives for sampled systems, Cauchy integrals for analytic
+callables; ``radius=`` sets the first circle) and the recursion runs
+*exactly* in truncated Taylor arithmetic: each step differentiates a
 truncated series and multiplies it by A's series, consuming one order.
-Measured relative error of the blocks along random references
-(``benchmarks/ctrb_accuracy.py``, against blocks from exact Jet
-coefficients): analytic models ≤ 2e-15 (3D pendulum) and ≤ 5e-14 (spherical
-pendulum) up to k = 10; automatic models ≤ 1e-13 for k ≤ 5, ≤ 2e-12 for k ≤
-8, ≤ 2e-11 for k = 10. Nested finite differences would lose about three
-digits per order.
+Orders are bounded by 40 (double precision resolves no more).
 
 **Rank decision.** Column block k has the units of B divided by time^k, so
-the blocks are scaled by ``τ^k`` with a time scale ``τ`` — a change of time
-unit, which leaves the rank unchanged but puts the blocks on a comparable
-footing. The default is ``τ = min_k (‖M₀‖/‖|M|_k‖)^(1/k)``, where ``|M|_k``
-runs the recursion on the absolute values of the coefficients (the size of
-the terms summed into ``M_k``, which bounds its round-off even when the
-terms cancel): no scaled block's terms exceed ``‖M₀‖``, so the round-off of
-a block that should vanish is never amplified above ~1e-13 ``‖M₀‖``, while
-the fastest-growing blocks stay comparable to B. (Scaling by the blocks' own
-norms would blow a vanishing block's round-off up to O(1); scaling by
-``1/‖A‖`` is safe but too small when ‖A‖ is dominated by a few large
-entries: the quadrotor-load's smallest ratio drops from 2.7e-6 to 2e-9.)
-Pass ``timescale`` to override. The rank counts the singular values of the
-scaled matrix above ``rtol · σ_max``, default ``rtol = 1e-9``: the spurious
-singular values of structurally rank-deficient cases measure 1e-16–1e-17
-relative, the smallest genuine ones measured for the paper's systems ≥
-2.5e-2 (3D pendulum), ≥ 0.13 (spherical pendulum on N(C)) and ≥ 2.7e-6
-(quadrotor-load on N(C), whose δΩ rows carry J⁻¹ ~ 400). Row scaling (state
-units) is left to the user: a badly scaled state makes small singular values
-that are not noise.
+the blocks are scaled by ``τ^k`` with a time scale ``τ`` (a change of time
+unit: the rank is unchanged). The default is
+``τ = min_k (‖M₀‖/‖|M|_k‖)^(1/k)``, where ``|M|_k`` runs the recursion on
+the absolute values of the coefficients (the size of the terms summed into
+``M_k``, which bounds its round-off even when the terms cancel): no scaled
+block's terms exceed ``‖M₀‖``, so the round-off of a block that should
+vanish is never amplified, while the fastest-growing blocks stay comparable
+to B. The rank counts the singular values of the scaled matrix above
+``rtol · σ_max`` (default ``rtol = 1e-9``). Row scaling (state units) is
+left to the user.
 
 **Stopping.** With ``stop=True`` (default) the recursion stops at the first
 order where the rank reaches its target (n, or dim N(C) for the constrained
-test): an 18-state model need not have 17th derivatives. The rank cannot
-decrease with more blocks, so a full rank is final. A rank that stalls for
-one order is *not* final for time-varying systems (e.g. ``B = [1, t²]ᵀ``,
-``A = 0`` at ``t = 0`` has ``M₁ = 0`` but ``M₂ ≠ 0``), so the test goes on up
-to ``order`` (default n − 1) before reporting a deficient rank. Even then a
-deficient rank at *one* time only says the test is inconclusive there (the
-condition is sufficient); an analytic system that is uncontrollable has a
-deficient rank at every time.
+test). A full rank is final; a rank that stalls for one order is *not*
+(e.g. ``B = [1, t²]ᵀ``, ``A = 0`` at ``t = 0``), so the test goes on up to
+``order`` (default n − 1) before reporting a deficient rank, which at *one*
+time is only inconclusive (the condition is sufficient).
+
+**Reduced model.** :func:`reduced_ltv` transports an orthonormal basis of
+N(C) by ``Ṅ = (I − N Nᵀ) A N`` on a table of the model (values of A only).
 """
 
 from __future__ import annotations

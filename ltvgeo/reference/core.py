@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._checks import function, integer, labels, span, times_in_span
 from ..taylor import Jet, TimeFunction, taylor_coefficients
 from ..taylor.cauchy import check_order, estimate_radius
-from ..taylor.protocol import protocol
+from ..taylor.protocol import protocol, spline_smoothness
 
 __all__ = ["Reference", "FlatSingularityError", "require_nonzero"]
 
@@ -72,6 +72,9 @@ class Reference:
         Times where the reference is only piecewise smooth (spline knots,
         table nodes); tables of models built on it keep them as interval
         ends.
+    smoothness : int, optional
+        Highest derivative order of ``x_d``, ``u_d`` continuous across the
+        breakpoints (None: smooth).
 
     Attributes
     ----------
@@ -79,6 +82,7 @@ class Reference:
     nstates, ninputs : int
     state_labels, input_labels : list of str
     breakpoints : ndarray or None
+    smoothness : int or None
     fit_residual : float or None
         For references built by :meth:`from_response` with a plant: the
         largest relative dynamics residual of the spline (checked between
@@ -129,6 +133,7 @@ class Reference:
         state_labels: Sequence[str] | None = None,
         input_labels: Sequence[str] | None = None,
         breakpoints: ArrayLike | None = None,
+        smoothness: int | None = None,
     ):
         function(state, "state", "state(t)")
         function(input, "input", "input(t)")
@@ -147,6 +152,7 @@ class Reference:
                                    allow_prefix=False)
         self.breakpoints = None if breakpoints is None else np.asarray(
             breakpoints, dtype=float)
+        self.smoothness = integer(smoothness, "smoothness", allow_none=True)
         self.fit_residual: float | None = None
         self.source: Reference | None = None
         self.table = None
@@ -225,12 +231,21 @@ class Reference:
         t_span = span(t_span)
         shapes = [None] * len(outputs) if shapes is None else list(shapes)
         names = [None] * len(outputs) if names is None else list(names)
-        outs = []
+        outs, knots, smooth = [], [], None
         for y, k, sh, nm in zip(outputs, orders, shapes, names):
+            k = integer(k, "orders[i]", lo=0)
             if protocol(y) is None and callable(y):
                 y = TimeFunction(y, sh, name=nm, hint=_TABULATE_HINT)
-                estimate_radius(y, t_span, integer(k, "orders[i]", lo=0))
+                estimate_radius(y, t_span, k)
+            pieces = spline_smoothness(y)
+            if pieces is not None:  # a spline: C^(degree - 1 - k) through the map
+                knots.append(pieces[0])
+                smooth = min(pieces[1] - k, np.inf if smooth is None else smooth)
             outs.append(y)
+        breaks = None
+        if knots:
+            breaks = np.unique(np.concatenate(knots))
+            breaks = breaks[(breaks > t_span[0]) & (breaks < t_span[1])]
 
         def taylor(t, order):
             xs, us = [], []
@@ -244,7 +259,9 @@ class Reference:
             return np.concatenate(xs), np.concatenate(us)
 
         return cls(_unused, _unused, t_span, taylor=taylor, name=name,
-                   state_labels=state_labels, input_labels=input_labels)
+                   state_labels=state_labels, input_labels=input_labels,
+                   breakpoints=breaks,
+                   smoothness=None if smooth is None else max(int(smooth), -1))
 
     @classmethod
     def from_response(cls, resp: Any, space: Any = None, **kwargs: Any) -> Reference:

@@ -145,7 +145,8 @@ def from_response(
     fit = _SplineFit(t, X, U, space, degree, velocities == "kinematic")
     ref = Reference(_unused, _unused, (t[0], t[-1]), taylor=fit.taylor, name=name,
                     state_labels=xlab, input_labels=ulab,
-                    breakpoints=spline_breakpoints(fit.spline))
+                    breakpoints=spline_breakpoints(fit.spline),
+                    smoothness=degree - 1 - (velocities == "kinematic"))
     if plant is not None:
         tm = 0.5 * (t[1:] + t[:-1])  # between samples: the largest errors
         tm = tm[:: max(1, len(tm) // 2000)]
@@ -259,7 +260,14 @@ def tabulate(ref: Reference, *, rtol: float = 1e-12, order: int = 1,
     order = integer(order, "order", lo=0, hi=5)
     src = ref.source if ref.source is not None else ref
     n, m = src.nstates, src.ninputs
-    p = 5  # Taylor order at the nodes: degree 11 pieces
+    # Taylor order at the nodes: degree 11 pieces, or as smooth as the
+    # reference is across its breakpoints (spline knots)
+    p = 5 if src.smoothness is None else min(5, src.smoothness)
+    if p < max(order, 1):
+        raise ValueError(
+            f"the reference is only C^{src.smoothness} across its breakpoints "
+            f"(spline knots), too rough for a table of order {order}: use "
+            "splines of higher degree for the flat outputs")
 
     def coefficients(t, K):
         xc, uc = src.taylor(t, K)
@@ -278,7 +286,7 @@ def tabulate(ref: Reference, *, rtol: float = 1e-12, order: int = 1,
 
     out = Reference(_unused, _unused, src.t_span, taylor=taylor, name=src.name,
                     state_labels=src.state_labels, input_labels=src.input_labels,
-                    breakpoints=table.breaks)
+                    breakpoints=table.breaks, smoothness=p)
     out.source, out.table = src, table
     out.fit_residual = src.fit_residual
     out.table_info = dict(info, rtol=rtol, order=order)

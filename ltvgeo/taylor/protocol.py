@@ -30,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["TAYLOR_PROTOCOL", "protocol", "spline_taylor", "spline_breakpoints"]
+__all__ = ["TAYLOR_PROTOCOL", "protocol", "spline_taylor", "spline_breakpoints",
+           "spline_smoothness"]
 
 #: Name of the method that makes an object a "function with its own
 #: derivatives": ``obj.__ltvgeo_taylor__(t, order)`` returns the Taylor
@@ -116,6 +117,26 @@ def spline_breakpoints(spl: Any) -> np.ndarray:
     mod = sys.modules["scipy.interpolate"]
     knots = spl.t if isinstance(spl, mod.BSpline) else spl.x
     return np.unique(np.asarray(knots, dtype=float))
+
+
+def spline_smoothness(f: Any) -> tuple[np.ndarray, int] | None:
+    """Breakpoints and continuity order of a scipy spline, else None.
+
+    Parameters
+    ----------
+    f : Any
+
+    Returns
+    -------
+    (ndarray, int) or None
+        The distinct knots and the highest derivative order that is
+        continuous across them (degree - 1), for scipy splines; None for
+        anything else (analytic or unknown).
+    """
+    splines = _spline_types()
+    if not splines or not isinstance(f, splines):
+        return None
+    return spline_breakpoints(f), _spline_degree(f) - 1
 
 
 def _poly_taylor(polys: Sequence, t: np.ndarray, order: int) -> np.ndarray:

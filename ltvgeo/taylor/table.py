@@ -291,20 +291,32 @@ class PiecewisePolynomial:
         return self.taylor(np.atleast_1d(t), order)
 
 
-def _scales(samples: NDArray, groups: Sequence[slice] | None, rtol: float) -> NDArray:
+def _scales(samples: NDArray, groups: Sequence[slice] | None, rtol: float,
+            span: float = 1.0) -> NDArray:
     """Per entry (and order) size over the samples, floored within groups.
 
-    ``samples`` has the entry axis last; returns the max over axis 0. The
-    floor, ``max(1e-6, 50 eps/rtol)`` times the group's largest entry, is
-    where the round-off of the computation an entry shares with its group
-    (~eps times the group) would exceed ``rtol`` relative.
+    ``samples`` (N, [orders,] P) has the entry axis last; returns the max
+    over axis 0. The floor is ``max(1e-6, 50 eps/rtol)`` times the largest
+    of: the group's largest entry, the largest entry of all groups (a group
+    that vanishes identically, e.g. u_d ≡ 0), and for derivative order k
+    the group's largest value divided by ``span^k`` (a constant entry's
+    derivative is round-off of its value): where the round-off of a
+    computation shared with the group (~eps times its size) would exceed
+    ``rtol`` relative.
     """
     size = np.abs(samples).max(axis=0)
     frac = max(1e-6, _FLOOR / rtol)
+    orders = np.arange(size.shape[0]) if size.ndim > 1 else None
+    every = size.max(axis=-1, keepdims=True)
     for g in groups or [slice(None)]:
         part = size[..., g]
-        if part.size:
-            size[..., g] = np.maximum(part, frac * part.max(axis=-1, keepdims=True))
+        if not part.size:
+            continue
+        ref = np.maximum(part.max(axis=-1, keepdims=True), every)
+        if orders is not None:
+            ref = np.maximum(ref, part[:1].max(axis=-1, keepdims=True)
+                             / span ** orders[:, None])
+        size[..., g] = np.maximum(part, frac * ref)
     return np.where(size > 0, size, 1.0)
 
 
@@ -400,7 +412,7 @@ def fit_taylor(
     keep_a, keep_d, worst = [], [], np.zeros(order + 1)
     seen = [data[:, : order + 1], qd.reshape((-1,) + data.shape[1:])[:, : order + 1]]
     while a.size:
-        scale = _scales(np.concatenate(seen), groups, rtol)
+        scale = _scales(np.concatenate(seen), groups, rtol, t1 - t0)
         h = b - a
         got = _local_taylor(_hermite(da, db, h), np.array([[-0.5, 0.0, 0.5]]) + 0 * h[
             :, None], order)
@@ -410,17 +422,19 @@ def fit_taylor(
         rel = (np.abs(got - qd[:, :, : order + 1]) / scale).max(axis=(1, 3))
         tol = np.r_[rtol, np.full(order, max(rtol, drtol))] / _SAFETY
         bad = (rel > tol).any(axis=1)
-        err = rel[:, 0]
         worst = np.maximum(worst, rel[~bad].max(axis=0, initial=0.0))
         keep_a.append(a[~bad])
         keep_d.append(da[~bad])
         nodes_now = sum(k.size for k in keep_a) + 2 * int(bad.sum()) + 1
         if nodes_now > max_nodes:
-            i = int(np.argmax(err))
+            worst_i = (rel / tol).max(axis=1)
+            i = int(np.argmax(worst_i))
+            k = int(np.argmax(rel[i] / tol))
+            what = "values" if k == 0 else f"derivatives of order {k}"
             raise ValueError(
                 f"the table needs more than max_nodes={max_nodes} nodes for "
-                f"rtol={rtol:g}: the interval [{a[i]:.6g}, {b[i]:.6g}] still "
-                f"has a relative error of {err[i]:.2g}; pass a larger rtol or "
+                f"rtol={rtol:g}: the {what} on [{a[i]:.6g}, {b[i]:.6g}] still have "
+                f"a relative error of {rel[i, k]:.2g}; pass a larger rtol or "
                 "max_nodes (is the function smooth there?)")
         a, b, da, db, q, qd = a[bad], b[bad], da[bad], db[bad], q[bad], qd[bad]
         m, dm = q[:, 1], qd[:, 1]

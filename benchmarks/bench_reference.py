@@ -24,7 +24,6 @@ repository root.
 import argparse
 import json
 import os
-import subprocess
 import sys
 import time
 import warnings
@@ -214,10 +213,9 @@ def report(rows):
 
 
 def compare(rows, base_dir):
-    env = dict(os.environ, PYTHONPATH=base_dir)
-    out = subprocess.run([sys.executable, __file__, "--json"], env=env, cwd=base_dir,
-                         capture_output=True, text=True, check=True).stdout
-    base = {r["label"]: r for r in json.loads(out)}
+    from _compare import baseline
+
+    base = {r["label"]: r for r in baseline(__file__, base_dir)}
     print(f"\nagainst {base_dir} in the same run (baseline time / this time):")
     for r in rows:
         b = base.get(r["label"])

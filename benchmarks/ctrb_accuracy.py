@@ -147,8 +147,8 @@ def _next_sv(res):
 def main():
     import argparse
     import json
-    import os
-    import subprocess
+
+    from _compare import baseline
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", action="store_true")
@@ -162,11 +162,7 @@ def main():
         return
     base = None
     if args.compare:
-        env = dict(os.environ, PYTHONPATH=args.compare)
-        out = subprocess.run([sys.executable, __file__, "--json"], env=env,
-                             cwd=args.compare, capture_output=True, text=True,
-                             check=True).stdout
-        base = json.loads(out.splitlines()[-1])
+        base = baseline(__file__, args.compare)
     print(f"Relative error of block M_k (worst of 5 references), k = 0..{K}; "
           "seconds per ltv_ctrb(order=10)")
     for key, e in worst.items():

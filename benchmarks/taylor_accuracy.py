@@ -147,9 +147,8 @@ def timing_rows():
 def main():
     import argparse
     import json
-    import os
-    import subprocess
-    import sys
+
+    from _compare import baseline
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", action="store_true")
@@ -161,11 +160,7 @@ def main():
         return
     base = None
     if args.compare:
-        env = dict(os.environ, PYTHONPATH=args.compare)
-        out = subprocess.run([sys.executable, __file__, "--json"], env=env,
-                             cwd=args.compare, capture_output=True, text=True,
-                             check=True).stdout
-        base = json.loads(out)
+        base = baseline(__file__, args.compare)
     print(f"{'function':34s}  k=1-6      k=7-9      k=10-12    est/true (min)")
     for i, r in enumerate(acc):
         print(f"{r['name']:34s}" + "".join(f"  {x:9.1e}" for x in r["groups"])

@@ -223,14 +223,13 @@ class LTVSystem(control.NonlinearIOSystem):
         Parameters
         ----------
         timepts : float or array_like, shape (N,)
-            Times in ``t_span``.
+            Times in ``t_span`` (a grid, or one time).
 
         Returns
         -------
-        A : ndarray, shape (N, n, n)
-        B : ndarray, shape (N, n, m)
-        C : ndarray, shape (N, k, n)
-            Without the leading axis for a scalar time.
+        A, B, C : ndarray
+            Shapes (N, n, n), (N, n, m) and (N, k, n); without the leading
+            axis for a scalar time.
         """
         tt = self._times(timepts)
         if self._sampler is not None:

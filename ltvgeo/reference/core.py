@@ -491,11 +491,12 @@ class Reference:
         Parameters
         ----------
         t : float or array_like, shape (N,)
-            Times within ``t_span``.
+            As for :meth:`state`.
 
         Returns
         -------
-        ndarray, shape (m,) for a scalar ``t``, (N, m) for N times
+        ndarray, shape (m,) or (N, m)
+            One row per time.
         """
         return self._at(t, 1)
 
@@ -508,7 +509,7 @@ class Reference:
         Parameters
         ----------
         t : float or array_like, shape (N,)
-            Times within ``t_span``.
+            A time or times in ``t_span``.
 
         Returns
         -------
@@ -523,7 +524,7 @@ class Reference:
         Parameters
         ----------
         t : float or array_like, shape (N,)
-            Times within ``t_span``.
+            Real times in the span.
         order : int
             Highest order; coefficient k is the k-th derivative over k!.
 
@@ -550,7 +551,7 @@ class Reference:
         Parameters
         ----------
         t : float or array_like, shape (N,)
-            Times within ``t_span``.
+            As for :meth:`taylor`.
         order : int
             Highest derivative order (see the class Notes for what is
             available).
@@ -571,7 +572,7 @@ class Reference:
         Parameters
         ----------
         t : float or array_like, shape (N,)
-            Times within ``t_span``.
+            Where (in the span).
 
         Returns
         -------

@@ -104,6 +104,7 @@ class QuadrotorLoad(ManifoldSystem):
         Returns
         -------
         Reference
+            With the plant's state and input names.
 
         Raises
         ------

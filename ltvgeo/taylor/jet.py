@@ -18,6 +18,7 @@ beyond round-off.
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from collections.abc import Callable, Sequence
@@ -542,8 +543,7 @@ def _weights(k: int, nd: int) -> np.ndarray:
     return np.arange(1, k + 1, dtype=float).reshape((-1,) + (1,) * nd)
 
 
-def sqrt(a: Any) -> Any:
-    """Square root of a Jet (exact recurrence) or an array (``np.sqrt``).
+_UNARY_DOC = """{summary}
 
     Parameters
     ----------
@@ -556,10 +556,31 @@ def sqrt(a: Any) -> Any:
     Jet or numpy.ndarray
         Same type and value shape as ``a``.
     """
-    if not isinstance(a, Jet):
-        return np.sqrt(a)
+
+
+def _unary(summary: str, on_array: Callable) -> Callable:
+    """Make ``series(a: Jet) -> Jet`` a function of Jets or arrays."""
+    def wrap(series: Callable) -> Callable:
+        @functools.wraps(series)
+        def f(a: Any) -> Any:
+            return series(a) if isinstance(a, Jet) else on_array(a)
+
+        f.__doc__ = _UNARY_DOC.format(summary=summary)
+        return f
+
+    return wrap
+
+
+def _empty(a: Jet) -> tuple[np.ndarray, np.ndarray]:
+    """The coefficients of ``a`` and an empty array for a result of its shape."""
     c = a.coeffs
-    s = np.empty(c.shape, dtype=np.result_type(c, float))
+    return c, np.empty(c.shape, dtype=np.result_type(c, float))
+
+
+@_unary("Square root of a Jet (exact recurrence) or an array (``np.sqrt``).",
+        np.sqrt)
+def sqrt(a: Jet) -> Jet:
+    c, s = _empty(a)
     s[0] = np.sqrt(c[0])
     inv = 0.5 / s[0]
     for k in range(1, a.order + 1):
@@ -568,43 +589,15 @@ def sqrt(a: Any) -> Any:
     return Jet(s)
 
 
-def reciprocal(a: Any) -> Any:
-    """Compute ``1 / a`` for a Jet (exact recurrence) or an array.
-
-    Parameters
-    ----------
-    a : Jet or array_like
-        Argument; a Jet gives the exact truncated series, an array the
-        plain numpy result.
-
-    Returns
-    -------
-    Jet or numpy.ndarray
-        Same type and value shape as ``a``.
-    """
-    if not isinstance(a, Jet):
-        return 1.0 / np.asarray(a)
+@_unary("Compute ``1 / a`` for a Jet (exact recurrence) or an array.",
+        lambda a: 1.0 / np.asarray(a))
+def reciprocal(a: Jet) -> Jet:
     return _div(1.0, a)
 
 
-def exp(a: Any) -> Any:
-    """Exponential of a Jet or an array.
-
-    Parameters
-    ----------
-    a : Jet or array_like
-        Argument; a Jet gives the exact truncated series, an array the
-        plain numpy result.
-
-    Returns
-    -------
-    Jet or numpy.ndarray
-        Same type and value shape as ``a``.
-    """
-    if not isinstance(a, Jet):
-        return np.exp(a)
-    c = a.coeffs
-    e = np.empty(c.shape, dtype=np.result_type(c, float))
+@_unary("Exponential of a Jet or an array.", np.exp)
+def exp(a: Jet) -> Jet:
+    c, e = _empty(a)
     e[0] = np.exp(c[0])
     i = _weights(a.order, a.ndim)
     for k in range(1, a.order + 1):
@@ -612,24 +605,9 @@ def exp(a: Any) -> Any:
     return Jet(e)
 
 
-def log(a: Any) -> Any:
-    """Natural logarithm of a Jet or an array.
-
-    Parameters
-    ----------
-    a : Jet or array_like
-        Argument; a Jet gives the exact truncated series, an array the
-        plain numpy result.
-
-    Returns
-    -------
-    Jet or numpy.ndarray
-        Same type and value shape as ``a``.
-    """
-    if not isinstance(a, Jet):
-        return np.log(a)
-    c = a.coeffs
-    out = np.empty(c.shape, dtype=np.result_type(c, float))
+@_unary("Natural logarithm of a Jet or an array.", np.log)
+def log(a: Jet) -> Jet:
+    c, out = _empty(a)
     out[0] = np.log(c[0])
     inv0 = 1.0 / c[0]
     for k in range(1, a.order + 1):
@@ -642,8 +620,7 @@ def log(a: Any) -> Any:
 
 
 def _sincos(a: Jet) -> tuple[Jet, Jet]:
-    c = a.coeffs
-    s = np.empty(c.shape, dtype=np.result_type(c, float))
+    c, s = _empty(a)
     co = np.empty_like(s)
     s[0] = np.sin(c[0])
     co[0] = np.cos(c[0])
@@ -655,38 +632,14 @@ def _sincos(a: Jet) -> tuple[Jet, Jet]:
     return Jet(s), Jet(co)
 
 
-def sin(a: Any) -> Any:
-    """Sine of a Jet or an array.
-
-    Parameters
-    ----------
-    a : Jet or array_like
-        Argument; a Jet gives the exact truncated series, an array the
-        plain numpy result.
-
-    Returns
-    -------
-    Jet or numpy.ndarray
-        Same type and value shape as ``a``.
-    """
-    return _sincos(a)[0] if isinstance(a, Jet) else np.sin(a)
+@_unary("Sine of a Jet or an array.", np.sin)
+def sin(a: Jet) -> Jet:
+    return _sincos(a)[0]
 
 
-def cos(a: Any) -> Any:
-    """Cosine of a Jet or an array.
-
-    Parameters
-    ----------
-    a : Jet or array_like
-        Argument; a Jet gives the exact truncated series, an array the
-        plain numpy result.
-
-    Returns
-    -------
-    Jet or numpy.ndarray
-        Same type and value shape as ``a``.
-    """
-    return _sincos(a)[1] if isinstance(a, Jet) else np.cos(a)
+@_unary("Cosine of a Jet or an array.", np.cos)
+def cos(a: Jet) -> Jet:
+    return _sincos(a)[1]
 
 
 def dot(a: Any, b: Any) -> Any:

@@ -479,11 +479,10 @@ class LTVSystem(control.NonlinearIOSystem):
         return control.ss(ss, **kwargs) if kwargs else ss
 
     def __str__(self) -> str:
-        t0, t1 = self.t_span
+        kind = "LTVSystem (table)" if self.table is not None else "LTVSystem"
         con = f", {self.nconstraint} constraint rows" if self.nconstraint else ""
-        tab = " (table)" if self.table is not None else ""
-        return (f"LTVSystem {self.name!r}{tab}: {self.nstates} states, "
-                f"{self.ninputs} inputs{con}, t in [{t0:g}, {t1:g}]")
+        return (f"{kind} {self.name!r}: {self.nstates} states, {self.ninputs} "
+                f"inputs{con}, t in [{self.t_span[0]:g}, {self.t_span[1]:g}]")
 
 
 def _unused(t):  # matrix callables of sampler-based systems

@@ -166,8 +166,9 @@ def measure():
             row["tab_err"] = float(max(np.abs(xt - xe).max(), np.abs(ut - ue).max()))
             row["tab_residual"] = float(tab.residual(plant, T_RES,
                                                      relative=True).max())
+        fresh = make()  # no evaluation of ref reused (the old one-entry caches)
         t0 = time.perf_counter()
-        fast = ref.resample(plant, dt=0.01)
+        fast = fresh.resample(plant, dt=0.01)
         row["resample_build"] = time.perf_counter() - t0
         row["resample_batch"], row["resample_scalar"] = costs(fast)
         sc = scipy_table(ref)

@@ -450,6 +450,10 @@ class Reference:
         return times_in_span(t, self.t_span, "the reference's t_span", clip=True)
 
     def _values(self, tt: NDArray, which: int | None) -> Any:
+        if self.table is not None and self.source is not None:  # a tabulate() copy
+            v = self.table(tt)
+            out = (v[..., :self.nstates], v[..., self.nstates:])
+            return out if which is None else out[which]
         if self._hook is not None:
             xc, uc = self._hook(tt, 0)
             out = (np.asarray(xc)[:, 0], np.asarray(uc)[:, 0])
@@ -461,6 +465,8 @@ class Reference:
 
     def _at(self, t: ArrayLike, which: int | None) -> Any:
         tt = self._times(t)
+        if tt.ndim == 0 and self.table is not None and self.source is not None:
+            return self._values(float(tt), which)  # one time of a table
         out = self._values(np.atleast_1d(tt), which)
         if tt.ndim == 0:
             return out[0] if which is not None else (out[0][0], out[1][0])

@@ -40,6 +40,7 @@ not drive refinement).
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Callable, Sequence
 from fractions import Fraction
 from functools import cache
@@ -153,6 +154,7 @@ class PiecewisePolynomial:
             raise ValueError(f"shape {self.shape} does not hold {P} entries")
         self._mid = 0.5 * (self.breaks[1:] + self.breaks[:-1])
         self._inv = 2.0 / np.diff(self.breaks)
+        self._blist = self.breaks.tolist()
 
     @property
     def t_span(self) -> tuple[float, float]:
@@ -208,12 +210,21 @@ class PiecewisePolynomial:
         return B
 
     def _evaluate(self, c: NDArray, i: NDArray, s: NDArray) -> NDArray:
-        step = max(1, (1 << 18) // (c.shape[1] * c.shape[2]))  # bound the gather
+        n = c.shape[1]
+        step = max(1, (1 << 18) // (n * c.shape[2]))  # bound the gather
         if i.size > step:
             return np.concatenate([self._evaluate(c, i[j: j + step], s[j: j + step])
                                    for j in range(0, i.size, step)])
-        B = self._basis(s, c.shape[1])
-        return np.matmul(B[:, None, :], c[i])[:, 0]
+        B = self._basis(s, n)
+        rows = np.take(c.reshape(c.shape[0], -1), i, axis=0)  # contiguous rows
+        return np.matmul(B[:, None, :], rows.reshape(i.size, n, -1))[:, 0]
+
+    def _scalar(self, t: float) -> NDArray:
+        """Values at one time: bisection in Python, one small product."""
+        i = min(max(bisect.bisect_right(self._blist, t) - 1, 0), self.coef.shape[0] - 1)
+        s = (t - self._mid[i]) * self._inv[i]
+        return (self._basis(np.array([s]), self.coef.shape[1])[0] @ self.coef[i]
+                ).reshape(self.shape)
 
     def _times(self, t: ArrayLike) -> tuple[NDArray, bool]:
         tt = np.asarray(t, dtype=float)
@@ -237,6 +248,8 @@ class PiecewisePolynomial:
         """
         if nu:
             nu = integer(nu, "nu", lo=0)
+        elif isinstance(t, (float, np.floating)) and np.isfinite(t):
+            return self._scalar(float(t))
         tt, scalar = self._times(t)
         i, s = self._locate(tt)
         v = self._evaluate(self._coefficients(nu), i, s)

@@ -11,13 +11,13 @@ in the same session; accuracies side by side and time ratios).
    systems along several references (the docs page quotes them).
 """
 
+import os
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, os.getcwd())  # the tree to measure (run from its root)
 
 import ltvgeo.taylor as tl  # noqa: E402
 from ltvgeo import variation_linearize  # noqa: E402

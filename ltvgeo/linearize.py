@@ -330,29 +330,37 @@ def _from_sampler(t):
     raise AssertionError("not called: the matrices come from the sampler")
 
 
-def _series_radius(xc: NDArray, uc: NDArray, groups: list[slice]) -> NDArray:
-    """First radius per time from the root test on the reference's series.
+def _series_radii(xc: NDArray, uc: NDArray, groups: list[slice]) -> NDArray:
+    """First circles per time from the root test on the reference's series.
 
-    ``ρ = min_j (‖c_j‖/‖c_0‖)^(-1/j)`` over groups of the state (each
+    ``ρ_j = min (‖c_j‖/‖c_0‖)^(-1/j)`` over groups of the state (each
     component's configuration and velocity, so that e.g. a large position
     offset does not hide a fast rotation) and the input, each relative to
-    its own size: on ``|z| = ρ`` term j of the truncated polynomial is as
-    large as the group itself. Rounded to a power of two. The Cauchy engine
-    adapts from there to the model composed with the polynomial.
+    its own size: on ``|z| = ρ_j`` term j of the truncated polynomial is as
+    large as the group itself, which balances the two errors of coefficient
+    j (larger circles blow the polynomial up, smaller ones amplify round-off
+    by ``(ρ_j/r)^j``). Rounded to powers of two; per time the smallest, the
+    largest and (if distinct) the middle of the ``ρ_j`` are the first
+    circles, ``(M, 3)``. The Cauchy engine adapts from there to the model.
     """
     M, K1 = xc.shape[:2]
-    rho = np.full(M, np.inf)
     if K1 < 2:
-        return np.ones(M)
+        return np.ones((M, 1))
+    rho = np.full((M, K1 - 1), np.inf)
     j = np.arange(1, K1)
     for c in [xc[..., g] for g in groups] + [uc]:
         size = np.linalg.norm(c, axis=-1)  # (M, K+1)
         with np.errstate(divide="ignore", invalid="ignore"):
             r = (size[:, 1:] / size[:, :1]) ** (-1.0 / j)
-        r = np.where(np.isfinite(r) & (size[:, :1] > 0), r, np.inf)
-        rho = np.minimum(rho, r.min(axis=1))
+        rho = np.minimum(rho, np.where(np.isfinite(r) & (size[:, :1] > 0), r, np.inf))
     rho = np.where(np.isfinite(rho), rho, 1.0)
-    return 2.0 ** np.round(np.log2(np.clip(rho, 1e-6, 1e6)))
+    rho = 2.0 ** np.round(np.log2(np.clip(rho, 1e-6, 1e6)))
+    lo, hi = rho.min(axis=1), rho.max(axis=1)
+    mid = 2.0 ** np.round(0.5 * (np.log2(lo) + np.log2(hi)))
+    out = np.stack([lo, mid, hi], axis=1)
+    out[:, 1:][out[:, 1:] == out[:, :-1]] = np.nan  # no circle twice
+    out[:, 2][out[:, 2] == out[:, 0]] = np.nan
+    return out
 
 
 def _entry_names(space, plant) -> Callable[[int], str]:
@@ -426,7 +434,7 @@ def _linearization_taylor(plant, ref, method: str) -> Callable:
                 U = U * w[..., None] + uc[idx, j][:, None]
             return model(X, U, tt[idx, None] + w)
 
-        r0 = _series_radius(xc, uc, series_groups) if radius is None else \
+        r0 = _series_radii(xc, uc, series_groups) if radius is None else \
             np.broadcast_to(np.asarray(radius, float), tt.shape).copy()
         J = default_npoints(K) // 2 + 1
         per_row = J * max(1, space.nstates) * (1 if method == "analytic" else

@@ -36,12 +36,14 @@ The error estimate of ``c_k`` from a circle is ``(alias + round-off)/r^k``
 with ``alias`` the tail extrapolated by its own decay; each coefficient
 takes the circle that minimizes it. The radius adapts to the function: the
 first circles are centred on a guess (``radius``: the time scale, default
-1, or the one measured by :func:`estimate_radius`); where some entry is not
-resolved the radius shrinks by 4 per round (at most 8 times, down to
-``radius/65536``); where an order misses ``1e-12`` estimated relative
-accuracy on the smallest (largest) circle that resolves its entry, one
-more circle beyond it is tried (halfway, in log scale, to the nearest one
-tried on that side), only for those times. ``c_0`` is the value at the
+1, or the one measured by :func:`estimate_radius`; compositions pass their
+own first circles); where some entry is not resolved the radius shrinks by
+4 per round (at most 8 times, down to ``radius/65536``); where an order
+misses ``1e-12`` estimated relative accuracy (for compositions: relative to
+the largest coefficient of that order in the entry's matrix) on the
+smallest (largest) circle that resolves its entry, one more circle beyond
+it is tried (halfway, in log scale, to the nearest one tried on that side,
+else 4 times farther), only for those times. ``c_0`` is the value at the
 real time itself. Points per circle: 16 up to order 2, 32 up to 6, 64 up
 to 14, then ``4 (order + 2)`` rounded up to a power of two.
 
@@ -274,18 +276,18 @@ class _Best:
         Returns (times, radii): where an order misses the target on the
         largest (smallest) circle that resolves its entry, one circle beyond
         it, halfway (in log scale) to the nearest circle already tried on
-        that side, or a factor 2 beyond the last one.
+        that side, or a factor 4 beyond the last one.
         """
         c, err = self.coef, self.err
         ac = np.where(np.abs(c) > 2.0 * err, np.abs(c), 0.0)
         scl = ac.copy()
         scl[..., 1:-1] = np.maximum(ac[..., 1:-1], np.sqrt(ac[..., :-2] * ac[..., 2:]))
-        if groups is not None:  # entries far below their group: group-relative
+        if groups is not None:  # compositions: accuracy relative to the matrix
             gk = np.zeros_like(scl)
             for g in groups:
                 if scl[:, g].size:
                     gk[:, g] = scl[:, g].max(axis=1, keepdims=True)
-            scl = np.maximum(scl, 1e-4 * gk)
+            scl = np.maximum(scl, gk)
         miss = (scl > 2.0 * err) & (err > _TARGET_RTOL * scl)
         miss[..., 0] = miss[..., -1] = False
         tried = np.array(self.tried).T  # (M, rounds*circles), NaN = not tried
@@ -306,7 +308,7 @@ class _Best:
                 near = side.max(axis=1)
             fin = np.isfinite(near)
             r = np.where(fin, np.sqrt(b * np.where(fin, near, 1.0)),
-                         b * (2.0 if up else 0.5))
+                         b * (4.0 if up else 0.25))
             keep = ~fin | (np.abs(np.log(np.where(fin, near, 1.0) / b)) > np.log(1.5))
             out_t.append(i[keep])
             out_r.append(r[keep])
@@ -329,6 +331,7 @@ def cauchy_series(
     chunk: int | None = None,
     describe: Callable[[int], str] | None = None,
     symmetry: Callable[[np.ndarray], np.ndarray] | None = None,
+    ladder: Sequence[float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Taylor coefficients of a function on circles around real times.
 
@@ -344,8 +347,9 @@ def cauchy_series(
         The (real) values at ``t``: coefficient 0.
     order : int
         Highest order K.
-    radius : ndarray, shape (M,)
-        First guess of the radius per time.
+    radius : ndarray, shape (M,) or (M, L)
+        First guess of the radius per time, or the L first circles per time
+        (NaN for none).
     npoints : int, optional
         Points per circle (default :func:`default_npoints`).
     adapt : bool, optional
@@ -362,6 +366,9 @@ def cauchy_series(
     symmetry : callable, optional
         ``symmetry(z)`` returns (J, P) values at absolute points ``z`` (J,):
         the Schwarz reflection is checked on the first time's full circle.
+    ladder : sequence of float, optional
+        Radii of the first round relative to ``radius`` (default ``[1]`` up
+        to order 2, ``[1/2, 1, 2]`` above).
 
     Returns
     -------
@@ -380,10 +387,17 @@ def cauchy_series(
     m, p = center.shape
     w = _circle(n)
     wh = w[: n // 2 + 1]
-    best = _Best(m, p, k, np.asarray(radius, dtype=float))
-    ladder = [1.0] if (k <= 4 or not adapt) else [0.5, 1.0, 2.0]
-    idx = np.repeat(np.arange(m), len(ladder))
-    rr = (best.lo[:, None] * np.array(ladder)).ravel()
+    radius = np.asarray(radius, dtype=float)
+    if radius.ndim == 2:  # first circles given per time (M, L)
+        first = radius
+    else:
+        if ladder is None:
+            ladder = [1.0] if (k <= 4 or not adapt) else [0.5, 1.0, 2.0]
+        first = radius[:, None] * np.array(ladder)
+    best = _Best(m, p, k, np.nanmin(first, axis=1))
+    use = np.isfinite(first)  # NaN: no circle there
+    idx = np.nonzero(use)[0]
+    rr = first[use]
     chunk = chunk or max(1, _MAX_VALUES // max(1, p * (n // 2 + 1)))
     shrunk = np.zeros(m, dtype=int)
     target_rounds = 0

@@ -202,7 +202,8 @@ def _spectra(vals: np.ndarray, e: np.ndarray | None, r: np.ndarray, wh: np.ndarr
     if e is not None and np.any(e):
         # f(exact point) = f(computed point) + f'(point) e, with the spectral
         # derivative f'(z_j) = sum_k k a_k w_j^(k-1) / r
-        fp = np.fft.ifft(a * np.arange(n), axis=-1)[..., : h + 1] * n
+        # Σ_k k a_k w_j^k at j = 0..h: the conjugated rfft of the real k a_k
+        fp = np.conj(np.fft.rfft(a * np.arange(n), axis=-1))
         fp /= r[:, None, None] * wh
         fp *= e[:, None, :]
         a += np.fft.irfft(np.conj(fp), n=n, axis=-1)

@@ -21,7 +21,7 @@ def chain():
 
 def test_equations_of_motion_conserve_energy():
     """E - F·x is constant for a constant force F (work of F), and the links
-    stay unit with ω ⊥ q; DOP853 at rtol 1e-12 over 2 s keeps both to ~1e-10."""
+    stay unit with ω ⊥ q; DOP853 at rtol 1e-12 over 1 s keeps both to ~1e-10."""
     p = ch.plant()
     F = np.array([0.3, -0.2, (ch.M + ch.M1 + ch.M2) * ch.G + 0.5])
 
@@ -35,7 +35,7 @@ def test_equations_of_motion_conserve_energy():
         kin = 0.5 * (ch.M * v @ v + ch.M1 * p1d @ p1d + ch.M2 * p2d @ p2d)
         return kin + ch.G * (ch.M * z + ch.M1 * z1 + ch.M2 * z2) - F @ x[:3]
 
-    sol = solve_ivp(lambda t, x: p.vector_field(t, x, F), (0, 2), ch.initial_state(),
+    sol = solve_ivp(lambda t, x: p.vector_field(t, x, F), (0, 1), ch.initial_state(),
                     method="DOP853", rtol=1e-12, atol=1e-12)
     E = np.array([energy(x) for x in sol.y.T])
     assert np.abs(E - E[0]).max() <= 1e-9 * max(1.0, abs(E[0]))

@@ -548,7 +548,11 @@ def test_reduced_model_responses():
         return du * np.cos(2 * t)
 
     tol = dict(rtol=1e-10, atol=1e-12, method="DOP853", t_eval=tt)
-    full = solve_ivp(lambda t, s: ltv.A(t) @ s + ltv.B(t) @ u(t), (0, 1), s0, **tol)
+    def rhs(t, s):
+        A, B, _ = ltv.sample(t)  # one evaluation of the model
+        return A @ s + B @ u(t)
+
+    full = solve_ivp(rhs, (0, 1), s0, **tol)
     rdc = solve_ivp(lambda t, z: red.A(t) @ z + red.B(t) @ u(t), (0, 1), z0, **tol)
     s, z = full.y.T, rdc.y.T
     Ns = np.einsum("kij,ki->kj", Nt, s)

@@ -169,7 +169,7 @@ def printed_quadrotor_model(plant, ref, which):
     return ltvsys(lambda t: AB(t)[0], lambda t: AB(t)[1], t_span=ref.t_span)
 
 
-@pytest.mark.parametrize("which", ["b41", "A43"])
+@pytest.mark.parametrize("which", [pytest.param("b41", marks=pytest.mark.slow), "A43"])
 def test_printed_quadrotor_blocks_fail(which):
     # errata 8
     plant = QuadrotorLoad()

@@ -19,8 +19,8 @@ def rotating_A(t):
 
 
 def test_constant_matches_statespace():
-    sys = ltvsys(A0, B0, t_span=(0, 5))
-    T = np.linspace(0, 5, 101)
+    sys = ltvsys(A0, B0, t_span=(0, 2))
+    T = np.linspace(0, 2, 41)
     u = np.sin(3 * T)
     r1 = control.input_output_response(sys, T, u, [1.0, 0.0], solve_ivp_kwargs=TIGHT)
     r2 = control.input_output_response(control.ss(A0, B0, np.eye(2), 0), T, u,

@@ -55,7 +55,12 @@ from .mpc import (  # noqa: F401
     zoh_discretize,
 )
 from .plant import ManifoldSystem  # noqa: F401
-from .reference import FlatSingularityError, Reference  # noqa: F401
+from .reference import (  # noqa: F401
+    FlatSingularityError,
+    Reference,
+    waypoint_trajectory,
+    yaw_trajectory,
+)
 from .simulate import (  # noqa: F401
     CONVERGED_TOL,
     INTEGRATORS,
@@ -66,4 +71,3 @@ from .simulate import (  # noqa: F401
 from .spaces import S1, S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
 from .systems import Pendulum3D, QuadrotorLoad, SphericalPendulum  # noqa: F401
 from .taylor import FlatOutput, Jet, derivatives, taylor_coefficients  # noqa: F401
-from .trajectories import waypoint_trajectory, yaw_trajectory  # noqa: F401

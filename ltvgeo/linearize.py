@@ -26,10 +26,15 @@ taken as a Cauchy integral on a small circle in ε instead.
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._checks import boolean, choice, real, real_array
 from .ltv import LTVSystem
+from .reference.core import check_plant
 
 __all__ = ["variation_matrices", "variation_linearize", "verify_linearization",
            "LinearizationReport"]
@@ -37,7 +42,7 @@ __all__ = ["variation_matrices", "variation_linearize", "verify_linearization",
 _H_CS = 1e-30  # complex-step size: error O(h²) relative, no cancellation
 _CAUCHY_N = 8  # points on the ε-circle at complex base points
 _CAUCHY_R = 1e-2  # ε-circle radius; aliasing error O(r^N) ~ 1e-16
-_NOISE_FLOOR = 1e-12  # relative level of the ε-Cauchy round-off (see taylor)
+_RESIDUAL_WARN = 1e-4  # relative residual worth a warning (splines: ~1e-8..1e-6)
 
 
 def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
@@ -52,12 +57,15 @@ def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
         U = u_d[..., None, :] + 1j * _H_CS * dU
         a = plant.acceleration(t[..., None], X, U)
         return np.imag(a) / _H_CS
-    # complex base point: f'(0) = 1/(N r) Σ f(r ζ_j) ζ_j^-1 (Cauchy, N points)
+    # complex base point: f'(0) = 1/(N r) Σ (f(r ζ_j) - f(0)) ζ_j^-1 (Cauchy on
+    # N points; subtracting f(0), which Σ ζ_j^-1 = 0 removes analytically,
+    # makes directions the accelerations do not depend on exactly zero)
     zeta = np.exp(2j * np.pi * np.arange(_CAUCHY_N) / _CAUCHY_N)
     eps = _CAUCHY_R * zeta
     X = x_d[..., None, None, :] + eps[:, None, None] * dX[..., None, :, :]
     U = u_d[..., None, None, :] + eps[:, None, None] * dU[..., None, :, :]
     a = plant.acceleration(t[..., None, None], X, U)
+    a = a - plant.acceleration(t, x_d, u_d)[..., None, None, :]
     return np.einsum("...jdk,j->...dk", a, 1 / zeta) / (_CAUCHY_N * _CAUCHY_R)
 
 
@@ -124,6 +132,8 @@ def variation_matrices(
     dU = np.broadcast_to(dU, lead + dU.shape)
     D = _acceleration_derivatives(plant, t, x_d, u_d, dX, dU)  # (..., ne+m, nvel)
 
+    if not np.iscomplexobj(D):
+        _check_finite(plant, t, D)
     if check and D.size and not np.iscomplexobj(D):
         _check_analytic(plant, t, x_d, u_d, dX, dU, D)
 
@@ -137,6 +147,27 @@ def variation_matrices(
     return A, B, space.constraint(x_d)
 
 
+def _direction_names(plant) -> tuple[list[str], list[str]]:
+    space = plant.space
+    dirs = list(space.error_labels) + list(plant.input_labels)
+    outs = [lb for c in space.components for lb in c.state_labels[c.nconf:]]
+    return dirs, outs
+
+
+def _check_finite(plant, t, D) -> None:
+    """Non-finite derivatives: say NaN (or inf) and where, not 'not analytic'."""
+    if np.isfinite(D).all():
+        return
+    idx = tuple(int(i) for i in np.argwhere(~np.isfinite(D))[0])
+    dirs, outs = _direction_names(plant)
+    tt = np.broadcast_to(np.asarray(t), D.shape[:-2])[idx[:-2]] if D.ndim > 2 else t
+    raise ValueError(
+        f"the accelerations of plant {plant.name!r} are not finite near the "
+        f"reference at t = {float(np.real(tt)):g}: their derivative along "
+        f"{dirs[idx[-2]]} is {D[idx]} in d/dt {outs[idx[-1]]} (the accelerations "
+        f"return NaN or inf there)")
+
+
 def _check_analytic(plant, t, x_d, u_d, dX, dU, D):
     """Raise if complex-step and central differences disagree at one point."""
     idx = (0,) * (x_d.ndim - 1)
@@ -147,16 +178,75 @@ def _check_analytic(plant, t, x_d, u_d, dX, dU, D):
     am = plant.acceleration(t0, x0 - h * dX[idx], u0 - h * dU[idx])
     fd = (ap - am) / (2 * h)
     cs = D[idx]
+    _check_finite(plant, t0, fd[None])
     err = np.abs(fd - cs).max()
     tol = 1e-5 * max(1.0, float(np.abs(fd).max()))
     if not err <= tol:
         k = np.unravel_index(np.argmax(np.abs(fd - cs)), cs.shape)
+        dirs, outs = _direction_names(plant)
         raise ValueError(
-            f"the accelerations of {plant.name!r} are not complex-analytic: the "
-            f"complex-step derivative differs from central differences by "
-            f"{err:.3g} (direction {k[0]}, output {k[1]}). Write them with "
-            f"analytic operations (use np.sqrt(x @ x), not np.linalg.norm or abs)."
+            f"the accelerations of plant {plant.name!r} are not complex-analytic: "
+            f"at t = {float(t0):g} the complex-step derivative along {dirs[k[0]]} "
+            f"of d/dt {outs[k[1]]} differs from central differences by {err:.3g}. "
+            f"Write them with analytic operations (use np.sqrt(x @ x), not "
+            f"np.linalg.norm or abs)."
         )
+
+
+def _check_arguments(plant, ref, method: str) -> None:
+    """Types first, naming both arguments (``variation_linearize(space, 'x')``)."""
+    from .plant import ManifoldSystem
+    from .reference import Reference
+
+    bad = []
+    if not isinstance(plant, ManifoldSystem):
+        bad.append(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
+    if not isinstance(ref, Reference):
+        bad.append(f"ref must be a Reference, got {type(ref).__name__}")
+    if bad:
+        raise TypeError("variation_linearize(plant, ref): " + "; ".join(bad))
+    choice(method, "method", ("auto", "analytic"))
+    if method == "analytic" and not hasattr(plant, "variation_matrices"):
+        raise ValueError(f"plant {plant.name!r} has no analytic model "
+                         f"(variation_matrices); use method='auto'")
+    check_plant(ref, plant)
+
+
+def _check_at_start(plant, ref, method: str) -> None:
+    """Evaluate the plant once at t0: manifold, finiteness, analyticity, residual."""
+    t0 = ref.t_span[0]
+    x0, u0 = ref.sample(t0)
+    plant.space.validate(x0, "ref.state(t0)", tol=1e-8)
+    where = f"the accelerations of plant {plant.name!r}"
+    with np.errstate(all="ignore"):
+        a0 = np.asarray(plant.acceleration(t0, x0, u0))
+    if not np.isfinite(a0).all():
+        i = int(np.argmax(~np.isfinite(a0)))
+        lab = [lb for c in plant.space.components for lb in c.state_labels[c.nconf:]]
+        raise ValueError(f"{where} returned {a0[i]} for d/dt {lab[i]} at the start "
+                         f"of the reference, t = {t0:g} (x_d = {np.round(x0, 6)}, "
+                         f"u_d = {np.round(u0, 6)}): they must be finite along it")
+    if method == "auto":
+        variation_matrices(plant, x0, u0, t0, check=True)
+    else:
+        plant.variation_matrices(x0, u0)
+    # dynamics residual from central differences of the states (any
+    # reference, derivatives available or not; error h^2 |d3x/dt3| ~ 1e-10)
+    t1 = ref.t_span[1]
+    h = 1e-5 * (t1 - t0)
+    tt = np.linspace(t0 + h, t1 - h, 5)
+    (xp, _), (xm, _), (x, u) = ref.sample(tt + h), ref.sample(tt - h), ref.sample(tt)
+    xdot, f = (xp - xm) / (2 * h), plant.vector_field(tt, x, u)
+    res = np.linalg.norm(xdot - f, axis=-1) / np.maximum.reduce(
+        [np.ones(len(tt)), np.linalg.norm(xdot, axis=-1), np.linalg.norm(f, axis=-1)])
+    if res.max() > _RESIDUAL_WARN:
+        i = int(np.argmax(res))
+        warnings.warn(
+            f"the reference {ref.name or ''} is not a trajectory of plant "
+            f"{plant.name!r}: relative dynamics residual {res[i]:.3g} at t = "
+            f"{tt[i]:g} (> {_RESIDUAL_WARN:g}); the linear model describes the "
+            "error dynamics only along solutions (check the reference's input or "
+            "the plant's parameters)", UserWarning, stacklevel=3)
 
 
 def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
@@ -169,25 +259,37 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
         The plant; for ``method="analytic"`` it must provide
         ``variation_matrices(x_d, u_d)`` (the paper's three plants do).
     ref : Reference
-        Reference trajectory with ``.state(t)``, ``.input(t)``, ``.t_span``.
+        Reference trajectory of the plant (same states and inputs).
     method : {"auto", "analytic"}, optional
         ``"auto"`` differentiates the plant's own accelerations (exact to
         round-off, any plant); ``"analytic"`` uses the plant's closed-form
         model.
     check : bool, optional
-        Validate the reference state on the manifold at the start of the
-        span, and (``"auto"``) the analyticity of the accelerations.
+        Evaluate the plant once at the start of the span and raise there,
+        naming the plant, if the reference state is off the manifold, the
+        accelerations are not finite or (``"auto"``) not analytic; warn if
+        the reference's dynamics residual exceeds 1e-4 (relative; fits
+        through samples reach ~1e-8, and ~1e-6 near their ends).
 
     Returns
     -------
     LTVSystem
         States named by the variation labels (``eta[0]``, ``dOmega[0]``, …),
         inputs ``d`` + the plant's input names; ``.plant`` and
-        ``.reference`` are set. Its :meth:`LTVSystem.taylor` (time
+        ``.reference`` are set. :meth:`LTVSystem.sample` gives A, B and C
+        from one evaluation of the model. Its :meth:`LTVSystem.taylor` (time
         derivatives of A, B, C, used by :func:`ltvgeo.ltv_ctrb`) composes the
         reference's Taylor coefficients (``ref.taylor``) with the model on
-        complex circles; measured accuracy ≤ 5e-14 relative up to order 12
-        for both methods (``tests/test_controllability.py``).
+        complex circles whose radius adapts to the model.
+
+    Raises
+    ------
+    TypeError
+        If ``plant`` is not a ManifoldSystem or ``ref`` not a Reference (the
+        message names both).
+    ValueError
+        If they do not match (sizes, state names), or a check at the start
+        fails.
 
     Examples
     --------
@@ -200,110 +302,112 @@ def variation_linearize(plant, ref, method: str = "auto", *, check: bool = True
     >>> ltv.A(0.5).shape, ltv.state_labels[:2]
     ((6, 6), ['eta[0]', 'eta[1]'])
     """
-    if method not in ("auto", "analytic"):
-        raise ValueError(f"method must be 'auto' or 'analytic', got {method!r}")
-    space = getattr(plant, "space", None)
-    if space is None:
-        raise TypeError(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
-    if ref.nstates != plant.nstates or ref.ninputs != plant.ninputs:
-        raise ValueError(
-            f"ref must have {plant.nstates} states and {plant.ninputs} inputs to "
-            f"match plant {plant.name!r}, got {ref.nstates} and {ref.ninputs}"
-        )
-    if method == "analytic" and not hasattr(plant, "variation_matrices"):
-        raise ValueError(
-            f"plant {plant.name!r} has no analytic model (variation_matrices); "
-            f"use method='auto'"
-        )
-    t0 = ref.t_span[0]
-    if check:
-        space.validate(ref.state(t0), "ref.state(t0)", tol=1e-8)
+    _check_arguments(plant, ref, method)
+    if boolean(check, "check"):
+        _check_at_start(plant, ref, method)
+    space = plant.space
 
-    checked = [not check]
-    cache: dict = {}
-
-    def matrices(t):
-        # A(t) and B(t) come from one evaluation; remember the last one.
-        key = np.asarray(t, dtype=float).tobytes()
-        if key not in cache:
-            x, u = ref.state(t), ref.input(t)
-            if method == "analytic":
-                out = plant.variation_matrices(x, u)
-            else:
-                out = variation_matrices(plant, x, u, t, check=not checked[0])
-                checked[0] = True
-            cache.clear()
-            cache[key] = out
-        return cache[key]
+    def sampler(t):
+        x, u = ref.sample(t)
+        if method == "analytic":
+            return plant.variation_matrices(x, u)
+        return variation_matrices(plant, x, u, t, check=False)
 
     ltv = LTVSystem(
-        lambda t: matrices(t)[0],
-        lambda t: matrices(t)[1],
-        lambda t: space.constraint(ref.state(t)),
-        ref.t_span,
-        nstates=space.nerror,
-        ninputs=plant.ninputs,
-        nconstraint=space.nconstraint,
-        states=space.error_labels,
+        _from_sampler, _from_sampler, _from_sampler if space.nconstraint else None,
+        ref.t_span, nstates=space.nerror, ninputs=plant.ninputs,
+        nconstraint=space.nconstraint, states=space.error_labels,
         inputs=["d" + lab for lab in plant.input_labels],
-        name=f"{plant.name}_ltv" if plant.name else None,
-        plant=plant,
-        reference=ref,
-        taylor=_linearization_taylor(plant, ref, method),
+        name=f"{plant.name}_ltv" if plant.name else None, plant=plant,
+        reference=ref, taylor=_linearization_taylor(plant, ref, method),
+        sampler=sampler, breakpoints=ref.breakpoints,
     )
     ltv.method = method
     return ltv
 
 
-def _series_radii(xc, uc, groups=None):
-    """Root-test radii ``ρ_j`` (one per order j = 1..K) of the reference series.
+def _from_sampler(t):
+    raise AssertionError("not called: the matrices come from the sampler")
+
+
+def _series_radii(xc: NDArray, uc: NDArray, groups: list[slice]) -> NDArray:
+    """First circles per time from the root test on the reference's series.
 
     ``ρ_j = min (‖c_j‖/‖c_0‖)^(-1/j)`` over groups of the state (each
     component's configuration and velocity, so that e.g. a large position
     offset does not hide a fast rotation) and the input, each relative to
-    its own size: on the circle ``|z| = ρ_j`` term j of the truncated
-    polynomials is as large as the group itself, which balances the two
-    errors of coefficient j — larger circles blow the polynomials (and the
-    round-off of the model values) up, smaller ones amplify round-off by
-    ``(ρ_j/r)^j``. Returned quantized to powers of two (few distinct circles).
+    its own size: on ``|z| = ρ_j`` term j of the truncated polynomial is as
+    large as the group itself, which balances the two errors of coefficient
+    j (larger circles blow the polynomial up, smaller ones amplify round-off
+    by ``(ρ_j/r)^j``). Rounded to powers of two; per time the smallest, the
+    largest and (if distinct) the middle of the ``ρ_j`` are the first
+    circles, ``(M, 3)``. The Cauchy engine adapts from there to the model.
     """
-    K = xc.shape[0] - 1
-    rho = np.full(K + 1, np.inf)
-    parts = [xc[:, g] for g in (groups or [slice(None)])] + [uc]
-    for c in parts:
-        size = np.linalg.norm(c, axis=-1)
-        if size[0] == 0:
-            continue
-        with np.errstate(divide="ignore"):
-            r = (size[1:] / size[0]) ** (-1.0 / np.arange(1, K + 1))
-        rho[1:] = np.minimum(rho[1:], r)
-    rho[~np.isfinite(rho)] = 1.0
-    rho = np.clip(rho, 1e-6, 1e6)
-    return 2.0 ** np.round(np.log2(rho))
+    M, K1 = xc.shape[:2]
+    if K1 < 2:
+        return np.ones((M, 1))
+    rho = np.full((M, K1 - 1), np.inf)
+    j = np.arange(1, K1)
+    for c in [xc[..., g] for g in groups] + [uc]:
+        size = np.linalg.norm(c, axis=-1)  # (M, K+1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = (size[:, 1:] / size[:, :1]) ** (-1.0 / j)
+        rho = np.minimum(rho, np.where(np.isfinite(r) & (size[:, :1] > 0), r, np.inf))
+    rho = np.where(np.isfinite(rho), rho, 1.0)
+    rho = 2.0 ** np.round(np.log2(np.clip(rho, 1e-6, 1e6)))
+    lo, hi = rho.min(axis=1), rho.max(axis=1)
+    mid = 2.0 ** np.round(0.5 * (np.log2(lo) + np.log2(hi)))
+    out = np.stack([lo, mid, hi], axis=1)
+    out[:, 1:][out[:, 1:] == out[:, :-1]] = np.nan  # no circle twice
+    out[:, 2][out[:, 2] == out[:, 0]] = np.nan
+    return out
 
 
-def _linearization_taylor(plant, ref, method):
-    """``taylor(t, K)`` for a linearization: coefficients of A, B, C at times t.
+def _entry_names(space, plant) -> Callable[[int], str]:
+    """``describe(p)`` for the flat entries of (A, B, C) in messages."""
+    n, m = space.nerror, plant.ninputs
+    err, inp = space.error_labels, list(plant.input_labels)
+
+    def describe(p: int) -> str:
+        if p < n * n:
+            i, j = divmod(p, n)
+            return f"A[{i}, {j}] (row {err[i]}, column {err[j]})"
+        if p < n * (n + m):
+            i, j = divmod(p - n * n, m)
+            return f"B[{i}, {j}] (row {err[i]}, input {inp[j]})"
+        i, j = divmod(p - n * (n + m), n)
+        return f"constraint[{i}, {j}] (column {err[j]})"
+
+    return describe
+
+
+def _linearization_taylor(plant, ref, method: str) -> Callable:
+    """``taylor(t, K, radius=None)``: coefficients of A, B, C at times t.
 
     The reference's Taylor coefficients (``ref.taylor``) give the polynomials
     ``x_d(t + z) ≈ Σ_j x_j z^j`` and ``u_d(t + z)``; the model (analytic
     ``plant.variation_matrices`` or the automatic one, which works at complex
     points) is evaluated at these polynomials on complex circles ``|z| = r``
-    and :func:`ltvgeo.taylor.taylor_coefficients` recovers its coefficients.
-    Coefficients up to order K of the composition depend only on the
-    reference's coefficients up to order K, so the truncation is exact; the
-    off-manifold values at complex z do not matter (both models agree with
-    the true one on the manifold, hence as analytic functions of t).
+    and :func:`ltvgeo.taylor.cauchy.cauchy_series` recovers its coefficients,
+    for all times and circles in one batched evaluation, the radius adapting
+    to the model (a rational model's singularities are usually closer than
+    the reference's). Coefficients up to order K of the composition depend
+    only on the reference's coefficients up to order K, so the truncation is
+    exact; the off-manifold values at complex z do not matter (both models
+    agree with the true one on the manifold, hence as analytic functions of
+    t). The entries of A, B and C each form a group that shares the model's
+    round-off (see :mod:`ltvgeo.taylor.cauchy`).
     """
-    from .taylor import taylor_coefficients
+    from .taylor.cauchy import TaylorError, cauchy_series, default_npoints
 
     space = plant.space
     n, m, k = space.nerror, plant.ninputs, space.nconstraint
-    sizes = np.cumsum([n * n, n * m])
-    groups = []
-    for o in getattr(space, "_offsets", []):
-        x, v = o["x"], o["vel"]
-        groups += [slice(x.start, v.start), v]
+    P = n * (n + m + k)
+    groups = [slice(0, n * n), slice(n * n, n * (n + m)), slice(n * (n + m), P)]
+    comps = [space.slices(i) for i in range(len(space.components))]
+    series_groups = [g for c in comps
+                     for g in (slice(c["x"].start, c["vel"].start), c["vel"])]
+    describe = _entry_names(space, plant)
 
     def model(x, u, z):
         if method == "analytic":
@@ -311,53 +415,46 @@ def _linearization_taylor(plant, ref, method):
         else:
             A, B, C = variation_matrices(plant, x, u, z, check=False)
         lead = np.shape(x)[:-1]
-        out = np.concatenate([np.reshape(A, lead + (-1,)), np.reshape(B, lead + (-1,)),
-                              np.reshape(C, lead + (-1,))], axis=-1)
-        # Entries that vanish identically on the reference come out as
-        # round-off (ε-Cauchy rule: ~1e-14 relative; cancellations in the
-        # analytic formulas), which never "decays" on a circle: zero the
-        # components that stay at noise level over the whole call.
-        absout = np.abs(out)
-        floor = _NOISE_FLOOR * absout.max(initial=0.0)
-        return np.where(absout.max(axis=0) <= floor, 0.0, out)
+        return np.concatenate([np.reshape(A, lead + (-1,)), np.reshape(B, lead + (-1,)),
+                               np.reshape(C, lead + (-1,))], axis=-1)
 
-    def taylor(tt, K):
+    def taylor(tt, K, radius=None):
         try:
             xc, uc = ref.taylor(tt, K)
         except (TypeError, ValueError) as exc:
             raise type(exc)(
                 f"cannot compute the Taylor coefficients of the reference (needed "
-                f"for the time derivatives of A, B and C): {exc}. Use a flat-output "
-                f"reference, Reference(..., taylor=...), or analytic callables."
-            ) from exc
-        # The composition is a polynomial of degree (model degree) x K for the
-        # paper's plants (degree <= 5 in x_d, u_d); enough points that its
-        # coefficients do not alias: 64 up to order 6, 8 (K + 1) rounded up to
-        # a power of two above.
-        npts = max(64, 1 << int(np.ceil(np.log2(8 * (K + 1)))))
-        out = []
-        for i, ti in enumerate(tt):
-            def f(z, ti=ti, xi=xc[i], ui=uc[i]):
-                z = np.atleast_1d(np.asarray(z))
-                powers = (z - ti)[:, None] ** np.arange(K + 1)
-                return model(powers @ xi, powers @ ui, z)
+                f"for the time derivatives of A, B and C): {exc}") from exc
+        center = np.real(model(xc[:, 0], uc[:, 0], tt)).reshape(len(tt), P)
 
-            radii = _series_radii(xc[i], uc[i], groups)
-            c = np.empty((K + 1, n * (n + m + k)))
-            for r in np.unique(radii[1:]) if K else [1.0]:
-                use = np.flatnonzero(radii == r)
-                use = use[use > 0] if K else np.array([0])
-                top = int(use.max()) if use.size else 0
-                cr = taylor_coefficients(f, float(ti), top, shape=(c.shape[1],),
-                                         radius=r, adapt=False, npoints=npts)
-                c[0] = cr[0]  # the value at the real time (exact)
-                c[use] = cr[use]
-            out.append(c)
-        c = np.asarray(out)
+        def g(idx, w):
+            X, U = xc[idx, K][:, None], uc[idx, K][:, None]
+            for j in range(K - 1, -1, -1):  # Horner in the offset z - t
+                X = X * w[..., None] + xc[idx, j][:, None]
+                U = U * w[..., None] + uc[idx, j][:, None]
+            return model(X, U, tt[idx, None] + w)
+
+        r0 = _series_radii(xc, uc, series_groups) if radius is None else \
+            np.broadcast_to(np.asarray(radius, float), tt.shape).copy()
+        J = default_npoints(K) // 2 + 1
+        per_row = J * max(1, space.nstates) * (1 if method == "analytic" else
+                                               8 * (n + m))
+        try:
+            c = cauchy_series(g, tt, center, K, r0, absolute=False,
+                              groups=groups, describe=describe,
+                              chunk=max(1, (1 << 20) // per_row))[0]
+        except TaylorError as exc:
+            raise TaylorError(
+                f"time derivatives of the linearized model of {plant.name!r}: "
+                f"{exc.detail}",
+                "pass radius= a time scale below the smallest radius tried (it "
+                "is the first circle tried), or check that the accelerations are "
+                "analytic near the reference", t=exc.t, entry=exc.entry,
+                radii=exc.radii) from exc
         N = len(tt)
-        return (c[..., :sizes[0]].reshape(N, K + 1, n, n),
-                c[..., sizes[0]:sizes[1]].reshape(N, K + 1, n, m),
-                c[..., sizes[1]:].reshape(N, K + 1, k, n))
+        return (c[..., :n * n].reshape(N, K + 1, n, n),
+                c[..., n * n:n * (n + m)].reshape(N, K + 1, n, m),
+                c[..., n * (n + m):].reshape(N, K + 1, k, n))
 
     return taylor
 
@@ -483,63 +580,93 @@ def verify_linearization(
     -------
     LinearizationReport
     """
-    from scipy.integrate import solve_ivp
-    from scipy.linalg import null_space
-
-    eps = np.asarray(eps, dtype=float)
-    if eps.ndim != 1 or len(eps) < 2 or not np.all(eps > 0):
+    eps = real_array(eps, "eps", ndim=1)
+    if len(eps) < 2 or not np.all(eps > 0):
         raise ValueError(f"eps must be at least two positive sizes, got {eps!r}")
-    space = plant.space
+    _check_arguments(plant, ref, "auto")
     t0, t1 = ref.t_span
-    T = min(1.0, t1 - t0) if horizon is None else float(horizon)
+    T = min(1.0, t1 - t0) if horizon is None else real(horizon, "horizon")
     if not 0 < T <= t1 - t0 + 1e-12:
         raise ValueError(f"horizon must be in (0, {t1 - t0:g}], got {horizon!r}")
     rng = np.random.default_rng(seed)
+    # a table of the reference (rtol 1e-12, far below the ε² mismatches
+    # resolved) makes the integrations cheap; splines are cheap already
+    fast = ref
+    if ref.breakpoints is None:
+        try:
+            fast = ref.tabulate()
+        except (TypeError, ValueError):  # no derivatives (not analytic): as is
+            fast = ref
+    models, analytic_difference = _verify_models(plant, ref, fast, ltv, times)
+    s0 = _initial_variation(plant.space, fast.state(t0), s0, rng)
+    du = _input_variation(plant, next(iter(models.values())), t0, du, rng)
+    mismatch = _mismatch(plant, fast, models, s0, du, eps, T, rtol)
+    return LinearizationReport(eps, mismatch, analytic_difference, slope_tol,
+                               match_tol, T)
 
-    models = {}
-    if ltv is None:
-        models["auto"] = variation_linearize(plant, ref, "auto")
-        if hasattr(plant, "variation_matrices"):
-            models["analytic"] = variation_linearize(plant, ref, "analytic")
-    elif isinstance(ltv, dict):
-        models = dict(ltv)
-    else:
-        models["model"] = ltv
 
-    analytic_difference = None
-    if ltv is None and "analytic" in models:
-        tt = np.linspace(t0, t1, 11) if times is None else np.asarray(times, float)
-        Aa, Ba = models["analytic"].A(tt), models["analytic"].B(tt)
-        Au, Bu = models["auto"].A(tt), models["auto"].B(tt)
-        analytic_difference = {
-            "A": float(np.abs(Aa - Au).max() / max(np.abs(Au).max(), 1e-300)),
-            "B": float(np.abs(Ba - Bu).max() / max(np.abs(Bu).max(), 1e-300)),
-        }
+def _verify_models(plant, ref, fast, ltv, times):
+    """The models to check and, for the plant's own two, their difference."""
+    if ltv is not None:
+        return (dict(ltv) if isinstance(ltv, dict) else {"model": ltv}), None
+    models = {"auto": variation_linearize(plant, fast, "auto")}
+    if not hasattr(plant, "variation_matrices"):
+        return models, None
+    models["analytic"] = variation_linearize(plant, fast, "analytic")
+    t0, t1 = ref.t_span
+    tt = np.linspace(t0, t1, 11) if times is None else real_array(times, "times",
+                                                                  ndim=1)
+    x, u = ref.sample(tt)
+    Aa, Ba, _ = plant.variation_matrices(x, u)
+    Au, Bu, _ = variation_matrices(plant, x, u, tt, check=False)
+    return models, {
+        "A": float(np.abs(Aa - Au).max() / max(np.abs(Au).max(), 1e-300)),
+        "B": float(np.abs(Ba - Bu).max() / max(np.abs(Bu).max(), 1e-300)),
+    }
 
-    x_d0 = ref.state(t0)
+
+def _initial_variation(space, x_d0, s0, rng) -> NDArray:
+    """``s0`` checked, projected onto N(C(t0)) and normalized."""
+    from scipy.linalg import null_space
+
     C0 = space.constraint(x_d0)
     N = null_space(C0) if C0.shape[0] else np.eye(space.nerror)
-    s0 = rng.normal(size=space.nerror) if s0 is None else np.asarray(s0, float)
-    s0 = N @ (N.T @ s0)
-    s0 = s0 / np.linalg.norm(s0)
+    if s0 is None:
+        s0 = rng.normal(size=space.nerror)
+    s0 = real_array(s0, "s0", shape=(space.nerror,),
+                    what=f"a variation of {space}: {', '.join(space.error_labels)}")
+    inside = N @ (N.T @ s0)
+    if np.linalg.norm(s0) == 0 or np.linalg.norm(inside) <= 1e-8 * np.linalg.norm(s0):
+        raise ValueError(
+            "s0 must have a component in N(C(t0)), the variations that satisfy the "
+            "constraints: the s0 given lies along the constraint rows C(t0)ᵀ (or "
+            "is zero), so there is nothing to check")
+    return inside / np.linalg.norm(inside)
+
+
+def _input_variation(plant, model, t0, du, rng) -> Callable:
+    """``du(t)``: default a random constant, each input scaled by |B e_k|."""
+    m = plant.ninputs
     if du is None:
-        # Random direction, each input scaled so that its effect |B e_k| = 1:
-        # every input channel (thrust and moments alike) is exercised.
-        B0 = next(iter(models.values())).B(t0)
-        gain = np.linalg.norm(B0, axis=0)
-        du_vec = rng.normal(size=plant.ninputs) / np.where(gain > 0, gain, 1.0)
-        du_vec /= np.sqrt(plant.ninputs)
+        # every input channel (thrust and moments alike) is exercised
+        gain = np.linalg.norm(model.B(t0), axis=0)
+        vec = rng.normal(size=m) / np.where(gain > 0, gain, 1.0) / np.sqrt(max(m, 1))
+    elif callable(du):
+        return du
+    else:
+        vec = real_array(du, "du", shape=(m,))
+    return lambda t: vec
 
-        def du(t, du_vec=du_vec):
-            return du_vec
-    elif not callable(du):
-        du_const = np.asarray(du, dtype=float)
 
-        def du(t, du_const=du_const):
-            return du_const
+def _mismatch(plant, ref, models, s0, du, eps, T, rtol) -> dict:
+    """``max_t ‖error(x(t), x_d(t)) - ε s(t)‖`` per model and ε."""
+    from scipy.integrate import solve_ivp
 
+    space = plant.space
+    t0 = ref.t_span[0]
     t_eval = np.linspace(t0, t0 + T, 41)
     x_ref = ref.state(t_eval)
+    x_d0 = x_ref[0]
     tol = dict(rtol=rtol, atol=rtol, method="DOP853")
 
     def plant_rhs(t, x, e):
@@ -553,17 +680,13 @@ def verify_linearization(
             raise RuntimeError(f"nonlinear integration failed at eps={e:g}: "
                                f"{sol.message}")
         errors.append(space.error(sol.y.T, x_ref))
-
     mismatch = {}
     for name, model in models.items():
         def lin_rhs(t, s, model=model):
-            return model.A(t) @ s + model.B(t) @ np.asarray(du(t))
+            A, B, _ = model.sample(t)
+            return A @ s + B @ np.asarray(du(t))
 
-        sol = solve_ivp(lin_rhs, (t0, t0 + T), s0, t_eval=t_eval, **tol)
-        s_lin = sol.y.T
-        mismatch[name] = np.array([
-            np.linalg.norm(err - e * s_lin, axis=-1).max()
-            for e, err in zip(eps, errors)
-        ])
-    return LinearizationReport(eps, mismatch, analytic_difference, slope_tol,
-                               match_tol, T)
+        s_lin = solve_ivp(lin_rhs, (t0, t0 + T), s0, t_eval=t_eval, **tol).y.T
+        mismatch[name] = np.array([np.linalg.norm(err - e * s_lin, axis=-1).max()
+                                   for e, err in zip(eps, errors)])
+    return mismatch

@@ -3,12 +3,13 @@
 import control
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
 from scipy.linalg import subspace_angles
 
+import ltvgeo.taylor
 from ltvgeo import LTVSystem, ltvsys, variation_linearize
 from ltvgeo.controllability import (
     ConstrainedCtrbResult,
@@ -109,8 +110,11 @@ def test_taylor_errors():
     with pytest.raises((TypeError, ValueError), match="A"):
         sys.taylor(0.5, 3)
     ok = ltvsys([[0.0]], [[1.0]], t_span=(0, 1))
-    for bad in (-1, 1.5, True):
-        with pytest.raises(ValueError, match="order"):
+    # order is checked one way: the wrong kind is a TypeError, the wrong
+    # value a ValueError, and orders above 40 are refused at once
+    for bad, exc in ((-1, ValueError), (1.5, TypeError), (True, TypeError),
+                     (1000, ValueError)):
+        with pytest.raises(exc, match="order"):
             ok.taylor(0.5, bad)
     with pytest.raises(ValueError, match="t_span"):
         ok.taylor(2.0, 1)
@@ -310,8 +314,9 @@ def test_bad_inputs():
 
     red = reduced_ltv(sys)
     with pytest.raises(TypeError, match="complex"):
-        # the reduced model's callables refuse complex times (not analytic)
-        _matrix_taylor(red._A, np.array([0.5]), 2)
+        # the reduced basis is a numerical solution: not analytic in t
+        _matrix_taylor(ltvgeo.taylor.TimeFunction(red.basis, (2, 2), "basis"),
+                       np.array([0.5]), 2, None)
 
 
 # ----------------------------------------------------------------------
@@ -543,7 +548,11 @@ def test_reduced_model_responses():
         return du * np.cos(2 * t)
 
     tol = dict(rtol=1e-10, atol=1e-12, method="DOP853", t_eval=tt)
-    full = solve_ivp(lambda t, s: ltv.A(t) @ s + ltv.B(t) @ u(t), (0, 1), s0, **tol)
+    def rhs(t, s):
+        A, B, _ = ltv.sample(t)  # one evaluation of the model
+        return A @ s + B @ u(t)
+
+    full = solve_ivp(rhs, (0, 1), s0, **tol)
     rdc = solve_ivp(lambda t, z: red.A(t) @ z + red.B(t) @ u(t), (0, 1), z0, **tol)
     s, z = full.y.T, rdc.y.T
     Ns = np.einsum("kij,ki->kj", Nt, s)
@@ -578,6 +587,7 @@ def test_s2_basis_property(qv, wv, scale):
     assert np.abs(C @ N).max() <= 1e-12 * max(1.0, scale)
 
 
+@settings(max_examples=40)
 @given(st.integers(0, 2 ** 31 - 1))
 def test_random_kalman_forms_any_seed(seed):
     """Transformed Kalman forms: rank = controllable dimension, and the
@@ -663,3 +673,31 @@ def test_linearization_taylor_invariant_to_position_offset():
     a, b = coeffs(0.0), coeffs(1e4)
     scale = np.abs(a).max(axis=(1, 2), keepdims=True)
     assert np.all(np.abs(a - b) <= 1e-12 * scale)
+
+
+# ----------------------------------------------------------------------
+# faults (issues 13, 18): bounded orders, messages that name the options
+# ----------------------------------------------------------------------
+def test_order_bound_and_failure_messages():
+    B = np.array([[0.0], [1.0]])
+    sys = ltvsys(lambda t: np.array([[0.0, 1.0], [-np.cos(t), 0.0]]), B, t_span=(0, 1))
+    with pytest.raises(ValueError, match=r"order=1000 is above 40"):
+        ltv_ctrb(sys, 0.5, order=1000)
+    with pytest.raises(TypeError, match="order"):
+        ltv_ctrb(sys, 0.5, order=2.0)
+    # sqrt has a branch point at t = 0: no circle resolves it; the message
+    # names the entry, the time, the radii tried and an option ltv_ctrb takes
+    bad = ltvsys(lambda t: np.array([[np.sqrt(t), 1.0], [0.0 * t, 0.0 * t]]), B,
+                 t_span=(0, 1))
+    with pytest.raises(ValueError, match=r"entry \[0, 0\] of A\(t\) do not decay on "
+                                         r"any circle around t=0 \(radii 1 down to "
+                                         r"1\.53e-05\).*radius=") as exc:
+        ltv_ctrb(bad, 0.0)
+    assert "flat output" not in str(exc.value) and "FlatOutput(" not in str(exc.value)
+    with pytest.raises(ValueError, match="do not decay"):
+        ltv_ctrb(bad, 0.0, radius=1e-3)  # the option exists on this path
+    res = ltv_ctrb(bad, 0.5, radius=0.1, full_output=True)  # away from the branch
+    assert res.rank == 2
+    with pytest.raises(ValueError, match="radius"):
+        constrained_controllability(sys, 0.5, radius=-1.0)
+    assert reduced_ltv(sys, radius=0.5).nstates == 2

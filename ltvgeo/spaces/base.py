@@ -542,6 +542,66 @@ class Component(BatchMaps):
             Tolerance of the manifold checks.
         """
 
+    # How ltvgeo.reference fits sampled states on the manifold: the
+    # configuration is interpolated in fit coordinates and mapped back onto
+    # the manifold at every time; the maps act on arrays and on
+    # ltvgeo.taylor.Jet (exact truncated Taylor arithmetic), so the fit's
+    # derivatives of every order are exact derivatives of the interpolant.
+    def fit_coordinates(self, conf: NDArray) -> NDArray:
+        """Coordinates in which sampled configurations are interpolated.
+
+        Parameters
+        ----------
+        conf : ndarray, shape (N, nconf)
+            Configurations sampled in time order.
+
+        Returns
+        -------
+        ndarray, shape (N, ncoord)
+        """
+        return np.asarray(conf, dtype=float)
+
+    def fit_configuration(self, p):
+        """Configuration on the manifold from interpolated fit coordinates.
+
+        Parameters
+        ----------
+        p : ndarray or Jet, shape (..., ncoord)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., nconf)
+        """
+        return p
+
+    def fit_velocity(self, conf, vel):
+        """Interpolated velocity made consistent with the configuration.
+
+        Parameters
+        ----------
+        conf : ndarray or Jet, shape (..., nconf)
+        vel : ndarray or Jet, shape (..., nvel)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., nvel)
+        """
+        return vel
+
+    def kinematic_velocity(self, conf):
+        """Velocity from the time derivative of a configuration Jet.
+
+        Parameters
+        ----------
+        conf : Jet, shape (..., nconf)
+            Of order K.
+
+        Returns
+        -------
+        Jet, shape (..., nvel)
+            Of order K - 1.
+        """
+        raise NotImplementedError
 
 def broadcast_lead(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray]:
     """Broadcast the leading (batch) axes of two arrays, keeping last axes."""

@@ -114,3 +114,32 @@ class S1(Component):
             raise ValueError(
                 f"{name} ({self.name}) must be a unit vector in R^2 (|‖z‖ - 1| <= "
                 f"tol={tol:g}), got ‖{self.name}‖ - 1 = {float(np.max(err)):.3g}")
+
+    # spline-fit hooks (ltvgeo.reference fits sampled states on the manifold)
+    def fit_configuration(self, p):
+        """``z = p/‖p‖``: exactly unit for every ``p ≠ 0``.
+
+        Parameters
+        ----------
+        p : ndarray or Jet, shape (..., 2)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., 2)
+        """
+        return p / np.sqrt((p * p).sum(axis=-1))[..., None]
+
+    def kinematic_velocity(self, conf):
+        """``ω = z × ż = z₀ ż₁ − z₁ ż₀`` of a Jet of unit vectors.
+
+        Parameters
+        ----------
+        conf : Jet, shape (..., 2)
+
+        Returns
+        -------
+        Jet, shape (..., 1)
+        """
+        dz = conf.derivative()
+        z = conf.truncate(dz.order)
+        return (z[..., 0] * dz[..., 1] - z[..., 1] * dz[..., 0])[..., None]

@@ -90,3 +90,17 @@ class Euclidean(Component):
         n = self.dim
         row = np.concatenate([np.zeros((n, n)), np.eye(n)], axis=1)
         return np.broadcast_to(row, np.shape(x_d)[:-1] + row.shape).copy()
+
+    # spline-fit hooks (ltvgeo.reference fits sampled states on the manifold)
+    def kinematic_velocity(self, conf):
+        """``v = ẋ`` of a configuration Jet (see :meth:`Component.kinematic_velocity`).
+
+        Parameters
+        ----------
+        conf : Jet, shape (..., dim)
+
+        Returns
+        -------
+        Jet, shape (..., dim)
+        """
+        return conf.derivative()

@@ -170,3 +170,44 @@ class S2(Component):
                 f"{name} ({self.velocity_name}) must be orthogonal to {self.name} "
                 f"(ω·q = 0 within tol={tol:g}), got |ω·q| = {float(np.max(dot)):.3g}"
             )
+
+    # spline-fit hooks (ltvgeo.reference fits sampled states on the manifold)
+    def fit_configuration(self, p):
+        """``q = p/‖p‖``: exactly unit for every ``p ≠ 0``.
+
+        Parameters
+        ----------
+        p : ndarray or Jet, shape (..., 3)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., 3)
+        """
+        return p / np.sqrt((p * p).sum(axis=-1))[..., None]
+
+    def fit_velocity(self, conf, vel):
+        """``ω - (ω·q) q``: the interpolated ω made tangent to S² at q.
+
+        Parameters
+        ----------
+        conf : ndarray or Jet, shape (..., 3)
+        vel : ndarray or Jet, shape (..., 3)
+
+        Returns
+        -------
+        ndarray or Jet, shape (..., 3)
+        """
+        return vel - (vel * conf).sum(axis=-1)[..., None] * conf
+
+    def kinematic_velocity(self, conf):
+        """``ω = q × q̇`` of a Jet of unit vectors (⊥ q exactly).
+
+        Parameters
+        ----------
+        conf : Jet, shape (..., 3)
+
+        Returns
+        -------
+        Jet, shape (..., 3)
+        """
+        return np.cross(conf, conf.derivative())

@@ -424,3 +424,32 @@ def test_paper_problems_match_radau(name):
     assert relerr(lqr.S(te), ref.S_table) <= 1e-8
     lam = np.linalg.eigvalsh(lqr.S_table)
     assert lam.min() >= -1e-10 * lam.max()
+
+
+def test_tabulated_model_by_default():
+    # the solver samples a checked table of the model (one pass of model
+    # evaluations) and keeps a table of a smooth reference; the gains agree
+    # with the directly sampled model to the table's accuracy (rtol 1e-12 of
+    # the model moves S by ~1e-15 relative here; bar 1e-11)
+    from ltvgeo import Pendulum3D, variation_linearize
+    from ltvgeo.geometry import so3_exp
+
+    plant = Pendulum3D()
+    w = np.array([0.3, -0.2, 1.5])
+    ref = plant.reference(lambda t: so3_exp(np.multiply.outer(t, w)), (0.0, 2.0))
+    ltv = variation_linearize(plant, ref)
+    Q, R = np.eye(6), np.eye(3)
+    tab = finite_horizon_lqr(ltv, Q, R, Q, rtol=1e-8)
+    direct = finite_horizon_lqr(ltv, Q, R, Q, rtol=1e-8, tabulate=False)
+    assert direct.info["table_evaluations"] is None
+    assert 0 < tab.info["table_evaluations"] < 0.1 * direct.info["model_samples"]
+    tt = np.linspace(0.0, 2.0, 41)
+    scale = np.abs(direct.S(tt)).max()
+    assert np.abs(tab.S(tt) - direct.S(tt)).max() <= 1e-11 * scale
+    assert tab.reference.table is not None and tab.reference.source is ref
+    assert direct.reference is ref
+    x, u = ref.sample(tt)
+    xt, ut = tab.reference.sample(tt)
+    assert np.abs(xt - x).max() <= 1e-11 and np.abs(ut - u).max() <= 1e-11
+    with pytest.raises(TypeError, match="tabulate"):
+        finite_horizon_lqr(ltv, Q, R, Q, tabulate="yes")

@@ -408,7 +408,7 @@ def test_reduced_invariance_check_without_taylor():
                                  nconstraint=1)
     red = finite_horizon_lqr(duck, Q, R, Qf, coordinates="reduced")
     assert red.info["invariance_residual"] <= 1e-9
-    ref = finite_horizon_lqr(sys, Q, R, Qf, coordinates="reduced")
+    ref = finite_horizon_lqr(sys, Q, R, Qf, coordinates="reduced", tabulate=False)
     assert np.array_equal(red.S_table, ref.S_table)
     # and a non-invariant duck is still refused: s₁ = 0 with ṡ₁ = s₂
     dbl = ltvsys([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]],

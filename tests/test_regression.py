@@ -10,7 +10,9 @@ Tolerances: the model and the Riccati tables are compared to 1e-9 relative
 from the same model; a change of the model at 1e-12 moves S at that level).
 Closed-loop states to 1e-8 absolute at O(1) scale over 1–2 s of a stable
 loop (round-off differences of reordered operations grow at most by the
-loop's gain; measured ≤ 1e-12 after the move).
+loop's gain; measured ≤ 1e-12 after the move, except the adaptive runs,
+whose step sequence can shift with a round-off change: ≤ 2e-10), inputs to
+1e-8 times the largest gain row sum (u = u_d − K s).
 """
 import json
 import pathlib
@@ -43,7 +45,11 @@ def _setup(system):
         T = T_OF[system]
         case = paper_case(system, horizon=T, params="printed")
         ltv = lg.variation_linearize(case.plant, case.reference)
-        lqr = lg.finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-8)
+        # tabulate=False: the model sampled as before the move (the default
+        # table, issue 18, moves S by ~1e-15 and is tested in test_lqr.py;
+        # the adaptive closed loops below amplify that to 1e-8 in u near T)
+        lqr = lg.finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-8,
+                                    tabulate=False)
         _CACHE[system] = case, ltv, lqr
     return _CACHE[system]
 
@@ -81,4 +87,8 @@ def test_closed_loop_unchanged(system, method, kw, convention):
     idx = np.searchsorted(r.time, tt - 1e-12)
     np.testing.assert_allclose(r.time[idx], tt, rtol=0, atol=1e-12)
     assert _rel(r.states[:, idx].T, rec["x"]) <= 1e-8
-    assert _rel(r.inputs[:, idx].T, rec["u"]) <= 1e-8
+    # u = u_d - K s: a state difference δx moves u by K δx, and ‖K‖ reaches
+    # ~400 at the stiff end of the horizon (an adaptive run whose step
+    # sequence shifts with a round-off change of the model shows it there)
+    gain = max(1.0, np.abs(lqr.K(tt)).sum(axis=-1).max())
+    assert _rel(r.inputs[:, idx].T, rec["u"]) <= 1e-8 * gain

@@ -7,8 +7,8 @@ import pytest
 from scipy.integrate import quad
 
 from ltvgeo import QuadrotorLoad
+from ltvgeo.reference import waypoint_trajectory, yaw_trajectory
 from ltvgeo.taylor import taylor_coefficients
-from ltvgeo.trajectories import waypoint_trajectory, yaw_trajectory
 
 TIMES = np.array([0.0, 1.5, 3.0, 4.5, 6.0])
 POINTS = np.array([[0, 0, 0], [1, 0.5, 0.3], [2, -0.5, 0.6], [1, -1, 0.3], [0, 0, 0.0]])

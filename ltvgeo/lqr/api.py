@@ -116,6 +116,7 @@ def finite_horizon_lqr(
     rtol: float = 1e-9, integrator: str = "Radau", atol: float | None = None,
     extrapolate: str = "error", allow_indefinite: bool = False,
     coordinates: str = "full", max_nodes: int = 100_000, progress: bool = True,
+    tabulate: bool = True,
 ) -> FiniteHorizonLQR:
     """Finite-horizon LQR for ``ṡ = A(t) s + B(t) u`` on ``ltv.t_span``.
 
@@ -181,12 +182,25 @@ def finite_horizon_lqr(
     progress : bool
         Show a progress bar (tqdm) when a solve takes more than a few
         seconds (default True).
+    tabulate : bool
+        Solve on a checked table of the model (default True):
+        ``ltv.tabulate(rtol=max(1e-12, 1e-3 rtol))`` (:meth:`LTVSystem.tabulate`,
+        one pass of model samples; the solver's several samples per node
+        then cost microseconds), and keep a table of the reference
+        (:meth:`Reference.tabulate`, relative error 1e-12; smooth references
+        only, a spline copy is kept as it is) for
+        :meth:`FiniteHorizonLQR.controller` and :func:`~ltvgeo.simulate`.
+        Models without ``tabulate``, already tabulated models and unbounded
+        spans are used as they are; ``False`` samples ``ltv`` directly.
 
     Returns
     -------
     FiniteHorizonLQR
         ``info`` holds ``internal_nodes``, ``error_estimate``,
-        ``refinements``, ``model_samples`` and ``samples_per_node``.
+        ``refinements``, ``model_samples`` and ``samples_per_node`` (samples
+        the solver took of its model, the table when tabulated) and
+        ``table_evaluations`` (evaluations of ``ltv`` to build the table;
+        None when not tabulated).
 
     Warns
     -----
@@ -237,6 +251,10 @@ def finite_horizon_lqr(
         raise ValueError(
             f"coordinates must be 'full' or 'reduced', got {coordinates!r}")
     max_nodes = _checks.integer(max_nodes, "max_nodes", lo=33)
+    _check_ltv(ltv)
+    reference = getattr(ltv, "reference", None)
+    if _checks.boolean(tabulate, "tabulate"):
+        ltv, reference = _tabulated(ltv, reference, _check_rtol(rtol))
     prob = _problem(ltv, Q, R, Qf, timepts, rtol,
                     _checks.boolean(allow_indefinite, "allow_indefinite"))
     proj, resid = None, 0.0
@@ -255,12 +273,33 @@ def finite_horizon_lqr(
     info = {"internal_nodes": len(sol.fine), "error_estimate": sol.estimate,
             "refinements": sol.passes - 1, "coordinates": coordinates,
             "model_samples": prob.model.samples,
-            "samples_per_node": prob.model.samples / len(sol.fine)}
+            "samples_per_node": prob.model.samples / len(sol.fine),
+            "table_evaluations": (getattr(ltv, "table_info", None) or {}).get(
+                "evaluations")}
     if coordinates == "reduced":
         info.update(constraint_rows=int(getattr(ltv, "nconstraint", 0)),
                     invariance_residual=resid)
     return _table(ltv, prob, sol, proj, info, method, integrator, extrapolate,
-                  coordinates)
+                  coordinates, reference)
+
+
+def _tabulated(ltv, reference, rtol: float):
+    """A checked table of the model and of its reference, where they have one.
+
+    The model's table is accurate to ``max(1e-12, 1e-3 rtol)`` (its error
+    then moves S by a small fraction of the solver's own); the reference's
+    to 1e-12 (it is what the controller and simulate read x_d, u_d from).
+    """
+    if getattr(ltv, "table", None) is None \
+            and callable(getattr(ltv, "tabulate", None)) \
+            and np.all(np.isfinite(ltv.t_span)):
+        ltv = ltv.tabulate(rtol=max(1e-12, 1e-3 * rtol))
+    # smooth references only: a spline copy (breakpoints) is already cheap
+    if reference is not None and getattr(reference, "table", True) is None \
+            and getattr(reference, "breakpoints", 0) is None \
+            and callable(getattr(reference, "tabulate", None)):
+        reference = reference.tabulate()
+    return ltv, reference
 
 
 @dataclass
@@ -362,7 +401,7 @@ def _psd_fast(S: NDArray, scale: float) -> bool:
 
 
 def _table(ltv, prob: _Problem, sol: _Solution, proj, info: dict, method: str,
-           integrator: str, extrapolate: str, coordinates: str):
+           integrator: str, extrapolate: str, coordinates: str, reference):
     """The gain table: slopes of S, K = R⁻¹ Bᵀ S and its slope at the nodes
     (projected for reduced coordinates)."""
     W, tp, S = prob.W, sol.tp, sol.S
@@ -388,7 +427,7 @@ def _table(ltv, prob: _Problem, sol: _Solution, proj, info: dict, method: str,
         params=json_params(getattr(plant, "params", None)) if plant is not None
         else {}, method=method if method == "magnus" else f"solve_ivp/{integrator}",
         extrapolate=extrapolate, plant=plant,
-        reference=getattr(ltv, "reference", None), info=info,
+        reference=reference, info=info,
         coordinates=coordinates)
     if len(sol.fine) > len(tp):
         _check_user_grid(lqr, sol.fine, unscale(S_fine), prob.rtol)

@@ -88,8 +88,12 @@ def sym(M: NDArray) -> NDArray:
 def sample_model(ltv, t: NDArray, n: int, m: int) -> tuple[NDArray, NDArray]:
     """A(t), B(t) of ``ltv`` at a 1-D array of times: the one place the
     Riccati solvers evaluate the model (shapes and finiteness checked)."""
-    A = np.asarray(ltv.A(t), dtype=float)
-    B = np.asarray(ltv.B(t), dtype=float)
+    sample = getattr(ltv, "sample", None)
+    if callable(sample):  # A and B from one evaluation of the model
+        A, B = (np.asarray(M, dtype=float) for M in sample(t)[:2])
+    else:
+        A = np.asarray(ltv.A(t), dtype=float)
+        B = np.asarray(ltv.B(t), dtype=float)
     if A.shape != (len(t), n, n) or B.shape != (len(t), n, m):
         raise ValueError(
             f"ltv.A/ltv.B must return ({len(t)}, {n}, {n}) and "

@@ -123,14 +123,14 @@ class PaperCase:
         """Horizon of the reference (and of the LQR)."""
         return self.reference.t_span
 
-    def design(self, *, rtol: float | None = None, reference_dt: float = 0.01):
-        """The reference's spline copy and the finite-horizon LQR designed on it.
+    def design(self, *, rtol: float | None = None,
+               reference_dt: float | None = None):
+        """The reference's table and the finite-horizon LQR designed on it.
 
-        The flat-output reference costs about 0.1 ms per evaluation; a
-        spline copy (``Reference.resample``, interpolation error ~1e-10 on
-        the paper's references) is evaluated instead by the linearization
-        the LQR integrates and by the simulations. The gains agree with
-        those designed on the flat reference to ~1e-14 relative.
+        The flat-output reference costs about 0.1 ms per evaluation; its
+        checked table (:meth:`Reference.tabulate`, relative error ≤ 1e-12)
+        costs microseconds and is what the linearization, the LQR and the
+        simulations evaluate.
 
         Parameters
         ----------
@@ -138,7 +138,8 @@ class PaperCase:
             Relative tolerance of :func:`~ltvgeo.finite_horizon_lqr`
             (default its own).
         reference_dt : float, optional
-            Sample spacing of the spline copy.
+            Use a spline copy with this sample spacing
+            (:meth:`Reference.resample`) instead of the table.
 
         Returns
         -------
@@ -148,7 +149,8 @@ class PaperCase:
         from ..linearize import variation_linearize
         from ..lqr import finite_horizon_lqr
 
-        ref = self.reference.resample(self.plant, dt=reference_dt)
+        ref = (self.reference.tabulate() if reference_dt is None
+               else self.reference.resample(self.plant, dt=reference_dt))
         kw = {} if rtol is None else {"rtol": rtol}
         lqr = finite_horizon_lqr(variation_linearize(self.plant, ref), self.Q,
                                  self.R, self.Qf, **kw)

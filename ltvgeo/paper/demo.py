@@ -3,8 +3,9 @@
 :func:`run_demo` runs the whole pipeline on one of the paper's cases and
 reports each stage as it finishes, with its wall time:
 
-1. reference — the flat-output reference and its dynamics residual, and a
-   spline copy (``Reference.resample``) that the later stages evaluate;
+1. reference — the flat-output reference and its dynamics residual, and
+   its checked table (``Reference.tabulate``, relative error ≤ 1e-12) that
+   the later stages evaluate;
 2. linearization check — :func:`~ltvgeo.verify_linearization` (analytic
    against automatic model, ε² scaling against the nonlinear dynamics
    over the first 0.5 s);
@@ -187,8 +188,8 @@ def run_demo(system: str, out: str | Path = "results", *, params: str | None = N
         residual = float(case.reference.residual(
             plant, np.linspace(t0, t1, 101), relative=True).max())
         # the flat reference costs ~0.1 ms per time; the later stages
-        # evaluate a spline copy (interpolation error ~1e-10, Reference.resample)
-        sim_ref = case.reference.resample(plant, dt=0.01)
+        # evaluate its checked table (relative error <= 1e-12)
+        sim_ref = case.reference.tabulate()
         note["text"] = f"flat outputs → x_d, u_d; dynamics residual {residual:.1e}"
     with log.stage("linearization check") as note:
         lin, note["text"] = _check_model(plant, sim_ref, min(_CHECK_HORIZON, t1 - t0))

@@ -4,8 +4,8 @@ Each ``reproduce_fig*`` function builds the figure's cases
 (:func:`~ltvgeo.paper.paper_case`), designs the finite-horizon LQR on the
 linearization along the flat-output reference, simulates the nonlinear
 closed loop from the paper's initial states (one batch per error map and
-parameter set, fixed-step RKMK4 on a spline copy of the reference,
-``Reference.resample``) and returns one row per trial with its outcome
+parameter set, fixed-step RKMK4 on the reference's checked table,
+``Reference.tabulate``) and returns one row per trial with its outcome
 (:meth:`TrackingResponse.outcome`: ``"converged"``, ``"not converged"``,
 ``"diverged"``), initial and final headline error and settling time
 (thresholds :data:`~ltvgeo.simulate.CONVERGED_TOL`). :func:`reproduce`

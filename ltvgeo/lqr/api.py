@@ -186,10 +186,9 @@ def finite_horizon_lqr(
         Solve on a checked table of the model (default True):
         ``ltv.tabulate(rtol=max(1e-12, 1e-3 rtol))`` (:meth:`LTVSystem.tabulate`,
         one pass of model samples; the solver's several samples per node
-        then cost microseconds), and keep a table of the reference
-        (:meth:`Reference.tabulate`, relative error 1e-12; smooth references
-        only, a spline copy is kept as it is) for
-        :meth:`FiniteHorizonLQR.controller` and :func:`~ltvgeo.simulate`.
+        then cost microseconds); the table's ``reference`` becomes a table
+        too on first use (:attr:`FiniteHorizonLQR.reference`; smooth
+        references only, a spline copy is kept as it is).
         Models without ``tabulate``, already tabulated models and unbounded
         spans are used as they are; ``False`` samples ``ltv`` directly.
 
@@ -252,9 +251,10 @@ def finite_horizon_lqr(
             f"coordinates must be 'full' or 'reduced', got {coordinates!r}")
     max_nodes = _checks.integer(max_nodes, "max_nodes", lo=33)
     _check_ltv(ltv)
+    tabulate = _checks.boolean(tabulate, "tabulate")
     reference = getattr(ltv, "reference", None)
-    if _checks.boolean(tabulate, "tabulate"):
-        ltv, reference = _tabulated(ltv, reference, _check_rtol(rtol))
+    if tabulate:
+        ltv = _tabulated(ltv, _check_rtol(rtol))
     prob = _problem(ltv, Q, R, Qf, timepts, rtol,
                     _checks.boolean(allow_indefinite, "allow_indefinite"))
     proj, resid = None, 0.0
@@ -280,26 +280,17 @@ def finite_horizon_lqr(
         info.update(constraint_rows=int(getattr(ltv, "nconstraint", 0)),
                     invariance_residual=resid)
     return _table(ltv, prob, sol, proj, info, method, integrator, extrapolate,
-                  coordinates, reference)
+                  coordinates, reference, tabulate)
 
 
-def _tabulated(ltv, reference, rtol: float):
-    """A checked table of the model and of its reference, where they have one.
-
-    The model's table is accurate to ``max(1e-12, 1e-3 rtol)`` (its error
-    then moves S by a small fraction of the solver's own); the reference's
-    to 1e-12 (it is what the controller and simulate read x_d, u_d from).
-    """
+def _tabulated(ltv, rtol: float):
+    """A checked table of the model, accurate to ``max(1e-12, 1e-3 rtol)``
+    (its error then moves S by a small fraction of the solver's own)."""
     if getattr(ltv, "table", None) is None \
             and callable(getattr(ltv, "tabulate", None)) \
             and np.all(np.isfinite(ltv.t_span)):
         ltv = ltv.tabulate(rtol=max(1e-12, 1e-3 * rtol))
-    # smooth references only: a spline copy (breakpoints) is already cheap
-    if reference is not None and getattr(reference, "table", True) is None \
-            and getattr(reference, "breakpoints", 0) is None \
-            and callable(getattr(reference, "tabulate", None)):
-        reference = reference.tabulate()
-    return ltv, reference
+    return ltv
 
 
 @dataclass
@@ -401,7 +392,8 @@ def _psd_fast(S: NDArray, scale: float) -> bool:
 
 
 def _table(ltv, prob: _Problem, sol: _Solution, proj, info: dict, method: str,
-           integrator: str, extrapolate: str, coordinates: str, reference):
+           integrator: str, extrapolate: str, coordinates: str, reference,
+           tabulate_reference: bool):
     """The gain table: slopes of S, K = R⁻¹ Bᵀ S and its slope at the nodes
     (projected for reduced coordinates)."""
     W, tp, S = prob.W, sol.tp, sol.S
@@ -428,7 +420,7 @@ def _table(ltv, prob: _Problem, sol: _Solution, proj, info: dict, method: str,
         else {}, method=method if method == "magnus" else f"solve_ivp/{integrator}",
         extrapolate=extrapolate, plant=plant,
         reference=reference, info=info,
-        coordinates=coordinates)
+        coordinates=coordinates, tabulate_reference=tabulate_reference)
     if len(sol.fine) > len(tp):
         _check_user_grid(lqr, sol.fine, unscale(S_fine), prob.rtol)
     return lqr

@@ -94,7 +94,8 @@ class FiniteHorizonLQR:
     def __init__(self, timepts, S, dS, K, dK, Q, R, Qf, *, state_labels=None,
                  input_labels=None, params=None, method="magnus",
                  extrapolate="error", interpolation=files.INTERPOLATION,
-                 plant=None, reference=None, info=None, coordinates="full"):
+                 plant=None, reference=None, info=None, coordinates="full",
+                 tabulate_reference=False):
         self.timepts = _checks.time_grid(timepts, "timepts")
         N = len(self.timepts)
         self.S_table = _checks.real_array(S, "S", ndim=3)
@@ -119,13 +120,36 @@ class FiniteHorizonLQR:
         self.method = method
         self.interpolation = interpolation
         self.plant = plant
-        self.reference = reference
+        self._reference = reference
+        self._tabulate_reference = bool(tabulate_reference)
         self.info = dict(info or {})
         tp = self.timepts
         self._Ssp = CubicHermiteSpline(tp, self.S_table.reshape(N, -1),
                                        self.dS_table.reshape(N, -1), axis=0)
         self._Ksp = CubicHermiteSpline(tp, self.K_table.reshape(N, -1),
                                        self.dK_table.reshape(N, -1), axis=0)
+
+    @property
+    def reference(self):
+        """The reference the gains track (kept from the LTV system, not saved).
+
+        With ``finite_horizon_lqr(tabulate=True)`` a smooth reference is
+        replaced, on first use, by its checked table
+        (:meth:`Reference.tabulate`, relative error 1e-12), which the
+        controller and :func:`~ltvgeo.simulate` evaluate in microseconds.
+        """
+        ref = self._reference
+        if self._tabulate_reference:
+            self._tabulate_reference = False
+            if getattr(ref, "table", True) is None \
+                    and getattr(ref, "breakpoints", 0) is None \
+                    and callable(getattr(ref, "tabulate", None)):
+                self._reference = ref = ref.tabulate()
+        return ref
+
+    @reference.setter
+    def reference(self, value):
+        self._reference, self._tabulate_reference = value, False
 
     # ------------------------------------------------------------------
     @property
@@ -411,8 +435,11 @@ class FiniteHorizonLQR:
         space, lqr = plant.space, self
 
         def outfcn(t, x, u, params):
-            xd = np.asarray(reference.state(t), dtype=float)
-            ud = np.asarray(reference.input(t), dtype=float)
+            if callable(getattr(reference, "sample", None)):
+                xd, ud = (np.asarray(v, dtype=float) for v in reference.sample(t))
+            else:
+                xd = np.asarray(reference.state(t), dtype=float)
+                ud = np.asarray(reference.input(t), dtype=float)
             s = np.asarray(space.error(np.asarray(u, dtype=float), xd))
             return ud - lqr.K(t) @ s
 

@@ -1,0 +1,222 @@
+"""End-to-end LQR cost as users meet it: ltvgeo against a scipy user and Drake.
+
+Run on demand (Drake is optional; install it in a separate environment,
+``pip install drake``, and run this script with that interpreter):
+
+    python benchmarks/bench_lqr_users.py [--repeats 3] [--only pend]
+
+Each timed run starts from the plant and its flat-output reference and
+builds a fresh model (``variation_linearize``), so model sampling is timed
+on every side:
+
+``ltvgeo``
+    ``finite_horizon_lqr(ltv, Q, R, Qf, rtol=...)`` with its defaults (a
+    checked table of the model is built inside the call), at the loosest
+    rtol of 1e-8, 3e-9, 1e-9 whose error is ≤ 1e-8.
+``scipy user``
+    samples ``ltv.A`` and ``ltv.B`` on 2001 uniform times, splines them
+    (``CubicSpline``) and integrates the Riccati equation backwards with
+    ``solve_ivp`` RK45, rtol 1e-6, atol 1e-6 × max|Qf| (what the issue's
+    user did).
+``Drake``
+    samples A, B on 4001 times into ``PiecewisePolynomial.FirstOrderHold``,
+    wraps them in a ``TrajectoryAffineSystem`` and calls
+    ``FiniteHorizonLinearQuadraticRegulator`` with the square-root method
+    and Drake's 5th-order Runge–Kutta integrator.
+
+Errors are ``max_t ‖S(t) − S_ref(t)‖_F / ‖S_ref(t)‖_F`` on 401 uniform times
+plus 40 clustered at the end of the horizon, with S_ref from ltvgeo at rtol
+1e-12 on the same model. Ratios are competitor time / ltvgeo time, best of
+``--repeats``, measured in the same run.
+
+Problems: the 3D pendulum along the tumbling attitude
+R_d(t) = R_z(1.5 t) R_x(0.6 sin 2t) written as users write it (scalar
+``np.array`` of entries, not vectorized) and vectorized, T = 4 s, the
+paper's weights; the paper's quadrotor-load problem (18 states, T = 10 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import ltvgeo as lg  # noqa: E402
+from ltvgeo.paper import paper_case  # noqa: E402
+
+warnings.simplefilter("ignore")
+
+
+def attitude_scalar(t):
+    """R_z(1.5 t) R_x(0.6 sin 2t) from scalars (one time at a time)."""
+    a, b = 1.5 * t, 0.6 * np.sin(2 * t)
+    Rz = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0],
+                   [0.0, 0.0, 1.0]])
+    Rx = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(b), -np.sin(b)],
+                   [0.0, np.sin(b), np.cos(b)]])
+    return Rz @ Rx
+
+
+def attitude_vectorized(t):
+    """The same attitude for scalar t or an array of times (N, 3, 3)."""
+    t = np.asarray(t)  # (complex times too: the derivatives come from them)
+    a, b = 1.5 * t, 0.6 * np.sin(2 * t)
+    o, z = np.ones_like(t), np.zeros_like(t)
+    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+    Rz = np.stack([np.stack([ca, -sa, z], -1), np.stack([sa, ca, z], -1),
+                   np.stack([z, z, o], -1)], -2)
+    Rx = np.stack([np.stack([o, z, z], -1), np.stack([z, cb, -sb], -1),
+                   np.stack([z, sb, cb], -1)], -2)
+    return Rz @ Rx
+
+
+def problems():
+    pend = paper_case("pendulum3d", horizon=4.0)
+    quad = paper_case("quadload", params="printed")
+    plant = pend.plant
+    return {
+        "pend-scalar": (plant, lambda: plant.reference(attitude_scalar, (0.0, 4.0)),
+                        pend.Q, pend.R, pend.Qf),
+        "pend-vectorized": (plant, lambda: plant.reference(attitude_vectorized,
+                                                           (0.0, 4.0)),
+                            pend.Q, pend.R, pend.Qf),
+        "quadload": (quad.plant, lambda: quad.plant.reference(
+            lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t]),
+            lambda t: 0.5 * t, (0.0, 10.0)), quad.Q, quad.R, quad.Qf),
+    }
+
+
+def eval_times(t0, t1):
+    h = t1 - t0
+    end = t1 - h * np.geomspace(1e-6, 0.05, 40)
+    return np.unique(np.r_[np.linspace(t0, t1, 401), end])
+
+
+def relerr(S, Sref):
+    num = np.linalg.norm(S - Sref, axis=(-2, -1))
+    return float(np.max(num / np.linalg.norm(Sref, axis=(-2, -1))))
+
+
+def run_ltvgeo(plant, make_ref, Q, R, Qf, rtol):
+    ltv = lg.variation_linearize(plant, make_ref())
+    lqr = lg.finite_horizon_lqr(ltv, Q, R, Qf, rtol=rtol, progress=False)
+    return lqr.S
+
+
+def run_scipy(plant, make_ref, Q, R, Qf, nsamp=2001, rtol=1e-6):
+    ltv = lg.variation_linearize(plant, make_ref())
+    t0, t1 = ltv.t_span
+    tt = np.linspace(t0, t1, nsamp)
+    A, B = ltv.A(tt), ltv.B(tt)
+    n, m = B.shape[1:]
+    Asp, Bsp = CubicSpline(tt, A, axis=0), CubicSpline(tt, B, axis=0)
+    Ri = np.linalg.inv(R)
+
+    def rhs(t, y):
+        S = y.reshape(n, n)
+        At, Bt = Asp(t), Bsp(t)
+        AtS = At.T @ S
+        SB = S @ Bt
+        return -(Q + AtS + AtS.T - SB @ Ri @ SB.T).ravel()
+
+    sol = solve_ivp(rhs, (t1, t0), Qf.ravel(), method="RK45", rtol=rtol,
+                    atol=rtol * np.abs(Qf).max(), dense_output=True)
+
+    def S(t):
+        return np.moveaxis(sol.sol(np.atleast_1d(t)), -1, 0).reshape(-1, n, n)
+
+    return S
+
+
+def run_drake(plant, make_ref, Q, R, Qf, nsamp=4001):
+    from pydrake.systems.analysis import SimulatorConfig  # noqa: F401
+    from pydrake.systems.controllers import (
+        FiniteHorizonLinearQuadraticRegulator,
+        FiniteHorizonLinearQuadraticRegulatorOptions,
+    )
+    from pydrake.systems.primitives import TrajectoryAffineSystem
+    from pydrake.trajectories import PiecewisePolynomial
+
+    ltv = lg.variation_linearize(plant, make_ref())
+    t0, t1 = ltv.t_span
+    tt = np.linspace(t0, t1, nsamp)
+    A, B = ltv.A(tt), ltv.B(tt)
+    n, m = B.shape[1:]
+    Atr = PiecewisePolynomial.FirstOrderHold(tt, list(A))
+    Btr = PiecewisePolynomial.FirstOrderHold(tt, list(B))
+    zero_n = PiecewisePolynomial(np.zeros((n, 1)))
+    C = PiecewisePolynomial(np.zeros((1, n)))
+    D = PiecewisePolynomial(np.zeros((1, m)))
+    y0 = PiecewisePolynomial(np.zeros((1, 1)))
+    sys_ = TrajectoryAffineSystem(Atr, Btr, zero_n, C, D, y0)
+    ctx = sys_.CreateDefaultContext()
+    opts = FiniteHorizonLinearQuadraticRegulatorOptions()
+    opts.Qf = Qf
+    opts.use_square_root_method = True
+    opts.simulator_config.integration_scheme = "runge_kutta5"
+    opts.x0 = PiecewisePolynomial(np.zeros((n, 1)))
+    opts.u0 = PiecewisePolynomial(np.zeros((m, 1)))
+    res = FiniteHorizonLinearQuadraticRegulator(sys_, ctx, t0, t1, Q, R, opts)
+
+    def S(t):
+        return np.stack([res.S.value(float(ti)) for ti in np.atleast_1d(t)])
+
+    return S
+
+
+def best(f, repeats):
+    out, tbest = None, np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = f()
+        tbest = min(tbest, time.perf_counter() - t)
+    return tbest, out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--only", default="")
+    args = ap.parse_args(argv)
+    try:
+        import pydrake  # noqa: F401
+        have_drake = True
+    except ImportError:
+        have_drake = False
+        print("(Drake not installed: its column is skipped)")
+    for name, (plant, make_ref, Q, R, Qf) in problems().items():
+        if args.only and args.only not in name:
+            continue
+        ltv = lg.variation_linearize(plant, make_ref())
+        te = eval_times(*ltv.t_span)
+        Sref = lg.finite_horizon_lqr(ltv, Q, R, Qf, rtol=1e-12, progress=False).S(te)
+        rows = {}
+        for rtol in (1e-8, 3e-9, 1e-9):
+            t_l, S = best(lambda r=rtol: run_ltvgeo(plant, make_ref, Q, R, Qf, r),
+                          args.repeats)
+            e_l = relerr(S(te), Sref)
+            if e_l <= 1e-8:
+                break
+        rows["ltvgeo"] = (t_l, e_l, f"rtol {rtol:g}")
+        t_s, S = best(lambda: run_scipy(plant, make_ref, Q, R, Qf), args.repeats)
+        rows["scipy user"] = (t_s, relerr(S(te), Sref), "2001 samples, RK45 1e-6")
+        if have_drake:
+            t_d, S = best(lambda: run_drake(plant, make_ref, Q, R, Qf),
+                          max(1, args.repeats - 1))
+            rows["Drake"] = (t_d, relerr(S(te), Sref), "4001 samples, sqrt, RK5")
+        print(f"\n{name}  (n = {ltv.nstates}, T = {ltv.t_span[1]:g} s)")
+        print(f"  {'':12} {'time':>9} {'error':>9} {'ratio':>7}  settings")
+        for k, (t, e, how) in rows.items():
+            print(f"  {k:12} {t:8.3f}s {e:9.1e} {t / t_l:6.1f}x  {how}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -21,6 +21,7 @@ from ..spaces.base import check_convention
 from .integrator import ADAPTIVE, METHODS, ManifoldIntegrator
 from .laws import (
     Disturbance,
+    noise_streams,
     GainSchedule,
     Limited,
     Noisy,
@@ -33,7 +34,7 @@ from .laws import (
 from .loop import Loop, Settings
 from .response import TrackingResponse, build_response
 
-__all__ = ["simulate"]
+__all__ = ["simulate", "RunPlan"]
 
 
 def simulate(
@@ -62,7 +63,7 @@ def simulate(
     | None = None,
     disturbance: Callable[[float, Any], ArrayLike] | None = None,
     measurement_noise: ArrayLike | None = None,
-    seed: int | np.random.Generator | None = None,
+    seed: int | np.random.SeedSequence | np.random.Generator | None = None,
     progress: bool = False,
     x0_tol: float = 1e-9,
 ) -> TrackingResponse:
@@ -167,8 +168,12 @@ def simulate(
         method, and held in between. Adaptive methods need ``sample_time``
         with noise (their steps depend on the tolerances, the noise
         process must not).
-    seed : int or numpy.random.Generator, optional
-        Seed of the measurement noise (same seed, same run).
+    seed : int, numpy.random.SeedSequence or numpy.random.Generator, optional
+        Seed of the measurement noise (same seed, same run). In a batch
+        every member has its own stream: member ``k`` of ``seed`` (an int
+        or a ``SeedSequence``) draws from ``SeedSequence(seed,
+        spawn_key=(k,))``, so a member's noise does not depend on the
+        others; a sequence of ``B`` seeds gives each member its own.
     progress : bool, optional
         Show a tqdm progress bar.
     x0_tol : float, optional
@@ -226,38 +231,109 @@ def simulate(
     >>> resp.time.shape, resp.stats["nsteps"] < 10
     ((11,), True)
     """
-    if not isinstance(plant, ManifoldSystem):
-        raise TypeError(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
-    method = ck.choice(method, "method", METHODS)
-    convention = check_convention(convention)
-    given = reference is not None
-    law, reference = as_control_law(controller, plant, reference,
-                                    convention=convention, vectorized=vectorized)
-    t0, t1, timepts = _horizon(t_span, controller, reference)
-    _check_parts(plant, controller, law, reference, t0, t1, given)
-    settings = _settings(method, t0, t1, timepts, dict(
-        dt=dt, rtol=rtol, atol=atol, t_eval=t_eval, max_step=max_step,
-        max_steps=max_steps, sample_time=sample_time, save_every=save_every,
-        max_error=max_error, progress=progress))
-    reference_src = reference
-    if reference_dt is not None:
-        reference = _tabulate(reference, law, plant.space, reference_dt)
-    law = _actuation(law, plant, settings, method, input_limits, measurement_noise,
-                     seed)
-    dist = None
-    if disturbance is not None:
-        dist = Disturbance(ck.function(disturbance, "disturbance", "d(t, x)"),
-                           plant.ninputs)
-    X0, batch = _initial_states(plant, x0, x0_tol)
-    integ = ManifoldIntegrator(plant, method, params=params)
-    loop = Loop(integ, law, settings, reference=reference, convention=convention,
-                disturbance=dist, batch=batch)
-    result = loop.run(X0)
-    grid_ref = loop.reference_on_grid() if reference is reference_src else None
-    return build_response(plant, result, reference=reference_src,
-                          convention=convention, method=method, dt=settings.dt,
-                          sample_time=settings.sample_time, batch=batch,
-                          grid_reference=grid_ref)
+    plan = RunPlan(plant, controller, t_span, reference=reference, dt=dt,
+                   method=method, rtol=rtol, atol=atol, t_eval=t_eval,
+                   max_step=max_step, max_steps=max_steps,
+                   reference_dt=reference_dt, sample_time=sample_time,
+                   convention=convention, max_error=max_error,
+                   save_every=save_every, params=params, vectorized=vectorized,
+                   input_limits=input_limits, disturbance=disturbance,
+                   measurement_noise=measurement_noise, progress=progress)
+    X0, batch = initial_states(plant, x0, x0_tol)
+    return plan.response(plan.loop(len(X0), seeds=seed, batch=batch).run(X0),
+                         batch=batch)
+
+
+class RunPlan:
+    """Everything a run needs except its initial states: checked once.
+
+    :func:`simulate` builds one per call; robustness studies
+    (:mod:`ltvgeo.studies`) build one per study and run it on many batches,
+    each with its own per-member parameters, disturbances and noise seeds.
+
+    Parameters are those of :func:`simulate` (``x0``, ``seed`` and
+    ``x0_tol`` excepted).
+    """
+
+    def __init__(self, plant, controller, t_span=None, *, reference=None, dt=None,
+                 method="rkmk4", rtol=1e-6, atol=1e-9, t_eval=None,
+                 max_step=np.inf, max_steps=100_000, reference_dt=None,
+                 sample_time=None, convention="consistent", max_error=1e6,
+                 save_every=1, params=None, vectorized=None, input_limits=None,
+                 disturbance=None, measurement_noise=None, progress=False):
+        if not isinstance(plant, ManifoldSystem):
+            raise TypeError(f"plant must be a ManifoldSystem, got "
+                            f"{type(plant).__name__}")
+        method = ck.choice(method, "method", METHODS)
+        convention = check_convention(convention)
+        given = reference is not None
+        law, reference = as_control_law(controller, plant, reference,
+                                        convention=convention, vectorized=vectorized)
+        t0, t1, timepts = _horizon(t_span, controller, reference)
+        _check_parts(plant, controller, law, reference, t0, t1, given)
+        self.settings = _settings(method, t0, t1, timepts, dict(
+            dt=dt, rtol=rtol, atol=atol, t_eval=t_eval, max_step=max_step,
+            max_steps=max_steps, sample_time=sample_time, save_every=save_every,
+            max_error=max_error, progress=progress))
+        self.reference_src = reference
+        if reference_dt is not None:
+            reference = _tabulate(reference, law, plant.space, reference_dt)
+        self.plant, self.method, self.convention = plant, method, convention
+        self.reference, self.params = reference, plant.check_params(params)
+        self.law = _limited(law, plant, input_limits)
+        self.sigma = _noise_sigma(plant, self.settings, method, measurement_noise)
+        self.disturbance = None if disturbance is None else ck.function(
+            disturbance, "disturbance", "d(t, x)")
+
+    def loop(self, B: int, *, seeds=None, params=None, disturbances=None,
+             batch: bool = True, recorder=None) -> Loop:
+        """A stepping loop for ``B`` members.
+
+        Parameters
+        ----------
+        B : int
+            Number of members.
+        seeds : optional
+            Noise seed: for one member an int, ``SeedSequence`` or
+            ``Generator``; for a batch one of those (int and
+            ``SeedSequence`` spawn one child per member, a ``Generator``
+            is split by ``spawn``) or a sequence of ``B``.
+        params : sequence of dict, optional
+            Per-member parameter overrides (checked), on top of the plan's.
+        disturbances : sequence of callable, optional
+            Per-member disturbances ``d(t, x)`` (replacing the plan's).
+        batch : bool, optional
+            Whether divergence causes name members.
+        recorder : optional
+            What to record (default: the samples of a response).
+        """
+        law = self.law
+        if self.sigma is not None:
+            law = Noisy(law, self.plant.space, self.sigma, noise_streams(seeds, B))
+        dist = None
+        if disturbances is not None:
+            dist = Disturbance(list(disturbances), self.plant.ninputs)
+        elif self.disturbance is not None:
+            dist = Disturbance(self.disturbance, self.plant.ninputs)
+        member = None
+        if params is not None:
+            member = [{**self.params, **self.plant.check_params(p)} for p in params]
+        integ = ManifoldIntegrator(self.plant, self.method, params=self.params,
+                                   member_params=member)
+        return Loop(integ, law, self.settings, reference=self.reference,
+                    convention=self.convention, disturbance=dist, batch=batch,
+                    recorder=recorder)
+
+    def response(self, result, *, batch: bool) -> TrackingResponse:
+        """The :class:`TrackingResponse` of a loop's result."""
+        loop = result.loop
+        grid_ref = (loop.reference_on_grid() if self.reference is self.reference_src
+                    else None)
+        return build_response(self.plant, result, reference=self.reference_src,
+                              convention=self.convention, method=self.method,
+                              dt=self.settings.dt,
+                              sample_time=self.settings.sample_time, batch=batch,
+                              grid_reference=grid_ref)
 
 
 def _horizon(t_span, controller, reference):
@@ -339,24 +415,27 @@ def _settings(method, t0, t1, timepts, kw) -> Settings:
     return s
 
 
-def _actuation(law, plant, settings, method, limits, noise, seed):
-    """The law with input limits and measurement noise around it."""
-    if noise is not None:
-        ne = plant.space.nerror
-        sigma = ck.real_array(noise, "measurement_noise", ndim=(0, 1))
-        sigma = np.broadcast_to(sigma, (ne,)).copy() if sigma.ndim == 0 or \
-            sigma.shape == (ne,) else None
-        if sigma is None or np.any(sigma < 0):
-            raise ValueError(f"measurement_noise must be a standard deviation >= 0 "
-                             f"or {ne} of them (one per entry of s), got {noise!r}")
-        if method in ADAPTIVE and settings.sample_time is None:
-            raise ValueError(
-                f"measurement_noise with the adaptive method {method!r} needs "
-                "sample_time (the noise is held over each sample period; the "
-                "adaptive steps depend on rtol and must not shape the noise)")
-        if not (seed is None or isinstance(seed, np.random.Generator)):
-            seed = ck.integer(seed, "seed", lo=0)
-        law = Noisy(law, plant.space, sigma, np.random.default_rng(seed))
+def _noise_sigma(plant, settings, method, noise):
+    """Standard deviations of the measurement noise (one per entry of s)."""
+    if noise is None:
+        return None
+    ne = plant.space.nerror
+    sigma = ck.real_array(noise, "measurement_noise", ndim=(0, 1))
+    sigma = np.broadcast_to(sigma, (ne,)).copy() if sigma.ndim == 0 or \
+        sigma.shape == (ne,) else None
+    if sigma is None or np.any(sigma < 0):
+        raise ValueError(f"measurement_noise must be a standard deviation >= 0 "
+                         f"or {ne} of them (one per entry of s), got {noise!r}")
+    if method in ADAPTIVE and settings.sample_time is None:
+        raise ValueError(
+            f"measurement_noise with the adaptive method {method!r} needs "
+            "sample_time (the noise is held over each sample period; the "
+            "adaptive steps depend on rtol and must not shape the noise)")
+    return sigma
+
+
+def _limited(law, plant, limits):
+    """The law with input limits around it."""
     if limits is None:
         return law
     if not callable(limits):
@@ -380,7 +459,8 @@ def _actuation(law, plant, settings, method, limits, noise, seed):
     return Limited(law, limits, plant.ninputs)
 
 
-def _initial_states(plant, x0, tol):
+def initial_states(plant, x0, tol):
+    """``x0`` checked and projected, as (B, n), and whether it was a batch."""
     n = plant.nstates
     x0 = np.asarray(x0)
     if x0.ndim not in (1, 2) or x0.shape[-1] != n:

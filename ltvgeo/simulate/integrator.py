@@ -97,6 +97,37 @@ class _Embedding:
         return np.abs(y) if not isinstance(y, list) else [abs(v) for v in y]
 
 
+class _MemberParams:
+    """Accelerations of a batch whose members have their own parameters."""
+
+    def __init__(self, plant, params: list[dict]):
+        self.plant, self.params = plant, params
+        self.batched = bool(getattr(plant, "member_params", False))
+        self._prepare()
+
+    def _prepare(self):
+        if self.batched:  # (values checked member by member by the caller)
+            keys = self.params[0].keys()
+            stacked = {k: np.stack([np.asarray(p[k], dtype=float) for p in self.params])
+                       for k in keys}
+            plant = self.plant
+            self.fn = lambda t, x, u: plant.acceleration(
+                t if x.ndim == 1 else np.full(len(x), t), x, u, stacked)
+        else:
+            self.fns = [self.plant.acceleration_function(p) for p in self.params]
+
+    def keep(self, rows) -> None:
+        self.params = [self.params[r] for r in rows]
+        self._prepare()
+
+    def __call__(self, t, x, u):
+        if self.batched:
+            return self.fn(t, x, u)
+        if x.ndim == 1:
+            return self.fns[0](t, x, u)
+        return np.stack([np.asarray(f(t, xi, ui)) for f, xi, ui in zip(self.fns, x, u)])
+
+
 class ManifoldIntegrator:
     """One-step integration of a :class:`~ltvgeo.ManifoldSystem` on its manifold.
 
@@ -112,6 +143,13 @@ class ManifoldIntegrator:
         estimates, dense output).
     params : dict, optional
         Overrides of the plant's parameters (checked).
+    member_params : sequence of dict, optional
+        Parameters of each member of a batch (merged with the plant's,
+        checked by the caller). A plant whose class sets
+        ``member_params = True`` (the paper's plants) takes them in one
+        call, as arrays with a leading batch axis; any other plant is
+        evaluated member by member. :meth:`keep` follows the members that
+        remain in a batch.
 
     Attributes
     ----------
@@ -134,7 +172,8 @@ class ManifoldIntegrator:
     """
 
     def __init__(self, plant, method: str = "rkmk4", *,
-                 params: dict[str, Any] | None = None):
+                 params: dict[str, Any] | None = None,
+                 member_params: list[dict[str, Any]] | None = None):
         from .._checks import choice
         from ..plant import ManifoldSystem
 
@@ -145,6 +184,10 @@ class ManifoldIntegrator:
         self.plant, self.space, self.method = plant, plant.space, method
         self.tableau = spec.tableau
         self.acceleration = plant.acceleration_function(params)
+        self._members = None
+        if member_params is not None:
+            self._members = _MemberParams(plant, list(member_params))
+            self.acceleration = self._members
         self.group = (_Lie(plant.space, spec.exact) if spec.lie
                       else _Embedding(plant.space))
         tab = self.tableau
@@ -152,6 +195,11 @@ class ManifoldIntegrator:
         # stages whose θ is one earlier stage's derivative times h a_ij
         self._single = [None] + [int(tab.nonzero(i)[0]) if len(tab.nonzero(i)) == 1
                                  else None for i in range(1, tab.nstages)]
+
+    def keep(self, rows) -> None:
+        """Keep the per-member parameters of the batch members ``rows``."""
+        if self._members is not None:
+            self._members.keep(rows)
 
     # containers ----------------------------------------------------------
     @staticmethod

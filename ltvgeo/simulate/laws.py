@@ -214,10 +214,34 @@ class CallableLaw(Law):
 
 
 class Disturbance(CallableLaw):
-    """A matched disturbance ``d(t, x)`` in input space, added to the plant input."""
+    """A matched disturbance ``d(t, x)`` in input space, added to the plant input.
+
+    ``fn`` is one callable for every member, or a list of one callable per
+    member (each called on its member's state).
+    """
 
     def __init__(self, fn, m: int):
-        super().__init__(fn, m, None, name="disturbance")
+        self.members = list(fn) if isinstance(fn, (list, tuple)) else None
+        super().__init__(fn if self.members is None else None, m, None,
+                         name="disturbance")
+
+    def keep(self, rows) -> None:
+        """Keep the disturbances of the surviving batch members ``rows``."""
+        if self.members is not None:
+            self.members = [self.members[r] for r in rows]
+
+    def __call__(self, j, t, y, s=None):
+        if self.members is None:
+            return super().__call__(j, t, y, s)
+        if isinstance(y, list):
+            self.fn = self.members[0]
+            return self._one(t, np.array(y))
+        X = y.T
+        U = np.empty((len(X), self.m))
+        for b, (fn, x) in enumerate(zip(self.members, X)):
+            self.fn = fn
+            U[b] = self._one(t, x)
+        return U.T
 
 
 class Limited(Law):
@@ -255,32 +279,78 @@ class Limited(Law):
         return np.asarray(self.project(u.T), dtype=float).reshape(u.T.shape).T
 
 
+def noise_streams(seeds, B: int) -> list[np.random.Generator]:
+    """One noise generator per member (see ``seed`` of :func:`ltvgeo.simulate`).
+
+    A single int or ``SeedSequence`` gives member ``k`` the child
+    ``SeedSequence(entropy, spawn_key=(k,))`` (for ``B = 1`` the seed
+    itself, as ``numpy.random.default_rng(seed)``); a ``Generator`` is split
+    by ``spawn``; a sequence gives one seed per member.
+    """
+    from .._checks import integer
+
+    def one(seed, name):
+        if seed is None or isinstance(seed, (np.random.Generator,
+                                             np.random.SeedSequence)):
+            return seed
+        return integer(seed, name, lo=0)
+
+    if isinstance(seeds, (list, tuple)):
+        if len(seeds) != B:
+            raise ValueError(f"seed must be one seed or a sequence of {B} (one per "
+                             f"member), got {len(seeds)}")
+        return [np.random.default_rng(one(s, f"seed[{k}]"))
+                for k, s in enumerate(seeds)]
+    seed = one(seeds, "seed")
+    if B == 1:
+        return [np.random.default_rng(seed)]
+    if isinstance(seed, np.random.Generator):
+        return seed.spawn(B)
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    key = tuple(ss.spawn_key)
+    return [np.random.default_rng(np.random.SeedSequence(
+        ss.entropy, spawn_key=key + (k,), pool_size=ss.pool_size)) for k in range(B)]
+
+
 class Noisy(Law):
     """Measurement noise: the law sees ``x ⊕ n = retract(x, n)``.
 
     ``n`` is a Gaussian tangent vector (layout of ``s``, standard deviations
     ``sigma``), drawn by :meth:`draw` at the start of each control interval
-    and held over it.
+    and held over it. Each member draws from its own generator, in blocks
+    of :attr:`BLOCK` draws (a generator's stream does not depend on how it
+    is cut into calls, so a member's noise is that of its single run).
     """
 
-    def __init__(self, inner: Law, space, sigma: NDArray, rng: np.random.Generator):
-        self.inner, self.space, self.sigma, self.rng = inner, space, sigma, rng
+    BLOCK = 64
+
+    def __init__(self, inner: Law, space, sigma: NDArray, rngs):
+        self.inner, self.space, self.sigma, self.rngs = inner, space, sigma, list(rngs)
         self.reference = inner.reference
         self.n = None
+        self._buf, self._pos = None, self.BLOCK
 
     gain = property(lambda self: self.inner.gain)
 
     def draw(self, like) -> None:
         """Draw the noise of the next interval for states shaped like ``like``."""
+        if self._pos == self.BLOCK:
+            ne = len(self.sigma)
+            self._buf = np.stack([g.standard_normal((self.BLOCK, ne))
+                                  for g in self.rngs], axis=-1)  # (BLOCK, ne, B)
+            self._pos = 0
+        draw = self._buf[self._pos]
+        self._pos += 1
         if isinstance(like, list):
-            self.n = (self.sigma * self.rng.standard_normal(len(self.sigma))).tolist()
+            self.n = (self.sigma * draw[:, 0]).tolist()
         else:
-            B = like.shape[1]
-            draw = self.rng.standard_normal((B, len(self.sigma))).T
             self.n = self.sigma[:, None] * draw
 
     def keep(self, rows) -> None:
         """Keep the noise of the surviving batch members ``rows``."""
+        self.rngs = [self.rngs[r] for r in rows]
+        if self._buf is not None:
+            self._buf = self._buf[..., rows]
         if self.n is not None and not isinstance(self.n, list):
             self.n = self.n[:, rows]
 

@@ -72,6 +72,8 @@ class LoopResult:
     last: tuple
     nsteps: int = 0
     stats: dict = field(default_factory=dict)
+    loop: Loop | None = None
+    summary: object = None
 
 
 def breakpoints(s: Settings, *, fixed: bool) -> tuple[NDArray, NDArray]:
@@ -409,15 +411,21 @@ class Loop:
         Added to the plant input at every evaluation.
     batch : bool
         Whether the caller passed a batch (divergence causes name members).
+    recorder : callable, optional
+        ``recorder(loop, B)`` returns the object that receives the saved
+        samples (``save``, ``fill``, ``arrays``); default :class:`Recorder`.
     """
 
     def __init__(self, integ: ManifoldIntegrator, law: Law, settings: Settings, *,
                  reference=None, convention="consistent", disturbance=None,
-                 batch=False):
+                 batch=False, recorder=None):
         self.integ, self.law, self.s = integ, law, settings
         self.tab, self.space = integ.tableau, integ.space
         self.reference, self.convention = reference, convention
         self.disturbance, self.batch = disturbance, batch
+        self.make_recorder = recorder
+        #: called with the time after every step instead of the progress bar
+        self.on_step = None
         self.noisy = law if isinstance(law, Noisy) else None
         gain = law.gain
         self.shared = gain is not None and gain.reference is reference
@@ -506,6 +514,9 @@ class Loop:
         self.u_hold = cols(self.u_hold)
         if self.noisy is not None:
             self.noisy.keep(keep)
+        if self.disturbance is not None:
+            self.disturbance.keep(keep)
+        self.integ.keep(keep)
         return tuple(cols(a) for a in items)
 
     def _fail(self, t: float, cause: str) -> None:
@@ -520,13 +531,17 @@ class Loop:
         s, B = self.s, len(x0)
         self.active = np.arange(B)
         self.div = Divergence(B, self.space, s.t1, s.max_error, self.batch)
-        self.rec = Recorder(B, self.space.nstates, self.integ.plant.ninputs)
-        bar = _Progress(s.progress, s.t0, s.t1)
+        self.rec = (Recorder(B, self.space.nstates, self.integ.plant.ninputs)
+                    if self.make_recorder is None else self.make_recorder(self, B))
+        bar = _Progress(s.progress and self.on_step is None, s.t0, s.t1)
+        tick = bar.update if self.on_step is None else self.on_step
         try:
             with np.errstate(all="ignore"):
-                if self._start(self.integ.rows(x0[0] if B == 1 else x0)):
+                # one member of a batch is a batch of one: the same arithmetic
+                # as in any other batch (a single run uses Python floats)
+                if self._start(self.integ.rows(x0 if self.batch else x0[0])):
                     while self._advance():
-                        bar.update(self.t)
+                        tick(self.t)
         finally:
             bar.close()
         with np.errstate(all="ignore"):
@@ -539,7 +554,8 @@ class Loop:
                          min_step=c.hmin_taken, max_step=c.hmax_taken)
         d = self.div
         return LoopResult(t, X, U, d.flag, d.time, d.cause,
-                          (d.last_t, d.last_x, d.last_u), self.nacc, stats)
+                          (d.last_t, d.last_x, d.last_u), self.nacc, stats, self,
+                          getattr(self.rec, "summary", None))
 
     def _start(self, y) -> bool:
         s = self.s

@@ -64,6 +64,15 @@ from .simulate import (  # noqa: F401
     simulate,
 )
 from .spaces import S1, S2, SO3, Component, Euclidean, ProductSpace  # noqa: F401
+from .studies import (  # noqa: F401
+    MonteCarloResult,
+    RegionOfAttraction,
+    StudySummary,
+    monte_carlo,
+    per_trial,
+    region_of_attraction,
+    sample_states,
+)
 from .systems import Pendulum3D, QuadrotorLoad, SphericalPendulum  # noqa: F401
 from .taylor import FlatOutput, Jet, derivatives, taylor_coefficients  # noqa: F401
 from .trajectories import waypoint_trajectory, yaw_trajectory  # noqa: F401

@@ -324,6 +324,28 @@ class RunPlan:
                     convention=self.convention, disturbance=dist, batch=batch,
                     recorder=recorder)
 
+    def freeze(self) -> bool:
+        """Prepare a gain schedule's data on the step grid once, and drop the
+        controller and reference objects it came from.
+
+        For fixed-step runs of a gain schedule whose reference is the one
+        measured against: the frozen plan is small to ship to other
+        processes (a gain table of the quadrotor-load is ~100 MB, its data
+        on a 10 s grid at 2 ms ~8 MB) and every batch reads the same
+        arrays. Returns whether the plan was frozen.
+        """
+        gain = self.law.gain
+        if (gain is None or self.method in ADAPTIVE
+                or gain.reference is not self.reference):
+            return False
+        probe = Loop(ManifoldIntegrator(self.plant, self.method), self.law,
+                     self.settings, reference=self.reference,
+                     convention=self.convention)
+        probe.schedule.start(probe.laws, self.settings.t0)
+        gain.freeze()
+        self.reference = self.reference_src = gain.reference
+        return True
+
     def response(self, result, *, batch: bool) -> TrackingResponse:
         """The :class:`TrackingResponse` of a loop's result."""
         loop = result.loop

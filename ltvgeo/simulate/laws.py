@@ -138,12 +138,23 @@ class GainLaw(Law):
         self.Kfun, self.reference, self.space = K, reference, space
         self.convention, self.m, self.nerr = convention, m, space.nerror
         self._error = space.rows.error
+        self.tau = None
 
     @property
     def gain(self):
         return self
 
+    def freeze(self) -> None:
+        """Keep only the data prepared at the current times (no controller or
+        reference objects): a light law to ship to other processes, for
+        runs on the same stage times (fixed steps)."""
+        self.Kfun = _Prepared(self.tau)
+        self.reference = _Prepared(self.tau)
+
     def prepare(self, tau):
+        if self.tau is not None and np.array_equal(tau, self.tau):
+            return  # (a plan run on many batches prepares its grid once)
+        self.tau = np.array(tau, dtype=float)
         K = np.asarray(self.Kfun(tau), dtype=float)
         if K.shape != (len(tau), self.m, self.nerr):
             raise ValueError(
@@ -168,6 +179,18 @@ class GainLaw(Law):
         if s is None:
             s = self._error(y, self.xd_array[j][:, None], None, self.convention)
         return self.ud[j][:, None] - self.K[j] @ s
+
+
+class _Prepared:
+    """Stands for a frozen law's gain and reference: nothing to evaluate."""
+
+    def __init__(self, tau):
+        self.tau = tau
+
+    def __call__(self, tau):
+        raise ValueError("a frozen law is prepared for its own stage times only")
+
+    state = input = __call__
 
 
 class CallableLaw(Law):

@@ -573,7 +573,7 @@ class Loop:
         self.u_hold = None
         u = self.law(0, t, y, sv if self.reuse else None)
         self.u_hold = u if self.hold else None
-        self.y, self.u = y, u
+        self.y, self.u, self.err = y, u, sv
         self.ie = 0
         if s.t_out is None or abs(s.t_out[0] - t) <= s.snap:
             self.rec.save(t, y, u, self.active)
@@ -651,7 +651,7 @@ class Loop:
             self.u_hold = un = self.law(self.schedule.end, tn, yn,
                                         sn if self.reuse else None)
             fn = self._derivative(self.schedule.end, tn, yn, un)
-        self.t, self.y, self.u, self.f = tn, yn, un, fn
+        self.t, self.y, self.u, self.f, self.err = tn, yn, un, fn, sn
         last = hit and ib == len(self.breaks) - 1
         self._output(tn, last)
         self.ib += bool(hit)

@@ -23,6 +23,44 @@ __all__ = ["TrackingResponse", "CONVERGED_TOL"]
 #: (the S¹ component's Ψ likewise).
 CONVERGED_TOL = {"psi_R": 1e-3, "psi_q": 1e-3, "e_x": 1e-2, "psi_theta": 1e-3}
 
+def thresholds(tol: dict[str, float] | None = None) -> dict[str, float]:
+    """:data:`CONVERGED_TOL` with the overrides ``tol`` (checked)."""
+    out = dict(CONVERGED_TOL)
+    if tol is not None:
+        if not isinstance(tol, dict):
+            raise TypeError(f"tol must be a dict of thresholds, got {tol!r}")
+        unknown = set(tol) - set(CONVERGED_TOL)
+        if unknown:
+            raise ValueError(f"tol has unknown metrics {sorted(unknown)}; "
+                             f"expected keys among {sorted(CONVERGED_TOL)}")
+        out.update({k: float(v) for k, v in tol.items()})
+    return out
+
+
+def headline_metrics(space) -> list[tuple[str, str]]:
+    """``(key, generic name)`` of the metrics that decide "converged"."""
+    return [(pub, key) for i, key, pub in space.metric_keys()
+            if key == space.components[i].headline_metric and key in CONVERGED_TOL]
+
+
+def outcome_words(space, diverged, finals, s0=None, s1=None, tol=None) -> NDArray:
+    """The three outcome words (:meth:`TrackingResponse.outcome`), from the
+    final headline metrics ``finals`` (keys of :func:`headline_metrics`) and
+    the first and last ``‖s‖`` (None without a reference)."""
+    th = thresholds(tol)
+    ok = np.ones(np.shape(diverged), bool)
+    with np.errstate(invalid="ignore"):
+        for pub, key in headline_metrics(space):
+            if pub in finals:
+                ok &= np.asarray(finals[pub]) <= th[key]
+        if s0 is not None:
+            # (a floor of √eps: a run started on the reference may end at
+            # round-off above its zero initial error)
+            ok &= np.asarray(s1) <= np.maximum(s0, 1.5e-8)
+    return np.where(np.asarray(diverged), "diverged",
+                    np.where(ok, "converged", "not converged"))
+
+
 #: What a response needs of its plant (also rebuilt from a response).
 _PlantInfo = namedtuple("_PlantInfo", "space state_labels input_labels name params")
 
@@ -303,30 +341,17 @@ class TrackingResponse(control.TimeResponseData):
         -------
         str, or ndarray of str of shape (B,) for a batch
         """
-        thresholds = dict(CONVERGED_TOL)
-        if tol is not None:
-            if not isinstance(tol, dict):
-                raise TypeError(f"tol must be a dict of thresholds, got {tol!r}")
-            unknown = set(tol) - set(CONVERGED_TOL)
-            if unknown:
-                raise ValueError(f"tol has unknown metrics {sorted(unknown)}; "
-                                 f"expected keys among {sorted(CONVERGED_TOL)}")
-            thresholds.update({k: float(v) for k, v in tol.items()})
-        shape = np.shape(self.diverged)
-        ok = np.ones(shape, bool)
-        if self.metrics:
+        if not self.metrics:
+            finals, s0, s1 = {}, None, None
+        else:
             with np.errstate(invalid="ignore"):
-                for i, key, pub in self.space.metric_keys():
-                    if key == self.space.components[i].headline_metric \
-                            and key in thresholds:
-                        ok &= self.metric_norm(pub)[..., -1] <= thresholds[key]
-                if self.s is not None:
-                    ns = self.metric_norm("s")
-                    # (a floor of √eps: a run started on the reference
-                    # may end at round-off above its zero initial error)
-                    ok &= ns[..., -1] <= np.maximum(ns[..., 0], 1.5e-8)
-        words = np.where(np.asarray(self.diverged), "diverged",
-                         np.where(ok, "converged", "not converged"))
+                finals = {pub: self.metric_norm(pub)[..., -1]
+                          for pub, _ in headline_metrics(self.space)}
+            s0 = s1 = None
+            if self.s is not None:
+                ns = self.metric_norm("s")
+                s0, s1 = ns[..., 0], ns[..., -1]
+        words = outcome_words(self.space, self.diverged, finals, s0, s1, tol)
         return str(words) if words.ndim == 0 else words
 
     @property

@@ -529,6 +529,34 @@ class Component(BatchMaps):
         """
         raise NotImplementedError
 
+    def sample(self, x_d: NDArray, radius: float, speed: float,
+               rng: np.random.Generator, n: int) -> NDArray:
+        """Uniform random states around ``x_d``, on the manifold.
+
+        The configuration is uniform (in the manifold's volume) on the
+        geodesic ball of the given ``radius`` about that of ``x_d``; the
+        velocity is uniform on the ball of radius ``speed`` about that of
+        ``x_d`` (in the tangent space of the new configuration).
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (nstates,)
+            Centre (this component's slice).
+        radius : float
+            Geodesic radius of the configuration ball (metres on ℝⁿ, the
+            rotation angle on SO(3), the angle between directions on S²).
+        speed : float
+            Radius of the velocity ball (the velocity's units).
+        rng : numpy.random.Generator
+        n : int
+            Number of samples.
+
+        Returns
+        -------
+        ndarray, shape (n, nstates)
+        """
+        raise NotImplementedError
+
     def validate(self, x: NDArray, name: str = "x", *, tol: float = 1e-9) -> None:
         """Raise ``ValueError`` if ``x`` is not a valid state of this component.
 
@@ -541,6 +569,35 @@ class Component(BatchMaps):
         tol : float, optional
             Tolerance of the manifold checks.
         """
+
+
+def unit_vectors(rng: np.random.Generator, n: int, dim: int) -> NDArray:
+    """``n`` directions uniform on the unit sphere of ℝ^dim (normalized
+    Gaussians; a zero draw, probability 0, is replaced by e₁)."""
+    v = rng.standard_normal((n, dim))
+    nv = np.linalg.norm(v, axis=1, keepdims=True)
+    ok = nv[:, 0] > 0
+    v[~ok], nv[~ok] = np.eye(dim)[0], 1.0
+    return v / nv
+
+
+def ball(rng: np.random.Generator, n: int, dim: int, radius: float) -> NDArray:
+    """``n`` points uniform in the ball of ``radius`` in ℝ^dim."""
+    return unit_vectors(rng, n, dim) * (radius * rng.uniform(size=(n, 1))
+                                        ** (1.0 / dim))
+
+
+def tangent_disc(rng: np.random.Generator, q: NDArray, radius: float) -> NDArray:
+    """Points uniform in the disc of ``radius`` in the plane ⊥ each unit ``q``
+    (shape (n, 3))."""
+    v = rng.standard_normal(q.shape)
+    v -= np.sum(v * q, axis=1, keepdims=True) * q
+    nv = np.linalg.norm(v, axis=1, keepdims=True)
+    bad = nv[:, 0] == 0  # (probability 0)
+    if bad.any():
+        v[bad] = np.cross(q[bad], np.eye(3)[np.argmin(np.abs(q[bad]), axis=1)])
+        nv[bad] = np.linalg.norm(v[bad], axis=1, keepdims=True)
+    return v / nv * (radius * np.sqrt(rng.uniform(size=(len(q), 1))))
 
 
 def broadcast_lead(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray]:

@@ -91,6 +91,14 @@ class S1(Component):
         return 1.0 - (x[i] * xd[i] + x[i + 1] * xd[i + 1])
 
     # array maps ------------------------------------------------------------
+    def sample(self, x_d, radius, speed, rng, n):
+        phi = rng.uniform(-1.0, 1.0, n) * min(float(radius), np.pi)
+        c, sn = np.cos(phi), np.sin(phi)
+        z0, z1 = x_d[0], x_d[1]
+        z = np.stack([c * z0 - sn * z1, sn * z0 + c * z1], axis=1)
+        return np.concatenate([z, x_d[2] + speed * rng.uniform(-1.0, 1.0, (n, 1))],
+                              axis=1)
+
     def tangent(self, x_d, s):
         x_d, s = np.asarray(x_d), np.asarray(s)
         phi = s[..., 0]

@@ -13,7 +13,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..geometry import _abs, _add, _sub
-from .base import Component
+from .base import Component, ball
 
 __all__ = ["Euclidean"]
 
@@ -83,6 +83,11 @@ class Euclidean(Component):
         out[o : o + d] = x[i + d : i + 2 * d]
 
     # array maps ------------------------------------------------------------
+    def sample(self, x_d, radius, speed, rng, n):
+        d = self.dim
+        return np.concatenate([x_d[:d] + ball(rng, n, d, radius),
+                               x_d[d:] + ball(rng, n, d, speed)], axis=1)
+
     def tangent(self, x_d, s):
         return np.broadcast_to(s, np.broadcast_shapes(np.shape(x_d), np.shape(s)))
 

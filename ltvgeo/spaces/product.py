@@ -104,6 +104,26 @@ class RowKernels:
             c._scale(x, out, i, j)
         return out
 
+    def metric_norms(self, x, x_d) -> dict:
+        """Magnitudes of the paper's metrics (keys of
+        :meth:`ProductSpace.metric_keys`): the Euclidean norm of each vector
+        error of the printed maps, ``|Ψ|`` of each Ψ; floats or batch rows."""
+        from ..geometry import _sqrt
+
+        e = _container(None, self._ne, x)
+        out = {}
+        keys = iter(self.space.metric_keys())
+        for c, i, j, _ in self._parts:
+            c._error(x, x_d, e, i, j, "paper")
+            for a in (j, j + c.nvel):
+                sq = e[a] * e[a]
+                for k in range(a + 1, a + c.nvel):
+                    sq = sq + e[k] * e[k]
+                out[next(keys)[2]] = _sqrt(sq)
+            if len(c.metric_names) > 2:
+                out[next(keys)[2]] = abs(c._psi(x, x_d, i))
+        return out
+
     def vector_field(self, x, acc, out=None):
         """State derivative ``ẋ`` in the flattened layout. Returns ``out``."""
         out = _container(out, self._n, x)
@@ -327,6 +347,43 @@ class ProductSpace(BatchMaps):
         s = self.error(x, x_d, convention="geodesic")
         a = alpha.reshape(alpha.shape + (1,) * s.ndim)
         return self.project(self.retract(x_d, a * s))
+
+    def sample(self, x_d: ArrayLike, scale: dict[str, float], n: int,
+               rng: np.random.Generator) -> NDArray:
+        """Uniform random states on geodesic balls about ``x_d``, per component.
+
+        Parameters
+        ----------
+        x_d : array_like, shape (nstates,)
+            Centre.
+        scale : dict of str to float
+            Radius per configuration name (geodesic: metres, the rotation
+            angle on SO(3), the angle between directions on S², in radians)
+            and per velocity name (the velocity's units); a name left out
+            keeps the centre's value.
+        n : int
+            Number of samples.
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        ndarray, shape (n, nstates)
+            States on the manifold (see :meth:`Component.sample`).
+        """
+        x_d = self.validate(self._x(x_d, "x_d"), "x_d")
+        if x_d.ndim != 1:
+            raise ValueError(f"x_d must be one state of shape ({self.nstates},), "
+                             f"got {x_d.shape}")
+        names = {c.name for c in self.components} | {
+            c.velocity_name for c in self.components}
+        unknown = sorted(set(scale) - names)
+        if unknown:
+            raise ValueError(f"scale has unknown names {unknown}; expected "
+                             f"configuration or velocity names among {sorted(names)}")
+        return np.concatenate([c.sample(x_d[o["x"]], scale.get(c.name, 0.0),
+                                        scale.get(c.velocity_name, 0.0), rng, n)
+                               for c, o in zip(self.components, self._offsets)],
+                              axis=1)
 
     def tangent(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
         x_d, s = self._x(x_d, "x_d"), self._s(s)

@@ -28,9 +28,10 @@ from ..geometry import (
     _tmatvec3,
     check_rotation,
     hat,
+    so3_exp,
     so3_log,
 )
-from .base import Component, broadcast_lead
+from .base import Component, ball, broadcast_lead, unit_vectors
 
 __all__ = ["SO3"]
 
@@ -139,6 +140,21 @@ class SO3(Component):
         return 0.5 * (3.0 - _dot(x[i : i + 9], xd[i : i + 9]))
 
     # array maps ------------------------------------------------------------
+    def sample(self, x_d, radius, speed, rng, n):
+        # Haar measure on the ball |η| ≤ r: the angle has density ∝ sin²(θ/2),
+        # CDF (θ − sin θ)/(r − sin r), inverted by bisection (to 1e-15 rad)
+        r = min(float(radius), np.pi)
+        target = rng.uniform(size=n) * (r - np.sin(r))
+        lo, hi = np.zeros(n), np.full(n, r)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            low = mid - np.sin(mid) < target
+            lo, hi = np.where(low, mid, lo), np.where(low, hi, mid)
+        eta = unit_vectors(rng, n, 3) * (0.5 * (lo + hi))[:, None]
+        R = self.rotation(x_d) @ so3_exp(eta)
+        return np.concatenate([R.reshape(n, 9), x_d[9:] + ball(rng, n, 3, speed)],
+                              axis=1)
+
     def tangent(self, x_d, s):
         R_d = self.rotation(x_d)
         eta, dW = self._split_error(s)

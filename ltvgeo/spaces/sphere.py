@@ -28,7 +28,7 @@ from ..geometry import (
     check_unit,
     hat,
 )
-from .base import Component, broadcast_lead
+from .base import Component, broadcast_lead, tangent_disc
 
 __all__ = ["S2"]
 
@@ -134,6 +134,20 @@ class S2(Component):
         return 1.0 - _dot3(x[i : i + 3], xd[i : i + 3])
 
     # array maps ------------------------------------------------------------
+    def sample(self, x_d, radius, speed, rng, n):
+        # uniform on the cap ∠(q, q_d) ≤ radius: cos ∠ uniform in [cos r, 1];
+        # q = exp(θ â) q_d with the axis â ⊥ q_d uniform
+        q_d, w_d = x_d[:3], x_d[3:]
+        r = min(float(radius), np.pi)
+        theta = np.arccos(1.0 - rng.uniform(size=n) * (1.0 - np.cos(r)))
+        axis = tangent_disc(rng, np.broadcast_to(q_d, (n, 3)), 1.0)
+        axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+        q = (np.cos(theta)[:, None] * q_d
+             + np.sin(theta)[:, None] * np.cross(axis, q_d))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        w = w_d - np.sum(w_d * q, axis=1, keepdims=True) * q  # ω_d made tangent
+        return np.concatenate([q, w + tangent_disc(rng, q, speed)], axis=1)
+
     def tangent(self, x_d, s):
         q_d = x_d[..., :3]
         xi, dw = self._split_error(s)

@@ -472,30 +472,19 @@ def check_unit(q: ArrayLike, name: str = "q", *, tol: float = 1e-9) -> NDArray:
 # ----------------------------------------------------------------------------
 # Private kernels on blocks of entries (used by ltvgeo.spaces)
 #
-# A block is a few consecutive entries of a state: a list of Python
-# floats for a single state -- plain float arithmetic costs a fraction of a
-# numpy call on a tiny array -- or an array of shape (k, ...) holding the
-# entries of a batch, on which each kernel is a handful of vectorized numpy
-# operations. Every formula below is written for both; the blocks of one call
-# are of one kind. Scalar functions go to ``math`` for finite Python floats
-# and to numpy otherwise (arrays, complex values, and inf/NaN, for which
-# ``math`` raises "math domain error").
+# A block is a few consecutive entries of a state, a sequence whose items
+# are Python floats for a single state (plain float arithmetic costs a
+# fraction of a numpy call on a tiny array) or arrays of batch values (one
+# array per entry: "rows"). Every formula below is written once, in plain
+# arithmetic on the entries, and serves both; a batch member's result is
+# computed by the same operations in the same order as the single state's,
+# whatever the batch around it. Blocks are returned as lists. Scalar
+# functions go to ``math`` for finite Python floats and to numpy otherwise
+# (arrays, complex values, and inf/NaN, for which ``math`` raises "math
+# domain error").
 # ----------------------------------------------------------------------------
-_CI, _CJ = np.array([1, 2, 0]), np.array([2, 0, 1])
-_HAT9 = np.array([0, 2, 1, 2, 0, 0, 1, 0, 0])  # hat(w) entries: w[_HAT9] * _SIGN9
-_SIGN9 = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
-_OI9, _OJ9 = np.repeat(np.arange(3), 3), np.tile(np.arange(3), 3)  # w wᵀ entries
-_EYE9 = np.eye(3).ravel()
-_T9 = np.array([0, 3, 6, 1, 4, 7, 2, 5, 8])  # transpose of row-major entries
-
-
 def _is_finite_float(x) -> bool:
     return type(x) is float and x - x == 0.0
-
-
-def _column(v: NDArray, like: NDArray) -> NDArray:
-    """A (k,) constant shaped to broadcast against a (k, ...) block."""
-    return v.reshape((len(v),) + (1,) * (like.ndim - 1))
 
 
 def _sqrt(x):
@@ -519,79 +508,107 @@ def _atan2(y, x):
 
 
 def _add(a, b):
-    return [x + y for x, y in zip(a, b)] if type(a) is list else a + b
+    return [x + y for x, y in zip(a, b)]
 
 
 def _sub(a, b):
-    return [x - y for x, y in zip(a, b)] if type(a) is list else a - b
+    return [x - y for x, y in zip(a, b)]
 
 
 def _mul(c, a):
-    """An entry (float or batch array) times a block."""
-    return [c * x for x in a] if type(a) is list else c * a
+    """An entry (float or batch values) times a block."""
+    return [c * x for x in a]
 
 
 def _abs(a):
-    return [abs(x) for x in a] if type(a) is list else np.abs(a)
+    return [abs(x) for x in a]
 
 
 def _dot3(a, b):
     """``a · b`` of two 3-blocks (one entry)."""
-    if type(a) is list:
-        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-    return np.einsum("i...,i...->...", a, b)
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def _dot(a, b):
-    """``a · b`` of two blocks of any length (one entry)."""
-    if type(a) is list:
-        return sum(x * y for x, y in zip(a, b))
-    return np.einsum("i...,i...->...", a, b)
+    """``a · b`` of two blocks of any length (one entry), summed in order."""
+    it = zip(a, b)
+    x, y = next(it)
+    out = x * y
+    for x, y in it:
+        out = out + x * y
+    return out
 
 
 def _hat3(w):
     """Row-major entries of ``ŵ`` (a 9-block from a 3-block)."""
-    if type(w) is list:
-        w0, w1, w2 = w
-        return [0.0, -w2, w1, w2, 0.0, -w0, -w1, w0, 0.0]
-    return w[_HAT9] * _column(_SIGN9, w)
+    w0, w1, w2 = w
+    return [0.0, -w2, w1, w2, 0.0, -w0, -w1, w0, 0.0]
 
 
 def _cross3(a, b):
     """``a × b`` of two 3-blocks."""
-    if type(a) is list:
-        a0, a1, a2 = a
-        b0, b1, b2 = b
-        return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
-    return a[_CI] * b[_CJ] - a[_CJ] * b[_CI]
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return [a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]
+
+
+#: below this θ² the coefficients of :func:`_exp3` come from their Taylor
+#: series through θ⁸ (truncation < 1e-17 relative for θ² < 0.02)
+_EXP_SERIES_THETA2 = 0.02
+
+
+def _exp_series(p2):
+    # sin θ/θ = 1 − θ²/6 + θ⁴/120 − θ⁶/5040 + θ⁸/362880 − ...
+    # (1 − cos θ)/θ² = 1/2 − θ²/24 + θ⁴/720 − θ⁶/40320 + θ⁸/3628800 − ...
+    a = 1.0 + p2 * (-1.0 / 6.0 + p2 * (1.0 / 120.0 + p2 * (-1.0 / 5040.0
+                                                          + p2 * (1.0 / 362880.0))))
+    b = 0.5 + p2 * (-1.0 / 24.0 + p2 * (1.0 / 720.0 + p2 * (-1.0 / 40320.0
+                                                           + p2 * (1.0 / 3628800.0))))
+    return a, b
+
+
+def _exp_closed(p2, sqrt, sin):
+    p = sqrt(p2)
+    a = sin(p) / p
+    b = sin(0.5 * p) / p
+    return a, 2.0 * b * b
+
+
+def _exp_coefficients(p2):
+    """``a = sin θ/θ`` and ``b = (1 − cos θ)/θ²`` at ``θ² = p2``, per entry.
+
+    The series below :data:`_EXP_SERIES_THETA2` (no sines: the stage
+    increments of an integrator are small rotations), the closed form
+    ``2 (sin(θ/2)/θ)²`` above; an array of batch values takes the closed form
+    only where it is needed, so each value gets the formula its own θ
+    selects.
+    """
+    if type(p2) is float and p2 - p2 == 0.0:
+        if p2 < _EXP_SERIES_THETA2:
+            return _exp_series(p2)
+        return _exp_closed(p2, math.sqrt, math.sin)
+    p2 = np.asarray(p2)
+    if np.iscomplexobj(p2) or not np.isfinite(p2).all():  # (θ = 0 as a limit)
+        return _exp_closed(p2 + 1e-300, np.sqrt, np.sin)
+    if p2.ndim == 0:
+        return _exp_coefficients(float(p2))
+    a, b = _exp_series(p2)
+    big = np.flatnonzero(p2.reshape(-1) >= _EXP_SERIES_THETA2)
+    if len(big):  # (a, b are new contiguous arrays)
+        ca, cb = _exp_closed(p2.reshape(-1)[big], np.sqrt, np.sin)
+        a.reshape(-1)[big], b.reshape(-1)[big] = ca, cb
+    return a, b
 
 
 def _exp3(w):
-    """Row-major entries of ``exp(ŵ)`` (Rodrigues, the form of :func:`so3_exp`).
+    """Row-major entries of ``exp(ŵ)`` (Rodrigues, as :func:`so3_exp`).
 
     ``exp(ŵ) = I + a ŵ + b ŵ²`` with ``ŵ² = w wᵀ − θ² I``, ``a = sin θ/θ``,
-    ``b = 2 (sin(θ/2)/θ)²`` and ``θ = sqrt(w·w + 1e-300)``: ``w = 0`` gives the
-    limits 1 and 1/2 without a branch.
+    ``b = (1 − cos θ)/θ²`` (:func:`_exp_coefficients`).
     """
-    if type(w) is not list:
-        p2 = np.einsum("i...,i...->...", w, w)
-        p = np.sqrt(p2 + 1e-300)
-        a = np.sin(p) / p
-        b = np.sin(0.5 * p) / p
-        b = 2.0 * b * b
-        return (b * (w[_OI9] * w[_OJ9]) + a * (w[_HAT9] * _column(_SIGN9, w))
-                + (1.0 - b * p2) * _column(_EYE9, w))
     w0, w1, w2 = w
     p2 = w0 * w0 + w1 * w1 + w2 * w2
-    if type(p2) is float and p2 - p2 == 0.0:
-        p = math.sqrt(p2 + 1e-300)
-        a = math.sin(p) / p
-        b = math.sin(0.5 * p) / p
-    else:  # non-finite or complex entries
-        p = np.sqrt(p2 + 1e-300)
-        a = np.sin(p) / p
-        b = np.sin(0.5 * p) / p
-    b = 2.0 * b * b
+    a, b = _exp_coefficients(p2)
     aw0, aw1, aw2 = a * w0, a * w1, a * w2
     b01, b02, b12 = b * (w0 * w1), b * (w0 * w2), b * (w1 * w2)
     return [1.0 + b * (w0 * w0 - p2), b01 - aw2, b02 + aw1,
@@ -599,44 +616,58 @@ def _exp3(w):
             b02 - aw1, b12 + aw0, 1.0 + b * (w2 * w2 - p2)]
 
 
-def _mat3(A):
-    return A.reshape((3, 3) + A.shape[1:])
+def _rotate3(w, v):
+    """``exp(ŵ) v = v + a w × v + b w × (w × v)`` (3-blocks; Rodrigues with
+    the coefficients of :func:`_exp3`, without forming the matrix)."""
+    w0, w1, w2 = w
+    v0, v1, v2 = v
+    a, b = _exp_coefficients(w0 * w0 + w1 * w1 + w2 * w2)
+    x0, x1, x2 = w1 * v2 - w2 * v1, w2 * v0 - w0 * v2, w0 * v1 - w1 * v0
+    y0, y1, y2 = w1 * x2 - w2 * x1, w2 * x0 - w0 * x2, w0 * x1 - w1 * x0
+    return [v0 + a * x0 + b * y0, v1 + a * x1 + b * y1, v2 + a * x2 + b * y2]
 
 
 def _matvec3(M, v):
     """``M v`` (M a 9-block of row-major entries, v a 3-block)."""
-    if type(M) is list:
-        return [M[0] * v[0] + M[1] * v[1] + M[2] * v[2],
-                M[3] * v[0] + M[4] * v[1] + M[5] * v[2],
-                M[6] * v[0] + M[7] * v[1] + M[8] * v[2]]
-    return np.einsum("ij...,j...->i...", _mat3(M), v)
+    m0, m1, m2, m3, m4, m5, m6, m7, m8 = M
+    v0, v1, v2 = v
+    return [m0 * v0 + m1 * v1 + m2 * v2, m3 * v0 + m4 * v1 + m5 * v2,
+            m6 * v0 + m7 * v1 + m8 * v2]
 
 
 def _matmul3(A, B):
     """Row-major entries of ``A B`` (3 × 3, 9-blocks)."""
-    if type(A) is list:
-        a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
-        b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
-        return [a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7,
-                a0 * b2 + a1 * b5 + a2 * b8,
-                a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7,
-                a3 * b2 + a4 * b5 + a5 * b8,
-                a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7,
-                a6 * b2 + a7 * b5 + a8 * b8]
-    C = np.einsum("ik...,kj...->ij...", _mat3(A), _mat3(B))
-    return C.reshape((9,) + C.shape[2:])
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return [a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7,
+            a0 * b2 + a1 * b5 + a2 * b8,
+            a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7,
+            a3 * b2 + a4 * b5 + a5 * b8,
+            a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7,
+            a6 * b2 + a7 * b5 + a8 * b8]
 
 
 def _t3(A):
     """Row-major entries of ``Aᵀ`` (a 9-block)."""
-    if type(A) is list:
-        return [A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8]]
-    return A[_T9]
+    return [A[0], A[3], A[6], A[1], A[4], A[7], A[2], A[5], A[8]]
 
 
 def _tmatmul3(A, B):
     """Row-major entries of ``Aᵀ B`` (3 × 3, 9-blocks)."""
     return _matmul3(_t3(A), B)
+
+
+def _gram3(A):
+    """Row-major entries of ``AᵀA`` (symmetric: six entries computed, in the
+    order of :func:`_tmatmul3`)."""
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    g0 = a0 * a0 + a3 * a3 + a6 * a6
+    g1 = a0 * a1 + a3 * a4 + a6 * a7
+    g2 = a0 * a2 + a3 * a5 + a6 * a8
+    g4 = a1 * a1 + a4 * a4 + a7 * a7
+    g5 = a1 * a2 + a4 * a5 + a7 * a8
+    g8 = a2 * a2 + a5 * a5 + a8 * a8
+    return [g0, g1, g2, g1, g4, g5, g2, g5, g8]
 
 
 def _tmatvec3(M, v):
@@ -657,8 +688,7 @@ def _dexpinv_coefficient(p2, exact: bool):
         if p2 >= 1e-2:
             p = math.sqrt(p2)
             return (1.0 - 0.5 * p / math.tan(0.5 * p)) / p2
-        return 1.0 / 12.0 + p2 * (1.0 / 720.0 + p2 * (1.0 / 30240.0
-                                                     + p2 * (1.0 / 1209600.0)))
+        return _dexpinv_series(p2)
     if not np.all(p2 < 1e-2):
         with np.errstate(divide="ignore", invalid="ignore"):
             p = np.sqrt(p2)
@@ -678,10 +708,6 @@ def _dexpinv3(t, a, half, exact: bool):
     ``half = −½`` for a left action (``q ← exp(θ̂) q``), ``+½`` for a right
     action (``R ← R exp(θ̂)``); ``c`` from :func:`_dexpinv_coefficient`.
     """
-    if type(a) is not list:
-        c = _dexpinv_coefficient(np.einsum("i...,i...->...", t, t), exact)
-        x = _cross3(t, a)
-        return a + half * x + c * _cross3(t, x)
     t0, t1, t2 = t
     a0, a1, a2 = a
     c = _dexpinv_coefficient(t0 * t0 + t1 * t1 + t2 * t2, exact)

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..spaces.base import is_single, stack_rows, store_rows
 from .solvers import DOP853, DOPRI5, RK4, Tableau
 
 __all__ = ["ManifoldIntegrator", "METHODS", "ADAPTIVE", "StageDiverged"]
@@ -55,8 +56,16 @@ class StageDiverged(ArithmeticError):
     """The plant or controller failed at a non-finite stage state."""
 
 
+def _sum_rows(a: NDArray) -> NDArray:
+    """``Σₖ a[k]`` in order (per member for a (k, B) array)."""
+    out = a[0]
+    for r in a[1:]:
+        out = out + r
+    return out
+
+
 def _finite(y) -> bool:
-    return bool(np.isfinite(y).all())
+    return bool(np.isfinite(np.array(y) if is_single(y) else stack_rows(y)).all())
 
 
 class _Lie:
@@ -77,9 +86,7 @@ class _Embedding:
         self.space, self.rows, self.nalg = space, space.rows, space.nstates
 
     def act(self, y, th):
-        if isinstance(y, list):
-            return [a + b for a, b in zip(y, th)]
-        return y + th
+        return [a + b for a, b in zip(y, th)]
 
     def algebra(self, y, acc):
         return self.rows.vector_field(y, acc)
@@ -88,13 +95,14 @@ class _Embedding:
         return a
 
     def finish(self, y):
-        Y = np.atleast_2d(np.array(y) if isinstance(y, list) else y.T)
+        single = is_single(y)
+        Y = np.atleast_2d(np.array(y) if single else stack_rows(y).T)
         ok = np.isfinite(Y).all(axis=1)  # (the divergence test reports the rest)
         Y[ok] = self.space.project(Y[ok])
-        return Y[0].tolist() if isinstance(y, list) else np.ascontiguousarray(Y.T)
+        return Y[0].tolist() if single else list(np.ascontiguousarray(Y.T))
 
     def scale(self, y):
-        return np.abs(y) if not isinstance(y, list) else [abs(v) for v in y]
+        return [abs(v) for v in y]
 
 
 class _MemberParams:
@@ -212,10 +220,11 @@ class ManifoldIntegrator:
 
         Returns
         -------
-        list or ndarray
-            A list of floats for one state, an (n, B) array for a batch.
+        list
+            A list of floats for one state, a list of n arrays of shape (B,)
+            for a batch.
         """
-        return x.tolist() if x.ndim == 1 else np.ascontiguousarray(x.T)
+        return x.tolist() if x.ndim == 1 else list(np.ascontiguousarray(x.T))
 
     @staticmethod
     def array(y) -> NDArray:
@@ -230,7 +239,7 @@ class ManifoldIntegrator:
         -------
         ndarray, shape (n,) or (B, n)
         """
-        return np.array(y) if isinstance(y, list) else y.T
+        return np.array(y) if is_single(y) else stack_rows(y).T
 
     # the stages ----------------------------------------------------------
     def derivative(self, t: float, y, u: NDArray):
@@ -250,10 +259,11 @@ class ManifoldIntegrator:
             Row container of the algebra element (layout of ``s`` for the
             Lie-group methods, of ``x`` for ``"rk4"``).
         """
-        if type(y) is list:
+        if u.ndim == 1:
             return self.group.algebra(
                 y, np.asarray(self.acceleration(t, np.array(y), u)).tolist())
-        return self.group.algebra(y, np.asarray(self.acceleration(t, y.T, u.T)).T)
+        acc = np.asarray(self.acceleration(t, stack_rows(y).T, u.T))
+        return self.group.algebra(y, list(acc.T))
 
     @staticmethod
     def combine(h: float, weights: NDArray, K: NDArray):
@@ -269,15 +279,23 @@ class ManifoldIntegrator:
 
         Returns
         -------
-        list or ndarray
+        list
             Row container of the algebra element.
+
+        Notes
+        -----
+        Summed term by term in stage order (zero weights skipped), whole
+        arrays at a time: each entry of each member is the same sum as in
+        its single run, whatever the batch.
         """
-        n = len(weights)
-        if K.ndim == 2:
-            th = (h * weights) @ K[:n]
-        else:
-            th = ((h * weights) @ K[:n].reshape(n, -1)).reshape(K.shape[1:])
-        return th.tolist() if th.ndim == 1 else th
+        th = None
+        for j, w in enumerate(weights.tolist()):
+            if w != 0.0:
+                term = (h * w) * K[j]
+                th = term if th is None else th + term
+        if th is None:
+            th = 0.0 * K[0]
+        return th.tolist() if th.ndim == 1 else list(th)
 
     def attempt(self, t: float, h: float, y0, K: NDArray, inputs):
         """Stages of one step of size ``h`` from ``(t, y0)``.
@@ -317,10 +335,10 @@ class ManifoldIntegrator:
                     th = self.combine(h, A[i, :i], K)
                 else:
                     th = (h * A[i, j]) * K[j]
-                    th = th.tolist() if th.ndim == 1 else th
+                    th = th.tolist() if th.ndim == 1 else list(th)
                 y = act(y0, th)
                 ti = t + c[i] * h
-                K[i] = dexpinv(th, derivative(ti, y, inputs(i, ti, y)))
+                store_rows(K[i], dexpinv(th, derivative(ti, y, inputs(i, ti, y))))
         except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
             if _finite(y):
                 raise
@@ -330,47 +348,47 @@ class ManifoldIntegrator:
         return g.finish(g.act(y0, th)), th
 
     def error_norm(self, K: NDArray, h: float, y0, y1, atol: float,
-                   rtol: float) -> float:
-        """Scaled RMS norm of the embedded error estimate (largest member).
+                   rtol: float) -> float | NDArray:
+        """Scaled RMS norm of the embedded error estimate, per member.
 
         ``h Σ eᵢ kᵢ / (atol + rtol · max(scale(y₀), scale(y₁)))`` per entry of
         the algebra; DOP853 combines its 5th- and 3rd-order estimates as in
-        Hairer's code.
+        Hairer's code. Sums run in a fixed order, so a member's norm is that
+        of its single run.
 
         Parameters
         ----------
         K : ndarray
             The ``s + 1`` derivatives of the step (the last at ``y1``).
-        h : float
-        y0, y1 : list or ndarray
+        h : float or ndarray, shape (B,)
+            Step size (per member).
+        y0, y1 : list
             Row containers at the start and end of the step.
         atol, rtol : float
 
         Returns
         -------
-        float
-            ≤ 1 for an acceptable step; ``inf`` if not finite.
+        float or ndarray, shape (B,)
+            ≤ 1 for an acceptable step; ``inf`` where not finite.
         """
         tab, g = self.tableau, self.group
-        sc = atol + rtol * np.maximum(np.asarray(g.scale(y0)), np.asarray(g.scale(y1)))
-        KE = K[: tab.nstages + 1]
-        KE = KE.reshape(len(KE), -1)
-        sc = sc.reshape(-1)
-        e = (tab.E @ KE) / sc
+        single = K.ndim == 2
+        rows = (lambda y: np.array(y, dtype=float)) if single else stack_rows
+        sc = atol + rtol * np.maximum(rows(g.scale(y0)), rows(g.scale(y1)))
+        n = tab.nstages + 1
         with np.errstate(all="ignore"):
+            e = np.asarray(self.combine(1.0, tab.E[:n], K), dtype=float) / sc
+            n5 = _sum_rows(e * e)
             if tab.E3 is None:  # RMS norm over the entries
-                en = abs(h) * np.sqrt(np.mean((e * e).reshape(self.group.nalg, -1),
-                                              axis=0))
+                en = np.abs(h) * np.sqrt(n5 / self.group.nalg)
             else:
-                e3 = (tab.E3 @ KE) / sc
-                shape = (self.group.nalg, -1)
-                n5 = (e * e).reshape(shape).sum(axis=0)
-                n3 = (e3 * e3).reshape(shape).sum(axis=0)
+                e3 = np.asarray(self.combine(1.0, tab.E3[:n], K), dtype=float) / sc
+                n3 = _sum_rows(e3 * e3)
                 den = n5 + 0.01 * n3
-                en = np.where(den > 0, abs(h) * n5 / np.sqrt(
+                en = np.where(den > 0, np.abs(h) * n5 / np.sqrt(
                     np.where(den > 0, den, 1.0) * self.group.nalg), 0.0)
-        en = float(np.max(en))
-        return en if np.isfinite(en) else np.inf
+        en = np.where(np.isfinite(en), en, np.inf)
+        return float(en) if single else en
 
     def dense(self, t: float, h: float, y0, K: NDArray, th1, sigma: NDArray,
               inputs) -> list:
@@ -409,9 +427,9 @@ class ManifoldIntegrator:
             th = self.combine(h, a[:j], K)
             y = g.act(y0, th)
             te = t + ce * h
-            K[j] = g.dexpinv(th, self.derivative(te, y, inputs(e, te, y)))
+            store_rows(K[j], g.dexpinv(th, self.derivative(te, y, inputs(e, te, y))))
         nk = ns + 1 + len(dn.c_extra)
-        d = np.asarray(th1)
+        d = np.asarray(th1, dtype=float)
         r = [d, h * K[0] - d, 2.0 * d - h * (K[ns] + K[0])]
         r += list(h * (dn.D @ K[:nk].reshape(nk, -1)).reshape((-1,) + d.shape))
         x = np.reshape(sigma, (-1,) + (1,) * d.ndim)
@@ -419,8 +437,9 @@ class ManifoldIntegrator:
         for k in range(len(r) + 1, 1, -1):  # r_k is multiplied by σ for even k
             theta += r[k - 2]
             theta *= x if k % 2 == 0 else 1.0 - x
-        single = type(y0) is list
-        return [g.finish(g.act(y0, th.tolist() if single else th)) for th in theta]
+        single = is_single(y0)
+        return [g.finish(g.act(y0, th.tolist() if single else list(th)))
+                for th in theta]
 
     # array-level entry points ----------------------------------------------
     def step(self, t: float, x: ArrayLike, u: ArrayLike, h: float) -> NDArray:
@@ -444,9 +463,9 @@ class ManifoldIntegrator:
         y = self.rows(x)
         U = self._inputs(u, x)
         K = np.empty((self.tableau.nstages + 1, self.group.nalg) + x.shape[:-1])
-        K[0] = self.derivative(t, y, U)
+        store_rows(K[0], self.derivative(t, y, U))
         y1, _ = self.attempt(t, float(h), y, K, lambda i, ti, yi: U)
-        return np.array(y1) if isinstance(y1, list) else np.ascontiguousarray(y1.T)
+        return np.ascontiguousarray(self.array(y1))
 
     def propagate(self, t0: float, t1: float, x: ArrayLike, u: ArrayLike, *,
                   dt: float | None = None) -> NDArray:

@@ -26,6 +26,8 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+from ..spaces.base import is_single, stack_rows
+
 __all__: list[str] = []  # (laws and protocols are used by ltvgeo.simulate.api)
 
 
@@ -82,8 +84,36 @@ class GainSchedule(Protocol):
         ndarray, shape (N, m, nerror)
         """
 
-def _new(k: int, like):
-    return [0.0] * k if isinstance(like, list) else np.empty((k,) + like.shape[1:])
+def _batch_size(y) -> int | None:
+    """Members of a row container (None for a single state)."""
+    return None if is_single(y) else len(y[0])
+
+
+def gain_product(K: NDArray, s) -> NDArray:
+    """``K s`` for a gain matrix and an error container.
+
+    Each entry is summed over the columns of ``K`` in order, a product and
+    an addition at a time, so a member's input is that of its single run
+    whatever the batch (a BLAS product's rounding may depend on the batch
+    size): in Python floats for one state (and a batch of one), by
+    ``numpy.einsum`` over the rows of a larger batch, whose loop runs over
+    the members innermost and accumulates the columns in order (for a
+    single column einsum reorders its loop, hence the float path;
+    tests/test_studies.py checks chunk sizes 1, odd and full).
+
+    Returns an array of shape (m,) or (m, B).
+    """
+    single = is_single(s)
+    if single or len(s[0]) == 1:
+        v = s if single else [float(r[0]) for r in s]
+        out = [0.0] * K.shape[0]
+        for i, row in enumerate(K.tolist()):
+            acc = row[0] * v[0]
+            for k in range(1, len(row)):
+                acc = acc + row[k] * v[k]
+            out[i] = acc
+        return np.array(out) if single else np.array(out)[:, None]
+    return np.einsum("mk,kb->mb", K, stack_rows(s))
 
 
 class Law:
@@ -121,9 +151,10 @@ class FeedforwardLaw(Law):
                 len(tau), self.m)
 
     def __call__(self, j, t, y, s=None):
-        if isinstance(y, list):
+        B = _batch_size(y)
+        if B is None:
             return self.ud[j]
-        return np.broadcast_to(self.ud[j][:, None], (self.m,) + y.shape[1:])
+        return np.broadcast_to(self.ud[j][:, None], (self.m, B))
 
 
 class GainLaw(Law):
@@ -167,18 +198,15 @@ class GainLaw(Law):
         self.xd_array = xd.reshape(len(tau), xd.shape[-1])
         self.xd = self.xd_array.tolist()
 
-    def xd_at(self, j: int, like):
-        """``x_d`` at stage ``j`` as a container matching ``like``."""
-        return self.xd[j] if isinstance(like, list) else self.xd_array[j][:, None]
+    def xd_at(self, j: int, like=None):
+        """``x_d`` at stage ``j`` as a container (floats, for every member)."""
+        return self.xd[j]
 
     def __call__(self, j, t, y, s=None):
-        if type(y) is list:
-            if s is None:
-                s = self._error(y, self.xd[j], None, self.convention)
-            return self.ud[j] - self.K[j] @ s
         if s is None:
-            s = self._error(y, self.xd_array[j][:, None], None, self.convention)
-        return self.ud[j][:, None] - self.K[j] @ s
+            s = self._error(y, self.xd[j], None, self.convention)
+        u = gain_product(self.K[j], s)
+        return self.ud[j] - u if u.ndim == 1 else self.ud[j][:, None] - u
 
 
 class _Prepared:
@@ -231,9 +259,9 @@ class CallableLaw(Law):
         return u
 
     def __call__(self, j, t, y, s=None):
-        if isinstance(y, list):
+        if is_single(y):
             return self._one(t, np.array(y))
-        return self._batch(t, y.T).T
+        return self._batch(t, stack_rows(y).T).T
 
 
 class Disturbance(CallableLaw):
@@ -256,10 +284,10 @@ class Disturbance(CallableLaw):
     def __call__(self, j, t, y, s=None):
         if self.members is None:
             return super().__call__(j, t, y, s)
-        if isinstance(y, list):
+        if is_single(y):
             self.fn = self.members[0]
             return self._one(t, np.array(y))
-        X = y.T
+        X = stack_rows(y).T
         U = np.empty((len(X), self.m))
         for b, (fn, x) in enumerate(zip(self.members, X)):
             self.fn = fn
@@ -364,24 +392,24 @@ class Noisy(Law):
             self._pos = 0
         draw = self._buf[self._pos]
         self._pos += 1
-        if isinstance(like, list):
+        if is_single(like):
             self.n = (self.sigma * draw[:, 0]).tolist()
         else:
-            self.n = self.sigma[:, None] * draw
+            self.n = list(self.sigma[:, None] * draw)
 
     def keep(self, rows) -> None:
         """Keep the noise of the surviving batch members ``rows``."""
         self.rngs = [self.rngs[r] for r in rows]
         if self._buf is not None:
             self._buf = self._buf[..., rows]
-        if self.n is not None and not isinstance(self.n, list):
-            self.n = self.n[:, rows]
+        if self.n is not None and not is_single(self.n):
+            self.n = [r[rows] for r in self.n]
 
     def prepare(self, tau):
         self.inner.prepare(tau)
 
     def __call__(self, j, t, y, s=None):
-        ym = self.space.rows.retract(y, self.n, _new(len(y), y))
+        ym = self.space.rows.retract(y, self.n)
         return self.inner(j, t, ym, None)
 
 

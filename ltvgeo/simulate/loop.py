@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import _dot
+from ..spaces.base import is_single, stack_rows, store_rows
 from .integrator import ManifoldIntegrator, StageDiverged
 from .laws import Law, Noisy
 
@@ -273,12 +275,12 @@ class Divergence:
         ``s`` is the error of ``y`` (None without a reference); ``prev`` the
         last (t, Y (B, n), U (B, m)) of the active members.
         """
+        n2 = None
         if s is not None:  # every state entry enters s: a NaN makes ‖s‖² NaN
-            if type(s) is list:
-                n2 = sum(v * v for v in s)
+            n2 = _dot(s, s)  # (summed in order: a member's test is its own)
+            if type(n2) is float:
                 ok = n2 <= self.max_error ** 2 and n2 - n2 == 0.0
             else:
-                n2 = np.einsum("i...,i...->...", s, s)
                 ok = np.all(n2 <= self.max_error ** 2) and np.isfinite(n2).all()
             if ok:
                 return None
@@ -290,12 +292,13 @@ class Divergence:
         u = prev[2]
         prev = (prev[0], np.atleast_2d(ManifoldIntegrator.array(prev[1])),
                 np.atleast_2d(u if u.ndim == 1 else u.T))
-        return self._classify(t, Y, S, active, prev)
+        return self._classify(t, Y, S, None if n2 is None else
+                              np.sqrt(np.atleast_1d(n2)), active, prev)
 
-    def _classify(self, t, Y, S, active, prev):
+    def _classify(self, t, Y, S, ns, active, prev):
         bad = ~np.isfinite(Y).all(axis=1)
         if S is not None:
-            big = ~(np.sqrt(np.sum(S * S, axis=1)) <= self.max_error)
+            big = ~(ns <= self.max_error)
         else:
             big = ~(np.abs(Y[:, self.vel]).max(axis=1) <= self.max_error)
         big &= ~bad
@@ -468,15 +471,12 @@ class Loop:
             xd = self.xd_grid[k]
         else:
             xd = np.asarray(self.reference.state(t), dtype=float).reshape(-1)
-        return xd.tolist() if isinstance(like, list) else xd[:, None]
+        return xd.tolist()  # (one reference for all members: floats)
 
     def _error(self, y, xd):
         if xd is None:
             return None
-        rows = self.space.rows
-        out = [0.0] * self.space.nerror if isinstance(y, list) else np.empty(
-            (self.space.nerror,) + y.shape[1:])
-        return rows.error(y, xd, out, self.convention)
+        return self.space.rows.error(y, xd, None, self.convention)
 
     def _plant_u(self, j: int, t: float, y, u):
         return u if self.disturbance is None else u + self.disturbance(j, t, y)
@@ -507,9 +507,12 @@ class Loop:
         self.active = self.active[keep]
 
         def cols(a):
-            if a is None or isinstance(a, list) or a.ndim == 1:
+            if a is None:
                 return a
-            return a[..., keep]
+            if isinstance(a, list):
+                return a if is_single(a) else [r[keep] if np.ndim(r) else r
+                                              for r in a]
+            return a if a.ndim == 1 else a[..., keep]
 
         self.u_hold = cols(self.u_hold)
         if self.noisy is not None:
@@ -564,8 +567,8 @@ class Loop:
         if self.noisy is not None:
             self.noisy.draw(y)
         sv = self._error(y, self._xd(0, t, y))
-        nan_u = np.full(self.integ.plant.ninputs if isinstance(y, list)
-                        else (self.integ.plant.ninputs, y.shape[1]), np.nan)
+        m = self.integ.plant.ninputs
+        nan_u = np.full(m if is_single(y) else (m,) + np.shape(y[0]), np.nan)
         gone = self.div.check(t, y, sv, self.active, (t, y, nan_u))
         y, sv = self._keep(gone, y, sv)
         if not len(self.active):
@@ -590,18 +593,21 @@ class Loop:
         if s.dt is not None:
             return min(float(s.dt), c.max_step)
         y, f = self.y, self.f
-        sc0 = s.atol + s.rtol * np.asarray(g.scale(y))
-        d0 = _rms_max(np.asarray(g.scale(y)) / sc0)
-        d1 = _rms_max(np.asarray(f) / sc0)
+        rows = np.array if is_single(y) else stack_rows
+        scale = rows(g.scale(y))
+        sc0 = s.atol + s.rtol * scale
+        d0 = _rms_max(scale / sc0)
+        f = rows(f)
+        d1 = _rms_max(f / sc0)
         h = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
         h = min(h, c.max_step)
         t1 = s.t0 + h
         self.schedule.point(self.laws, t1)
-        y1 = g.act(y, self.integ.combine(h, np.ones(1), np.asarray(f)[None]))
-        f1 = self._derivative(0, t1, y1, self._u(0, t1, y1))
-        if not np.isfinite(np.asarray(f1)).all():
+        y1 = g.act(y, self.integ.combine(h, np.ones(1), f[None]))
+        f1 = rows(self._derivative(0, t1, y1, self._u(0, t1, y1)))
+        if not np.isfinite(f1).all():
             return h
-        d2 = _rms_max((np.asarray(f1) - np.asarray(f)) / sc0) / h
+        d2 = _rms_max((f1 - f) / sc0) / h
         dm = max(d1, d2)
         h1 = (max(1e-6, h * 1e-3) if dm <= 1e-15
               else (0.01 / dm) ** (1.0 / (self.tab.order + 1)))
@@ -667,8 +673,8 @@ class Loop:
         nx = len(tab.dense.c_extra) if (tab.dense is not None
                                         and self.s.t_out is not None) else 0
         K = np.empty((tab.nstages + 1 + nx, self.integ.group.nalg)
-                     + (() if isinstance(y, list) else y.shape[1:]))
-        K[0] = self.f
+                     + (() if is_single(y) else np.shape(y[0])))
+        store_rows(K[0], self.f)
         yn, th = self.integ.attempt(t, h, y, K, self._stage_input)
         self.nfev += tab.nstages - 1
         sn = self._error(yn, self._xd(k + 1, tn, yn))
@@ -692,8 +698,9 @@ class Loop:
                                 f"at a non-finite state: {exc}") from exc
         err = 0.0
         if self.adaptive:
-            K[tab.nstages] = self.integ.group.dexpinv(th, fn)
-            err = self.integ.error_norm(K, h, y, yn, self.s.atol, self.s.rtol)
+            store_rows(K[tab.nstages], self.integ.group.dexpinv(th, fn))
+            err = float(np.max(self.integ.error_norm(K, h, y, yn, self.s.atol,
+                                                     self.s.rtol)))
         return yn, th, K, sn, un, fn, err
 
     def _dense(self, t, h, K, th, tn) -> None:

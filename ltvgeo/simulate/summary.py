@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import _dot
 from .response import headline_metrics, thresholds
 
 __all__: list[str] = []  # used by ltvgeo.studies
@@ -84,31 +85,30 @@ class SummaryRecorder:
                              "reference=) to measure its errors against")
         k = loop.control.k if not loop.adaptive else 1
         xd = loop._xd(k if self.n else 0, t, y)
-        norms = self.rows.metric_norms(y, xd)
+        # all members alive: whole arrays (views) instead of fancy indexing
+        sel = slice(None) if len(active) == self.B else active
         first = self.n == 0
-        for key, v in norms.items():
-            v = np.asarray(v, dtype=float).reshape(-1)
-            self.last[key][active] = v
+        for key, v in self.rows.metric_norms(y, xd).items():
+            self.last[key][sel] = v
             if first:
-                self.initial[key][active] = v
-                self.max[key][active] = v
+                self.initial[key][sel] = v
+                self.max[key][sel] = v
             else:
-                self.max[key][active] = np.fmax(self.max[key][active], v)
+                m = self.max[key]
+                m[sel] = np.fmax(m[sel], v)
             if key in self.settle:
                 st = self.settle[key]
-                below = v < self.heads[key]
-                cur = st[active]
-                st[active] = np.where(below, np.where(np.isnan(cur), t, cur), np.nan)
-        s = loop.err
-        ns = np.sqrt(np.sum(np.asarray(s, dtype=float).reshape(
-            loop.space.nerror, -1) ** 2, axis=0))
+                cur = st[sel]
+                st[sel] = np.where(v < self.heads[key],
+                                   np.where(cur == cur, cur, t), np.nan)
+        ns = np.sqrt(_dot(loop.err, loop.err))
         if first:
-            self.s0[active] = ns
-        self.s1[active] = ns
+            self.s0[sel] = ns
+        self.s1[sel] = ns
         if u is not None:
-            ua = np.abs(np.asarray(u, dtype=float)).reshape(self.umax.shape[1], -1).T
-            self.umax[active] = np.fmax(self.umax[active], ua)
-        self.t_end[active] = t
+            ua = np.abs(u).T
+            self.umax[sel] = np.fmax(self.umax[sel], ua)
+        self.t_end[sel] = t
         self.n += 1
 
     def fill(self, law) -> None:

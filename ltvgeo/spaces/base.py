@@ -11,15 +11,17 @@ stacks components.
 written once, as kernels on *row containers*: ``x[k]`` is entry ``k`` of
 the state (or of ``s``). For a single state the container is a list of
 Python floats (plain float arithmetic costs a fraction of a numpy call on a
-tiny array); for a batch it is an array of shape ``(n, ...)`` and a block
-``x[i : i + 9]`` holds an entry block of every member. The kernels are
-written with the block primitives of :mod:`ltvgeo.geometry` (``_exp3``,
-``_matmul3``, ``_cross3``, ...), which evaluate each formula in plain
-floats or in a few vectorized numpy operations, so the per-stage Python
-work does not grow with the batch. The public batch-first methods (arrays
-of shape ``(..., n)``) call the same kernels, so every formula exists once.
-A kernel reads its component's entries at offsets ``i`` (in ``x``) and
-``j`` (in ``s``) and writes them into ``out`` at the same offsets.
+tiny array); for a batch it is a list of arrays, ``x[k]`` holding entry
+``k`` of every member (an array of shape ``(k, B)`` serves as well: its
+rows are the entries). The kernels are written in plain arithmetic on the
+entries with the block primitives of :mod:`ltvgeo.geometry` (``_exp3``,
+``_matmul3``, ``_cross3``, ...), so one formula serves both: a batch is a
+few hundred numpy operations per stage whatever its size, and every member
+is computed by the same operations in the same order as its single run.
+The public batch-first methods (arrays of shape ``(..., n)``) call the same
+kernels, so every formula exists once. A kernel reads its component's
+entries at offsets ``i`` (in ``x``) and ``j`` (in ``s``) and writes them
+into ``out`` (a list) at the same offsets.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Component", "BatchMaps", "ERROR_CONVENTIONS"]
+__all__ = ["Component", "BatchMaps", "ERROR_CONVENTIONS", "stack_rows", "store_rows",
+           "is_single"]
 
 #: Error maps: ``"consistent"`` agrees with the variation to first order
 #: (design.md §3); ``"paper"`` is the paper's printed eqs. (2) and (4), whose
@@ -68,16 +71,43 @@ def apply_rows(kernel, arrays, nout: int) -> NDArray:
     arrays = [np.asarray(a) for a in arrays]
     dtype = np.result_type(*arrays, float)
     lead = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    out = [0.0] * nout
     if not lead:  # single points: the float kernels
-        rows = [a.astype(dtype, copy=False).tolist() for a in arrays]
-        out = [0.0] * nout
-        kernel(*rows, out)
+        kernel(*[a.astype(dtype, copy=False).tolist() for a in arrays], out)
         return np.array(out, dtype=dtype)
-    rows = [np.moveaxis(a.astype(dtype, copy=False).reshape(
-        (1,) * (len(lead) + 1 - a.ndim) + a.shape), -1, 0) for a in arrays]
-    out = np.empty((nout,) + lead, dtype=dtype)
-    kernel(*rows, out)
-    return np.ascontiguousarray(np.moveaxis(out, 0, -1))
+    kernel(*[list(np.moveaxis(a.astype(dtype, copy=False), -1, 0)) for a in arrays],
+           out)
+    return np.stack(np.broadcast_arrays(*[np.asarray(v, dtype=dtype) for v in out]
+                                        + [np.empty(lead, dtype)])[:-1], axis=-1)
+
+
+def stack_rows(y) -> NDArray:
+    """The rows of a batch container as one array, shape (k, B).
+
+    Entries that are constants (floats) are broadcast to the batch.
+    """
+    try:
+        return np.array(y, dtype=float)
+    except ValueError:  # a float among the rows
+        B = next(np.shape(v) for v in y if np.ndim(v))
+        out = np.empty((len(y),) + B)
+        for k, v in enumerate(y):
+            out[k] = v
+        return out
+
+
+def store_rows(dst: NDArray, y) -> None:
+    """Write the entries of a container into an array of shape (k, ...)."""
+    try:
+        dst[...] = y
+    except ValueError:  # a float among the rows
+        for k, v in enumerate(y):
+            dst[k] = v
+
+
+def is_single(y) -> bool:
+    """Whether a row container holds one state (floats) rather than a batch."""
+    return np.ndim(y[0]) == 0
 
 
 class BatchMaps:

@@ -19,21 +19,18 @@ from .base import BatchMaps, Component, apply_rows, broadcast_lead
 __all__ = ["ProductSpace"]
 
 
-def _container(out, k: int, like):
-    """``out``, or a new container of ``k`` entries of the kind of ``like``."""
-    if out is not None:
-        return out
-    return [0.0] * k if type(like) is list else np.empty((k,) + like.shape[1:])
+def _container(out, k: int, like=None):
+    """``out``, or a new container (list) of ``k`` entries."""
+    return [0.0] * k if out is None else out
 
 
 class RowKernels:
     """The maps of a :class:`ProductSpace` on row containers.
 
     A row container ``x`` holds one entry per state (or variation) entry:
-    a list of Python floats for one state, or a 2-D array of shape
-    ``(entries, B)`` for a batch (``x[k]`` is entry ``k`` of every member).
-    Each method writes into ``out`` (a container of the output size) and
-    returns it. Integrators (:mod:`ltvgeo.simulate`) call these at every
+    a list of Python floats for one state, or a list of arrays for a batch
+    (``x[k]`` is entry ``k`` of every member). Each method writes into
+    ``out`` (a list of the output size) and returns it. Integrators (:mod:`ltvgeo.simulate`) call these at every
     stage; the batch-first methods of :class:`ProductSpace` call them too.
 
     Parameters
@@ -42,8 +39,7 @@ class RowKernels:
 
     Notes
     -----
-    ``out`` may be omitted: a container of the right size and kind (like
-    the first argument) is then allocated.
+    ``out`` may be omitted: a list of the right size is then allocated.
     """
 
     def __init__(self, space: ProductSpace):

@@ -20,6 +20,7 @@ from ..geometry import (
     _dexpinv3,
     _dot,
     _exp3,
+    _gram3,
     _hat3,
     _matmul3,
     _mul,
@@ -38,10 +39,9 @@ __all__ = ["SO3"]
 
 def _log_entries(E):
     """``so3_log`` of a 9-block of row-major rotation entries (a 3-block)."""
-    if type(E) is list:
-        return so3_log(np.array(E).reshape(3, 3)).tolist()
-    w = so3_log(np.moveaxis(E, 0, -1).reshape(E.shape[1:] + (3, 3)))
-    return np.moveaxis(w, -1, 0)
+    A = np.stack(np.broadcast_arrays(*E), axis=-1)  # (..., 9)
+    w = so3_log(A.reshape(A.shape[:-1] + (3, 3)))
+    return w.tolist() if w.ndim == 1 else list(np.moveaxis(w, -1, 0))
 
 
 @dataclass(frozen=True)
@@ -105,8 +105,19 @@ class SO3(Component):
         out[i + 9 : i + 12] = _add(x[i + 9 : i + 12], th[j + 3 : j + 6])
 
     def _error(self, x, xd, out, i, j, convention):
-        E = _tmatmul3(xd[i : i + 9], x[i : i + 9])  # R_dᵀ R
         w, wd = x[i + 9 : i + 12], xd[i + 9 : i + 12]
+        if convention == "consistent":  # only the skew part of E = R_dᵀR
+            d, r = xd[i : i + 9], x[i : i + 9]
+
+            def e(a, b):  # E[a, b] = Σ_c R_d[c, a] R[c, b]
+                return d[a] * r[b] + d[a + 3] * r[b + 3] + d[a + 6] * r[b + 6]
+
+            out[j] = 0.5 * (e(2, 1) - e(1, 2))
+            out[j + 1] = 0.5 * (e(0, 2) - e(2, 0))
+            out[j + 2] = 0.5 * (e(1, 0) - e(0, 1))
+            out[j + 3 : j + 6] = _sub(w, wd)
+            return
+        E = _tmatmul3(xd[i : i + 9], x[i : i + 9])  # R_dᵀ R
         if convention == "geodesic":
             out[j : j + 3] = _log_entries(E)
         else:  # e_R = ½ (E − Eᵀ)^∨, eq. (2)
@@ -126,7 +137,7 @@ class SO3(Component):
     def _renormalize(self, x, out, i):
         # one Newton–Schulz step towards the polar factor: R (3I − RᵀR)/2
         R = x[i : i + 9]
-        out[i : i + 9] = _sub(_mul(1.5, R), _mul(0.5, _matmul3(R, _tmatmul3(R, R))))
+        out[i : i + 9] = _sub(_mul(1.5, R), _mul(0.5, _matmul3(R, _gram3(R))))
         out[i + 9 : i + 12] = x[i + 9 : i + 12]
 
     def _scale(self, x, out, i, j):

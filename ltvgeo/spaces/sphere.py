@@ -20,8 +20,7 @@ from ..geometry import (
     _cross3,
     _dexpinv3,
     _dot3,
-    _exp3,
-    _matvec3,
+    _rotate3,
     _mul,
     _sqrt,
     _sub,
@@ -89,7 +88,7 @@ class S2(Component):
     # row kernels -----------------------------------------------------------
     def _act(self, x, th, out, i, j):
         # q <- exp(ŵ) q, ω <- ω + δω
-        out[i : i + 3] = _matvec3(_exp3(th[j : j + 3]), x[i : i + 3])
+        out[i : i + 3] = _rotate3(th[j : j + 3], x[i : i + 3])
         out[i + 3 : i + 6] = _add(x[i + 3 : i + 6], th[j + 3 : j + 6])
 
     def _retract(self, x, s, out, i, j):

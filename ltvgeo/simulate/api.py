@@ -21,7 +21,6 @@ from ..spaces.base import check_convention
 from .integrator import ADAPTIVE, METHODS, ManifoldIntegrator
 from .laws import (
     Disturbance,
-    noise_streams,
     GainSchedule,
     Limited,
     Noisy,
@@ -30,6 +29,7 @@ from .laws import (
     check_gain,
     check_reference,
     controller_span,
+    noise_streams,
 )
 from .loop import Loop, Settings
 from .response import TrackingResponse, build_response

@@ -357,7 +357,8 @@ def noise_streams(seeds, B: int) -> list[np.random.Generator]:
         return [np.random.default_rng(seed)]
     if isinstance(seed, np.random.Generator):
         return seed.spawn(B)
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    ss = (seed if isinstance(seed, np.random.SeedSequence)
+          else np.random.SeedSequence(seed))
     key = tuple(ss.spawn_key)
     return [np.random.default_rng(np.random.SeedSequence(
         ss.entropy, spawn_key=key + (k,), pool_size=ss.pool_size)) for k in range(B)]

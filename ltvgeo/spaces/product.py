@@ -30,8 +30,9 @@ class RowKernels:
     A row container ``x`` holds one entry per state (or variation) entry:
     a list of Python floats for one state, or a list of arrays for a batch
     (``x[k]`` is entry ``k`` of every member). Each method writes into
-    ``out`` (a list of the output size) and returns it. Integrators (:mod:`ltvgeo.simulate`) call these at every
-    stage; the batch-first methods of :class:`ProductSpace` call them too.
+    ``out`` (a list of the output size) and returns it. Integrators
+    (:mod:`ltvgeo.simulate`) call these at every stage; the batch-first
+    methods of :class:`ProductSpace` call them too.
 
     Parameters
     ----------

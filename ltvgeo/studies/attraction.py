@@ -186,7 +186,8 @@ def region_of_attraction(plant, controller, directions: ArrayLike,
         idx = [(i, a) for i, al in todo.items() for a in al]
         S = np.array([a * D[i] for i, a in idx])
         X0 = plant.space.project(plant.space.retract(center, S))
-        rseed = int(np.random.SeedSequence(entropy, spawn_key=(r,)).generate_state(1)[0])
+        rseed = int(np.random.SeedSequence(entropy, spawn_key=(r,))
+                    .generate_state(1)[0])
         res: MonteCarloResult = monte_carlo(plant, controller, X0, t_span,
                                             reference=reference, seed=rseed,
                                             progress=progress, **options)

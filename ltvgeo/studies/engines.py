@@ -133,6 +133,18 @@ def _run_in_worker(payload: bytes) -> ChunkResult:
     return run_chunk(_WORKER_JOB, pickle.loads(payload))
 
 
+class _Ticker:
+    """Advances a bar by a chunk's members times the fraction of the horizon."""
+
+    def __init__(self, bar, B: int):
+        self.bar, self.B, self.done = bar, B, 0.0
+
+    def __call__(self, frac: float) -> None:
+        if self.bar is not None:
+            self.bar.update(self.B * frac - self.done)
+            self.done = self.B * frac
+
+
 def _run_dask(job, chunk):
     return run_chunk(job, chunk)
 
@@ -177,16 +189,9 @@ def run_chunks(job, chunks: list[Chunk], engine, bar=None) -> list[ChunkResult]:
     if engine is None:
         out = []
         for c in chunks:
-            done = [0.0]
-
-            def step(frac, B=len(c.x0), done=done):
-                if bar is not None:
-                    bar.update(B * frac - done[0])
-                    done[0] = B * frac
-
-            out.append(run_chunk(job, c, step))
-            if bar is not None:
-                bar.update(len(c.x0) - done[0])
+            tick = _Ticker(bar, len(c.x0))
+            out.append(run_chunk(job, c, tick))
+            tick(1.0)
         return out
     if engine == "processes":
         payload = _dumps(job)

@@ -1,4 +1,4 @@
-"""Figures of tracking responses: error components, error norms, the sphere, 3-D paths.
+"""Figures of tracking responses and studies: errors, the sphere, 3-D paths, success maps.
 
 Every function follows python-control's plotting conventions
 (:func:`control.time_response_plot`): without ``ax`` it draws into a new
@@ -29,7 +29,7 @@ import control
 import numpy as np
 
 __all__ = ["plot_response", "plot_errors", "plot_overlay", "plot_sphere",
-           "plot_path_3d"]
+           "plot_path_3d", "plot_study", "plot_success_fraction"]
 
 #: Generic metric name -> (mathtext symbol, unit, component naming).
 _METRICS = {
@@ -623,3 +623,161 @@ def plot_response(resp, kind: str = "errors", **kwargs):
     if kind == "states":
         return control.time_response_plot(resp, **kwargs)
     raise ValueError(f"kind must be 'errors' or 'states', got {kind!r}")
+
+
+# ----------------------------------------------------------------------------
+# robustness studies
+# ----------------------------------------------------------------------------
+_OUTCOME_STYLE = {"converged": ("tab:green", "o"), "not converged": ("tab:orange", "s"),
+                  "diverged": ("tab:red", "x")}
+
+
+def _positive_log(ax, axis: str, values) -> None:
+    v = np.asarray(values, float)
+    if np.any(np.isfinite(v) & (v > 0)):
+        getattr(ax, f"set_{axis}scale")("log")
+
+
+def plot_study(result, x: str | None = None, y: str | None = None, *,
+               metrics: Sequence[str] | None = None, fig=None, title=None):
+    """Success map over the initial errors and histograms of the final errors.
+
+    Left: each trial at its initial errors (metric ``x`` against metric
+    ``y``, or against the trial index), coloured by outcome (converged,
+    not converged, diverged). Right: histograms of the final magnitudes of
+    the headline metrics over the trials that did not diverge, on
+    logarithmic bins, with the thresholds of "converged" as dashed lines.
+
+    Parameters
+    ----------
+    result : MonteCarloResult
+    x, y : str, optional
+        Metric keys of the map's axes (default: the first two headline
+        metrics; the trial index if there is only one).
+    metrics : sequence of str, optional
+        Metrics of the histograms (default: the headline metrics).
+    fig : matplotlib.figure.Figure, optional
+    title : str, optional
+
+    Returns
+    -------
+    control.ControlPlot
+    """
+    import matplotlib.pyplot as plt
+
+    heads = list(result.headline)
+    x = x if x is not None else (heads[0] if heads else None)
+    y = y if y is not None else (heads[1] if len(heads) > 1 else None)
+    for name, key in (("x", x), ("y", y)):
+        if key is not None and key not in result.initial_errors:
+            raise ValueError(f"{name} must be a metric among "
+                             f"{sorted(result.initial_errors)}, got {key!r}")
+    metrics = list(metrics) if metrics is not None else heads
+    n = max(1, len(metrics))
+    if fig is None:
+        fig = plt.figure(figsize=(9.0, 3.6), layout="constrained")
+    gs = fig.add_gridspec(n, 2, width_ratios=[1.2, 1.0])
+    ax_map = fig.add_subplot(gs[:, 0])
+    lines = []
+    xv = result.initial_errors[x] if x is not None else np.arange(result.n_trials)
+    yv = result.initial_errors[y] if y is not None else np.arange(result.n_trials)
+    for word, (color, marker) in _OUTCOME_STYLE.items():
+        sel = result.outcome == word
+        if sel.any():
+            lines.append(ax_map.scatter(xv[sel], yv[sel], s=14, color=color,
+                                        marker=marker,
+                                        label=f"{word} ({int(sel.sum())})"))
+    ax_map.set_xlabel(("initial " + _axis_label(x, norm=True)) if x else "trial")
+    ax_map.set_ylabel(("initial " + _axis_label(y, norm=True)) if y else "trial")
+    if x is not None:
+        _positive_log(ax_map, "x", xv)
+    if y is not None:
+        _positive_log(ax_map, "y", yv)
+    leg = ax_map.legend(fontsize="small", loc="best")
+    axes = [ax_map]
+    ok = ~result.diverged
+    for i, key in enumerate(metrics):
+        a = fig.add_subplot(gs[i, 1])
+        v = np.asarray(result.final_errors[key], float)[ok]
+        v = v[np.isfinite(v) & (v > 0)]
+        if len(v):
+            lo, hi = np.log10(v.min()), np.log10(v.max())
+            bins = np.logspace(lo - 0.05, max(hi, lo + 0.1) + 0.05, 30)
+            a.hist(v, bins=bins, color="tab:blue")
+            a.set_xscale("log")
+        thr = result.tol.get(_base(key)[0])
+        if thr is not None:
+            a.axvline(thr, color="k", ls="--", lw=1)
+        a.set_xlabel("final " + _axis_label(key, norm=True))
+        a.set_ylabel("trials")
+        axes.append(a)
+    s = result.summary()
+    lo, hi = s.interval
+    fig.suptitle(title if title is not None else
+                 f"{result.plant_name}: {s.counts['converged']}/{s.n_trials} "
+                 f"converged ({100 * s.confidence:g} % interval {lo:.2f}–{hi:.2f})",
+                 fontsize="medium")
+    return control.ControlPlot(np.array([lines], dtype=object),
+                               np.array(axes, dtype=object), fig, legend=[leg])
+
+
+def plot_success_fraction(results, labels: Sequence[str], metric: str, *,
+                          bins=10, ax=None, title=None, confidence: float = 0.95):
+    """Fraction of converged trials against an initial error, per study.
+
+    Trials are binned by their initial ``metric``; each study is a line of
+    its per-bin success fractions with a band of the Wilson score interval.
+
+    Parameters
+    ----------
+    results : sequence of MonteCarloResult
+    labels : sequence of str
+        One legend label per study.
+    metric : str
+        Initial-error metric of the bins (e.g. ``"psi_R"``).
+    bins : int or array_like, optional
+        Number of equal bins over the common range, or the bin edges.
+    ax : matplotlib.axes.Axes, optional
+    title : str, optional
+    confidence : float, optional
+        Level of the bands.
+
+    Returns
+    -------
+    control.ControlPlot
+    """
+    import matplotlib.pyplot as plt
+
+    from .studies.montecarlo import wilson_interval
+
+    results, labels = list(results), list(labels)
+    if len(results) != len(labels):
+        raise ValueError("labels must have one entry per result")
+    allv = np.concatenate([r.initial_errors[metric] for r in results])
+    edges = (np.linspace(allv.min(), allv.max(), int(bins) + 1)
+             if np.ndim(bins) == 0 else np.asarray(bins, float))
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6.0, 4.0), layout="constrained")
+    fig = ax.figure
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    lines = []
+    for r, lab in zip(results, labels):
+        idx = np.clip(np.searchsorted(edges, r.initial_errors[metric], side="right")
+                      - 1, 0, len(mid) - 1)
+        k = np.array([np.sum(r.converged[idx == b]) for b in range(len(mid))])
+        n = np.array([np.sum(idx == b) for b in range(len(mid))])
+        frac = np.where(n > 0, k / np.maximum(n, 1), np.nan)
+        band = np.array([wilson_interval(int(a), int(b), confidence) if b else
+                         (np.nan, np.nan) for a, b in zip(k, n)])
+        (ln,) = ax.plot(mid, frac, marker="o", label=lab)
+        ax.fill_between(mid, band[:, 0], band[:, 1], color=ln.get_color(), alpha=0.15)
+        lines.append(ln)
+    ax.set_xlabel("initial " + _axis_label(metric, norm=True))
+    ax.set_ylabel("fraction converged [-]")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(True, alpha=0.3)
+    leg = ax.legend(fontsize="small", loc="lower left")
+    if title:
+        ax.set_title(title, fontsize="medium")
+    return control.ControlPlot(np.array([lines], dtype=object),
+                               np.array([ax], dtype=object), fig, legend=[leg])

@@ -312,7 +312,9 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, mid - half), min(1.0, mid + half)
+    # (at k = 0 and k = n the bound is exactly 0 and 1; round-off aside)
+    return (0.0 if k == 0 else max(0.0, mid - half),
+            1.0 if k == n else min(1.0, mid + half))
 
 
 @dataclass

@@ -73,3 +73,24 @@ def inv3(J: np.ndarray) -> np.ndarray:
     """
     J = np.ascontiguousarray(J, dtype=float)
     return _inv3_cached(J.tobytes())
+
+
+def member_scalar(v):
+    """A parameter that may hold one value per batch member, shaped to
+    broadcast against (..., k) vectors: a float, or shape (B, 1)."""
+    v = np.asarray(v)
+    return v if v.ndim == 0 else v[..., None]
+
+
+def matvec(J, v):
+    """``J v`` for a 3x3 matrix (or one per batch member, (B, 3, 3))."""
+    J = np.asarray(J)
+    if J.ndim == 2:
+        return v @ J.T
+    return np.einsum("...ij,...j->...i", J, v)
+
+
+def inverse(J):
+    """Inverse of a 3x3 inertia, or of one per batch member."""
+    J = np.asarray(J)
+    return inv3(J) if J.ndim == 2 else np.linalg.inv(J)

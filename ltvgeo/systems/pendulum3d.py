@@ -9,7 +9,15 @@ from ..geometry import check_rotation, cross, hat
 from ..plant import ManifoldSystem
 from ..reference import Reference, body_angular_velocity
 from ..spaces import SO3, ProductSpace
-from ._params import inv3, nonnegative, positive, spd_matrix, vector3
+from ._params import (
+    inverse,
+    matvec,
+    member_scalar,
+    nonnegative,
+    positive,
+    spd_matrix,
+    vector3,
+)
 
 __all__ = ["Pendulum3D"]
 
@@ -52,13 +60,17 @@ class Pendulum3D(ManifoldSystem):
                          inputs=["u[0]", "u[1]", "u[2]"], params=params, name=name,
                          vectorized=True)
 
+    #: batches may carry one parameter set per member (leading batch axis)
+    member_params = True
+
     @staticmethod
     def _accelerations(t, x, u, params):
         J, m, rho, g = params["J"], params["m"], params["rho"], params["g"]
         W = x[..., 9:12]
         Rt_e3 = x[..., 6:9]  # third row of R = Rᵀ e₃
-        rhs = (-cross(W, W @ J.T) - m * g * cross(rho, Rt_e3) + u)
-        return rhs @ inv3(J).T
+        mg = member_scalar(m) * member_scalar(g)
+        rhs = (-cross(W, matvec(J, W)) - mg * cross(rho, Rt_e3) + u)
+        return matvec(inverse(J), rhs)
 
     def reference(self, attitude, t_span: tuple[float, float], *,
                   name: str | None = None) -> Reference:

@@ -9,7 +9,14 @@ from ..geometry import cross, hat
 from ..plant import ManifoldSystem
 from ..reference import Reference, body_angular_velocity, require_nonzero
 from ..spaces import S2, SO3, Euclidean, ProductSpace
-from ._params import inv3, nonnegative, positive, spd_matrix
+from ._params import (
+    inverse,
+    matvec,
+    member_scalar,
+    nonnegative,
+    positive,
+    spd_matrix,
+)
 
 __all__ = ["QuadrotorLoad"]
 
@@ -61,9 +68,13 @@ class QuadrotorLoad(ManifoldSystem):
                          inputs=["f", "M[0]", "M[1]", "M[2]"], params=params,
                          name=name, vectorized=True)
 
+    #: batches may carry one parameter set per member (leading batch axis)
+    member_params = True
+
     @staticmethod
     def _accelerations(t, x, u, params):
-        mQ, mL, L, J, g = (params[k] for k in ("mQ", "mL", "L", "J", "g"))
+        mQ, mL, L, g = (member_scalar(params[k]) for k in ("mQ", "mL", "L", "g"))
+        J = params["J"]
         q, w = x[..., 6:9], x[..., 9:12]
         b3 = x[..., [14, 17, 20]]  # R e₃: third column of row-major R
         W = x[..., 21:24]
@@ -74,7 +85,7 @@ class QuadrotorLoad(ManifoldSystem):
         qq = np.sum(qdot * qdot, axis=-1, keepdims=True)
         vdot = (qF - mQ * L * qq) * q / (mQ + mL) - g * E3
         wdot = -cross(q, F) / (mQ * L)
-        Wdot = (M - cross(W, W @ J.T)) @ inv3(J).T
+        Wdot = matvec(inverse(J), M - cross(W, matvec(J, W)))
         return np.concatenate([vdot, wdot, Wdot], axis=-1)
 
     def reference(self, load_position, yaw, t_span: tuple[float, float], *,

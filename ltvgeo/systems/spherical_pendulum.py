@@ -9,7 +9,7 @@ from ..geometry import cross, hat
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
 from ..spaces import S2, ProductSpace
-from ._params import nonnegative, positive
+from ._params import member_scalar, nonnegative, positive
 
 __all__ = ["SphericalPendulum"]
 
@@ -48,9 +48,12 @@ class SphericalPendulum(ManifoldSystem):
                          inputs=["f[0]", "f[1]", "f[2]"], params=params, name=name,
                          vectorized=True)
 
+    #: batches may carry one parameter set per member (leading batch axis)
+    member_params = True
+
     @staticmethod
     def _accelerations(t, x, u, params):
-        m, l, g = params["m"], params["l"], params["g"]
+        m, l, g = (member_scalar(params[k]) for k in ("m", "l", "g"))
         q = x[..., :3]
         return cross(q, u - m * g * E3) / (m * l)
 

@@ -1,4 +1,4 @@
-"""Figures of tracking responses and studies: errors, the sphere, 3-D paths, success maps.
+"""Figures of responses and studies: errors, the sphere, 3-D paths, success maps.
 
 Every function follows python-control's plotting conventions
 (:func:`control.time_response_plot`): without ``ax`` it draws into a new

@@ -57,7 +57,7 @@ if os.environ.get("LTVGEO_DOCS_INTERSPHINX") != "1":
 sphinx_gallery_conf = {
     "examples_dirs": ["../examples"],
     "gallery_dirs": ["tutorials"],
-    "filename_pattern": r"/(tutorial|howto)_",
+    "filename_pattern": r"/(tutorial|howto)_|/compare_linearizations",
     # plain helper scripts and the user test file are not gallery pages
     "ignore_pattern": r"(byo_cart_pendulum|test_\w+|conftest|__init__)\.py$",
     # reading order; new scripts not listed here go last
@@ -65,7 +65,8 @@ sphinx_gallery_conf = {
         "tutorial_pendulum3d.py", "tutorial_spherical_pendulum.py",
         "tutorial_quadrotor_load.py", "tutorial_byo_system.py",
         "tutorial_python_control.py", "howto_check_controllability.py",
-        "howto_save_load_gains.py", "howto_robustness_sweep.py", "*"]),
+        "howto_save_load_gains.py", "howto_robustness_sweep.py",
+        "tutorial_robustness.py", "compare_linearizations.py", "*"]),
     "download_all_examples": False,
     "remove_config_comments": True,
     "reset_modules": ("matplotlib",),

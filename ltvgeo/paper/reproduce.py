@@ -236,9 +236,10 @@ def attraction_fraction(case, lqr, x0, error_map="consistent", *, reference,
                         plant=None) -> dict:
     """Largest fraction of a trial's initial error that still converges.
 
-    Simulates (in one batch) the initial states ``space.interpolate(x_d(0),
-    x0, α)`` for every α of a grid; a member counts if its
-    :meth:`~ltvgeo.TrackingResponse.outcome` is ``"converged"``.
+    A use of :func:`ltvgeo.region_of_attraction` along the trial's geodesic
+    error direction, with one round on a grid of α: the initial states
+    ``space.interpolate(x_d(0), x0, α)`` run in one batch; a member counts
+    if its :meth:`~ltvgeo.TrackingResponse.outcome` is ``"converged"``.
 
     Parameters
     ----------
@@ -263,20 +264,24 @@ def attraction_fraction(case, lqr, x0, error_map="consistent", *, reference,
         converged), ``alphas``, ``converged`` (per α), ``final_e_x``,
         ``max_psi_q`` (largest cable-angle error Ψ_q of each run).
     """
+    from ..studies import region_of_attraction
+
     alphas = np.round(np.arange(0.05, 1.0001, 0.05), 4) if alphas is None \
-        else np.asarray(alphas, dtype=float)
+        else np.sort(np.asarray(alphas, dtype=float))
+    plant = case.plant if plant is None else plant
     xd0 = np.asarray(reference.state(reference.t_span[0]), dtype=float)
-    X = case.plant.space.interpolate(xd0, np.asarray(x0, float), alphas)
-    resp = _closed_loop(case, lqr, X, error_map, reference=reference, dt=dt,
-                        save_every=25, plant=plant)
-    ok = np.atleast_1d(resp.outcome(tol)) == "converged"
-    bad = np.flatnonzero(~ok)
-    a_star = float(alphas[bad[0] - 1]) if len(bad) and bad[0] > 0 else (
-        0.0 if len(bad) else float(alphas[-1]))
-    ex = np.atleast_2d(resp.metric_norm("e_x"))[:, -1]
-    psi_q = np.atleast_2d(resp.metric_norm("psi_q"))
-    return dict(alpha_star=a_star, alphas=alphas.tolist(), converged=ok.tolist(),
-                final_e_x=ex.tolist(), max_psi_q=np.nanmax(psi_q, axis=1).tolist())
+    direction = plant.space.error(np.asarray(x0, float), xd0, convention="geodesic")
+    # one round on the grid (resolution inf): the largest α up to which every
+    # grid member converges
+    roa = region_of_attraction(plant, lqr, direction, reference=reference,
+                               levels=alphas, resolution=np.inf, dt=dt,
+                               convention=error_map, max_error=1e3, tol=tol,
+                               save_every=25)
+    study = roa.studies[0]
+    ok = study.converged
+    return dict(alpha_star=float(roa.radius[0]), alphas=alphas.tolist(),
+                converged=ok.tolist(), final_e_x=study.final_errors["e_x"].tolist(),
+                max_psi_q=study.max_errors["psi_q"].tolist())
 
 
 def _quad_design(T, pset, plant_params=None):

@@ -761,7 +761,9 @@ def plot_success_fraction(results, labels: Sequence[str], metric: str, *,
     fig = ax.figure
     mid = 0.5 * (edges[:-1] + edges[1:])
     lines = []
-    for r, lab in zip(results, labels):
+    styles = [("o", "-"), ("s", "--"), ("^", ":"), ("D", "-.")]
+    for i, (r, lab) in enumerate(zip(results, labels)):
+        marker, ls = styles[i % len(styles)]
         idx = np.clip(np.searchsorted(edges, r.initial_errors[metric], side="right")
                       - 1, 0, len(mid) - 1)
         k = np.array([np.sum(r.converged[idx == b]) for b in range(len(mid))])
@@ -769,7 +771,7 @@ def plot_success_fraction(results, labels: Sequence[str], metric: str, *,
         frac = np.where(n > 0, k / np.maximum(n, 1), np.nan)
         band = np.array([wilson_interval(int(a), int(b), confidence) if b else
                          (np.nan, np.nan) for a, b in zip(k, n)])
-        (ln,) = ax.plot(mid, frac, marker="o", label=lab)
+        (ln,) = ax.plot(mid, frac, marker=marker, ls=ls, label=lab, mfc="none")
         ax.fill_between(mid, band[:, 0], band[:, 1], color=ln.get_color(), alpha=0.15)
         lines.append(ln)
     ax.set_xlabel("initial " + _axis_label(metric, norm=True))

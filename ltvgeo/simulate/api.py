@@ -34,7 +34,7 @@ from .laws import (
 from .loop import Loop, Settings
 from .response import TrackingResponse, build_response
 
-__all__ = ["simulate", "RunPlan"]
+__all__ = ["simulate"]  # (RunPlan: used by ltvgeo.studies)
 
 
 def simulate(

@@ -205,7 +205,13 @@ class ManifoldIntegrator:
                                  else None for i in range(1, tab.nstages)]
 
     def keep(self, rows) -> None:
-        """Keep the per-member parameters of the batch members ``rows``."""
+        """Keep the per-member parameters of the batch members ``rows``.
+
+        Parameters
+        ----------
+        rows : array_like of int
+            Indices of the members that remain.
+        """
         if self._members is not None:
             self._members.keep(rows)
 

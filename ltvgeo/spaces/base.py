@@ -32,8 +32,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Component", "BatchMaps", "ERROR_CONVENTIONS", "stack_rows", "store_rows",
-           "is_single"]
+__all__ = ["Component", "BatchMaps", "ERROR_CONVENTIONS"]
 
 #: Error maps: ``"consistent"`` agrees with the variation to first order
 #: (design.md §3); ``"paper"`` is the paper's printed eqs. (2) and (4), whose

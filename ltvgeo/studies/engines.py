@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Chunk", "run_chunk", "run_chunks", "ENGINES"]
+__all__ = ["ENGINES"]  # (the rest: used by ltvgeo.studies.montecarlo)
 
 #: Names of the engines besides ``None`` and a Dask client.
 ENGINES = ("processes",)

@@ -164,7 +164,10 @@ def monte_carlo(
         Options of :func:`ltvgeo.simulate`: ``dt``, ``method``, ``rtol``,
         ``atol``, ``max_step``, ``max_steps``, ``reference_dt``,
         ``sample_time``, ``convention``, ``max_error``, ``vectorized``,
-        ``input_limits``, ``x0_tol``.
+        ``input_limits``, ``x0_tol``. With an adaptive ``method`` the
+        members of a chunk share one step sequence (the largest error
+        decides), so results then depend on the chunking: pass
+        ``chunk_size=1`` for per-trial step control.
 
     Returns
     -------
@@ -361,6 +364,26 @@ class StudySummary:
 class MonteCarloResult:
     """The per-trial results of :func:`monte_carlo`.
 
+    Built by :func:`monte_carlo` (keyword arguments only).
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+        The plant (its name, space and input labels are kept).
+    t_span : (float, float)
+    initial_states : ndarray
+    params : list of dict or None
+    entropy : int
+    tol : dict or None
+    outcome : ndarray of str
+    diverged_at : ndarray
+    diverged_cause : list of str
+    initial_errors, final_errors, max_errors : dict
+    settling_times : dict
+    max_inputs : ndarray
+    noise : bool, optional
+        Whether the study had measurement noise.
+
     Attributes
     ----------
     n_trials : int
@@ -374,7 +397,9 @@ class MonteCarloResult:
         (:meth:`ltvgeo.TrackingResponse.outcome`).
     converged, diverged : ndarray of bool, shape (n,)
     diverged_at : ndarray, shape (n,)
-        Time of divergence (NaN if none); causes in :attr:`diverged_cause`.
+        Time of divergence (NaN if none).
+    diverged_cause : list of str
+        Why each diverged trial stopped ('' for the others).
     initial_errors, final_errors, max_errors : dict of str to ndarray
         Magnitudes of the paper's metrics (keys as in
         :attr:`ltvgeo.TrackingResponse.metrics`; norms of vector errors)

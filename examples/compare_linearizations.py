@@ -20,11 +20,11 @@ with three controllers:
     gyroscopic and gravity moments and the reference feedforward.
 
 What we found (400 trials, T = 20 s, rkmk4 at 10 ms): (a) converges from
-400 of 400 attitudes, (b) from 398 (the two failures start within 15° of
-upside down), (c) from 400. On this case the Euclidean design is not the
+400 of 400 attitudes, (b) from 398 (both failures start with Ψ_R(0) > 1.75,
+more than 139° off), (c) from 400. On this case the Euclidean design is not the
 failure the paper's argument suggests: with gains that track the
 reference, its first-order model of R as nine numbers still steers every
-initial attitude but the nearly inverted ones home. The difference the
+initial attitude home but two of the nearly inverted ones. The difference the
 variation-based model makes is in the guarantees and the model size (6
 states, no uncontrollable normal directions), less in the success rate.
 

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..spaces.base import is_single, stack_rows, store_rows
 from .solvers import DOP853, DOPRI5, RK4, Tableau
 
 __all__ = ["ManifoldIntegrator", "METHODS", "ADAPTIVE", "StageDiverged"]
@@ -55,8 +56,16 @@ class StageDiverged(ArithmeticError):
     """The plant or controller failed at a non-finite stage state."""
 
 
+def _sum_rows(a: NDArray) -> NDArray:
+    """``Σₖ a[k]`` in order (per member for a (k, B) array)."""
+    out = a[0]
+    for r in a[1:]:
+        out = out + r
+    return out
+
+
 def _finite(y) -> bool:
-    return bool(np.isfinite(y).all())
+    return bool(np.isfinite(np.array(y) if is_single(y) else stack_rows(y)).all())
 
 
 class _Lie:
@@ -77,9 +86,7 @@ class _Embedding:
         self.space, self.rows, self.nalg = space, space.rows, space.nstates
 
     def act(self, y, th):
-        if isinstance(y, list):
-            return [a + b for a, b in zip(y, th)]
-        return y + th
+        return [a + b for a, b in zip(y, th)]
 
     def algebra(self, y, acc):
         return self.rows.vector_field(y, acc)
@@ -88,13 +95,45 @@ class _Embedding:
         return a
 
     def finish(self, y):
-        Y = np.atleast_2d(np.array(y) if isinstance(y, list) else y.T)
+        single = is_single(y)
+        Y = np.atleast_2d(np.array(y) if single else stack_rows(y).T)
         ok = np.isfinite(Y).all(axis=1)  # (the divergence test reports the rest)
         Y[ok] = self.space.project(Y[ok])
-        return Y[0].tolist() if isinstance(y, list) else np.ascontiguousarray(Y.T)
+        return Y[0].tolist() if single else list(np.ascontiguousarray(Y.T))
 
     def scale(self, y):
-        return np.abs(y) if not isinstance(y, list) else [abs(v) for v in y]
+        return [abs(v) for v in y]
+
+
+class _MemberParams:
+    """Accelerations of a batch whose members have their own parameters."""
+
+    def __init__(self, plant, params: list[dict]):
+        self.plant, self.params = plant, params
+        self.batched = bool(getattr(plant, "member_params", False))
+        self._prepare()
+
+    def _prepare(self):
+        if self.batched:  # (values checked member by member by the caller)
+            keys = self.params[0].keys()
+            stacked = {k: np.stack([np.asarray(p[k], dtype=float) for p in self.params])
+                       for k in keys}
+            plant = self.plant
+            self.fn = lambda t, x, u: plant.acceleration(
+                t if x.ndim == 1 else np.full(len(x), t), x, u, stacked)
+        else:
+            self.fns = [self.plant.acceleration_function(p) for p in self.params]
+
+    def keep(self, rows) -> None:
+        self.params = [self.params[r] for r in rows]
+        self._prepare()
+
+    def __call__(self, t, x, u):
+        if self.batched:
+            return self.fn(t, x, u)
+        if x.ndim == 1:
+            return self.fns[0](t, x, u)
+        return np.stack([np.asarray(f(t, xi, ui)) for f, xi, ui in zip(self.fns, x, u)])
 
 
 class ManifoldIntegrator:
@@ -112,6 +151,13 @@ class ManifoldIntegrator:
         estimates, dense output).
     params : dict, optional
         Overrides of the plant's parameters (checked).
+    member_params : sequence of dict, optional
+        Parameters of each member of a batch (merged with the plant's,
+        checked by the caller). A plant whose class sets
+        ``member_params = True`` (the paper's plants) takes them in one
+        call, as arrays with a leading batch axis; any other plant is
+        evaluated member by member. :meth:`keep` follows the members that
+        remain in a batch.
 
     Attributes
     ----------
@@ -134,7 +180,8 @@ class ManifoldIntegrator:
     """
 
     def __init__(self, plant, method: str = "rkmk4", *,
-                 params: dict[str, Any] | None = None):
+                 params: dict[str, Any] | None = None,
+                 member_params: list[dict[str, Any]] | None = None):
         from .._checks import choice
         from ..plant import ManifoldSystem
 
@@ -145,6 +192,10 @@ class ManifoldIntegrator:
         self.plant, self.space, self.method = plant, plant.space, method
         self.tableau = spec.tableau
         self.acceleration = plant.acceleration_function(params)
+        self._members = None
+        if member_params is not None:
+            self._members = _MemberParams(plant, list(member_params))
+            self.acceleration = self._members
         self.group = (_Lie(plant.space, spec.exact) if spec.lie
                       else _Embedding(plant.space))
         tab = self.tableau
@@ -152,6 +203,17 @@ class ManifoldIntegrator:
         # stages whose θ is one earlier stage's derivative times h a_ij
         self._single = [None] + [int(tab.nonzero(i)[0]) if len(tab.nonzero(i)) == 1
                                  else None for i in range(1, tab.nstages)]
+
+    def keep(self, rows) -> None:
+        """Keep the per-member parameters of the batch members ``rows``.
+
+        Parameters
+        ----------
+        rows : array_like of int
+            Indices of the members that remain.
+        """
+        if self._members is not None:
+            self._members.keep(rows)
 
     # containers ----------------------------------------------------------
     @staticmethod
@@ -164,10 +226,11 @@ class ManifoldIntegrator:
 
         Returns
         -------
-        list or ndarray
-            A list of floats for one state, an (n, B) array for a batch.
+        list
+            A list of floats for one state, a list of n arrays of shape (B,)
+            for a batch.
         """
-        return x.tolist() if x.ndim == 1 else np.ascontiguousarray(x.T)
+        return x.tolist() if x.ndim == 1 else list(np.ascontiguousarray(x.T))
 
     @staticmethod
     def array(y) -> NDArray:
@@ -182,7 +245,7 @@ class ManifoldIntegrator:
         -------
         ndarray, shape (n,) or (B, n)
         """
-        return np.array(y) if isinstance(y, list) else y.T
+        return np.array(y) if is_single(y) else stack_rows(y).T
 
     # the stages ----------------------------------------------------------
     def derivative(self, t: float, y, u: NDArray):
@@ -202,10 +265,11 @@ class ManifoldIntegrator:
             Row container of the algebra element (layout of ``s`` for the
             Lie-group methods, of ``x`` for ``"rk4"``).
         """
-        if type(y) is list:
+        if u.ndim == 1:
             return self.group.algebra(
                 y, np.asarray(self.acceleration(t, np.array(y), u)).tolist())
-        return self.group.algebra(y, np.asarray(self.acceleration(t, y.T, u.T)).T)
+        acc = np.asarray(self.acceleration(t, stack_rows(y).T, u.T))
+        return self.group.algebra(y, list(acc.T))
 
     @staticmethod
     def combine(h: float, weights: NDArray, K: NDArray):
@@ -221,15 +285,23 @@ class ManifoldIntegrator:
 
         Returns
         -------
-        list or ndarray
+        list
             Row container of the algebra element.
+
+        Notes
+        -----
+        Summed term by term in stage order (zero weights skipped), whole
+        arrays at a time: each entry of each member is the same sum as in
+        its single run, whatever the batch.
         """
-        n = len(weights)
-        if K.ndim == 2:
-            th = (h * weights) @ K[:n]
-        else:
-            th = ((h * weights) @ K[:n].reshape(n, -1)).reshape(K.shape[1:])
-        return th.tolist() if th.ndim == 1 else th
+        th = None
+        for j, w in enumerate(weights.tolist()):
+            if w != 0.0:
+                term = (h * w) * K[j]
+                th = term if th is None else th + term
+        if th is None:
+            th = 0.0 * K[0]
+        return th.tolist() if th.ndim == 1 else list(th)
 
     def attempt(self, t: float, h: float, y0, K: NDArray, inputs):
         """Stages of one step of size ``h`` from ``(t, y0)``.
@@ -269,10 +341,10 @@ class ManifoldIntegrator:
                     th = self.combine(h, A[i, :i], K)
                 else:
                     th = (h * A[i, j]) * K[j]
-                    th = th.tolist() if th.ndim == 1 else th
+                    th = th.tolist() if th.ndim == 1 else list(th)
                 y = act(y0, th)
                 ti = t + c[i] * h
-                K[i] = dexpinv(th, derivative(ti, y, inputs(i, ti, y)))
+                store_rows(K[i], dexpinv(th, derivative(ti, y, inputs(i, ti, y))))
         except (ArithmeticError, np.linalg.LinAlgError, ValueError) as exc:
             if _finite(y):
                 raise
@@ -282,47 +354,47 @@ class ManifoldIntegrator:
         return g.finish(g.act(y0, th)), th
 
     def error_norm(self, K: NDArray, h: float, y0, y1, atol: float,
-                   rtol: float) -> float:
-        """Scaled RMS norm of the embedded error estimate (largest member).
+                   rtol: float) -> float | NDArray:
+        """Scaled RMS norm of the embedded error estimate, per member.
 
         ``h Σ eᵢ kᵢ / (atol + rtol · max(scale(y₀), scale(y₁)))`` per entry of
         the algebra; DOP853 combines its 5th- and 3rd-order estimates as in
-        Hairer's code.
+        Hairer's code. Sums run in a fixed order, so a member's norm is that
+        of its single run.
 
         Parameters
         ----------
         K : ndarray
             The ``s + 1`` derivatives of the step (the last at ``y1``).
-        h : float
-        y0, y1 : list or ndarray
+        h : float or ndarray, shape (B,)
+            Step size (per member).
+        y0, y1 : list
             Row containers at the start and end of the step.
         atol, rtol : float
 
         Returns
         -------
-        float
-            ≤ 1 for an acceptable step; ``inf`` if not finite.
+        float or ndarray, shape (B,)
+            ≤ 1 for an acceptable step; ``inf`` where not finite.
         """
         tab, g = self.tableau, self.group
-        sc = atol + rtol * np.maximum(np.asarray(g.scale(y0)), np.asarray(g.scale(y1)))
-        KE = K[: tab.nstages + 1]
-        KE = KE.reshape(len(KE), -1)
-        sc = sc.reshape(-1)
-        e = (tab.E @ KE) / sc
+        single = K.ndim == 2
+        rows = (lambda y: np.array(y, dtype=float)) if single else stack_rows
+        sc = atol + rtol * np.maximum(rows(g.scale(y0)), rows(g.scale(y1)))
+        n = tab.nstages + 1
         with np.errstate(all="ignore"):
+            e = np.asarray(self.combine(1.0, tab.E[:n], K), dtype=float) / sc
+            n5 = _sum_rows(e * e)
             if tab.E3 is None:  # RMS norm over the entries
-                en = abs(h) * np.sqrt(np.mean((e * e).reshape(self.group.nalg, -1),
-                                              axis=0))
+                en = np.abs(h) * np.sqrt(n5 / self.group.nalg)
             else:
-                e3 = (tab.E3 @ KE) / sc
-                shape = (self.group.nalg, -1)
-                n5 = (e * e).reshape(shape).sum(axis=0)
-                n3 = (e3 * e3).reshape(shape).sum(axis=0)
+                e3 = np.asarray(self.combine(1.0, tab.E3[:n], K), dtype=float) / sc
+                n3 = _sum_rows(e3 * e3)
                 den = n5 + 0.01 * n3
-                en = np.where(den > 0, abs(h) * n5 / np.sqrt(
+                en = np.where(den > 0, np.abs(h) * n5 / np.sqrt(
                     np.where(den > 0, den, 1.0) * self.group.nalg), 0.0)
-        en = float(np.max(en))
-        return en if np.isfinite(en) else np.inf
+        en = np.where(np.isfinite(en), en, np.inf)
+        return float(en) if single else en
 
     def dense(self, t: float, h: float, y0, K: NDArray, th1, sigma: NDArray,
               inputs) -> list:
@@ -361,9 +433,9 @@ class ManifoldIntegrator:
             th = self.combine(h, a[:j], K)
             y = g.act(y0, th)
             te = t + ce * h
-            K[j] = g.dexpinv(th, self.derivative(te, y, inputs(e, te, y)))
+            store_rows(K[j], g.dexpinv(th, self.derivative(te, y, inputs(e, te, y))))
         nk = ns + 1 + len(dn.c_extra)
-        d = np.asarray(th1)
+        d = np.asarray(th1, dtype=float)
         r = [d, h * K[0] - d, 2.0 * d - h * (K[ns] + K[0])]
         r += list(h * (dn.D @ K[:nk].reshape(nk, -1)).reshape((-1,) + d.shape))
         x = np.reshape(sigma, (-1,) + (1,) * d.ndim)
@@ -371,8 +443,9 @@ class ManifoldIntegrator:
         for k in range(len(r) + 1, 1, -1):  # r_k is multiplied by σ for even k
             theta += r[k - 2]
             theta *= x if k % 2 == 0 else 1.0 - x
-        single = type(y0) is list
-        return [g.finish(g.act(y0, th.tolist() if single else th)) for th in theta]
+        single = is_single(y0)
+        return [g.finish(g.act(y0, th.tolist() if single else list(th)))
+                for th in theta]
 
     # array-level entry points ----------------------------------------------
     def step(self, t: float, x: ArrayLike, u: ArrayLike, h: float) -> NDArray:
@@ -396,9 +469,9 @@ class ManifoldIntegrator:
         y = self.rows(x)
         U = self._inputs(u, x)
         K = np.empty((self.tableau.nstages + 1, self.group.nalg) + x.shape[:-1])
-        K[0] = self.derivative(t, y, U)
+        store_rows(K[0], self.derivative(t, y, U))
         y1, _ = self.attempt(t, float(h), y, K, lambda i, ti, yi: U)
-        return np.array(y1) if isinstance(y1, list) else np.ascontiguousarray(y1.T)
+        return np.ascontiguousarray(self.array(y1))
 
     def propagate(self, t0: float, t1: float, x: ArrayLike, u: ArrayLike, *,
                   dt: float | None = None) -> NDArray:

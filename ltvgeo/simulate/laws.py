@@ -26,6 +26,8 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+from ..spaces.base import is_single, stack_rows
+
 __all__: list[str] = []  # (laws and protocols are used by ltvgeo.simulate.api)
 
 
@@ -82,8 +84,36 @@ class GainSchedule(Protocol):
         ndarray, shape (N, m, nerror)
         """
 
-def _new(k: int, like):
-    return [0.0] * k if isinstance(like, list) else np.empty((k,) + like.shape[1:])
+def _batch_size(y) -> int | None:
+    """Members of a row container (None for a single state)."""
+    return None if is_single(y) else len(y[0])
+
+
+def gain_product(K: NDArray, s) -> NDArray:
+    """``K s`` for a gain matrix and an error container.
+
+    Each entry is summed over the columns of ``K`` in order, a product and
+    an addition at a time, so a member's input is that of its single run
+    whatever the batch (a BLAS product's rounding may depend on the batch
+    size): in Python floats for one state (and a batch of one), by
+    ``numpy.einsum`` over the rows of a larger batch, whose loop runs over
+    the members innermost and accumulates the columns in order (for a
+    single column einsum reorders its loop, hence the float path;
+    tests/test_studies.py checks chunk sizes 1, odd and full).
+
+    Returns an array of shape (m,) or (m, B).
+    """
+    single = is_single(s)
+    if single or len(s[0]) == 1:
+        v = s if single else [float(r[0]) for r in s]
+        out = [0.0] * K.shape[0]
+        for i, row in enumerate(K.tolist()):
+            acc = row[0] * v[0]
+            for k in range(1, len(row)):
+                acc = acc + row[k] * v[k]
+            out[i] = acc
+        return np.array(out) if single else np.array(out)[:, None]
+    return np.einsum("mk,kb->mb", K, stack_rows(s))
 
 
 class Law:
@@ -121,9 +151,10 @@ class FeedforwardLaw(Law):
                 len(tau), self.m)
 
     def __call__(self, j, t, y, s=None):
-        if isinstance(y, list):
+        B = _batch_size(y)
+        if B is None:
             return self.ud[j]
-        return np.broadcast_to(self.ud[j][:, None], (self.m,) + y.shape[1:])
+        return np.broadcast_to(self.ud[j][:, None], (self.m, B))
 
 
 class GainLaw(Law):
@@ -138,12 +169,23 @@ class GainLaw(Law):
         self.Kfun, self.reference, self.space = K, reference, space
         self.convention, self.m, self.nerr = convention, m, space.nerror
         self._error = space.rows.error
+        self.tau = None
 
     @property
     def gain(self):
         return self
 
+    def freeze(self) -> None:
+        """Keep only the data prepared at the current times (no controller or
+        reference objects): a light law to ship to other processes, for
+        runs on the same stage times (fixed steps)."""
+        self.Kfun = _Prepared(self.tau)
+        self.reference = _Prepared(self.tau)
+
     def prepare(self, tau):
+        if self.tau is not None and np.array_equal(tau, self.tau):
+            return  # (a plan run on many batches prepares its grid once)
+        self.tau = np.array(tau, dtype=float)
         K = np.asarray(self.Kfun(tau), dtype=float)
         if K.shape != (len(tau), self.m, self.nerr):
             raise ValueError(
@@ -156,18 +198,27 @@ class GainLaw(Law):
         self.xd_array = xd.reshape(len(tau), xd.shape[-1])
         self.xd = self.xd_array.tolist()
 
-    def xd_at(self, j: int, like):
-        """``x_d`` at stage ``j`` as a container matching ``like``."""
-        return self.xd[j] if isinstance(like, list) else self.xd_array[j][:, None]
+    def xd_at(self, j: int, like=None):
+        """``x_d`` at stage ``j`` as a container (floats, for every member)."""
+        return self.xd[j]
 
     def __call__(self, j, t, y, s=None):
-        if type(y) is list:
-            if s is None:
-                s = self._error(y, self.xd[j], None, self.convention)
-            return self.ud[j] - self.K[j] @ s
         if s is None:
-            s = self._error(y, self.xd_array[j][:, None], None, self.convention)
-        return self.ud[j][:, None] - self.K[j] @ s
+            s = self._error(y, self.xd[j], None, self.convention)
+        u = gain_product(self.K[j], s)
+        return self.ud[j] - u if u.ndim == 1 else self.ud[j][:, None] - u
+
+
+class _Prepared:
+    """Stands for a frozen law's gain and reference: nothing to evaluate."""
+
+    def __init__(self, tau):
+        self.tau = tau
+
+    def __call__(self, tau):
+        raise ValueError("a frozen law is prepared for its own stage times only")
+
+    state = input = __call__
 
 
 class CallableLaw(Law):
@@ -208,16 +259,40 @@ class CallableLaw(Law):
         return u
 
     def __call__(self, j, t, y, s=None):
-        if isinstance(y, list):
+        if is_single(y):
             return self._one(t, np.array(y))
-        return self._batch(t, y.T).T
+        return self._batch(t, stack_rows(y).T).T
 
 
 class Disturbance(CallableLaw):
-    """A matched disturbance ``d(t, x)`` in input space, added to the plant input."""
+    """A matched disturbance ``d(t, x)`` in input space, added to the plant input.
+
+    ``fn`` is one callable for every member, or a list of one callable per
+    member (each called on its member's state).
+    """
 
     def __init__(self, fn, m: int):
-        super().__init__(fn, m, None, name="disturbance")
+        self.members = list(fn) if isinstance(fn, (list, tuple)) else None
+        super().__init__(fn if self.members is None else None, m, None,
+                         name="disturbance")
+
+    def keep(self, rows) -> None:
+        """Keep the disturbances of the surviving batch members ``rows``."""
+        if self.members is not None:
+            self.members = [self.members[r] for r in rows]
+
+    def __call__(self, j, t, y, s=None):
+        if self.members is None:
+            return super().__call__(j, t, y, s)
+        if is_single(y):
+            self.fn = self.members[0]
+            return self._one(t, np.array(y))
+        X = stack_rows(y).T
+        U = np.empty((len(X), self.m))
+        for b, (fn, x) in enumerate(zip(self.members, X)):
+            self.fn = fn
+            U[b] = self._one(t, x)
+        return U.T
 
 
 class Limited(Law):
@@ -255,40 +330,87 @@ class Limited(Law):
         return np.asarray(self.project(u.T), dtype=float).reshape(u.T.shape).T
 
 
+def noise_streams(seeds, B: int) -> list[np.random.Generator]:
+    """One noise generator per member (see ``seed`` of :func:`ltvgeo.simulate`).
+
+    A single int or ``SeedSequence`` gives member ``k`` the child
+    ``SeedSequence(entropy, spawn_key=(k,))`` (for ``B = 1`` the seed
+    itself, as ``numpy.random.default_rng(seed)``); a ``Generator`` is split
+    by ``spawn``; a sequence gives one seed per member.
+    """
+    from .._checks import integer
+
+    def one(seed, name):
+        if seed is None or isinstance(seed, (np.random.Generator,
+                                             np.random.SeedSequence)):
+            return seed
+        return integer(seed, name, lo=0)
+
+    if isinstance(seeds, (list, tuple)):
+        if len(seeds) != B:
+            raise ValueError(f"seed must be one seed or a sequence of {B} (one per "
+                             f"member), got {len(seeds)}")
+        return [np.random.default_rng(one(s, f"seed[{k}]"))
+                for k, s in enumerate(seeds)]
+    seed = one(seeds, "seed")
+    if B == 1:
+        return [np.random.default_rng(seed)]
+    if isinstance(seed, np.random.Generator):
+        return seed.spawn(B)
+    ss = (seed if isinstance(seed, np.random.SeedSequence)
+          else np.random.SeedSequence(seed))
+    key = tuple(ss.spawn_key)
+    return [np.random.default_rng(np.random.SeedSequence(
+        ss.entropy, spawn_key=key + (k,), pool_size=ss.pool_size)) for k in range(B)]
+
+
 class Noisy(Law):
     """Measurement noise: the law sees ``x ⊕ n = retract(x, n)``.
 
     ``n`` is a Gaussian tangent vector (layout of ``s``, standard deviations
     ``sigma``), drawn by :meth:`draw` at the start of each control interval
-    and held over it.
+    and held over it. Each member draws from its own generator, in blocks
+    of :attr:`BLOCK` draws (a generator's stream does not depend on how it
+    is cut into calls, so a member's noise is that of its single run).
     """
 
-    def __init__(self, inner: Law, space, sigma: NDArray, rng: np.random.Generator):
-        self.inner, self.space, self.sigma, self.rng = inner, space, sigma, rng
+    BLOCK = 64
+
+    def __init__(self, inner: Law, space, sigma: NDArray, rngs):
+        self.inner, self.space, self.sigma, self.rngs = inner, space, sigma, list(rngs)
         self.reference = inner.reference
         self.n = None
+        self._buf, self._pos = None, self.BLOCK
 
     gain = property(lambda self: self.inner.gain)
 
     def draw(self, like) -> None:
         """Draw the noise of the next interval for states shaped like ``like``."""
-        if isinstance(like, list):
-            self.n = (self.sigma * self.rng.standard_normal(len(self.sigma))).tolist()
+        if self._pos == self.BLOCK:
+            ne = len(self.sigma)
+            self._buf = np.stack([g.standard_normal((self.BLOCK, ne))
+                                  for g in self.rngs], axis=-1)  # (BLOCK, ne, B)
+            self._pos = 0
+        draw = self._buf[self._pos]
+        self._pos += 1
+        if is_single(like):
+            self.n = (self.sigma * draw[:, 0]).tolist()
         else:
-            B = like.shape[1]
-            draw = self.rng.standard_normal((B, len(self.sigma))).T
-            self.n = self.sigma[:, None] * draw
+            self.n = list(self.sigma[:, None] * draw)
 
     def keep(self, rows) -> None:
         """Keep the noise of the surviving batch members ``rows``."""
-        if self.n is not None and not isinstance(self.n, list):
-            self.n = self.n[:, rows]
+        self.rngs = [self.rngs[r] for r in rows]
+        if self._buf is not None:
+            self._buf = self._buf[..., rows]
+        if self.n is not None and not is_single(self.n):
+            self.n = [r[rows] for r in self.n]
 
     def prepare(self, tau):
         self.inner.prepare(tau)
 
     def __call__(self, j, t, y, s=None):
-        ym = self.space.rows.retract(y, self.n, _new(len(y), y))
+        ym = self.space.rows.retract(y, self.n)
         return self.inner(j, t, ym, None)
 
 

@@ -11,15 +11,17 @@ stacks components.
 written once, as kernels on *row containers*: ``x[k]`` is entry ``k`` of
 the state (or of ``s``). For a single state the container is a list of
 Python floats (plain float arithmetic costs a fraction of a numpy call on a
-tiny array); for a batch it is an array of shape ``(n, ...)`` and a block
-``x[i : i + 9]`` holds an entry block of every member. The kernels are
-written with the block primitives of :mod:`ltvgeo.geometry` (``_exp3``,
-``_matmul3``, ``_cross3``, ...), which evaluate each formula in plain
-floats or in a few vectorized numpy operations, so the per-stage Python
-work does not grow with the batch. The public batch-first methods (arrays
-of shape ``(..., n)``) call the same kernels, so every formula exists once.
-A kernel reads its component's entries at offsets ``i`` (in ``x``) and
-``j`` (in ``s``) and writes them into ``out`` at the same offsets.
+tiny array); for a batch it is a list of arrays, ``x[k]`` holding entry
+``k`` of every member (an array of shape ``(k, B)`` serves as well: its
+rows are the entries). The kernels are written in plain arithmetic on the
+entries with the block primitives of :mod:`ltvgeo.geometry` (``_exp3``,
+``_matmul3``, ``_cross3``, ...), so one formula serves both: a batch is a
+few hundred numpy operations per stage whatever its size, and every member
+is computed by the same operations in the same order as its single run.
+The public batch-first methods (arrays of shape ``(..., n)``) call the same
+kernels, so every formula exists once. A kernel reads its component's
+entries at offsets ``i`` (in ``x``) and ``j`` (in ``s``) and writes them
+into ``out`` (a list) at the same offsets.
 """
 
 from __future__ import annotations
@@ -68,16 +70,43 @@ def apply_rows(kernel, arrays, nout: int) -> NDArray:
     arrays = [np.asarray(a) for a in arrays]
     dtype = np.result_type(*arrays, float)
     lead = np.broadcast_shapes(*(a.shape[:-1] for a in arrays))
+    out = [0.0] * nout
     if not lead:  # single points: the float kernels
-        rows = [a.astype(dtype, copy=False).tolist() for a in arrays]
-        out = [0.0] * nout
-        kernel(*rows, out)
+        kernel(*[a.astype(dtype, copy=False).tolist() for a in arrays], out)
         return np.array(out, dtype=dtype)
-    rows = [np.moveaxis(a.astype(dtype, copy=False).reshape(
-        (1,) * (len(lead) + 1 - a.ndim) + a.shape), -1, 0) for a in arrays]
-    out = np.empty((nout,) + lead, dtype=dtype)
-    kernel(*rows, out)
-    return np.ascontiguousarray(np.moveaxis(out, 0, -1))
+    kernel(*[list(np.moveaxis(a.astype(dtype, copy=False), -1, 0)) for a in arrays],
+           out)
+    return np.stack(np.broadcast_arrays(*[np.asarray(v, dtype=dtype) for v in out]
+                                        + [np.empty(lead, dtype)])[:-1], axis=-1)
+
+
+def stack_rows(y) -> NDArray:
+    """The rows of a batch container as one array, shape (k, B).
+
+    Entries that are constants (floats) are broadcast to the batch.
+    """
+    try:
+        return np.array(y, dtype=float)
+    except ValueError:  # a float among the rows
+        B = next(np.shape(v) for v in y if np.ndim(v))
+        out = np.empty((len(y),) + B)
+        for k, v in enumerate(y):
+            out[k] = v
+        return out
+
+
+def store_rows(dst: NDArray, y) -> None:
+    """Write the entries of a container into an array of shape (k, ...)."""
+    try:
+        dst[...] = y
+    except ValueError:  # a float among the rows
+        for k, v in enumerate(y):
+            dst[k] = v
+
+
+def is_single(y) -> bool:
+    """Whether a row container holds one state (floats) rather than a batch."""
+    return np.ndim(y[0]) == 0
 
 
 class BatchMaps:
@@ -529,6 +558,34 @@ class Component(BatchMaps):
         """
         raise NotImplementedError
 
+    def sample(self, x_d: NDArray, radius: float, speed: float,
+               rng: np.random.Generator, n: int) -> NDArray:
+        """Uniform random states around ``x_d``, on the manifold.
+
+        The configuration is uniform (in the manifold's volume) on the
+        geodesic ball of the given ``radius`` about that of ``x_d``; the
+        velocity is uniform on the ball of radius ``speed`` about that of
+        ``x_d`` (in the tangent space of the new configuration).
+
+        Parameters
+        ----------
+        x_d : ndarray, shape (nstates,)
+            Centre (this component's slice).
+        radius : float
+            Geodesic radius of the configuration ball (metres on ℝⁿ, the
+            rotation angle on SO(3), the angle between directions on S²).
+        speed : float
+            Radius of the velocity ball (the velocity's units).
+        rng : numpy.random.Generator
+        n : int
+            Number of samples.
+
+        Returns
+        -------
+        ndarray, shape (n, nstates)
+        """
+        raise NotImplementedError
+
     def validate(self, x: NDArray, name: str = "x", *, tol: float = 1e-9) -> None:
         """Raise ``ValueError`` if ``x`` is not a valid state of this component.
 
@@ -602,6 +659,35 @@ class Component(BatchMaps):
             Of order K - 1.
         """
         raise NotImplementedError
+
+def unit_vectors(rng: np.random.Generator, n: int, dim: int) -> NDArray:
+    """``n`` directions uniform on the unit sphere of ℝ^dim (normalized
+    Gaussians; a zero draw, probability 0, is replaced by e₁)."""
+    v = rng.standard_normal((n, dim))
+    nv = np.linalg.norm(v, axis=1, keepdims=True)
+    ok = nv[:, 0] > 0
+    v[~ok], nv[~ok] = np.eye(dim)[0], 1.0
+    return v / nv
+
+
+def ball(rng: np.random.Generator, n: int, dim: int, radius: float) -> NDArray:
+    """``n`` points uniform in the ball of ``radius`` in ℝ^dim."""
+    return unit_vectors(rng, n, dim) * (radius * rng.uniform(size=(n, 1))
+                                        ** (1.0 / dim))
+
+
+def tangent_disc(rng: np.random.Generator, q: NDArray, radius: float) -> NDArray:
+    """Points uniform in the disc of ``radius`` in the plane ⊥ each unit ``q``
+    (shape (n, 3))."""
+    v = rng.standard_normal(q.shape)
+    v -= np.sum(v * q, axis=1, keepdims=True) * q
+    nv = np.linalg.norm(v, axis=1, keepdims=True)
+    bad = nv[:, 0] == 0  # (probability 0)
+    if bad.any():
+        v[bad] = np.cross(q[bad], np.eye(3)[np.argmin(np.abs(q[bad]), axis=1)])
+        nv[bad] = np.linalg.norm(v[bad], axis=1, keepdims=True)
+    return v / nv * (radius * np.sqrt(rng.uniform(size=(len(q), 1))))
+
 
 def broadcast_lead(a: NDArray, b: NDArray) -> tuple[NDArray, NDArray]:
     """Broadcast the leading (batch) axes of two arrays, keeping last axes."""

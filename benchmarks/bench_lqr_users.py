@@ -199,17 +199,17 @@ def main(argv=None):
         te = eval_times(*ltv.t_span)
         Sref = lg.finite_horizon_lqr(ltv, Q, R, Qf, rtol=1e-12, progress=False).S(te)
         rows = {}
+        prob = (plant, make_ref, Q, R, Qf)
         for rtol in (1e-8, 3e-9, 1e-9):
-            t_l, S = best(lambda r=rtol: run_ltvgeo(plant, make_ref, Q, R, Qf, r),
-                          args.repeats)
+            t_l, S = best(lambda r=rtol, p=prob: run_ltvgeo(*p, r), args.repeats)
             e_l = relerr(S(te), Sref)
             if e_l <= 1e-8:
                 break
         rows["ltvgeo"] = (t_l, e_l, f"rtol {rtol:g}")
-        t_s, S = best(lambda: run_scipy(plant, make_ref, Q, R, Qf), args.repeats)
+        t_s, S = best(lambda p=prob: run_scipy(*p), args.repeats)
         rows["scipy user"] = (t_s, relerr(S(te), Sref), "2001 samples, RK45 1e-6")
         if have_drake:
-            t_d, S = best(lambda: run_drake(plant, make_ref, Q, R, Qf),
+            t_d, S = best(lambda p=prob: run_drake(*p),
                           max(1, args.repeats - 1))
             rows["Drake"] = (t_d, relerr(S(te), Sref), "4001 samples, sqrt, RK5")
         print(f"\n{name}  (n = {ltv.nstates}, T = {ltv.t_span[1]:g} s)")

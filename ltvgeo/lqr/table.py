@@ -60,6 +60,10 @@ class FiniteHorizonLQR:
     coordinates : {"full", "reduced"}, optional
         Coordinates the LQR problem was posed in (recorded; the table always
         acts on the full error s, see :func:`finite_horizon_lqr`).
+    tabulate_reference : bool, optional
+        Replace a smooth ``reference`` by its checked table on first use
+        (see :attr:`reference`; what ``finite_horizon_lqr(tabulate=True)``
+        asks for).
 
     Attributes
     ----------

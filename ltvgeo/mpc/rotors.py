@@ -92,6 +92,7 @@ def rotor_thrusts(u: ArrayLike, arm_length: float = ARM_LENGTH,
     --------
     Hover of the default quadrotor-load (m_Q + m_L = 0.587 kg): equal thrusts.
 
+    >>> from ltvgeo.mpc import rotor_thrusts
     >>> np.round(rotor_thrusts([0.587 * 9.81, 0.0, 0.0, 0.0]), 4)
     array([1.4396, 1.4396, 1.4396, 1.4396])
     """

@@ -151,6 +151,7 @@ class TimeFunction:
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor import TimeFunction
     >>> f = TimeFunction(lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t]))
     >>> f(np.linspace(0.0, 1.0, 4)).shape, f.vectorized
     ((4, 3), True)

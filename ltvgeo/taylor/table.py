@@ -130,6 +130,7 @@ class PiecewisePolynomial:
     Examples
     --------
     >>> import numpy as np
+    >>> from ltvgeo.taylor.table import fit_taylor
     >>> tab, info = fit_taylor(lambda t, k: np.stack([np.cos(t), -np.sin(t),
     ...     -np.cos(t) / 2, np.sin(t) / 6], axis=1)[:, : k + 1, None],
     ...     (0.0, 3.0), p=3, rtol=1e-10)

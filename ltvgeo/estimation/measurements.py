@@ -1,0 +1,791 @@
+"""Measurement models: ``y = h(x) ⊕ v`` in the measurement's own space.
+
+A :class:`Measurement` is a sensor: a function ``h(x)`` of the plant state,
+the space its values live in, its noise and (optionally) its rate. The
+space fixes the *innovation*, the difference of a measurement ``y`` and a
+prediction ``ŷ`` in tangent coordinates at ``ŷ``:
+
+* :class:`VectorValues` (ℝᵈ): ``ν = y − ŷ``;
+* :class:`UnitVectorValues` (S², a direction): ``ν = Bᵀ (ŷ × y)`` with
+  ``B`` an orthonormal basis of the tangent plane at ``ŷ`` (2 numbers; for
+  ``y = exp(n̂) ŷ`` with ``n ⊥ ŷ`` it is ``Bᵀ n`` to first order, the noise
+  itself);
+* :class:`StateValues` (the plant's manifold, a full-state sensor):
+  ``ν = Nᵀ error(y, ŷ)`` with ``N`` an orthonormal basis of the constraint
+  subspace N(C(ŷ)) (``ne − nconstraint`` numbers).
+
+Each innovation map is complex-analytic in ``y`` (differences, cross
+products, the consistent error map), so the Jacobian ``H = ∂ν/∂s`` of any
+analytic ``h`` comes from one complex-step evaluation along the tangent
+directions ``T(x̂) e_k`` of the error coordinates (Squire & Trapp 1998),
+exact to round-off; it is cross-checked once against central differences
+(:meth:`Measurement.check_analytic`).
+
+The shipped models (factories): :func:`point_position` (a point on the
+body or load), :func:`body_vector` (a known inertial direction seen in the
+body frame: gravity or accelerometer direction, magnetometer),
+:func:`gyroscope` (a component's velocity, e.g. body rates),
+:func:`direction` (a unit-vector configuration, e.g. the load direction q
+from a camera) and :func:`full_state`.
+
+Noise arguments: a scalar or a 1-D array are *standard deviations* (one, or
+one per entry of the noise coordinates), a 2-D array is a *covariance*
+matrix (symmetric positive definite). The noise coordinates are the
+entries of ``y`` for vectors, the rotation angle (radians, isotropic) for
+unit vectors and the plant's error coordinates for full-state sensors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .. import _checks
+from ..geometry import cross, so3_exp
+
+__all__ = ["Measurement", "VectorValues", "UnitVectorValues", "StateValues",
+           "point_position", "body_vector", "gyroscope", "direction", "full_state"]
+
+_H_CS = 1e-30  # complex-step size (error O(h²) relative, no cancellation)
+_UNIT_TOL = 1e-9  # |‖y‖ − 1| admitted for unit-vector values
+
+
+def noise_covariance(noise: Any, name: str, dim: int) -> NDArray:
+    """Covariance from standard deviations (scalar, 1-D) or a covariance (2-D).
+
+    Raises ``ValueError`` unless the result is symmetric positive definite.
+    """
+    arr = _checks.real_array(noise, name, ndim=(0, 1, 2))
+    if arr.ndim == 0:
+        if not arr > 0:
+            raise ValueError(f"{name} must be a standard deviation > 0, got {arr:g}")
+        return float(arr) ** 2 * np.eye(dim)
+    if arr.ndim == 1:
+        if arr.shape != (dim,):
+            raise ValueError(f"{name} must be one standard deviation or {dim} of "
+                             f"them, got shape {arr.shape}")
+        if not np.all(arr > 0):
+            raise ValueError(f"{name} must hold standard deviations > 0, got {arr}")
+        return np.diag(arr**2)
+    return _checks.weight(arr, name, dim, definite=True)
+
+
+def _unit_basis(y: NDArray) -> NDArray:
+    """Orthonormal basis (3, 2) of the plane orthogonal to a unit vector ``y``.
+
+    ``a = y × e_k/‖·‖`` with ``e_k`` the axis least aligned with ``y`` (so
+    ``‖y × e_k‖ ≥ √(2/3)``), ``b = y × a``.
+    """
+    e = np.zeros(3)
+    e[int(np.argmin(np.abs(y)))] = 1.0
+    a = cross(y, e)
+    a = a / np.sqrt(a @ a)
+    return np.stack([a, cross(y, a)], axis=-1)
+
+
+class VectorValues:
+    """Measurement values in ℝᵈ; innovation ``y − ŷ``.
+
+    Parameters
+    ----------
+    size : int
+        Number of entries ``d``.
+    """
+
+    def __init__(self, size: int):
+        self.size = _checks.integer(size, "size", lo=1)
+
+    def dim(self, yhat: NDArray) -> int:
+        """Number of innovation coordinates at ``yhat`` (``d``).
+
+        Parameters
+        ----------
+        yhat : ndarray, shape (d,)
+
+        Returns
+        -------
+        int
+        """
+        return self.size
+
+    def innovation(self, y: NDArray, yhat: NDArray) -> NDArray:
+        """``y − ŷ`` (analytic in ``y``; ``y`` may carry leading axes).
+
+        Parameters
+        ----------
+        y : ndarray, shape (..., d)
+        yhat : ndarray, shape (d,)
+
+        Returns
+        -------
+        ndarray, shape (..., d)
+        """
+        return y - yhat
+
+    def covariance(self, noise: NDArray, yhat: NDArray) -> NDArray:
+        """The noise covariance in innovation coordinates (here: itself).
+
+        Parameters
+        ----------
+        noise : ndarray, shape (d, d)
+            Covariance in noise coordinates.
+        yhat : ndarray, shape (d,)
+
+        Returns
+        -------
+        ndarray, shape (d, d)
+        """
+        return noise
+
+    def noise_dim(self) -> int:
+        """Number of noise coordinates (``d``).
+
+        Returns
+        -------
+        int
+        """
+        return self.size
+
+    def perturb(self, y: NDArray, n: NDArray) -> NDArray:
+        """The measurement ``y`` corrupted by noise ``n`` (noise coordinates).
+
+        Parameters
+        ----------
+        y, n : ndarray, shape (d,)
+
+        Returns
+        -------
+        ndarray, shape (d,)
+        """
+        return y + n
+
+    def check(self, y: NDArray, name: str) -> None:
+        """Raise ``ValueError`` if ``y`` is not a valid value.
+
+        Parameters
+        ----------
+        y : ndarray, shape (d,)
+        name : str
+            Used in the message.
+        """
+
+    def __repr__(self) -> str:
+        return f"VectorValues({self.size})"
+
+
+class UnitVectorValues(VectorValues):
+    """Measurement values on S² (directions); innovation ``Bᵀ(ŷ × y)``.
+
+    The noise is isotropic: a rotation of the true direction by an angle
+    of standard deviation σ (radians) about a random axis ⊥ ``y``.
+    """
+
+    def __init__(self):
+        self.size = 3
+
+    def dim(self, yhat):
+        return 2
+
+    def innovation(self, y, yhat):
+        # ŷ × exp(n̂) ŷ = n + O(|n|²) for n ⊥ ŷ: the rotation vector
+        return cross(yhat, y) @ _unit_basis(yhat)
+
+    def covariance(self, noise, yhat):
+        return noise
+
+    def noise_dim(self):
+        return 2
+
+    def perturb(self, y, n):
+        return so3_exp(_unit_basis(y) @ n) @ y
+
+    def check(self, y, name):
+        dev = abs(float(np.sqrt(y @ y)) - 1.0)
+        if not dev <= _UNIT_TOL:
+            raise ValueError(f"{name} must be a unit vector (a direction on S2), got "
+                             f"|‖y‖ − 1| = {dev:.3g}")
+
+    def __repr__(self) -> str:
+        return "UnitVectorValues()"
+
+
+class StateValues(VectorValues):
+    """Measurement values on the plant's manifold (a full-state sensor).
+
+    Innovation ``Nᵀ space.error(y, ŷ)`` (the consistent error map) with
+    ``N`` an orthonormal basis of N(C(ŷ)): as many coordinates as the
+    manifold has dimensions (``ne − nconstraint``).
+
+    Parameters
+    ----------
+    space : ProductSpace
+        The plant's space.
+    """
+
+    def __init__(self, space):
+        self.space = space
+        self.size = space.nstates
+
+    def _basis(self, yhat):
+        from scipy.linalg import null_space
+
+        C = self.space.constraint(yhat)
+        return null_space(C) if C.shape[0] else np.eye(self.space.nerror)
+
+    def dim(self, yhat):
+        return self.space.nerror - self.space.nconstraint
+
+    def innovation(self, y, yhat):
+        return self.space.error(y, yhat) @ self._basis(yhat)
+
+    def covariance(self, noise, yhat):
+        N = self._basis(yhat)
+        return N.T @ noise @ N
+
+    def noise_dim(self):
+        return self.space.nerror
+
+    def perturb(self, y, n):
+        N = self._basis(y)
+        return self.space.project(self.space.retract(y, N @ (N.T @ n)))
+
+    def check(self, y, name):
+        self.space.validate(y, name, tol=1e-8)
+
+    def __repr__(self) -> str:
+        return f"StateValues({self.space})"
+
+
+_SPACES = {"vector": None, "unit": UnitVectorValues}
+
+
+class Measurement:
+    """A sensor ``y = h(x) ⊕ v``: its function, value space, noise and rate.
+
+    Parameters
+    ----------
+    h : callable
+        ``h(x) -> y`` of the plant state (shape (nstates,)), returning a 1-D
+        array. For the automatic Jacobian it must be an analytic numpy
+        expression of ``x`` (sums, products, dot, cross, division, ``sqrt``
+        of ``x @ x`` -- not ``abs`` or ``np.linalg.norm``), so that it can
+        be evaluated at complex arguments.
+    space : {"vector", "unit"} or value space, optional
+        Where ``y`` lives: ``"vector"`` (ℝᵈ, default), ``"unit"`` (a unit
+        vector, innovation on S²), or a value-space object such as
+        :class:`StateValues`.
+    noise : float or array_like, optional
+        Standard deviation(s) (scalar or 1-D) or covariance (2-D) of the
+        noise, in the noise coordinates of ``space`` (see the module
+        docstring). May instead be given to the filter.
+    rate : float, optional
+        Sampling rate in Hz (used by simulations and the discrete-time I/O
+        system; the filter itself takes measurements whenever given).
+    name : str, optional
+        Sensor name (default ``"y"``).
+    vectorized : bool, optional
+        Set if ``h`` accepts a batch ``x`` of shape (B, nstates) and returns
+        (B, d); the Jacobian then takes one call instead of ``nerror``.
+    labels : sequence of str, optional
+        Names of the entries of ``y`` (default ``name[i]``).
+
+    Attributes
+    ----------
+    h, space, noise, rate, name, vectorized, size, labels
+
+    Examples
+    --------
+    The mass of a unit spherical pendulum seen by a position sensor:
+
+    >>> from ltvgeo import SphericalPendulum
+    >>> sensor = Measurement(lambda x: x[..., :3], noise=0.01, rate=100.0,
+    ...                      name="p", vectorized=True)
+    >>> sensor.bind(SphericalPendulum()).labels
+    ['p[0]', 'p[1]', 'p[2]']
+    """
+
+    def __init__(self, h: Callable[[NDArray], ArrayLike], *, space: Any = "vector",
+                 noise: ArrayLike | None = None, rate: float | None = None,
+                 name: str = "y", vectorized: bool = False,
+                 labels: list[str] | None = None):
+        self.h = _checks.function(h, "h", "h(x) -> y")
+        if isinstance(space, str):
+            _checks.choice(space, "space", tuple(_SPACES))
+            self._space_spec = space
+            self.space = UnitVectorValues() if space == "unit" else None
+        elif isinstance(space, VectorValues):
+            self._space_spec, self.space = "custom", space
+        else:
+            raise TypeError(f"space must be 'vector', 'unit' or a value space "
+                            f"(VectorValues, UnitVectorValues, StateValues), got "
+                            f"{_checks._show(space)}")
+        if not isinstance(name, str) or not name:
+            raise TypeError(f"name must be a non-empty str, got {_checks._show(name)}")
+        self.name = name
+        self.noise = None if noise is None else _checks.real_array(noise, "noise",
+                                                                   ndim=(0, 1, 2))
+        self.rate = _checks.positive(rate, "rate", allow_none=True)
+        self.vectorized = _checks.boolean(vectorized, "vectorized")
+        self._labels = None if labels is None else [str(s) for s in labels]
+        self.size = None if self.space is None else self.space.size
+        self._R = None
+
+    @property
+    def period(self) -> float | None:
+        """Sampling period ``1/rate`` in seconds (None without a rate)."""
+        return None if self.rate is None else 1.0 / self.rate
+
+    @property
+    def labels(self) -> list[str]:
+        """Names of the entries of ``y``."""
+        if self.size is None:
+            raise ValueError(f"sensor {self.name!r} is not bound to a plant yet "
+                             "(its size is unknown)")
+        if self._labels is not None:
+            return list(self._labels)
+        return [f"{self.name}[{i}]" for i in range(self.size)]
+
+    def __repr__(self) -> str:
+        rate = "" if self.rate is None else f", rate={self.rate:g} Hz"
+        return f"Measurement({self.name!r}, {self.space!r}{rate})"
+
+    # binding to a plant -----------------------------------------------------
+    def bind(self, plant, x: ArrayLike | None = None, noise: ArrayLike | None = None
+             ) -> Measurement:
+        """Check the model against a plant and fix its sizes and noise.
+
+        ``h`` is evaluated at ``x`` (default: a state of the plant's
+        manifold) and its shape checked; a noise given here replaces the
+        model's own.
+
+        Parameters
+        ----------
+        plant : ManifoldSystem
+        x : array_like, optional
+            A valid state, shape (nstates,).
+        noise : float or array_like, optional
+            Noise overriding the model's.
+
+        Returns
+        -------
+        Measurement
+            ``self`` (bound).
+
+        Raises
+        ------
+        ValueError
+            ``h`` returns the wrong shape or values outside its space, the
+            labels do not match, or the noise is not positive definite.
+        """
+        space = plant.space
+        x = _default_state(space) if x is None else np.asarray(x, dtype=float)
+        y = self._evaluate(x)
+        if self.space is None:
+            self.space = VectorValues(y.shape[0])
+        if y.shape != (self.space.size,):
+            raise ValueError(
+                f"measurement {self.name!r}: h(x) must return shape "
+                f"({self.space.size},) for {self.space!r}, got {y.shape}")
+        self.space.check(y, f"measurement {self.name!r}: h(x)")
+        self.size = self.space.size
+        if self._labels is not None and len(self._labels) != self.size:
+            raise ValueError(f"labels of {self.name!r} must be {self.size} names, got "
+                             f"{len(self._labels)}")
+        if noise is not None:
+            self.noise = _checks.real_array(noise, f"noise of {self.name!r}",
+                                            ndim=(0, 1, 2))
+        if self.noise is None:
+            raise ValueError(f"sensor {self.name!r} has no noise: give noise= to the "
+                             "model or measurement_noise= to the filter")
+        if isinstance(self.space, UnitVectorValues) and self.noise.ndim:
+            raise ValueError(f"noise of unit-vector sensor {self.name!r} must be one "
+                             f"angle standard deviation (isotropic), got shape "
+                             f"{self.noise.shape}")
+        self._R = noise_covariance(self.noise, f"noise of {self.name!r}",
+                                   self.space.noise_dim())
+        self._nstates = space.nstates
+        return self
+
+    def _evaluate(self, x: NDArray) -> NDArray:
+        try:
+            y = np.asarray(self.h(x))
+        except Exception as exc:
+            raise type(exc)(f"measurement {self.name!r}: h(x) failed on a state of "
+                            f"shape {np.shape(x)}: {exc}") from exc
+        if y.ndim != 1:
+            raise ValueError(f"measurement {self.name!r}: h(x) must return a 1-D "
+                             f"array, got shape {y.shape}")
+        if y.dtype.kind not in "biufc":
+            raise TypeError(f"measurement {self.name!r}: h(x) must return numbers, "
+                            f"got dtype {y.dtype}")
+        return y
+
+    # evaluation ---------------------------------------------------------------
+    def predict(self, x: NDArray) -> NDArray:
+        """The predicted measurement ``h(x)`` (real).
+
+        Parameters
+        ----------
+        x : ndarray, shape (nstates,)
+
+        Returns
+        -------
+        ndarray, shape (size,)
+        """
+        return np.asarray(self.h(x), dtype=float)
+
+    def check_value(self, y: ArrayLike, name: str = "y") -> NDArray:
+        """``y`` as a float array, checked: shape, finite, in the value space.
+
+        Parameters
+        ----------
+        y : array_like, shape (size,)
+        name : str, optional
+
+        Returns
+        -------
+        ndarray
+
+        Raises
+        ------
+        TypeError, ValueError
+        """
+        label = f"{name} (sensor {self.name!r})"
+        y = _checks.real_array(y, label, shape=(self.size,), what=repr(self.space))
+        self.space.check(y, label)
+        return y
+
+    def covariance(self, yhat: NDArray) -> NDArray:
+        """Noise covariance in innovation coordinates at ``yhat``.
+
+        Parameters
+        ----------
+        yhat : ndarray, shape (size,)
+
+        Returns
+        -------
+        ndarray, shape (dim, dim)
+        """
+        return self.space.covariance(self._R, yhat)
+
+    def jacobian(self, x: NDArray, directions: NDArray, yhat: NDArray) -> NDArray:
+        """``H = ∂ν/∂s`` at ``x`` by one complex step along ``directions``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (nstates,)
+        directions : ndarray, shape (nerror, nstates)
+            Tangent vectors ``T(x) e_k`` of the error coordinates.
+        yhat : ndarray, shape (size,)
+            ``h(x)``.
+
+        Returns
+        -------
+        ndarray, shape (dim, nerror)
+        """
+        X = x + (1j * _H_CS) * directions
+        if self.vectorized:
+            Y = np.asarray(self.h(X))
+        else:
+            Y = np.stack([np.asarray(self.h(xk)) for xk in X])
+        return np.imag(self.space.innovation(Y, yhat)).T / _H_CS
+
+    def check_analytic(self, x: NDArray, directions: NDArray) -> None:
+        """Raise ``ValueError`` if the complex-step Jacobian disagrees with
+        central differences at ``x`` (``h`` or the innovation not analytic).
+
+        Parameters
+        ----------
+        x : ndarray, shape (nstates,)
+        directions : ndarray, shape (nerror, nstates)
+        """
+        yhat = self.predict(x)
+        H = self.jacobian(x, directions, yhat)
+        eps = 1e-6 * max(1.0, float(np.abs(x).max()))
+        fd = np.stack([
+            (self.space.innovation(self.predict(x + eps * d), yhat)
+             - self.space.innovation(self.predict(x - eps * d), yhat)) / (2 * eps)
+            for d in directions], axis=-1)
+        err = float(np.abs(fd - H).max())
+        if not err <= 1e-5 * max(1.0, float(np.abs(fd).max())):
+            raise ValueError(
+                f"measurement {self.name!r}: h(x) is not complex-analytic (its "
+                f"complex-step Jacobian differs from central differences by "
+                f"{err:.3g}); write it with analytic operations (np.sqrt(x @ x), "
+                "not np.linalg.norm or abs)")
+
+    def sample(self, x: NDArray, rng: np.random.Generator) -> NDArray:
+        """A noisy measurement of the state ``x``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (nstates,)
+            The true state.
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        ndarray, shape (size,)
+        """
+        L = np.linalg.cholesky(self._R)
+        return self.space.perturb(self.predict(x), L @ rng.standard_normal(len(L)))
+
+
+def _default_state(space) -> NDArray:
+    """A valid state: the identity/north pole/origin of every component."""
+    x = np.zeros(space.nstates)
+    for i, c in enumerate(space.components):
+        sl = space.slices(i)["x"]
+        x[sl] = c.project(np.r_[np.eye(3).ravel()[: c.nconf] if c.nconf in (3, 9)
+                                else np.ones(c.nconf), np.zeros(c.nvel)])
+    return x
+
+
+# ----------------------------------------------------------------------------
+# shipped models
+# ----------------------------------------------------------------------------
+def _conf_slice(plant, name: str, nconf: tuple[int, ...], what: str) -> slice:
+    space = getattr(plant, "space", None)
+    if space is None:
+        raise TypeError(f"plant must be a ManifoldSystem, got {_checks._show(plant)}")
+    try:
+        i, comp = space.component(name)
+    except KeyError as exc:
+        raise ValueError(f"{what}: {exc.args[0]}") from None
+    if comp.nconf not in nconf:
+        raise ValueError(f"{what}: component {name!r} ({comp.symbol}) has a "
+                         f"configuration of {comp.nconf} entries, expected "
+                         f"{' or '.join(map(str, nconf))}")
+    start = space.slices(i)["x"].start
+    return slice(start, start + comp.nconf)
+
+
+def point_position(plant, terms: Mapping[str, Any], noise: ArrayLike | None = None,
+                   *, rate: float | None = None, name: str = "position"
+                   ) -> Measurement:
+    """Position of a point on the body or load: ``y = Σ terms`` in ℝ³.
+
+    Each term is a component's configuration: a 3-entry configuration
+    (a position ``x``, a direction ``q``) times a scalar, or a rotation
+    ``R`` times a body-fixed offset vector.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+    terms : dict of str to float or array_like
+        Component name → scalar coefficient (3-entry configurations) or
+        body offset (3-vector, rotations).
+    noise : float or array_like, optional
+        Standard deviation(s) (m) or covariance (3 × 3).
+    rate : float, optional
+        Sampling rate (Hz).
+    name : str, optional
+
+    Returns
+    -------
+    Measurement
+
+    Examples
+    --------
+    The mass of a spherical pendulum of length ``l`` (pivot at the origin),
+    and the quadrotor of the quadrotor-load (``x_Q = x_L − L q``):
+
+    >>> from ltvgeo import SphericalPendulum, QuadrotorLoad
+    >>> mass = point_position(SphericalPendulum(), {"q": 1.0}, noise=0.01)
+    >>> quad = QuadrotorLoad()
+    >>> gps = point_position(quad, {"x_L": 1.0, "q": -quad.params["L"]},
+    ...                      noise=0.05, rate=50.0)
+    """
+    if not isinstance(terms, Mapping) or not terms:
+        raise TypeError(f"terms must be a non-empty dict of component name to "
+                        f"coefficient, got {_checks._show(terms)}")
+    parts = []
+    for key, coef in terms.items():
+        c = _checks.real_array(coef, f"terms[{key!r}]", ndim=(0, 1))
+        if c.ndim == 0:
+            parts.append((_conf_slice(plant, key, (3,), "point_position"), float(c),
+                          None))
+        elif c.shape == (3,):
+            parts.append((_conf_slice(plant, key, (9,), "point_position"), None, c))
+        else:
+            raise ValueError(f"terms[{key!r}] must be a scalar or a 3-vector body "
+                             f"offset, got shape {c.shape}")
+
+    def h(x):
+        y = 0.0
+        for sl, scale, offset in parts:
+            conf = x[..., sl]
+            if offset is None:
+                y = y + scale * conf
+            else:  # R r, R row-major
+                y = y + (conf.reshape(conf.shape[:-1] + (3, 3)) @ offset)
+        return y
+
+    return Measurement(h, noise=noise, rate=rate, name=name, vectorized=True)
+
+
+def body_vector(plant, attitude: str, vector: ArrayLike, noise: float | None = None,
+                *, rate: float | None = None, name: str | None = None) -> Measurement:
+    """A known inertial direction seen in the body frame: ``y = Rᵀ v/‖v‖``.
+
+    Gravity (``v = e₃``, an accelerometer's direction at rest) or the
+    magnetic field (a magnetometer), as a unit vector: the innovation lives
+    on S².
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+    attitude : str
+        Name of the rotation component (``"R"``).
+    vector : array_like, shape (3,)
+        The inertial vector (normalised here).
+    noise : float, optional
+        Angle standard deviation (rad).
+    rate : float, optional
+        Sampling rate (Hz).
+    name : str, optional
+        Default ``"b_" + attitude``.
+
+    Returns
+    -------
+    Measurement
+
+    Examples
+    --------
+    >>> from ltvgeo import Pendulum3D
+    >>> acc = body_vector(Pendulum3D(), "R", [0, 0, 1], noise=0.02, name="g")
+    >>> np.round(acc.predict(np.r_[np.eye(3).ravel(), 0, 0, 0]), 12) + 0.0
+    array([0., 0., 1.])
+    """
+    sl = _conf_slice(plant, attitude, (9,), "body_vector")
+    v = _checks.real_array(vector, "vector", shape=(3,))
+    nv = float(np.sqrt(v @ v))
+    if nv == 0:
+        raise ValueError("vector must be nonzero")
+    v = v / nv
+
+    def h(x):
+        R = x[..., sl]
+        return R.reshape(R.shape[:-1] + (3, 3)).swapaxes(-1, -2) @ v
+
+    return Measurement(h, space="unit", noise=noise, rate=rate,
+                       name=name or f"b_{attitude}", vectorized=True)
+
+
+def gyroscope(plant, attitude: str = "R", noise: ArrayLike | None = None, *,
+              rate: float | None = None, name: str = "gyro") -> Measurement:
+    """A component's velocity with noise, e.g. a gyroscope's body rates ``Ω``.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+    attitude : str, optional
+        Name of the component whose velocity is measured (default ``"R"``:
+        the body angular velocity of an SO(3) component).
+    noise : float or array_like, optional
+        Standard deviation(s) (rad/s) or covariance.
+    rate : float, optional
+        Sampling rate (Hz).
+    name : str, optional
+
+    Returns
+    -------
+    Measurement
+
+    Examples
+    --------
+    >>> from ltvgeo import Pendulum3D
+    >>> gyro = gyroscope(Pendulum3D(), noise=0.01, rate=200.0)
+    >>> gyro.predict(np.r_[np.eye(3).ravel(), 0.1, 0.2, 0.3])
+    array([0.1, 0.2, 0.3])
+    """
+    space = getattr(plant, "space", None)
+    if space is None:
+        raise TypeError(f"plant must be a ManifoldSystem, got {_checks._show(plant)}")
+    try:
+        i, _ = space.component(attitude)
+    except KeyError as exc:
+        raise ValueError(f"gyroscope: {exc.args[0]}") from None
+    sl = space.slices(i)["vel"]
+
+    def h(x):
+        return x[..., sl]
+
+    return Measurement(h, noise=noise, rate=rate, name=name, vectorized=True)
+
+
+def direction(plant, component: str = "q", noise: float | None = None, *,
+              rate: float | None = None, name: str | None = None) -> Measurement:
+    """A unit-vector configuration with noise on S², e.g. the load direction
+    ``q`` seen by a camera.
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+    component : str, optional
+        Name of the S² component (default ``"q"``).
+    noise : float, optional
+        Angle standard deviation (rad).
+    rate : float, optional
+        Sampling rate (Hz).
+    name : str, optional
+        Default the component name.
+
+    Returns
+    -------
+    Measurement
+
+    Examples
+    --------
+    >>> from ltvgeo import QuadrotorLoad
+    >>> cam = direction(QuadrotorLoad(), "q", noise=0.02, rate=50.0)
+    >>> cam.period
+    0.02
+    """
+    sl = _conf_slice(plant, component, (3,), "direction")
+
+    def h(x):
+        return x[..., sl]
+
+    return Measurement(h, space="unit", noise=noise, rate=rate,
+                       name=name or component, vectorized=True)
+
+
+def full_state(plant, noise: ArrayLike | None = None, *, rate: float | None = None,
+               name: str = "state") -> Measurement:
+    """The whole state with noise on the manifold (``y = x ⊕ v``).
+
+    Parameters
+    ----------
+    plant : ManifoldSystem
+    noise : float or array_like, optional
+        Standard deviation(s) per error coordinate (``nerror`` of them) or
+        a covariance in error coordinates.
+    rate : float, optional
+        Sampling rate (Hz).
+    name : str, optional
+
+    Returns
+    -------
+    Measurement
+
+    Examples
+    --------
+    >>> from ltvgeo import SphericalPendulum
+    >>> sp = SphericalPendulum()
+    >>> m = full_state(sp, noise=0.01).bind(sp)
+    >>> m.space.dim(m.predict(np.r_[0, 0, -1.0, 0, 0, 0]))
+    4
+    """
+    space = getattr(plant, "space", None)
+    if space is None:
+        raise TypeError(f"plant must be a ManifoldSystem, got {_checks._show(plant)}")
+
+    def h(x):
+        return x
+
+    return Measurement(h, space=StateValues(space), noise=noise, rate=rate, name=name,
+                       vectorized=True, labels=list(space.state_labels))

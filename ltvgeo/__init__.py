@@ -16,6 +16,13 @@ from .controllability import (  # noqa: F401
     reduced_ltv,
     s2_nullspace_basis,
 )
+from .estimation import (  # noqa: F401
+    EstimationResponse,
+    FilterDivergence,
+    VariationEKF,
+    create_vekf_iosystem,
+    simulate_output_feedback,
+)
 from .geometry import (  # noqa: F401
     check_rotation,
     check_unit,

@@ -50,26 +50,21 @@ def nees(space, x: ArrayLike, x_hat: ArrayLike, P: ArrayLike) -> NDArray:
     >>> float(np.round(nees(space, x, xh, 0.01 * np.eye(6)), 12))
     1.0
     """
-    from scipy.linalg import null_space
-
     x = _checks.real_array(x, "x", shape=(..., space.nstates))
     x_hat = _checks.real_array(x_hat, "x_hat", shape=(..., space.nstates))
     P = _checks.real_array(P, "P", shape=(..., space.nerror, space.nerror))
     e = space.error(x, x_hat, convention="geodesic")
     lead = np.broadcast_shapes(e.shape[:-1], P.shape[:-2])
-    e = np.broadcast_to(e, lead + e.shape[-1:]).reshape(-1, space.nerror)
-    Pf = np.broadcast_to(P, lead + P.shape[-2:]).reshape(-1, space.nerror,
-                                                         space.nerror)
+    ne = space.nerror
+    e = np.broadcast_to(e, lead + (ne,)).reshape(-1, ne)
+    Pf = np.broadcast_to(P, lead + (ne, ne)).reshape(-1, ne, ne)
     xh = np.broadcast_to(x_hat, lead + x_hat.shape[-1:]).reshape(-1, space.nstates)
-    out = np.empty(len(e))
     k = space.nconstraint
-    for i in range(len(e)):
-        if k:
-            N = null_space(space.constraint(xh[i]))
-            ei, Pi = N.T @ e[i], N.T @ Pf[i] @ N
-        else:
-            ei, Pi = e[i], Pf[i]
-        out[i] = ei @ np.linalg.solve(Pi, ei)
+    if k:  # an orthonormal basis of N(C(x̂)): the last rows of Vᵀ in C = UΣVᵀ
+        N = np.linalg.svd(space.constraint(xh), full_matrices=True)[2][:, k:, :]
+        e = np.einsum("bij,bj->bi", N, e)
+        Pf = N @ Pf @ np.swapaxes(N, -1, -2)
+    out = np.einsum("bi,bi->b", e, np.linalg.solve(Pf, e[..., None])[..., 0])
     return out.reshape(lead)
 
 
@@ -95,7 +90,7 @@ def chi2_bounds(dof: int, runs: int = 1, level: float = 0.95) -> tuple[float, fl
     --------
     >>> lo, hi = chi2_bounds(4, runs=50)
     >>> bool(lo < 4 < hi), round(lo, 2), round(hi, 2)
-    (True, 3.24, 4.84)
+    (True, 3.25, 4.82)
     """
     from scipy.stats import chi2
 

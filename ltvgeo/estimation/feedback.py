@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _checks
 from ..simulate import ManifoldIntegrator, TrackingResponse
 from .consistency import nees as _nees
-from .filter import FilterDivergence, VariationEKF, _intensity
+from .filter import FilterDivergence, VariationEKF, _intensity, projector
 
 __all__ = ["simulate_output_feedback", "EstimationResponse", "replay"]
 
@@ -163,10 +163,10 @@ def _law(controller, plant, reference, grid):
                              f"{plant.space.nerror}), got {Kt.shape}")
         ud = np.asarray(ref.input(tk), dtype=float).reshape(len(grid), m)
         xd = np.asarray(ref.state(tk), dtype=float).reshape(len(grid), -1)
-        err = plant.space.error
+        err, xdl = plant.space.rows.error, xd.tolist()
 
         def gain(k, x):
-            return ud[k] - Kt[k] @ err(x, xd[k])
+            return ud[k] - Kt[k] @ np.array(err(x.tolist(), xdl[k]))
 
         return gain, ref
     if controller is None:
@@ -336,6 +336,9 @@ class _Run:
     def __init__(self, plant, integ, ekf, law, every, noise, Qw, use_estimate):
         self.plant, self.integ, self.ekf, self.law = plant, integ, ekf, law
         self.every, self.noise, self.Qw = every, noise, Qw
+        if Qw is not None:  # a factor L Lᵀ = Q (Q is only semidefinite)
+            lam, V = np.linalg.eigh(Qw)
+            self.Lw = V * np.sqrt(np.maximum(lam, 0.0))
         self.use_estimate = use_estimate
         self.T, self.X, self.U, self.Xh, self.P = [], [], [], [], []
         self.meas = {k: ([], []) for k in every}
@@ -343,15 +346,13 @@ class _Run:
         self.diverged, self.cause, self.t_div = False, "", np.nan
 
     def _kick(self, x, h):
-        """Process noise over a period: ``retract(x, w)``, ``w ~ N(0, Π Q h Π)``."""
-        space = self.plant.space
-        C = space.constraint(x)
-        Q = self.Qw if not C.shape[0] else (lambda Pi: Pi @ self.Qw @ Pi)(
-            np.eye(space.nerror) - C.T @ np.linalg.solve(C @ C.T, C))
-        lam, V = np.linalg.eigh(0.5 * (Q + Q.T) * h)
-        w = V @ (np.sqrt(np.maximum(lam, 0.0)) * self.noise.process.standard_normal(
-            len(lam)))
-        rows = space.rows
+        """Process noise over a period: ``retract(x, w)``, ``w = √h Π L z``
+        (``L Lᵀ = Q``, ``Π`` onto N(C(x)): covariance ``h Π Q Π``)."""
+        w = np.sqrt(h) * (self.Lw @ self.noise.process.standard_normal(len(self.Lw)))
+        C = self.ekf._constraint(x)
+        if C.shape[0]:
+            w = projector(C) @ w
+        rows = self.plant.space.rows
         return np.array(rows.renormalize(rows.retract(x.tolist(), w.tolist())))
 
     def _save(self, t, x, u):
@@ -406,8 +407,8 @@ class _Run:
         if not np.isfinite(x).all():
             return "the true state became non-finite"
         if xd is not None:
-            s = self.plant.space.error(x, xd)
-            ns = float(np.sqrt(s @ s))
+            s = self.plant.space.rows.error(x.tolist(), xd.tolist())
+            ns = float(np.sqrt(sum(v * v for v in s)))
             if not ns <= max_error:
                 return f"tracking error ‖s‖ = {ns:.3g} > max_error = {max_error:g}"
         return ""

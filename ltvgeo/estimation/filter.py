@@ -47,11 +47,15 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.lapack import dposv as _dposv
 
 from .. import _checks
+from ._cache import SpaceMaps
 from .measurements import Measurement
 
 __all__ = ["VariationEKF", "FilterDivergence", "Innovation", "project_covariance"]
+
+_H_CS = 1e-30  # complex-step size
 
 #: probability of the χ² tail beyond the default divergence bound on the NIS
 DIVERGENCE_PROBABILITY = 1e-12
@@ -61,16 +65,23 @@ _PSD_TOL = 1e-10  # relative eigenvalue tolerance of the PSD checks
 class FilterDivergence(RuntimeError):
     """The filter diverged: an implausible innovation or a non-finite state.
 
+    Parameters
+    ----------
+    message : str
+    t : float, optional
+        Filter time.
+    sensor : str, optional
+        Sensor(s) of the offending update (None for a prediction; several
+        joined by commas).
+    nis : float, optional
+        Normalized innovation squared of the update (NaN for a prediction).
+    bound : float, optional
+        The bound it exceeded.
+
     Attributes
     ----------
-    t : float
-        Filter time.
-    sensor : str or None
-        Sensor(s) of the offending update (None for a prediction).
-    nis : float
-        Normalized innovation squared of the update (NaN for a prediction).
-    bound : float
-        The bound it exceeded.
+    t, sensor, nis, bound
+        As above.
     """
 
     def __init__(self, message: str, *, t: float = np.nan, sensor: str | None = None,
@@ -95,17 +106,16 @@ class Innovation:
         Its predicted covariance ``H P Hᵀ + R``.
     nis : float
         ``νᵀ S⁻¹ ν`` (χ² with ``d`` degrees of freedom for a consistent filter).
+    correction : ndarray, shape (nerror,)
+        The correction ``δs = Π K ν`` retracted onto the manifold.
     """
 
     t: float
     sensors: tuple
     nu: NDArray
     S: NDArray
-
-    @property
-    def nis(self) -> float:
-        """Normalized innovation squared ``νᵀ S⁻¹ ν``."""
-        return float(self.nu @ np.linalg.solve(self.S, self.nu))
+    nis: float
+    correction: NDArray
 
     @property
     def dof(self) -> int:
@@ -120,7 +130,8 @@ def project_covariance(P: NDArray, C: NDArray) -> NDArray:
     ----------
     P : ndarray, shape (n, n)
     C : ndarray, shape (k, n)
-        Constraint rows (``k = 0``: ``P`` symmetrized only).
+        Constraint rows, linearly independent (``k = 0``: ``P`` is only
+        symmetrized).
 
     Returns
     -------
@@ -139,28 +150,48 @@ def project_covariance(P: NDArray, C: NDArray) -> NDArray:
 
 
 def projector(C: NDArray) -> NDArray:
-    """Orthogonal projector ``I − Cᵀ(CCᵀ)⁻¹C`` onto N(C) (C of full row rank)."""
-    return np.eye(C.shape[1]) - C.T @ np.linalg.solve(C @ C.T, C)
+    """Orthogonal projector ``I − Cᵀ(CCᵀ)⁻¹C`` onto N(C) (rows independent)."""
+    _, X, info = _dposv(C @ C.T, C)
+    if info:
+        raise np.linalg.LinAlgError(f"constraint rows are linearly dependent "
+                                    f"(CCᵀ not positive definite, info {info})")
+    Pi = -(C.T @ X)
+    Pi[_diag(len(Pi))] += 1.0
+    return Pi
+
+
+def _diag(n: int):
+    return (np.arange(n), np.arange(n))
+
+
+#: truncation tolerance of :func:`expm_series` (relative to ‖exp(M)‖ ≈ 1)
+EXPM_TOL = 1e-12
 
 
 def expm_series(M: NDArray) -> NDArray:
-    """``exp(M)`` by its Taylor series, for ``‖M‖₁ ≤ 1/2`` (else scipy's expm).
+    """``exp(M)`` by its Taylor series (Horner), for ``‖M‖₁ ≤ 1/2``.
 
-    The terms are summed until one is below ``eps ‖sum‖`` (at most 30 for
-    ``‖M‖₁ ≤ 1/2``): the truncation error is then below round-off.
+    The number of terms ``m`` is the smallest with ``‖M‖₁^(m+1)/(m+1)!
+    ≤ EXPM_TOL`` (a bound of the truncation error, relative to ``‖exp(M)‖
+    ≈ 1``); larger ``M`` go to :func:`scipy.linalg.expm` (scaling and
+    squaring).
     """
     norm = float(np.abs(M).sum(axis=0).max())
     if norm > 0.5:
         from scipy.linalg import expm
 
         return expm(M)
-    out = np.eye(len(M)) + M
-    term = M
-    for k in range(2, 31):
-        term = term @ M / k
-        out += term
-        if float(np.abs(term).max()) <= 1e-17:
-            break
+    m, bound = 1, norm * norm / 2.0
+    while bound > EXPM_TOL:
+        m += 1
+        bound *= norm / (m + 1)
+    eye = np.eye(len(M))
+    out = M * (1.0 / m)
+    for k in range(m - 1, 0, -1):  # I + M/1 (I + M/2 (... (I + M/m)))
+        out += eye
+        out = M @ out
+        out *= 1.0 / k
+    out += eye
     return out
 
 
@@ -201,39 +232,6 @@ def _intensity(value: Any, name: str, space) -> NDArray:
     return _psd(arr, name, ne)
 
 
-class Directions:
-    """Tangent vectors ``T(x) e_k`` of every error coordinate, fast.
-
-    The push-forward ``tangent(x, s)`` of the components is affine in ``x``
-    for fixed ``s`` (``s``, ``ξ × q``, ``R ξ̂``): the map is tabulated once
-    as ``T(x) e_k = M_k x + c_k`` and checked against ``space.tangent`` at
-    a random state; if it is not affine, ``space.tangent`` is called.
-
-    Parameters
-    ----------
-    space : ProductSpace
-    """
-
-    def __init__(self, space):
-        self.space = space
-        n, ne = space.nstates, space.nerror
-        E = np.eye(ne)
-        c = space.tangent(np.zeros(n), E)  # (ne, n)
-        cols = space.tangent(np.eye(n)[:, None, :], E[None])  # (n, ne, n)
-        self.M = np.moveaxis(cols - c, 0, -1).reshape(ne * n, n)  # [k, i] x [j]
-        self.c = c.reshape(-1)
-        x = np.random.default_rng(0).normal(size=n)
-        self.affine = bool(np.allclose(self(x), space.tangent(x, E), rtol=1e-13,
-                                       atol=1e-13))
-
-    def __call__(self, x: NDArray) -> NDArray:
-        """Directions at ``x``: shape (nerror, nstates)."""
-        ne, n = self.space.nerror, self.space.nstates
-        if getattr(self, "affine", True):
-            return (self.M @ x + self.c).reshape(ne, n)
-        return self.space.tangent(x, np.eye(ne))
-
-
 class VariationEKF:
     """Extended Kalman filter on the plant's manifold from its variation model.
 
@@ -265,16 +263,20 @@ class VariationEKF:
     t0 : float, optional
         Initial time (default 0).
     method : str, optional
-        Integrator of the prediction (:class:`~ltvgeo.ManifoldIntegrator`
-        methods; default ``"rkmk4"``).
+        Prediction of the estimate: a :class:`~ltvgeo.ManifoldIntegrator`
+        method (default ``"rkmk4"``; its first stage reuses the
+        linearization's evaluation of the accelerations), or
+        ``"taylor2"``: the second-order Lie–Taylor step ``θ = hF + h²/2 JF``
+        on the components' group action from that evaluation alone (one
+        evaluation of the accelerations per step; local error O(h³);
+        time-invariant accelerations only).
     max_step : float, optional
         Largest integration (and linearization) step inside one
         :meth:`predict` (default 0.01 s).
     linearization : {"automatic", "analytic"}, optional
         Covariance model: the complex-step variation model of the plant's
-        accelerations (any plant), or the plant's own analytic
+        accelerations (default; any plant), or the plant's own analytic
         ``variation_matrices`` (the paper's plants; equal to round-off).
-        Default: analytic when the plant has one, else automatic.
     max_nis : float or dict, optional
         Divergence bound on the normalized innovation squared of an update
         (per sensor name in a dict); default the χ² quantile of probability
@@ -289,7 +291,7 @@ class VariationEKF:
     t : float
         Filter time.
     sensors : dict of str to Measurement
-    plant, space, dt, last_innovation
+    plant, space, dt, method, linearization, last_innovation
 
     Examples
     --------
@@ -313,17 +315,19 @@ class VariationEKF:
                  measurement_noise: ArrayLike | Mapping | None = None, *,
                  x0: ArrayLike, P0: ArrayLike, dt: float | None = None,
                  t0: float = 0.0, method: str = "rkmk4", max_step: float = 0.01,
-                 linearization: str | None = None,
+                 linearization: str = "automatic",
                  max_nis: float | Mapping | None = None):
         from ..plant import ManifoldSystem
-        from ..simulate import ManifoldIntegrator
+        from ..simulate import INTEGRATORS, ManifoldIntegrator
 
         if not isinstance(plant, ManifoldSystem):
             raise TypeError(f"plant must be a ManifoldSystem, got "
                             f"{_checks._show(plant)}")
         self.plant, self.space = plant, plant.space
         space = self.space
-        self.integrator = ManifoldIntegrator(plant, method)
+        self.method = _checks.choice(method, "method", INTEGRATORS + ("taylor2",))
+        self.integrator = ManifoldIntegrator(
+            plant, "rkmk4" if method == "taylor2" else method)
         self._acc = self.integrator.acceleration
         self.dt = _checks.positive(dt, "dt", allow_none=True)
         self.max_step = _checks.positive(max_step, "max_step")
@@ -332,15 +336,20 @@ class VariationEKF:
                                                what=f"a state of {space}"), "x0")
         self._x = space.project(x0)
         self._Q = _intensity(process_noise, "process_noise", space)
-        self._directions = Directions(space)
+        self._maps = SpaceMaps(space)
+        self._vel = space.error_velocity_indices
+        self._conf = np.setdiff1d(np.arange(space.nerror), self._vel)
         self.sensors = self._bind_sensors(measurement, measurement_noise)
         self._max_nis = self._bounds(max_nis)
-        self._model = self._linearization(linearization)
+        self._chi2: dict[int, float] = {}
+        self.linearization = _checks.choice(linearization, "linearization",
+                                            ("automatic", "analytic"))
+        self._check_model()
         P0 = _checks.real_array(P0, "P0", ndim=(0, 1, 2))
         P0 = _psd(np.diag(np.broadcast_to(P0, (space.nerror,)) ** 2)
                   if P0.ndim < 2 else P0, "P0", space.nerror)
-        self._C = space.constraint(self._x)
-        self._P = project_covariance(P0, self._C)
+        self._P, self._C = P0, None
+        self._settle()
         self.last_innovation: Innovation | None = None
 
     # set-up -------------------------------------------------------------------
@@ -369,7 +378,7 @@ class VariationEKF:
         if unknown:
             raise ValueError(f"measurement_noise names unknown sensors "
                              f"{sorted(unknown)}; have {sorted(sensors)}")
-        D = self._directions(self._x)
+        D = self._maps.directions(self._x)
         for key, m in sensors.items():
             m.bind(self.plant, self._x, noise.get(key))
             m.check_analytic(self._x, D)
@@ -388,23 +397,16 @@ class VariationEKF:
         return {k: _checks.positive(given.get(k), f"max_nis[{k!r}]", finite=False,
                                     allow_none=True) for k in self.sensors}
 
-    def _linearization(self, kind):
+    def _check_model(self) -> None:
         from ..linearize import variation_matrices
 
         plant = self.plant
-        has = callable(getattr(plant, "variation_matrices", None))
-        if kind is None:
-            kind = "analytic" if has else "automatic"
-        self.linearization = _checks.choice(kind, "linearization",
-                                            ("automatic", "analytic"))
-        if kind == "analytic":
-            if not has:
+        if self.linearization == "analytic":
+            if not callable(getattr(plant, "variation_matrices", None)):
                 raise ValueError(f"plant {plant.name!r} has no analytic model "
                                  "(variation_matrices); use linearization='automatic'")
-            return lambda t, x, u: plant.variation_matrices(x, u)[0]
-        # the analyticity of the accelerations is checked once, here
-        variation_matrices(plant, self._x, np.zeros(plant.ninputs), self.t)
-        return lambda t, x, u: variation_matrices(plant, x, u, t, check=False)[0]
+        else:  # the accelerations' analyticity, checked once here
+            variation_matrices(plant, self._x, np.zeros(plant.ninputs), self.t)
 
     # state ----------------------------------------------------------------------
     @property
@@ -415,7 +417,18 @@ class VariationEKF:
     @property
     def P(self) -> NDArray:  # noqa: N802
         """The error covariance in error coordinates (copy)."""
+        self._settle()
         return self._P.copy()
+
+    def _settle(self) -> None:
+        """Project ``P`` onto N(C(x̂)) if a prediction left it pending."""
+        if self._C is None:
+            self._C = self._constraint(self._x)
+            self._P = project_covariance(self._P, self._C)
+
+    def _constraint(self, x: NDArray) -> NDArray:
+        c = self._maps.constraint
+        return np.zeros((0, self.space.nerror)) if c is None else c(x)
 
     def reset(self, x: ArrayLike, P: ArrayLike, t: float | None = None) -> None:
         """Set the estimate and covariance (checked, projected).
@@ -432,12 +445,44 @@ class VariationEKF:
         space = self.space
         x = space.validate(_checks.real_array(x, "x", shape=(space.nstates,)), "x")
         self._x = space.project(x)
-        self._C = space.constraint(self._x)
-        self._P = project_covariance(_psd(P, "P", space.nerror), self._C)
+        self._P, self._C = _psd(P, "P", space.nerror), None
+        self._settle()
         if t is not None:
             self.t = _checks.real(t, "t")
 
     # prediction ---------------------------------------------------------------
+    def linearize(self, x: ArrayLike, u: ArrayLike, t: float | None = None
+                  ) -> tuple[NDArray, NDArray]:
+        """The variation model's ``A`` about ``(x, u)`` and the accelerations there.
+
+        Automatic: one complex-step evaluation of the accelerations along
+        the tangent directions of every error coordinate gives both
+        (``Re`` is the value, ``Im/h`` the directional derivatives).
+
+        Parameters
+        ----------
+        x : array_like, shape (nstates,)
+        u : array_like, shape (ninputs,)
+        t : float, optional
+            Time (default the filter's).
+
+        Returns
+        -------
+        A : ndarray, shape (nerror, nerror)
+        acc : ndarray, shape (nvel,)
+        """
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        t = self.t if t is None else t
+        if self.linearization == "analytic":
+            A = np.asarray(self.plant.variation_matrices(x, u)[0], dtype=float)
+            return A, np.asarray(self._acc(t, x, u), dtype=float)
+        X = x + (1j * _H_CS) * self._maps.directions(x)
+        acc = self._acc(t, X, np.broadcast_to(u, (len(X), len(u))))
+        A = self._maps.kinematics(x)
+        A[self._vel] = acc.imag.T / _H_CS
+        return A, acc[0].real
+
     def predict(self, u: ArrayLike, dt: float | None = None) -> None:
         """Propagate the estimate and covariance over ``dt`` with ``u`` held.
 
@@ -464,26 +509,41 @@ class VariationEKF:
         u = _checks.real_array(u, "u", shape=(self.plant.ninputs,))
         n = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
         h = dt / n
-        x, P, t = self._x, self._P, self.t
-        Pi = projector(self._C) if self._C.shape[0] else None
+        x, P, Q, t0 = self._x, self._P, self._Q, self.t
         for k in range(n):
-            A = np.asarray(self._model(t, x, u), dtype=float)
+            if k:  # long predictions: back onto N(C) between the steps
+                P = project_covariance(P, self._constraint(x))
+            t = t0 + k * h
+            A, acc = self.linearize(x, u, t)
             Phi = expm_series(h * A)
-            Q = self._Q if Pi is None else Pi @ self._Q @ Pi
             AQ = A @ Q
             P = Phi @ P @ Phi.T + h * Q + (0.5 * h * h) * (AQ + AQ.T)
-            x = self.integrator.step(t, x, u, h)
-            t = self.t + (k + 1) * h
-            C = self.space.constraint(x)
-            if C.shape[0]:
-                Pi = projector(C)
-                P = Pi @ P @ Pi
-            P = 0.5 * (P + P.T)
+            x = self._step(t, x, u, h, A, acc)
         if not (np.isfinite(x).all() and np.isfinite(P).all()):
             raise FilterDivergence(
-                f"the prediction from t = {self.t:g} over dt = {dt:g} became "
-                "non-finite", t=t)
-        self._x, self._P, self._C, self.t = x, P, C, t
+                f"the prediction from t = {t0:g} over dt = {dt:g} became "
+                "non-finite", t=t0 + dt)
+        self._x, self._P, self._C, self.t = x, P, None, t0 + dt
+
+    def _step(self, t, x, u, h, A, acc) -> NDArray:
+        """The estimate after a step ``h`` (the accelerations at ``x`` known)."""
+        rows = self.space.rows
+        y0 = x.tolist()
+        if self.method == "taylor2":
+            # θ(h) = h F + h²/2 J F: F = (velocities, acc) at x; J F has the
+            # accelerations in the configuration rows and (∂acc/∂s) F in the
+            # velocity rows (the dexp⁻¹ term vanishes: ad_F F = 0)
+            F = np.asarray(rows.algebra(y0, acc.tolist()))
+            JF = np.empty_like(F)
+            JF[self._conf] = acc
+            JF[self._vel] = A[self._vel] @ F
+            th = h * F + (0.5 * h * h) * JF
+            return np.array(rows.renormalize(rows.act(y0, th.tolist())))
+        integ = self.integrator
+        K = np.empty((integ.tableau.nstages + 1, integ.group.nalg))
+        K[0] = integ.group.algebra(y0, acc.tolist())
+        y1, _ = integ.attempt(t, h, y0, K, lambda i, ti, yi: u)
+        return np.array(y1)
 
     # update -------------------------------------------------------------------
     def update(self, y: ArrayLike | Mapping, sensor: str | None = None) -> Innovation:
@@ -494,8 +554,8 @@ class VariationEKF:
         y : array_like or dict
             The measurement of ``sensor``; or, with ``sensor=None`` and
             several sensors, a dict ``{name: y}`` of the sensors sampled at
-            this instant (one stacked update; a sensor left out is a missing
-            sample).
+            this instant (one stacked update; a sensor left out, or given
+            as None, is a missing sample).
         sensor : str, optional
             Name of the sensor (default: the only one).
 
@@ -510,42 +570,52 @@ class VariationEKF:
             Unknown sensor, a measurement of the wrong shape, non-finite, or
             not in its space (e.g. not a unit vector).
         FilterDivergence
-            The NIS exceeds ``max_nis`` or the result is not finite; the
-            estimate is left unchanged.
+            The NIS exceeds ``max_nis``, ``S`` is not positive definite or
+            the result is not finite; the estimate is left unchanged.
         """
         items = self._items(y, sensor)
         if not items:
             raise ValueError("update needs at least one measurement")
-        x, P = self._x, self._P
-        D = self._directions(x)
-        nus, Hs, Rs = [], [], []
-        for m, ym in items:
-            yhat = m.predict(x)
-            nus.append(np.asarray(m.space.innovation(ym, yhat), dtype=float))
-            Hs.append(m.jacobian(x, D, yhat))
-            Rs.append(m.covariance(yhat))
-        nu = np.concatenate(nus)
-        H = np.concatenate(Hs)
-        R = _block_diag(Rs)
+        x, ne = self._x, self.space.nerror
+        if self._C is None:  # after a prediction: P onto N(C(x̂)), and Π kept
+            self._C = self._constraint(x)
+        Pi = projector(self._C) if self._C.shape[0] else None
+        P = self._P if Pi is None else Pi @ self._P @ Pi
+        P = 0.5 * (P + P.T)
+        X = np.empty((ne + 1, len(x)), dtype=complex)
+        X[:] = x
+        X[1:] += (1j * _H_CS) * self._maps.directions(x)
+        parts = [m.linearize(X, ym, _H_CS) for m, ym in items]
+        nu = np.concatenate([p[0] for p in parts])
+        H = np.concatenate([p[1] for p in parts])
+        R = _block_diag([p[2] for p in parts])
         PHt = P @ H.T
         S = H @ PHt + R
         S = 0.5 * (S + S.T)
-        inn = Innovation(self.t, tuple(m.name for m, _ in items), nu, S)
+        names = tuple(m.name for m, _ in items)
+        _, W, info = _dposv(S, np.concatenate([PHt.T, nu[:, None]], axis=1))
+        if info:
+            raise FilterDivergence(
+                f"filter diverged at t = {self.t:g}: the innovation covariance of "
+                f"{', '.join(names)} is not positive definite", t=self.t,
+                sensor=",".join(names))
+        ds = PHt @ W[:, -1]
+        if Pi is not None:
+            ds = Pi @ ds
+        inn = Innovation(self.t, names, nu, S, float(nu @ W[:, -1]), ds)
         self._check_nis(inn, items)
-        K = np.linalg.solve(S, PHt.T).T
-        ds = K @ nu
-        if self._C.shape[0]:
-            ds = projector(self._C) @ ds
+        K = W[:, :-1].T
         rows = self.space.rows
         xn = np.array(rows.renormalize(rows.retract(x.tolist(), ds.tolist())))
-        IKH = np.eye(len(P)) - K @ H
-        Pn = IKH @ P @ IKH.T + K @ R @ K.T
-        Cn = self.space.constraint(xn)
+        IKH = -(K @ H)
+        IKH[_diag(ne)] += 1.0
+        KR = K @ R
+        Pn = IKH @ P @ IKH.T + KR @ K.T
+        Cn = self._constraint(xn)
         Pn = project_covariance(Pn, Cn)
         if not (np.isfinite(xn).all() and np.isfinite(Pn).all()):
-            raise FilterDivergence(f"the update at t = {self.t:g} ({inn.sensors}) "
-                                   "became non-finite", t=self.t,
-                                   sensor=",".join(inn.sensors))
+            raise FilterDivergence(f"the update at t = {self.t:g} ({names}) became "
+                                   "non-finite", t=self.t, sensor=",".join(names))
         self._x, self._P, self._C = xn, Pn, Cn
         self.last_innovation = inn
         return inn
@@ -572,25 +642,28 @@ class VariationEKF:
             raise ValueError(f"unknown sensor {name!r}; have "
                              f"{sorted(self.sensors)}") from None
 
-    def _check_nis(self, inn: Innovation, items) -> None:
-        from scipy.stats import chi2
+    def _default_bound(self, dof: int) -> float:
+        if dof not in self._chi2:
+            from scipy.stats import chi2
 
+            self._chi2[dof] = float(chi2.isf(DIVERGENCE_PROBABILITY, dof))
+        return self._chi2[dof]
+
+    def _check_nis(self, inn: Innovation, items) -> None:
         given = [self._max_nis[m.name] for m, _ in items]
         if all(b is None for b in given):  # one tail probability for the stack
-            bound = float(chi2.isf(DIVERGENCE_PROBABILITY, inn.dof))
+            bound = self._default_bound(inn.dof)
         else:
-            bound = sum(b if b is not None else float(chi2.isf(
-                DIVERGENCE_PROBABILITY, m.space.dim(m.predict(self._x))))
-                for b, (m, _) in zip(given, items))
-        nis = inn.nis
-        if not nis <= bound:
+            bound = sum(b if b is not None else self._default_bound(
+                m.space.dim(None)) for b, (m, _) in zip(given, items))
+        if not inn.nis <= bound:
             raise FilterDivergence(
                 f"filter diverged at t = {self.t:g}: the innovation of "
-                f"{', '.join(inn.sensors)} has NIS = {nis:.4g} > {bound:.4g} "
+                f"{', '.join(inn.sensors)} has NIS = {inn.nis:.4g} > {bound:.4g} "
                 f"(χ² with {inn.dof} degrees of freedom; a consistent filter "
                 f"exceeds the default bound with probability "
                 f"{DIVERGENCE_PROBABILITY:g})",
-                t=self.t, sensor=",".join(inn.sensors), nis=nis, bound=bound)
+                t=self.t, sensor=",".join(inn.sensors), nis=inn.nis, bound=bound)
 
     def __repr__(self) -> str:
         return (f"VariationEKF({self.plant.name!r} on {self.space}, sensors "
@@ -609,6 +682,11 @@ def _as_measurement(m, name) -> Measurement:
 def _block_diag(blocks) -> NDArray:
     if len(blocks) == 1:
         return blocks[0]
-    from scipy.linalg import block_diag
-
-    return block_diag(*blocks)
+    n = sum(len(b) for b in blocks)
+    out = np.zeros((n, n))
+    i = 0
+    for b in blocks:
+        k = len(b)
+        out[i:i + k, i:i + k] = b
+        i += k
+    return out

@@ -79,11 +79,14 @@ def _unit_basis(y: NDArray) -> NDArray:
     ``a = y × e_k/‖·‖`` with ``e_k`` the axis least aligned with ``y`` (so
     ``‖y × e_k‖ ≥ √(2/3)``), ``b = y × a``.
     """
-    e = np.zeros(3)
-    e[int(np.argmin(np.abs(y)))] = 1.0
-    a = cross(y, e)
-    a = a / np.sqrt(a @ a)
-    return np.stack([a, cross(y, a)], axis=-1)
+    y0, y1, y2 = (float(v) for v in y)
+    k = min(range(3), key=lambda i: abs((y0, y1, y2)[i]))
+    # a = y × e_k (components by hand: a plain-float hot path)
+    a = ((0.0, y2, -y1), (-y2, 0.0, y0), (y1, -y0, 0.0))[k]
+    na = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) ** -0.5
+    a0, a1, a2 = a[0] * na, a[1] * na, a[2] * na
+    return np.array([[a0, y1 * a2 - y2 * a1], [a1, y2 * a0 - y0 * a2],
+                     [a2, y0 * a1 - y1 * a0]])
 
 
 class VectorValues:
@@ -471,7 +474,37 @@ class Measurement:
         """
         return self.space.covariance(self._R, yhat)
 
-    def jacobian(self, x: NDArray, directions: NDArray, yhat: NDArray) -> NDArray:
+    def linearize(self, X: NDArray, y: NDArray, h: float = _H_CS
+                  ) -> tuple[NDArray, NDArray, NDArray]:
+        """Innovation, its Jacobian and the noise covariance, by complex step.
+
+        Parameters
+        ----------
+        X : ndarray, shape (nerror + 1, nstates), complex
+            The state ``x`` (row 0, real) and ``x + i h T(x) e_k`` (rows 1...).
+        y : ndarray, shape (size,)
+            The measurement.
+        h : float, optional
+            The complex-step size of ``X``.
+
+        Returns
+        -------
+        nu : ndarray, shape (dim,)
+            Innovation of ``y`` against ``ŷ = h(x)``.
+        H : ndarray, shape (dim, nerror)
+            ``∂ν/∂s`` (exact to round-off for analytic ``h``).
+        R : ndarray, shape (dim, dim)
+            Noise covariance in innovation coordinates.
+        """
+        if self.vectorized:
+            Y = np.asarray(self.h(X))
+        else:
+            Y = np.stack([np.asarray(self.h(xk)) for xk in X])
+        yhat = Y[0].real
+        V = self.space.innovation(np.concatenate([y[None], Y[1:]]), yhat)
+        return V[0].real, V[1:].imag.T / h, self.space.covariance(self._R, yhat)
+
+    def jacobian(self, x: NDArray, directions: NDArray) -> NDArray:
         """``H = ∂ν/∂s`` at ``x`` by one complex step along ``directions``.
 
         Parameters
@@ -479,19 +512,13 @@ class Measurement:
         x : ndarray, shape (nstates,)
         directions : ndarray, shape (nerror, nstates)
             Tangent vectors ``T(x) e_k`` of the error coordinates.
-        yhat : ndarray, shape (size,)
-            ``h(x)``.
 
         Returns
         -------
         ndarray, shape (dim, nerror)
         """
-        X = x + (1j * _H_CS) * directions
-        if self.vectorized:
-            Y = np.asarray(self.h(X))
-        else:
-            Y = np.stack([np.asarray(self.h(xk)) for xk in X])
-        return np.imag(self.space.innovation(Y, yhat)).T / _H_CS
+        X = np.concatenate([x[None], x + (1j * _H_CS) * directions])
+        return self.linearize(X, self.predict(x))[1]
 
     def check_analytic(self, x: NDArray, directions: NDArray) -> None:
         """Raise ``ValueError`` if the complex-step Jacobian disagrees with
@@ -503,7 +530,7 @@ class Measurement:
         directions : ndarray, shape (nerror, nstates)
         """
         yhat = self.predict(x)
-        H = self.jacobian(x, directions, yhat)
+        H = self.jacobian(x, directions)
         eps = 1e-6 * max(1.0, float(np.abs(x).max()))
         fd = np.stack([
             (self.space.innovation(self.predict(x + eps * d), yhat)

@@ -557,6 +557,9 @@ class Measurement:
         -------
         ndarray, shape (size,)
         """
+        if self._R is None:
+            raise ValueError(f"sensor {self.name!r} is not bound to a plant: use the "
+                             "filter's copy (ekf.sensors[name]) or bind(plant) first")
         L = np.linalg.cholesky(self._R)
         return self.space.perturb(self.predict(x), L @ rng.standard_normal(len(L)))
 

@@ -213,11 +213,18 @@ fig.suptitle("From a 45° initial direction error: same data, two filters")
 fig.tight_layout()
 
 # %%
-# The embedded filter's covariance lives in ℝ⁶ and knows nothing of the
-# sphere: the update moves ``q`` off it along ``q``, the re-normalisation
-# moves it back, and ``P`` keeps the uncertainty of a direction the state
-# can never take. Far from the truth the linearization in ℝ⁶ and the
-# difference ``y − ŷ`` are wrong in the direction that matters.
+# Both filters recover here, and close to the truth they agree (the same
+# first-order filter). On the way the embedded one is slower and badly
+# overconfident — NEES in the hundreds while the variation-based filter's
+# stays within a decade of its 4 degrees of freedom: its covariance lives
+# in ℝ⁶ and knows nothing of the sphere (the update moves ``q`` off it, the
+# re-normalisation moves it back, ``P`` is left describing directions the
+# state cannot take), and far from the truth the linearization in ℝ⁶ and
+# ``y − ŷ`` are wrong where it matters. From larger errors it fails: in the
+# test suite (3D pendulum, attitude errors of σ = 0.5 rad per axis, the
+# same data for both) the embedded filter loses some of 20 runs that the
+# variation-based one all recovers, with a several times larger error
+# (``tests/test_estimation_slow.py``).
 #
 # The quadrotor and its load on their estimate
 # --------------------------------------------

@@ -111,24 +111,29 @@ def _quad_sensors(quad):
 
 
 def test_geometry_over_1e5_updates():
-    # ‖q̂‖ = 1, ω̂ ⊥ q̂, R̂ᵀR̂ = I at round-off after 1e5 predict + update
-    # cycles, the covariance symmetric PSD with C(x̂) P = 0 (relative 1e-12)
-    # all along. The measurements are drawn around the estimate itself, so
-    # the filter runs indefinitely on the reference's inputs (repeated).
-    case = paper_case("quadload")
-    quad = case.plant
-    ref = case.reference.resample(quad, dt=0.01)
-    ekf = VariationEKF(quad, {"cam": _quad_sensors(quad)["cam"]}, 0.3,
-                       x0=ref.state(0.0), P0=0.05, dt=0.005, method="taylor2")
-    cam = ekf.sensors["cam"]
+    # ‖q̂‖ = 1, ω̂ ⊥ q̂, R̂ᵀR̂ = I at round-off after 1e5 updates (5e4 cycles:
+    # predict, then the IMU and the position and camera as two updates), the
+    # covariance symmetric PSD with C(x̂) P = 0 (relative 1e-12) all along.
+    # The truth is a periodic reference (the load circling at constant
+    # yaw: one period of 2π s, repeated for 250 s) measured by all sensors.
+    quad = paper_case("quadload").plant
+    ref = quad.reference(lambda t: np.array([np.cos(t), np.sin(t), 0 * t]), 0.0,
+                         (0.0, 2 * np.pi))
+    n = 1250
+    dt = 2 * np.pi / n
+    tt = dt * np.arange(n)
+    X, U = ref.state(tt), ref.input(tt)
+    ekf = VariationEKF(quad, _quad_sensors(quad), 0.01, x0=X[0], P0=0.05, dt=dt,
+                       method="taylor2")
+    sensors = ekf.sensors
     rng = np.random.default_rng(0)
-    tt = np.arange(2000) * 0.005
-    U = ref.input(tt)
     worst = dict(q=0.0, w=0.0, R=0.0, CP=0.0, sym=0.0, psd=0.0)
-    for k in range(100_000):
-        ekf.predict(U[k % 2000])
-        ekf.update(cam.sample(ekf._x, rng))
-        if k % 1000 == 999:
+    for k in range(50_000):
+        ekf.predict(U[k % n])
+        x = X[(k + 1) % n]
+        ekf.update({s: sensors[s].sample(x, rng) for s in ("gyro", "g", "mag")})
+        ekf.update({s: sensors[s].sample(x, rng) for s in ("pos", "cam")})
+        if k % 500 == 499:
             x, P = ekf.x, ekf.P
             R = x[12:21].reshape(3, 3)
             s = np.abs(P).max()
@@ -139,9 +144,13 @@ def test_geometry_over_1e5_updates():
                               / s)
             worst["sym"] = max(worst["sym"], np.abs(P - P.T).max())
             worst["psd"] = max(worst["psd"], -np.linalg.eigvalsh(P).min() / s)
+    print(worst)
     assert worst["q"] <= 4 * EPS and worst["R"] <= 8 * EPS
     assert worst["w"] <= 1e-12 * max(1.0, np.abs(ekf.x[9:12]).max())
     assert worst["CP"] <= 1e-12 and worst["sym"] == 0.0 and worst["psd"] <= 1e-12
+    # and the filter kept track (the estimation error stays at the sensors')
+    e = quad.space.error(X[0], ekf.x, convention="geodesic")
+    assert np.abs(e[12:15]).max() <= 0.1 and np.abs(e[:3]).max() <= 0.1
 
 
 def _along_reference(filt, quad, ref, T, rng, dt=0.005):

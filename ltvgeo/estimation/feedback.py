@@ -360,7 +360,7 @@ class _Run:
         self.X.append(x)
         self.U.append(u)
         self.Xh.append(self.ekf._x)
-        self.P.append(self.ekf._P)
+        self.P.append(self.ekf.P)  # (settled: on N(C(x̂)) also between updates)
 
     def go(self, x, grid, substeps, reference, max_error, save_every):
         ekf = self.ekf

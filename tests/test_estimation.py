@@ -426,12 +426,15 @@ def test_mismatched_sensor_rates_are_refused(spherical):
 def test_a_diverging_filter_is_reported(spherical):
     sp, ref, lqr = spherical
     ekf = _spherical_filter(sp, ref)
+    ekf.predict(ref.input(0.0))
+    x, P = ekf.x, ekf.P
     # a measurement 1 m off with σ = 2 cm and P ~ 5 cm: NIS ~ 400 ≫ 58.6
     with pytest.raises(FilterDivergence, match="NIS") as info:
         ekf.update(ekf.sensors["p"].predict(ekf.x) + np.r_[1.0, 0.0, 0.0])
     assert info.value.sensor == "p" and info.value.nis > info.value.bound
     # the filter is unchanged by the refused update
     assert ekf.last_innovation is None
+    assert np.array_equal(ekf.x, x) and np.array_equal(ekf.P, P)
     # in the loop: a filter whose model is wrong (a pendulum 3x longer) is
     # stopped and reported, not silently continued
     wrong = lg.SphericalPendulum(l=3.0)

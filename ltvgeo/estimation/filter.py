@@ -577,11 +577,14 @@ class VariationEKF:
         if not items:
             raise ValueError("update needs at least one measurement")
         x, ne = self._x, self.space.nerror
-        if self._C is None:  # after a prediction: P onto N(C(x̂)), and Π kept
+        settled = self._C is not None
+        if not settled:
             self._C = self._constraint(x)
         Pi = projector(self._C) if self._C.shape[0] else None
-        P = self._P if Pi is None else Pi @ self._P @ Pi
-        P = 0.5 * (P + P.T)
+        if not settled:  # after a prediction: P onto N(C(x̂)) (Π kept for δs)
+            P = self._P if Pi is None else Pi @ self._P @ Pi
+            self._P = 0.5 * (P + P.T)
+        P = self._P
         X = np.empty((ne + 1, len(x)), dtype=complex)
         X[:] = x
         X[1:] += (1j * _H_CS) * self._maps.directions(x)

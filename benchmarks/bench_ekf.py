@@ -137,7 +137,8 @@ def main(argv=None):
             best[c] = (min(best[c][0], r[0]), min(best[c][1], r[1]))
     print(f"quadrotor-load V-EKF, {args.cycles} cycles of {DT * 1e3:g} ms, best of "
           f"{args.repeat} (CPU µs per cycle)")
-    print(f"  {'prediction':<10} {'covariance':<11} {'IMU cycle':>10} {'50 Hz cycle':>12}")
+    print(f"  {'prediction':<10} {'covariance':<11} {'IMU cycle':>10} "
+          f"{'50 Hz cycle':>12}")
     for c in configs:
         print(f"  {c[0]:<10} {c[1]:<11} {best[c][0]:10.0f} {best[c][1]:12.0f}")
     est = {}

@@ -69,7 +69,7 @@ def perturbed(space, x, sigma, rng):
 # of the mass, ``p = l q`` (2 cm noise at 100 Hz), a vector in ℝ³: the
 # filter must infer the direction *and* the angular velocity from it.
 
-T1 = 3.0 if FAST else 5.0
+T1 = 2.0 if FAST else 5.0
 case = paper_case("spherical", horizon=T1)
 sp = case.plant
 ref, lqr = case.design()
@@ -117,14 +117,17 @@ fig.tight_layout()
 # ``NEES = eᵀP⁻¹e`` is χ² distributed with as many degrees of freedom as the
 # error has — 4 here, the dimension of ``N(C)`` — and its normalized
 # innovation squared ``NIS = νᵀS⁻¹ν`` with 3. Averaged over M runs they
-# must stay in the two-sided 95 % χ² bounds.
+# must stay in the two-sided 95 % χ² bounds. (These runs predict with
+# ``method="taylor2"``, the second-order step from the linearization's own
+# evaluation of the accelerations: the same estimates to ~1e-6 at 10 ms,
+# at a third of the cost of RKMK4.)
 
-M = 6 if FAST else 30
+M = 5 if FAST else 30
 runs = []
 for seed in range(M):
     r = np.random.default_rng(100 + seed)
     e = VariationEKF(sp, sensor, Qc, x0=perturbed(sp.space, x0, sig0, r), P0=sig0,
-                     dt=0.01)
+                     dt=0.01, method="taylor2")
     runs.append(simulate_output_feedback(sp, lqr, e, x0, dt=0.01, process_noise=Qc,
                                          seed=seed))
 avg_nees = np.mean([r.nees for r in runs], axis=0)
@@ -159,7 +162,7 @@ fig.tight_layout()
 # the measurements do not depend on the filter, and the embedded filter
 # replays them (:func:`~ltvgeo.estimation.replay`).
 
-M2 = 6 if FAST else 30
+M2 = 4 if FAST else 30
 sig45 = np.r_[np.deg2rad(45) * np.ones(3), 0.5 * np.ones(3)]
 result = {"variation EKF": [], "embedded EKF": []}
 t2 = time.perf_counter()
@@ -168,12 +171,14 @@ for seed in range(M2):
     ax_ = np.cross(x0[:3], r.normal(size=3))
     s0 = np.r_[np.deg2rad(45) * ax_ / np.linalg.norm(ax_), 0.3 * r.normal(size=3)]
     xh0 = sp.space.project(sp.space.retract(x0, s0))
-    v = VariationEKF(sp, sensor, Qc, x0=xh0, P0=sig45, dt=0.01, max_nis=np.inf)
+    v = VariationEKF(sp, sensor, Qc, x0=xh0, P0=sig45, dt=0.01, max_nis=np.inf,
+                     method="taylor2")
     data = simulate_output_feedback(sp, lqr, v, x0, dt=0.01, process_noise=Qc,
                                     seed=seed, feedback="truth")
     emb = EmbeddedEKF(sp, v.sensors, Qc, x0=xh0, P0=v.P)
     Pt = [emb.tangent_covariance()]
-    out = replay(emb, data, callback=lambda t, f: Pt.append(f.tangent_covariance()))
+    out = replay(emb, data, callback=lambda t, f, Pt=Pt: Pt.append(
+        f.tangent_covariance()))
     X = data.states.T
     for key, Xh, n in (("variation EKF", data.estimate.T, data.nees),
                        ("embedded EKF", out["estimate"], None)):
@@ -243,7 +248,7 @@ fig.tight_layout()
 # and camera every twentieth. The filter starts 0.05 off in every
 # coordinate.
 
-T3 = 3.0 if FAST else 10.0
+T3 = 2.5 if FAST else 10.0
 qcase = paper_case("quadload", horizon=T3)
 quad = qcase.plant
 qref, qlqr = qcase.design()

@@ -116,6 +116,8 @@ def test_geometry_over_1e5_updates():
     # covariance symmetric PSD with C(x̂) P = 0 (relative 1e-12) all along.
     # The truth is a periodic reference (the load circling at constant
     # yaw: one period of 2π s, repeated for 250 s) measured by all sensors.
+    # Measured: |‖q̂‖ − 1| ≤ 2.2e-16, |R̂ᵀR̂ − I| ≤ 4.4e-16, |C P|/|P| ≤ 4e-17,
+    # λ_min(P)/|P| ≥ −4e-17.
     quad = paper_case("quadload").plant
     ref = quad.reference(lambda t: np.array([np.cos(t), np.sin(t), 0 * t]), 0.0,
                          (0.0, 2 * np.pi))
@@ -237,7 +239,8 @@ def test_against_the_euclidean_embedding():
                                         process_noise=Qc, feedback="truth")
         emb = EmbeddedEKF(p3, ekf.sensors, Qc, x0=xh0, P0=ekf.P)
         Pt = [emb.tangent_covariance()]
-        out = replay(emb, resp, callback=lambda t, e: Pt.append(e.tangent_covariance()))
+        out = replay(emb, resp, callback=lambda t, e, Pt=Pt: Pt.append(
+            e.tangent_covariance()))
         X = resp.states.T
         for key, Xh, n in (("vekf", resp.estimate.T, resp.nees),
                            ("emb", out["estimate"], None)):

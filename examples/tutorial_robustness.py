@@ -27,6 +27,10 @@ from ltvgeo.paper import paper_case
 FAST = os.environ.get("LTVGEO_FAST") == "1"  # shorter horizon, fewer trials (CI)
 T = 3.0 if FAST else 10.0
 N = 48 if FAST else 500
+# "converged" thresholds: the package's (Ψ ≤ 1e-3, ‖e_x‖ ≤ 1 cm at T) over
+# the full 10 s; the 3 s smoke-test horizon of the docs build asks only that
+# the trial is well on its way (20 cm, Ψ ≤ 0.05): its numbers are a demo
+TOL = {"e_x": 0.2, "psi_q": 0.05, "psi_R": 0.05} if FAST else None
 
 case = paper_case("quadload", params="printed", horizon=T)
 quad = case.plant
@@ -55,7 +59,7 @@ print(X0.shape, "states; ‖q‖ - 1 up to", np.abs(np.linalg.norm(X0[:, 6:9], a
 # not the trajectories.
 
 res = lg.monte_carlo(quad, lqr, X0, reference=ref, dt=case.dt, progress=False,
-                     seed=0)
+                     seed=0, tol=TOL)
 print(res.summary())
 
 # %%
@@ -88,7 +92,7 @@ D[0, 12] = 1.0  # η about body x
 D[1, 14] = 1.0  # η about body z
 roa = lg.region_of_attraction(quad, lqr, D, reference=ref, radius=np.pi,
                               resolution=0.1 if FAST else 0.02,
-                              points=4 if FAST else 8, dt=case.dt)
+                              points=4 if FAST else 8, dt=case.dt, tol=TOL)
 print(roa)
 
 # %%
@@ -110,7 +114,7 @@ limits = ([0.0, -0.05, -0.05, -0.05], [fmax, 0.05, 0.05, 0.05])
 sigma = np.r_[0.01 * np.ones(3), 0.01 * np.ones(3), np.deg2rad(1) * np.ones(3),
               0.01 * np.ones(3), np.deg2rad(1) * np.ones(3), 0.01 * np.ones(3)]
 real = lg.monte_carlo(quad, lqr, X0, reference=ref, dt=case.dt, progress=False,
-                      input_limits=limits, measurement_noise=sigma, seed=0,
+                      input_limits=limits, measurement_noise=sigma, seed=0, tol=TOL,
                       params=lambda rng: {"mL": p["mL"] * rng.uniform(0.8, 1.2)})
 print(real.summary())
 print("largest applied thrust", real.max_inputs[:, 0].max(), "<=", fmax)
@@ -145,8 +149,9 @@ print(f"trial {k}: study {real.final_errors['e_x'][k]:.6g} m, alone "
 #
 # (``pip install "ltvgeo[dask]"``.) Here, two processes on this machine:
 
-fast = lg.monte_carlo(quad, lqr, X0, reference=ref, dt=case.dt, progress=False,
-                      seed=0, engine="processes")
-print("identical to the in-process study:",
-      all(np.array_equal(fast.final_errors[k], res.final_errors[k], equal_nan=True)
-          for k in res.final_errors))
+if not FAST:  # (the docs' smoke test skips the process start-up, ~10 s)
+    fast = lg.monte_carlo(quad, lqr, X0, reference=ref, dt=case.dt,
+                          progress=False, seed=0, tol=TOL, engine="processes")
+    print("identical to the in-process study:",
+          all(np.array_equal(fast.final_errors[k], res.final_errors[k],
+                             equal_nan=True) for k in res.final_errors))

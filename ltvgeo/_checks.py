@@ -43,6 +43,7 @@ __all__ = [
     "time_grid",
     "weight",
     "labels",
+    "text",
     "no_unknown",
 ]
 
@@ -190,7 +191,7 @@ def function(value: Any, name: str, signature: str = "", *,
 
 def real_array(value: Any, name: str, *, shape: tuple | None = None,
                ndim: int | Iterable[int] | None = None, finite: bool = True,
-               what: str = "") -> NDArray:
+               what: str = "", allow_complex: bool = False) -> NDArray:
     """Return ``value`` as a float array, checking type, shape and finiteness.
 
     Parameters
@@ -206,11 +207,14 @@ def real_array(value: Any, name: str, *, shape: tuple | None = None,
         Refuse NaN and ±inf (the message names the first bad entry).
     what : str, optional
         What the array is, e.g. ``"the state of R^3 x S2[q]"``, for messages.
+    allow_complex : bool, optional
+        Let complex arrays through (as complex; analytic maps evaluated at
+        complex points), still checking shape and finiteness.
 
     Raises
     ------
     TypeError
-        Not numeric, or complex.
+        Not numeric, or complex (unless ``allow_complex``).
     ValueError
         Wrong shape or non-finite entries.
     """
@@ -220,11 +224,12 @@ def real_array(value: Any, name: str, *, shape: tuple | None = None,
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nested sequences
         raise TypeError(f"{name} must be a real array: {exc}") from None
-    if arr.dtype.kind == "c":
+    if arr.dtype.kind == "c" and not allow_complex:
         raise TypeError(f"{name} must be real, got complex entries")
-    if arr.dtype.kind not in "biuf":
+    if arr.dtype.kind not in "biufc":
         raise TypeError(f"{name} must be a real numeric array, got dtype {arr.dtype}")
-    arr = arr.astype(float, copy=False)
+    if arr.dtype.kind != "c":
+        arr = arr.astype(float, copy=False)
     desc = f" ({what})" if what else ""
     if ndim is not None:
         dims = (ndim,) if isinstance(ndim, int) else tuple(ndim)
@@ -392,6 +397,15 @@ def labels(value: Any, name: str, n: int, prefix: str, *,
     if len(out) != n:
         raise ValueError(f"{name} must have {n} names, got {len(out)}")
     return out
+
+
+def text(value: Any, name: str, *, allow_none: bool = False) -> str | None:
+    """Return ``value`` if it is a str (names of systems, signals, files)."""
+    if value is None and allow_none:
+        return None
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a str, got {_show(value)}")
+    return value
 
 
 def no_unknown(kwargs: Mapping[str, Any], where: str) -> None:

@@ -5,6 +5,16 @@ dimensions): vectors have shape ``(..., 3)`` and matrices ``(..., 3, 3)``.
 Conventions (design.md §3): ``hat(x) @ y == cross(x, y)``, ``vee`` inverts
 ``hat``, ``so3_exp`` is Rodrigues' formula, rotation matrices act on column
 vectors and are flattened row-major in state vectors.
+
+Input checks: every public map checks its arguments by default -- finite
+entries, rotation matrices (``RᵀR = I``, ``det R = +1``) and unit vectors
+within :data:`CHECK_TOL`, skew-symmetric matrices for :func:`vee` -- and
+raises ``ValueError`` naming the argument (``TypeError`` for non-numeric or,
+where a rotation or a unit vector is expected, complex input), so that
+``so3_log(2 * I)`` or ``s2_error(2 * q, q_d)`` cannot return a plausible
+wrong value. ``check=False`` skips the checks (garbage in, garbage out) for
+inner loops that guarantee their inputs; ltvgeo's own hot paths use the
+private kernels at the end of this module, which never check.
 """
 
 from __future__ import annotations
@@ -14,7 +24,10 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _checks as ck
+
 __all__ = [
+    "CHECK_TOL",
     "cross",
     "hat",
     "vee",
@@ -31,6 +44,12 @@ __all__ = [
     "check_rotation",
     "check_unit",
 ]
+
+#: Tolerance of the input checks of the public maps: entries of ``RᵀR - I``,
+#: ``‖q‖ - 1`` and of ``M + Mᵀ`` (relative to ``max(1, |M|)``) for ``vee``.
+#: Loose enough for matrices and vectors rounded to single precision (~1e-7),
+#: tight enough to refuse anything that is not a rotation or a unit vector.
+CHECK_TOL = 1e-6
 
 # Below this value of theta**2, log uses the Taylor series of theta/sin(theta)
 # (truncation error ~ theta**6/5040 < 1e-20 relative).
@@ -61,17 +80,64 @@ def _matrices(m: ArrayLike, name: str) -> NDArray:
     return m
 
 
-def hat(v: ArrayLike) -> NDArray:
+def _check_flag(check) -> bool:
+    return check if check is True or check is False else ck.boolean(check, "check")
+
+
+def _finite(a: NDArray, name: str) -> NDArray:
+    """``a`` (real or complex) if all its entries are finite, else ValueError."""
+    if not np.isfinite(a).all():
+        idx = tuple(int(i) for i in np.argwhere(~np.isfinite(a))[0])
+        where = f" at index {idx}" if idx else ""
+        raise ValueError(f"{name} must be finite, got {a[idx]}{where}")
+    return a
+
+
+def _real(a: NDArray, name: str, what: str) -> NDArray:
+    if np.iscomplexobj(a):
+        raise TypeError(f"{name} must be real ({what}), got complex entries")
+    return a
+
+
+def _rotations(R: ArrayLike, name: str, check: bool) -> NDArray:
+    """Rotation-matrix argument: checked (see :func:`check_rotation`) or not."""
+    if _check_flag(check):
+        return check_rotation(R, name, tol=CHECK_TOL)
+    return _matrices(R, name)
+
+
+def _units(q: ArrayLike, name: str, check: bool) -> NDArray:
+    """Unit-vector argument: checked (see :func:`check_unit`) or not."""
+    if _check_flag(check):
+        return check_unit(q, name, tol=CHECK_TOL)
+    return _vectors(q, name)
+
+
+def _finite_vectors(v: ArrayLike, name: str, check: bool) -> NDArray:
+    v = _vectors(v, name)
+    return _finite(v, name) if _check_flag(check) else v
+
+
+def hat(v: ArrayLike, *, check: bool = True) -> NDArray:
     """Skew-symmetric matrix of a 3-vector: ``hat(v) @ y == cross(v, y)``.
 
     Parameters
     ----------
     v : array_like, shape (..., 3)
         Vector(s); real or complex.
+    check : bool, optional
+        Refuse non-finite entries (default); ``False`` skips the check.
 
     Returns
     -------
     ndarray, shape (..., 3, 3)
+
+    Raises
+    ------
+    TypeError
+        Non-numeric ``v``.
+    ValueError
+        Wrong shape, or (``check``) a NaN or infinite entry.
 
     Examples
     --------
@@ -80,7 +146,12 @@ def hat(v: ArrayLike) -> NDArray:
            [ 3.,  0., -1.],
            [-2.,  1.,  0.]])
     """
-    v = _vectors(v, "v")
+    return _hat(_finite_vectors(v, "v", check))
+
+
+def _hat(v: NDArray) -> NDArray:
+    """:func:`hat` without the checks (arrays of shape (..., 3))."""
+    v = np.asarray(v)
     return v[..., _HAT_INDEX] * _HAT_SIGN
 
 
@@ -89,7 +160,8 @@ def cross(a: ArrayLike, b: ArrayLike) -> NDArray:
 
     Same result as :func:`numpy.cross` for 3-vectors with broadcasting of the
     leading axes, a few times faster on single vectors; analytic, so complex
-    arguments pass through.
+    arguments pass through. Like :func:`numpy.cross` it does not check its
+    arguments (it is the package's inner-loop product).
 
     Parameters
     ----------
@@ -108,20 +180,31 @@ def cross(a: ArrayLike, b: ArrayLike) -> NDArray:
     return a[..., _CROSS_1] * b[..., _CROSS_2] - a[..., _CROSS_2] * b[..., _CROSS_1]
 
 
-def vee(M: ArrayLike) -> NDArray:
+def vee(M: ArrayLike, *, check: bool = True) -> NDArray:
     """Inverse of :func:`hat`: the vector of a skew-symmetric matrix.
 
     Only the entries below the diagonal are read, ``vee(M) = [M21, M02, M10]``,
-    so ``vee(hat(v)) == v`` exactly. Pass a skew-symmetric matrix (for a
-    general matrix take its skew part first).
+    so ``vee(hat(v)) == v`` exactly. ``M`` must be skew-symmetric: by default
+    a matrix with ``max|M + Mᵀ| > CHECK_TOL · max(1, max|M|)`` is refused
+    (for a general matrix take its skew part ``(M - Mᵀ)/2`` first).
 
     Parameters
     ----------
     M : array_like, shape (..., 3, 3)
+        Real or complex.
+    check : bool, optional
+        Refuse non-finite or non-skew-symmetric ``M`` (default).
 
     Returns
     -------
     ndarray, shape (..., 3)
+
+    Raises
+    ------
+    TypeError
+        Non-numeric ``M``.
+    ValueError
+        Wrong shape, or (``check``) non-finite or not skew-symmetric.
 
     Examples
     --------
@@ -129,10 +212,19 @@ def vee(M: ArrayLike) -> NDArray:
     array([1., 2., 3.])
     """
     M = _matrices(M, "M")
+    if _check_flag(check):
+        _finite(M, "M")
+        asym = np.abs(M + np.swapaxes(M, -1, -2)).max(initial=0.0)
+        scale = max(1.0, float(np.abs(M).max(initial=0.0)))
+        if asym > CHECK_TOL * scale:
+            raise ValueError(
+                f"M must be skew-symmetric (M = -Mᵀ within {CHECK_TOL:g} of "
+                f"max(1, |M|)), got max|M + Mᵀ| = {asym:.3g}; pass the skew "
+                f"part (M - Mᵀ)/2 for a general matrix")
     return np.stack([M[..., 2, 1], M[..., 0, 2], M[..., 1, 0]], axis=-1)
 
 
-def so3_exp(w: ArrayLike) -> NDArray:
+def so3_exp(w: ArrayLike, *, check: bool = True) -> NDArray:
     """Rotation matrix ``exp(hat(w))`` by Rodrigues' formula.
 
     ``exp(ŵ) = I + (sin θ/θ) ŵ + ((1 - cos θ)/θ²) ŵ²`` with ``θ² = w·w``,
@@ -146,10 +238,19 @@ def so3_exp(w: ArrayLike) -> NDArray:
     ----------
     w : array_like, shape (..., 3)
         Rotation vector(s) (axis times angle, radians).
+    check : bool, optional
+        Refuse non-finite entries (default).
 
     Returns
     -------
     ndarray, shape (..., 3, 3)
+
+    Raises
+    ------
+    TypeError
+        Non-numeric ``w``.
+    ValueError
+        Wrong shape, or (``check``) a NaN or infinite entry.
 
     Examples
     --------
@@ -157,8 +258,8 @@ def so3_exp(w: ArrayLike) -> NDArray:
     >>> np.allclose(R @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     True
     """
-    w = _vectors(w, "w")
-    W = hat(w)
+    w = _finite_vectors(w, "w", check)
+    W = _hat(w)
     theta = np.sqrt(np.einsum("...i,...i->...", w, w) + 1e-300)
     a = np.sin(theta) / theta
     b = np.sin(0.5 * theta) / theta
@@ -166,7 +267,7 @@ def so3_exp(w: ArrayLike) -> NDArray:
     return np.eye(3) + a[..., None, None] * W + b[..., None, None] * (W @ W)
 
 
-def so3_log(R: ArrayLike) -> NDArray:
+def so3_log(R: ArrayLike, *, check: bool = True) -> NDArray:
     """Rotation vector ``w`` with ``so3_exp(w) == R`` and ``|w| <= π``.
 
     Robust over the whole group: the angle is ``atan2(sin θ, cos θ)`` from
@@ -179,11 +280,22 @@ def so3_log(R: ArrayLike) -> NDArray:
     Parameters
     ----------
     R : array_like, shape (..., 3, 3)
-        Rotation matrices (not validated; see :func:`check_rotation`).
+        Rotation matrices.
+    check : bool, optional
+        Refuse anything but rotation matrices within :data:`CHECK_TOL`
+        (default; see :func:`check_rotation`): the formula returns a
+        plausible but meaningless vector for e.g. ``2 I`` or a reflection.
 
     Returns
     -------
     ndarray, shape (..., 3)
+
+    Raises
+    ------
+    TypeError
+        Non-numeric or (``check``) complex ``R``.
+    ValueError
+        Wrong shape, or (``check``) not a rotation matrix.
 
     Examples
     --------
@@ -191,8 +303,14 @@ def so3_log(R: ArrayLike) -> NDArray:
     >>> np.allclose(so3_log(so3_exp(w)), w)
     True
     """
-    R = np.asarray(_matrices(R, "R"), dtype=float)
-    s = 0.5 * vee(R - np.swapaxes(R, -1, -2))  # sin θ · a
+    return _so3_log(_rotations(R, "R", check))
+
+
+def _so3_log(R: NDArray) -> NDArray:
+    """:func:`so3_log` without the checks."""
+    R = np.asarray(R, dtype=float)
+    s = 0.5 * np.stack([R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0],
+                        R[..., 1, 0] - R[..., 0, 1]], axis=-1)  # sin θ · a
     sin_t = np.linalg.norm(s, axis=-1)
     cos_t = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
     theta = np.arctan2(sin_t, cos_t)
@@ -216,7 +334,7 @@ def so3_log(R: ArrayLike) -> NDArray:
     return np.where((cos_t < 0)[..., None], w_far, w_near)
 
 
-def so3_error(R: ArrayLike, R_d: ArrayLike) -> NDArray:
+def so3_error(R: ArrayLike, R_d: ArrayLike, *, check: bool = True) -> NDArray:
     """Attitude error ``e_R = ½ (R_dᵀ R - Rᵀ R_d)^∨`` (paper eq. (2)).
 
     ``e_R = sin θ · a`` for ``R_dᵀR = exp(θ â)``, so ``e_R = η + O(|η|³)`` for
@@ -226,10 +344,17 @@ def so3_error(R: ArrayLike, R_d: ArrayLike) -> NDArray:
     ----------
     R, R_d : array_like, shape (..., 3, 3)
         Actual and desired rotation matrices.
+    check : bool, optional
+        Refuse anything but rotation matrices (default).
 
     Returns
     -------
     ndarray, shape (..., 3)
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`so3_log`, naming ``R`` or ``R_d``.
 
     Examples
     --------
@@ -237,31 +362,40 @@ def so3_error(R: ArrayLike, R_d: ArrayLike) -> NDArray:
     >>> np.allclose(so3_error(so3_exp([1e-3, 0, 0]), R_d), [1e-3, 0, 0])
     True
     """
-    R = _matrices(R, "R")
-    R_d = _matrices(R_d, "R_d")
+    R = _rotations(R, "R", check)
+    R_d = _rotations(R_d, "R_d", check)
     E = np.swapaxes(R_d, -1, -2) @ R
-    return 0.5 * vee(E - np.swapaxes(E, -1, -2))
+    return 0.5 * vee(E - np.swapaxes(E, -1, -2), check=False)
 
 
-def so3_transport(R: ArrayLike, R_d: ArrayLike, Omega_d: ArrayLike) -> NDArray:
+def so3_transport(R: ArrayLike, R_d: ArrayLike, Omega_d: ArrayLike, *,
+                  check: bool = True) -> NDArray:
     """Transport map ``Rᵀ R_d Ω_d`` of the paper's eq. (2).
 
     Parameters
     ----------
     R, R_d : array_like, shape (..., 3, 3)
+        Rotation matrices.
     Omega_d : array_like, shape (..., 3)
+    check : bool, optional
+        Refuse non-rotations and a non-finite ``Omega_d`` (default).
 
     Returns
     -------
     ndarray, shape (..., 3)
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`so3_log` and :func:`hat`, naming the argument.
     """
-    R = _matrices(R, "R")
-    R_d = _matrices(R_d, "R_d")
-    Omega_d = _vectors(Omega_d, "Omega_d")
+    R = _rotations(R, "R", check)
+    R_d = _rotations(R_d, "R_d", check)
+    Omega_d = _finite_vectors(Omega_d, "Omega_d", check)
     return np.einsum("...ji,...jk,...k->...i", R, R_d, Omega_d)
 
 
-def s2_error(q: ArrayLike, q_d: ArrayLike) -> NDArray:
+def s2_error(q: ArrayLike, q_d: ArrayLike, *, check: bool = True) -> NDArray:
     """Direction error ``e_q = q_d × q`` (paper eq. (4)).
 
     For ``q = exp(ξ̂) q_d`` with ``ξ ⊥ q_d``, ``e_q = ξ + O(|ξ|³)``.
@@ -270,22 +404,32 @@ def s2_error(q: ArrayLike, q_d: ArrayLike) -> NDArray:
     ----------
     q, q_d : array_like, shape (..., 3)
         Actual and desired unit vectors.
+    check : bool, optional
+        Refuse anything but unit vectors within :data:`CHECK_TOL` (default;
+        see :func:`check_unit`).
 
     Returns
     -------
     ndarray, shape (..., 3)
+
+    Raises
+    ------
+    TypeError
+        Non-numeric or (``check``) complex input.
+    ValueError
+        Wrong shape, or (``check``) not a unit vector, naming ``q`` or ``q_d``.
 
     Examples
     --------
     >>> s2_error([0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
     array([0., 0., 1.])
     """
-    q = _vectors(q, "q")
-    q_d = _vectors(q_d, "q_d")
+    q = _units(q, "q", check)
+    q_d = _units(q_d, "q_d", check)
     return np.cross(q_d, q)
 
 
-def s2_transport(q: ArrayLike, omega_d: ArrayLike) -> NDArray:
+def s2_transport(q: ArrayLike, omega_d: ArrayLike, *, check: bool = True) -> NDArray:
     """Transport map ``-q̂² ω_d`` of the paper's eq. (4).
 
     ``-q̂² ω = (I - q qᵀ) ω`` for unit ``q``: the part of ``ω_d`` orthogonal
@@ -294,52 +438,87 @@ def s2_transport(q: ArrayLike, omega_d: ArrayLike) -> NDArray:
     Parameters
     ----------
     q : array_like, shape (..., 3)
+        Unit vector(s).
     omega_d : array_like, shape (..., 3)
+    check : bool, optional
+        Refuse a non-unit ``q`` and a non-finite ``omega_d`` (default).
 
     Returns
     -------
     ndarray, shape (..., 3)
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`s2_error`, naming the argument.
     """
-    q = _vectors(q, "q")
-    omega_d = _vectors(omega_d, "omega_d")
+    q = _units(q, "q", check)
+    omega_d = _finite_vectors(omega_d, "omega_d", check)
     return -np.cross(q, np.cross(q, omega_d))
 
 
-def psi_so3(R: ArrayLike, R_d: ArrayLike) -> NDArray:
+def psi_so3(R: ArrayLike, R_d: ArrayLike, *, check: bool = True) -> NDArray:
     """Configuration error ``Ψ_R = trace(I - R_dᵀ R)/2`` in [0, 2].
 
     Parameters
     ----------
     R, R_d : array_like, shape (..., 3, 3)
+        Rotation matrices.
+    check : bool, optional
+        Refuse anything but rotation matrices (default).
 
     Returns
     -------
     ndarray, shape (...)
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`so3_error`.
 
     Examples
     --------
     >>> float(psi_so3(np.diag([1.0, -1.0, -1.0]), np.eye(3)))
     2.0
     """
-    R = _matrices(R, "R")
-    R_d = _matrices(R_d, "R_d")
+    R = _rotations(R, "R", check)
+    R_d = _rotations(R_d, "R_d", check)
     return 0.5 * (3.0 - np.einsum("...ij,...ij->...", R_d, R))
 
 
-def psi_s2(q: ArrayLike, q_d: ArrayLike) -> NDArray:
+def psi_s2(q: ArrayLike, q_d: ArrayLike, *, check: bool = True) -> NDArray:
     """Configuration error ``Ψ_q = 1 - q · q_d`` in [0, 2].
 
     Parameters
     ----------
     q, q_d : array_like, shape (..., 3)
+        Unit vectors.
+    check : bool, optional
+        Refuse anything but unit vectors (default).
 
     Returns
     -------
     ndarray, shape (...)
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`s2_error`.
     """
-    q = _vectors(q, "q")
-    q_d = _vectors(q_d, "q_d")
+    q = _units(q, "q", check)
+    q_d = _units(q_d, "q_d", check)
     return 1.0 - np.sum(q * q_d, axis=-1)
+
+
+def _tol(tol) -> float:
+    return ck.nonnegative(tol, "tol")
+
+
+def _label(name) -> str:
+    if not isinstance(name, str):
+        raise TypeError(f"name must be a str (the argument's name, for "
+                        f"messages), got {ck._show(name)}")
+    return name
 
 
 def is_rotation(R: ArrayLike, *, tol: float = 1e-9) -> NDArray | bool:
@@ -349,11 +528,19 @@ def is_rotation(R: ArrayLike, *, tol: float = 1e-9) -> NDArray | bool:
     ----------
     R : array_like, shape (..., 3, 3)
     tol : float, optional
-        Tolerance on the entries of ``RᵀR - I``.
+        Tolerance on the entries of ``RᵀR - I`` (>= 0).
 
     Returns
     -------
     bool or ndarray of bool, shape (...)
+        False for non-finite or complex matrices.
+
+    Raises
+    ------
+    TypeError
+        Non-numeric ``R`` or a ``tol`` that is not a real number.
+    ValueError
+        Wrong shape of ``R``, or a negative or non-finite ``tol``.
 
     Examples
     --------
@@ -361,6 +548,7 @@ def is_rotation(R: ArrayLike, *, tol: float = 1e-9) -> NDArray | bool:
     (True, False)
     """
     R = _matrices(R, "R")
+    tol = _tol(tol)
     if np.iscomplexobj(R):
         return np.zeros(R.shape[:-2], bool) if R.ndim > 2 else False
     with np.errstate(invalid="ignore"):
@@ -376,10 +564,19 @@ def is_unit(q: ArrayLike, *, tol: float = 1e-9) -> NDArray | bool:
     ----------
     q : array_like, shape (..., 3)
     tol : float, optional
+        Tolerance (>= 0).
 
     Returns
     -------
     bool or ndarray of bool, shape (...)
+        False for non-finite or complex vectors.
+
+    Raises
+    ------
+    TypeError
+        Non-numeric ``q`` or a ``tol`` that is not a real number.
+    ValueError
+        Wrong shape of ``q``, or a negative or non-finite ``tol``.
 
     Examples
     --------
@@ -387,6 +584,7 @@ def is_unit(q: ArrayLike, *, tol: float = 1e-9) -> NDArray | bool:
     (True, False)
     """
     q = _vectors(q, "q")
+    tol = _tol(tol)
     if np.iscomplexobj(q):
         return np.zeros(q.shape[:-1], bool) if q.ndim > 1 else False
     with np.errstate(invalid="ignore"):
@@ -412,13 +610,13 @@ def check_rotation(R: ArrayLike, name: str = "R", *, tol: float = 1e-9) -> NDArr
     Raises
     ------
     TypeError
-        If ``R`` is not numeric.
+        If ``R`` is not numeric, or complex.
     ValueError
         If the shape is wrong, entries are not finite, or ``R`` is not in SO(3).
     """
-    R = np.asarray(_matrices(R, name), dtype=float)
-    if not np.isfinite(R).all():
-        raise ValueError(f"{name} must be finite, got NaN or inf entries")
+    name = _label(name)
+    R = _real(_matrices(R, name), name, "a rotation matrix")
+    R = _finite(np.asarray(R, dtype=float), name)
     ok = np.asarray(is_rotation(R, tol=tol))
     if not ok.all():
         bad = np.argwhere(~ok)[0] if ok.ndim else ()
@@ -451,19 +649,20 @@ def check_unit(q: ArrayLike, name: str = "q", *, tol: float = 1e-9) -> NDArray:
     Raises
     ------
     TypeError
-        If ``q`` is not numeric.
+        If ``q`` is not numeric, or complex.
     ValueError
         If the shape is wrong, entries are not finite, or ``‖q‖ ≠ 1``.
     """
-    q = np.asarray(_vectors(q, name), dtype=float)
-    if not np.isfinite(q).all():
-        raise ValueError(f"{name} must be finite, got NaN or inf entries")
+    name = _label(name)
+    q = _real(_vectors(q, name), name, "a unit vector")
+    q = _finite(np.asarray(q, dtype=float), name)
     ok = np.asarray(is_unit(q, tol=tol))
     if not ok.all():
         bad = tuple(np.argwhere(~ok)[0]) if ok.ndim else ()
         nrm = np.linalg.norm(q[bad])
+        where = f" at index {tuple(int(i) for i in bad)}" if ok.ndim else ""
         raise ValueError(
-            f"{name} must be a unit vector (|‖q‖ - 1| <= tol={tol:g}), "
+            f"{name} must be a unit vector (|‖q‖ - 1| <= tol={tol:g}){where}, "
             f"got ‖{name}‖ = {nrm:.12g}"
         )
     return q

@@ -8,6 +8,7 @@ once) and the maps from the plant's :class:`~ltvgeo.ProductSpace`.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -15,6 +16,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _checks as ck
 from .spaces import ProductSpace
 
 __all__ = ["ManifoldSystem"]
@@ -87,20 +89,14 @@ class ManifoldSystem(control.NonlinearIOSystem):
             raise TypeError(
                 f"space must be a ProductSpace, got {type(space).__name__}"
             )
-        if not callable(accelerations):
-            raise TypeError("accelerations must be callable "
-                            "accelerations(t, x, u, params)")
-        if isinstance(inputs, (int, np.integer)) and not isinstance(inputs, bool):
-            if inputs < 0:
-                raise ValueError(f"inputs must be >= 0, got {inputs}")
-            inputs = [f"u[{i}]" for i in range(int(inputs))]
-        elif isinstance(inputs, str) or not all(isinstance(i, str) for i in inputs):
-            raise TypeError("inputs must be an int or a sequence of str names")
+        ck.function(accelerations, "accelerations", "accelerations(t, x, u, params)")
+        inputs = _input_names(inputs)
         if params is not None and not isinstance(params, dict):
             raise TypeError(f"params must be a dict, got {type(params).__name__}")
+        ck.text(name, "name", allow_none=True)
         self.space = space
         self._accelerations = accelerations
-        self.vectorized = bool(vectorized)
+        self.vectorized = ck.boolean(vectorized, "vectorized")
         super().__init__(
             self._update,
             None,
@@ -262,13 +258,21 @@ class ManifoldSystem(control.NonlinearIOSystem):
         ndarray, shape (..., nvel)
             Real or complex (complex arguments are passed through, which is
             how the automatic linearization differentiates).
+
+        Raises
+        ------
+        TypeError
+            Non-numeric ``t``, ``x`` or ``u``.
+        ValueError
+            Wrong shapes, or NaN or infinite entries.
         """
-        x = np.asarray(x)
+        x = ck.real_array(x, "x", shape=(..., self.nstates), allow_complex=True,
+                          what=f"state of {self.space}")
         u = np.asarray(u)
-        if x.shape[-1:] != (self.nstates,):
-            raise ValueError(f"x must have shape (..., {self.nstates}), got {x.shape}")
-        if u.shape[-1:] != (self.ninputs,) and not (self.ninputs == 0 and u.size == 0):
-            raise ValueError(f"u must have shape (..., {self.ninputs}), got {u.shape}")
+        if not (self.ninputs == 0 and u.size == 0):
+            u = ck.real_array(u, "u", shape=(..., self.ninputs), allow_complex=True,
+                              what=f"inputs {', '.join(self.input_labels)}")
+        ck.real_array(t, "t", allow_complex=True)
         params = self._params(params)
         lead = np.broadcast_shapes(x.shape[:-1], u.shape[:-1], np.shape(t))
         if not lead:
@@ -311,3 +315,30 @@ class ManifoldSystem(control.NonlinearIOSystem):
     def __str__(self) -> str:
         return (f"{type(self).__name__} {self.name!r} on {self.space}: "
                 f"{self.nstates} states, {self.ninputs} inputs")
+
+
+def _input_names(inputs: Any) -> list[str]:
+    """``inputs`` of :class:`ManifoldSystem`: a count or a sequence of names."""
+    expected = "an int (the number of inputs) or a sequence of str names"
+    if isinstance(inputs, (bool, np.bool_)) or (
+            isinstance(inputs, numbers.Number) and not isinstance(
+                inputs, numbers.Integral)):
+        raise TypeError(f"inputs must be {expected}, got {ck._show(inputs)}")
+    if isinstance(inputs, (numbers.Integral, np.integer)):
+        n = ck.integer(inputs, "inputs", lo=0)
+        return [f"u[{i}]" for i in range(n)]
+    if isinstance(inputs, str) or inputs is None:
+        raise TypeError(f"inputs must be {expected}, got {ck._show(inputs)}")
+    try:
+        names = list(inputs)
+    except TypeError:
+        raise TypeError(f"inputs must be {expected}, got {ck._show(inputs)}"
+                        ) from None
+    bad = [i for i in names if not isinstance(i, str)]
+    if bad:
+        raise TypeError(f"inputs must be {expected}, got the non-str name "
+                        f"{ck._show(bad[0])}")
+    if len(set(names)) != len(names):
+        dup = next(i for i in names if names.count(i) > 1)
+        raise ValueError(f"inputs must be distinct names, got {dup!r} twice")
+    return names

@@ -1,4 +1,9 @@
-"""Validation of physical parameters shared by the paper's plants."""
+"""Validation of physical parameters shared by the paper's plants.
+
+The checks are those of :mod:`ltvgeo._checks` (numpy scalars accepted,
+``TypeError`` for strings, bools and complex numbers, ``ValueError`` for
+values out of range), with the physical ranges of the parameters.
+"""
 
 from __future__ import annotations
 
@@ -6,25 +11,21 @@ from functools import lru_cache
 
 import numpy as np
 
+from .. import _checks as ck
+
 
 def positive(value, name: str) -> float:
     """Return ``value`` as a float, or raise unless it is finite and > 0."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {value!r}") from None
-    if not np.isfinite(v) or v <= 0:
+    v = ck.real(value, name, finite=False)
+    if not (np.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a finite positive number, got {value!r}")
     return v
 
 
 def nonnegative(value, name: str) -> float:
     """Return ``value`` as a float, or raise unless it is finite and >= 0."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {value!r}") from None
-    if not np.isfinite(v) or v < 0:
+    v = ck.real(value, name, finite=False)
+    if not (np.isfinite(v) and v >= 0):
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
     return v
 
@@ -34,17 +35,15 @@ def spd_matrix(J, name: str = "J", *, rtol: float = 1e-10) -> np.ndarray:
 
     A 3-vector is taken as a diagonal.
     """
-    J = np.asarray(J, dtype=float)
+    J = ck.real_array(J, name, what="a 3x3 matrix or its diagonal")
     if J.shape == (3,):
         J = np.diag(J)
     if J.shape != (3, 3):
         raise ValueError(f"{name} must be a 3x3 matrix or a 3-vector diagonal, "
                          f"got shape {J.shape}")
-    if not np.isfinite(J).all():
-        raise ValueError(f"{name} must be finite")
     scale = np.abs(J).max()
     if np.abs(J - J.T).max() > rtol * scale:
-        raise ValueError(f"{name} must be symmetric, got max|J - Jᵀ| = "
+        raise ValueError(f"{name} must be symmetric, got max|{name} - {name}ᵀ| = "
                          f"{np.abs(J - J.T).max():.3g}")
     eig = np.linalg.eigvalsh(0.5 * (J + J.T))
     if eig.min() <= 0:
@@ -54,10 +53,7 @@ def spd_matrix(J, name: str = "J", *, rtol: float = 1e-10) -> np.ndarray:
 
 def vector3(v, name: str) -> np.ndarray:
     """Return ``v`` as a finite float 3-vector, or raise."""
-    v = np.asarray(v, dtype=float)
-    if v.shape != (3,) or not np.isfinite(v).all():
-        raise ValueError(f"{name} must be a finite 3-vector, got {v!r}")
-    return v
+    return ck.real_array(v, name, shape=(3,), what="a 3-vector")
 
 
 @lru_cache(maxsize=64)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import check_rotation, cross, hat
+from ..geometry import _hat, check_rotation, cross
 from ..plant import ManifoldSystem
 from ..reference import Reference
 from ..spaces import SO3, ProductSpace
@@ -147,10 +147,10 @@ class Pendulum3D(ManifoldSystem):
         W = x_d[..., 9:12]
         lead = x_d.shape[:-1]
         A = np.zeros(lead + (6, 6), dtype=x_d.dtype if x_d.dtype.kind == "c" else float)
-        A[..., :3, :3] = -hat(W)
+        A[..., :3, :3] = -_hat(W)
         A[..., :3, 3:] = np.eye(3)
-        A[..., 3:, :3] = -m * g * Jinv @ hat(rho) @ hat(x_d[..., 6:9])
-        A[..., 3:, 3:] = Jinv @ (hat(W @ J.T) - hat(W) @ J)
+        A[..., 3:, :3] = -m * g * Jinv @ _hat(rho) @ _hat(x_d[..., 6:9])
+        A[..., 3:, 3:] = Jinv @ (_hat(W @ J.T) - _hat(W) @ J)
         B = np.zeros(lead + (6, 3))
         B[..., 3:, :] = Jinv
         return A, B, np.zeros(lead + (0, 6))

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import real
-from ..geometry import cross, hat
+from ..geometry import _hat, cross
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
 from ..spaces import S2, SO3, Euclidean, ProductSpace
@@ -213,8 +213,8 @@ class QuadrotorLoad(ManifoldSystem):
         m = mQ + mL
         I3 = np.eye(3)
         qq_T = q[..., :, None] * q[..., None, :]
-        hq, hw = hat(q), hat(w)
-        R_he3 = R @ hat(E3)
+        hq, hw = _hat(q), _hat(w)
+        R_he3 = R @ _hat(E3)
         f_ = f[..., None, None]
         scal = (np.sum(q * F, -1) - mQ * L * np.sum(qdot * qdot, -1))[..., None, None]
         Jinv = np.linalg.inv(J)
@@ -232,12 +232,12 @@ class QuadrotorLoad(ManifoldSystem):
         A[..., 6:9, 6:9] = hw
         A[..., 6:9, 9:12] = I3 - qq_T
         # m_Q L δω̇ rows: A43, A45, b41 (errata 8)
-        A[..., 9:12, 6:9] = -f_ * hat(b3) @ hq / (mQ * L)
+        A[..., 9:12, 6:9] = -f_ * _hat(b3) @ hq / (mQ * L)
         A[..., 9:12, 12:15] = f_ * hq @ R_he3 / (mQ * L)
         B[..., 9:12, 0] = -np.cross(q, b3) / (mQ * L)
         # η̇ = -Ω̂_d η + δΩ;  J δΩ̇ = ((JΩ_d)^ - Ω̂_d J) δΩ + δM
-        A[..., 12:15, 12:15] = -hat(W)
+        A[..., 12:15, 12:15] = -_hat(W)
         A[..., 12:15, 15:18] = I3
-        A[..., 15:18, 15:18] = Jinv @ (hat(W @ J.T) - hat(W) @ J)
+        A[..., 15:18, 15:18] = Jinv @ (_hat(W @ J.T) - _hat(W) @ J)
         B[..., 15:18, 1:4] = Jinv
         return A, B, self.space.constraint(x_d)

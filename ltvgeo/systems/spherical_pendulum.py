@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..geometry import cross, hat
+from ..geometry import _hat, cross
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
 from ..spaces import S2, ProductSpace
@@ -137,9 +137,9 @@ class SphericalPendulum(ManifoldSystem):
         q, w = x_d[..., :3], x_d[..., 3:6]
         lead = np.broadcast_shapes(x_d.shape[:-1], u_d.shape[:-1])
         A = np.zeros(lead + (6, 6), dtype=np.result_type(x_d, u_d, float))
-        A[..., :3, :3] = hat(w)
+        A[..., :3, :3] = _hat(w)
         A[..., :3, 3:] = np.eye(3) - q[..., :, None] * q[..., None, :]
-        A[..., 3:, :3] = hat(u_d - m * g * E3) @ hat(q) / (m * l)
+        A[..., 3:, :3] = _hat(u_d - m * g * E3) @ _hat(q) / (m * l)
         B = np.zeros(lead + (6, 3), dtype=A.dtype)
-        B[..., 3:, :] = hat(q) / (m * l)
+        B[..., 3:, :] = _hat(q) / (m * l)
         return A, B, self.space.constraint(np.broadcast_to(x_d, lead + (6,)))

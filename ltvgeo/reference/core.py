@@ -26,9 +26,19 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._checks import function, integer, labels, span, times_in_span
+from .._checks import (
+    boolean,
+    function,
+    integer,
+    labels,
+    real_array,
+    span,
+    text,
+    times_in_span,
+)
 from ..taylor import Jet, TimeFunction, taylor_coefficients
 from ..taylor.cauchy import check_order, estimate_radius
+from ..taylor.evaluate import normalize_shape
 from ..taylor.protocol import protocol, spline_smoothness
 
 __all__ = ["Reference", "FlatSingularityError", "require_nonzero"]
@@ -139,7 +149,7 @@ class Reference:
         function(input, "input", "input(t)")
         function(taylor, "taylor", "taylor(t, order) -> (xc, uc)", allow_none=True)
         self.t_span = span(t_span)
-        self.name = name
+        self.name = text(name, "name", allow_none=True)
         self._hook = taylor
         self._state = TimeFunction(state, name="state(t)", hint=_TABULATE_HINT)
         self._input = TimeFunction(input, name="input(t)", hint=_TABULATE_HINT)
@@ -150,8 +160,8 @@ class Reference:
                                    allow_prefix=False)
         self.input_labels = labels(input_labels, "input_labels", self.ninputs, "u",
                                    allow_prefix=False)
-        self.breakpoints = None if breakpoints is None else np.asarray(
-            breakpoints, dtype=float)
+        self.breakpoints = None if breakpoints is None else np.unique(real_array(
+            breakpoints, "breakpoints", ndim=1, what="times in t_span"))
         self.smoothness = integer(smoothness, "smoothness", allow_none=True)
         self.fit_residual: float | None = None
         self.source: Reference | None = None
@@ -234,6 +244,16 @@ class Reference:
         outs, knots, smooth = [], [], None
         for y, k, sh, nm in zip(outputs, orders, shapes, names):
             k = integer(k, "orders[i]", lo=0)
+            if protocol(y) is None and not callable(y):
+                raise TypeError(
+                    f"{nm or 'each flat output'} must be a callable of t or an "
+                    f"object with known derivatives (e.g. a scipy spline), got "
+                    f"{type(y).__name__} {y!r:.40}")
+            if protocol(y) is not None and sh is not None:  # value shape, once
+                got = np.shape(protocol(y)(np.array([t_span[0]]), 0))[2:]
+                if got != normalize_shape(sh):
+                    raise ValueError(f"{nm or 'a flat output'} must have values of "
+                                     f"shape {normalize_shape(sh)}, got {got}")
             if protocol(y) is None and callable(y):
                 y = TimeFunction(y, sh, name=nm, hint=_TABULATE_HINT)
                 estimate_radius(y, t_span, k)
@@ -437,7 +457,8 @@ class Reference:
             return np.concatenate(self.sample(t))
 
         return control.nlsys(None, outfcn, inputs=0, outputs=outputs,
-                             name=name if name is not None else self.name)
+                             name=text(name, "name", allow_none=True)
+                             if name is not None else self.name)
 
     # ------------------------------------------------------------------
     def _times(self, t) -> NDArray:
@@ -460,8 +481,9 @@ class Reference:
             return out if which is None else out[which]
         fns = (self._state, self._input)
         if which is None:
-            return fns[0](tt), fns[1](tt)
-        return fns[which](tt)
+            return (_finite_values(fns[0](tt), "state(t)", tt),
+                    _finite_values(fns[1](tt), "input(t)", tt))
+        return _finite_values(fns[which](tt), ("state(t)", "input(t)")[which], tt)
 
     def _at(self, t: ArrayLike, which: int | None) -> Any:
         tt = self._times(t)
@@ -608,6 +630,7 @@ class Reference:
         float or ndarray, shape (N,)
         """
         check_plant(self, plant)
+        relative = boolean(relative, "relative")
         tt = self._times(t)
         xc, uc = self.taylor(tt, 1)
         xdot = xc[..., 1, :]
@@ -626,6 +649,15 @@ class Reference:
         tab = " (table)" if self.table is not None else ""
         return (f"<Reference{nm}{tab}: {self.nstates} states, {self.ninputs} inputs, "
                 f"t in [{t0:g}, {t1:g}]>")
+
+
+def _finite_values(v: NDArray, what: str, tt: NDArray) -> NDArray:
+    """Values of a user callable, refused where they are NaN or infinite."""
+    if not np.isfinite(v).all():
+        i = int(np.argwhere(~np.isfinite(v))[0][0])
+        raise ValueError(f"the reference's {what} must be finite, got "
+                         f"{np.asarray(v)[i]} at t = {float(tt[i]):g}")
+    return v
 
 
 def _unused(t):  # the value callables of hook-based references

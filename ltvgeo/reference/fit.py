@@ -25,12 +25,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._checks import choice, integer, positive, real
+from .._checks import choice, integer, positive, real, real_array, time_grid
 from ..spaces import S2, SO3, Euclidean, ProductSpace
 from ..taylor import Jet
 from ..taylor.protocol import spline_breakpoints, spline_taylor
 from ..taylor.table import fit_taylor
 from .core import Reference
+from .trajectories import check_degree
 
 __all__ = ["from_response", "resample", "tabulate"]
 
@@ -118,13 +119,13 @@ def from_response(
     if not isinstance(space, ProductSpace):
         raise TypeError(f"space must be a ProductSpace, got {type(space).__name__}")
     velocities = choice(velocities, "velocities", ("data", "kinematic"))
-    try:
-        degree = integer(degree, "degree", lo=3)
-    except TypeError:
-        raise ValueError(f"degree must be an integer >= 3, got {degree!r}") from None
+    degree = check_degree(degree)
     tol = positive(tol, "tol")
+    if warn_residual is not None:
+        positive(warn_residual, "warn_residual")
     t, X, U, xlab, ulab = _response_arrays(resp, space.nstates,
-                                           getattr(plant, "ninputs", None))
+                                           getattr(plant, "ninputs", None),
+                                           f"the states of {space}")
     if plant is not None:
         if getattr(plant, "nstates", space.nstates) != space.nstates:
             raise ValueError(
@@ -227,6 +228,13 @@ def resample(ref: Reference, space: Any, *, dt: float = 0.01, degree: int = 7,
     """
     t0, t1 = ref.t_span
     dt = real(dt, "dt", lo=0.0, lo_open=True)
+    if dt > t1 - t0:
+        raise ValueError(f"dt = {dt:g} must not exceed the reference's horizon "
+                         f"t1 - t0 = {t1 - t0:g} (it is the sample spacing)")
+    degree = check_degree(degree)
+    if not isinstance(space, ProductSpace) and not hasattr(space, "space"):
+        raise TypeError(f"space must be a ProductSpace or a ManifoldSystem, got "
+                        f"{type(space).__name__}")
     n = max(int(np.ceil((t1 - t0) / dt - 1e-9)), degree)
     t = np.linspace(t0, t1, n + 1)
     data = (t,) + tuple(ref.sample(t))
@@ -295,7 +303,7 @@ def tabulate(ref: Reference, *, rtol: float = 1e-12, order: int = 1,
 
 def _orient(a: NDArray, N: int, n: int | None, what: str) -> NDArray:
     """Return a sampled signal as (N, n), accepting (N, n), (n, N), (N,)."""
-    a = np.asarray(a, dtype=float)
+    a = real_array(a, what, finite=False)
     if a.ndim == 1 and a.shape[0] == N and n in (None, 1):
         return a[:, None]
     if a.ndim == 2:
@@ -307,7 +315,8 @@ def _orient(a: NDArray, N: int, n: int | None, what: str) -> NDArray:
     raise ValueError(f"{what} must have shape {want} (or transposed), got {a.shape}")
 
 
-def _response_arrays(resp, nstates: int, ninputs: int | None):
+def _response_arrays(resp, nstates: int, ninputs: int | None,
+                     states: str = "the sampled states"):
     xlab = ulab = None
     if isinstance(resp, (tuple, list)):
         if len(resp) != 3:
@@ -325,13 +334,9 @@ def _response_arrays(resp, nstates: int, ninputs: int | None):
     else:
         raise TypeError("resp must be a control.TimeResponseData or a tuple (t, X, "
                         f"U), got {type(resp).__name__}")
-    t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or not np.all(np.isfinite(t)):
-        raise ValueError("the sample times must be a finite 1-D array")
-    if np.any(np.diff(t) <= 0):
-        raise ValueError("the sample times must be strictly increasing")
+    t = time_grid(t, "the sample times (resp time)", min_len=1)
     N = len(t)
-    X = _orient(X, N, nstates, "the sampled states")
+    X = _orient(X, N, nstates, f"the sampled states ({states})")
     U = _orient(np.zeros((N, 0)) if U is None else U, N, ninputs,
                 "the sampled inputs")
     if not np.all(np.isfinite(X)) or not np.all(np.isfinite(U)):

@@ -30,7 +30,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.interpolate import BSpline, make_interp_spline
 
+from .._checks import boolean, integer, real_array, time_grid
+
 __all__ = ["waypoint_trajectory", "yaw_trajectory"]
+
+#: Highest spline degree: interpolation of higher degree is ill-conditioned
+#: (measured on 4 random waypoints: missed by 7e-14 at degree 21, 4e-11 at
+#: 31, 0.2 at 99).
+MAX_DEGREE = 21
 
 
 def _end_conditions(spec, nd: int, dim: tuple[int, ...], what: str) -> list:
@@ -38,15 +45,27 @@ def _end_conditions(spec, nd: int, dim: tuple[int, ...], what: str) -> list:
     if isinstance(spec, (int, float)) and not isinstance(spec, bool) and spec == 0:
         vals = np.zeros((nd,) + dim)
     else:
-        vals = np.asarray(spec, dtype=float)
+        vals = real_array(spec, what, what=f"0 or the derivatives of orders 1..{nd}")
         if vals.shape != (nd,) + dim:
             raise ValueError(
                 f"{what} must be 0 or an array of the derivatives of orders "
                 f"1..{nd}, shape {(nd,) + dim}, got {vals.shape}"
             )
-        if not np.all(np.isfinite(vals)):
-            raise ValueError(f"{what} must be finite")
     return [(k + 1, vals[k]) for k in range(nd)]
+
+
+def check_degree(degree, name: str = "degree", *, odd: bool = False) -> int:
+    """A spline degree in ``[3, MAX_DEGREE]`` (odd if asked)."""
+    what = "an odd integer" if odd else "an integer"
+    try:
+        k = integer(degree, name)
+    except TypeError:
+        raise TypeError(f"{name} must be {what} >= 3 and <= {MAX_DEGREE}, got "
+                        f"{degree!r}") from None
+    if not 3 <= k <= MAX_DEGREE or (odd and k % 2 == 0):
+        raise ValueError(f"{name} must be {what} >= 3 and <= {MAX_DEGREE} (higher "
+                         f"degrees interpolate ill-conditioned), got {degree!r}")
+    return k
 
 
 def waypoint_trajectory(
@@ -85,9 +104,12 @@ def waypoint_trajectory(
 
     Raises
     ------
+    TypeError
+        Non-numeric times, waypoints or end conditions, or a degree that is
+        not an integer.
     ValueError
-        On non-increasing or non-finite times, mismatched shapes, an even or
-        too small degree, or malformed end conditions.
+        On non-increasing or non-finite times, mismatched shapes, an even
+        degree or one outside ``[3, 21]``, or malformed end conditions.
 
     Examples
     --------
@@ -106,25 +128,19 @@ def waypoint_trajectory(
     ...                   relative=True).max() < 1e-8)
     True
     """
-    t = np.asarray(times, dtype=float)
+    t = real_array(times, "times")
     if t.ndim != 1 or t.size < 2:
         raise ValueError(
-            f"times must be a 1-D array of >= 2 times, got shape {t.shape}"
-        )
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValueError("times must be finite and strictly increasing")
-    y = np.asarray(waypoints, dtype=float)
+            f"times must be a 1-D array of >= 2 times, got shape {t.shape}")
+    t = time_grid(t, "times")
+    y = real_array(waypoints, "waypoints")
     if y.ndim not in (1, 2) or y.shape[0] != t.size:
         raise ValueError(
             f"waypoints must have shape ({t.size}, d) or ({t.size},) to match times, "
             f"got {y.shape}"
         )
-    if not np.all(np.isfinite(y)):
-        raise ValueError("waypoints must be finite")
-    if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) \
-            or degree < 3 or degree % 2 == 0:
-        raise ValueError(f"degree must be an odd integer >= 3, got {degree!r}")
-    nd = (int(degree) - 1) // 2
+    degree = check_degree(degree, odd=True)
+    nd = (degree - 1) // 2
     dim = y.shape[1:]
     if derivatives_at_ends is None:
         if t.size < degree + 1:
@@ -186,10 +202,8 @@ def yaw_trajectory(
     >>> round(float(psi(1.0)), 6)      # -3.0 unwrapped to 2 pi - 3
     3.283185
     """
-    y = np.asarray(yaw, dtype=float)
-    if y.ndim != 1:
-        raise ValueError(f"yaw must be a 1-D array of angles, got shape {y.shape}")
-    if unwrap:
+    y = real_array(yaw, "yaw", ndim=1, what="yaw angles in radians")
+    if boolean(unwrap, "unwrap"):
         y = np.unwrap(y)
     return waypoint_trajectory(times, y, degree=degree,
                                derivatives_at_ends=derivatives_at_ends)

@@ -557,9 +557,12 @@ def callable_series(tf: TimeFunction, t: np.ndarray, order: int, radius: np.ndar
             return tf.name
         return f"entry {[int(i) for i in np.unravel_index(pe, tf.shape)]} of {tf.name}"
 
-    out = cauchy_series(g, t, center.real, order, radius, npoints=npoints,
-                        adapt=adapt, describe=describe,
-                        symmetry=None if tf.symmetric else sym)
+    try:
+        out = cauchy_series(g, t, center.real, order, radius, npoints=npoints,
+                            adapt=adapt, describe=describe,
+                            symmetry=None if tf.symmetric else sym)
+    except TypeError as exc:  # the callable is not analytic: name it
+        raise TypeError(f"{tf.name}: {exc}") from None
     tf.symmetric = True
     return out
 
@@ -618,8 +621,9 @@ def _protocol_coefficients(proto, tv, order, shape):
     coef = np.asarray(proto(tv, order), dtype=float)
     want = (m, order + 1) + (shape if shape is not None else coef.shape[2:])
     if coef.shape != want:
-        raise ValueError(f"the {TAYLOR_PROTOCOL} result has shape {coef.shape}; "
-                         f"expected {want}")
+        raise ValueError(f"f must have values of shape {want[2:]}, got "
+                         f"{coef.shape[2:]} (its {TAYLOR_PROTOCOL} result has shape "
+                         f"{coef.shape}, expected {want})")
     return coef, np.zeros_like(coef), np.full(coef.shape, np.nan)
 
 

@@ -50,7 +50,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import positive, real
+from ._checks import boolean, nonnegative, positive, real, real_array, times_in_span
+from .geometry import check_unit
 from .ltv import LTVSystem
 from .taylor.cauchy import TaylorError, check_order
 
@@ -81,11 +82,11 @@ def _check_ltv(ltv) -> LTVSystem:
     return ltv
 
 
-def _check_time(ltv, t) -> float:
+def _check_time(ltv, t, name: str = "t") -> float:
     if np.ndim(t) != 0:
-        raise ValueError(f"t must be a scalar time, got shape {np.shape(t)}")
-    t = real(t, "t")
-    ltv._times(t)  # inside t_span, else ValueError
+        raise ValueError(f"{name} must be a scalar time, got shape {np.shape(t)}")
+    t = real(t, name)
+    times_in_span(t, ltv.t_span, "ltv.t_span", name=name)
     return t
 
 
@@ -579,8 +580,11 @@ def s2_nullspace_basis(q_d: ArrayLike, omega_d: ArrayLike, *, tol: float = 1e-12
 
     Raises
     ------
+    TypeError
+        Non-numeric or complex arguments.
     ValueError
-        If the shapes are not (..., 3) or ``q_d`` is not a unit vector.
+        If the shapes are not (..., 3), ``q_d`` is not a unit vector, or
+        ``omega_d`` is not finite or not orthogonal to it.
 
     Examples
     --------
@@ -588,15 +592,19 @@ def s2_nullspace_basis(q_d: ArrayLike, omega_d: ArrayLike, *, tol: float = 1e-12
     >>> N.shape, Np.shape, np.allclose(N.T @ N, np.eye(4))
     ((6, 4), (6, 2), True)
     """
-    q = np.asarray(q_d, dtype=float)
-    w = np.asarray(omega_d, dtype=float)
-    if q.shape[-1:] != (3,) or w.shape[-1:] != (3,):
-        raise ValueError(f"q_d and omega_d must have shape (..., 3), got {q.shape} "
-                         f"and {w.shape}")
-    q, w = np.broadcast_arrays(q, w)
-    if np.any(np.abs(np.linalg.norm(q, axis=-1) - 1) > 1e-8):
-        raise ValueError("q_d must be unit vectors")
+    q = check_unit(q_d, "q_d", tol=1e-8)
+    w = real_array(omega_d, "omega_d", shape=(..., 3))
+    tol = nonnegative(tol, "tol")
+    try:
+        q, w = np.broadcast_arrays(q, w)
+    except ValueError:
+        raise ValueError(f"q_d and omega_d must have broadcastable shapes, got "
+                         f"{q.shape} and {w.shape}") from None
     nw = np.linalg.norm(w, axis=-1, keepdims=True)
+    dot = np.abs(np.sum(q * w, axis=-1))
+    if np.any(dot > 1e-8 * np.maximum(1.0, nw[..., 0])):
+        raise ValueError(f"omega_d must be orthogonal to q_d (ω_d · q_d = 0 within "
+                         f"1e-8), got |ω_d · q_d| = {dot.max():.3g}")
     # ω_d = 0: any unit vector ⊥ q_d (q × the axis least aligned with q).
     axis = np.eye(3)[np.argmin(np.abs(q), axis=-1)]
     kappa = np.cross(q, axis)
@@ -662,7 +670,8 @@ def ctrb_gramian(
     from scipy.integrate import solve_ivp
 
     _check_ltv(ltv)
-    t0, t1 = _check_time(ltv, t0), _check_time(ltv, t1)
+    t0, t1 = _check_time(ltv, t0, "t0"), _check_time(ltv, t1, "t1")
+    restrict = boolean(restrict, "restrict")
     if not t1 > t0:
         raise ValueError(f"t1 must be larger than t0, got t0={t0:g}, t1={t1:g}")
     rtol = positive(rtol, "rtol")

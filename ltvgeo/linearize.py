@@ -32,7 +32,15 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import boolean, choice, real, real_array
+from ._checks import (
+    boolean,
+    choice,
+    integer,
+    positive,
+    real,
+    real_array,
+    times_in_span,
+)
 from .ltv import LTVSystem
 from .reference.core import check_plant
 
@@ -85,8 +93,9 @@ def variation_matrices(
     t : float or array_like, shape (...), optional
         Time(s), passed to the accelerations.
     check : bool, optional
-        Compare the complex-step derivatives at the first point with central
-        finite differences and raise if they disagree (the accelerations are
+        Check that real ``x_d`` lie on the manifold (within 1e-8), and
+        compare the complex-step derivatives at the first point with central
+        finite differences, raising if they disagree (the accelerations are
         then not analytic).
 
     Returns
@@ -97,8 +106,11 @@ def variation_matrices(
 
     Raises
     ------
+    TypeError
+        If ``plant`` is not a ManifoldSystem or the arrays are not numeric.
     ValueError
-        If shapes are wrong or the accelerations are not analytic.
+        If shapes are wrong, entries are not finite, (``check``) the states
+        are off the manifold or the accelerations are not analytic.
 
     Examples
     --------
@@ -109,13 +121,19 @@ def variation_matrices(
     >>> A.shape, B.shape, C.shape
     ((6, 6), (6, 3), (0, 6))
     """
+    from .plant import ManifoldSystem
+
+    if not isinstance(plant, ManifoldSystem):
+        raise TypeError(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
     space = plant.space
-    x_d = np.asarray(x_d)
-    u_d = np.asarray(u_d)
-    if x_d.shape[-1:] != (space.nstates,):
-        raise ValueError(f"x_d must have shape (..., {space.nstates}), got {x_d.shape}")
-    if u_d.shape[-1:] != (plant.ninputs,):
-        raise ValueError(f"u_d must have shape (..., {plant.ninputs}), got {u_d.shape}")
+    check = boolean(check, "check")
+    x_d = real_array(x_d, "x_d", shape=(..., space.nstates), allow_complex=True,
+                     what=f"reference state(s) of {space}")
+    u_d = real_array(u_d, "u_d", shape=(..., plant.ninputs), allow_complex=True,
+                     what=f"reference input(s) {', '.join(plant.input_labels)}")
+    t = real_array(t, "t", allow_complex=True)
+    if check and not np.iscomplexobj(x_d):
+        space.validate(x_d, "x_d", tol=1e-8)
     lead = np.broadcast_shapes(x_d.shape[:-1], u_d.shape[:-1], np.shape(t))
     x_d = np.broadcast_to(x_d, lead + x_d.shape[-1:])
     u_d = np.broadcast_to(u_d, lead + u_d.shape[-1:])
@@ -588,7 +606,14 @@ def verify_linearization(
     T = min(1.0, t1 - t0) if horizon is None else real(horizon, "horizon")
     if not 0 < T <= t1 - t0 + 1e-12:
         raise ValueError(f"horizon must be in (0, {t1 - t0:g}], got {horizon!r}")
-    rng = np.random.default_rng(seed)
+    slope_tol = positive(slope_tol, "slope_tol")
+    match_tol = positive(match_tol, "match_tol")
+    rtol = real(rtol, "rtol", lo=1e-14, hi=1e-3)
+    _check_models(ltv)
+    if times is not None:
+        times = times_in_span(times, ref.t_span, "the reference's t_span",
+                              name="times")
+    rng = np.random.default_rng(integer(seed, "seed", lo=0))
     # a table of the reference (rtol 1e-12, far below the ε² mismatches
     # resolved) makes the integrations cheap; splines are cheap already
     fast = ref
@@ -605,6 +630,20 @@ def verify_linearization(
                                match_tol, T)
 
 
+def _check_models(ltv) -> None:
+    """``ltv`` of :func:`verify_linearization`: None, an LTVSystem or a dict."""
+    if ltv is None:
+        return
+    models = ltv if isinstance(ltv, dict) else {"ltv": ltv}
+    for key, model in models.items():
+        if not isinstance(model, LTVSystem):
+            where = "ltv" if model is ltv else f"ltv[{key!r}]"
+            raise TypeError(f"{where} must be an LTVSystem (or a dict of them), "
+                            f"got {type(model).__name__}")
+    if not models:
+        raise ValueError("ltv must hold at least one model, got an empty dict")
+
+
 def _verify_models(plant, ref, fast, ltv, times):
     """The models to check and, for the plant's own two, their difference."""
     if ltv is not None:
@@ -614,8 +653,7 @@ def _verify_models(plant, ref, fast, ltv, times):
         return models, None
     models["analytic"] = variation_linearize(plant, fast, "analytic")
     t0, t1 = ref.t_span
-    tt = np.linspace(t0, t1, 11) if times is None else real_array(times, "times",
-                                                                  ndim=1)
+    tt = np.linspace(t0, t1, 11) if times is None else np.atleast_1d(times)
     x, u = ref.sample(tt)
     Aa, Ba, _ = plant.variation_matrices(x, u)
     Au, Bu, _ = variation_matrices(plant, x, u, tt, check=False)

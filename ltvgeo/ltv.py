@@ -33,6 +33,7 @@ from ._checks import (
     labels,
     real,
     real_array,
+    text,
     time_grid,
     times_in_span,
 )
@@ -146,31 +147,32 @@ class LTVSystem(control.NonlinearIOSystem):
         self.nconstraint = k
         self.t_span = _span(t_span)
         self.plant, self.reference = plant, reference
-        self.breakpoints = None if breakpoints is None else np.asarray(breakpoints,
-                                                                     float)
+        self.breakpoints = None if breakpoints is None else np.unique(real_array(
+            breakpoints, "breakpoints", ndim=1, what="times in t_span"))
         self.source: LTVSystem | None = None
         self.table = None
         state_labels = labels(states, "states", n, "s")
+        text(name, "name", allow_none=True)
         super().__init__(self._update, None, states=state_labels,
                          inputs=labels(inputs, "inputs", m, "u"),
                          outputs=state_labels, name=name)
 
     # ------------------------------------------------------------------
-    def _times(self, t: Any) -> NDArray:
+    def _times(self, t: Any, name: str = "t") -> NDArray:
         t0, t1 = self.t_span
         if isinstance(t, (float, np.floating)) and t0 <= t <= t1:  # fast paths
             return np.asarray(t, dtype=float)
         if isinstance(t, np.ndarray) and t.dtype.kind == "f" and t.ndim == 1 and \
                 t.size and t0 <= t.min() and t.max() <= t1:
             return t
-        return times_in_span(t, self.t_span, clip=True)
+        return times_in_span(t, self.t_span, name=name, clip=True)
 
-    def _matrix(self, t: ArrayLike, which: int) -> NDArray:
-        tt = self._times(t)
+    def _matrix(self, t: ArrayLike, which: int, name: str = "t") -> NDArray:
+        tt = self._times(t, name)
         if self._sampler is not None:
             out = np.asarray(self._sampler(np.atleast_1d(tt))[which])
             return out[0] if tt.ndim == 0 else out
-        return (self._A, self._B, self._C)[which](tt)
+        return _finite_matrix((self._A, self._B, self._C)[which], tt)
 
     def A(self, t: ArrayLike) -> NDArray:
         """State matrix ``A(t)``.
@@ -231,11 +233,11 @@ class LTVSystem(control.NonlinearIOSystem):
             Shapes (N, n, n), (N, n, m) and (N, k, n); without the leading
             axis for a scalar time.
         """
-        tt = self._times(timepts)
+        tt = self._times(timepts, "timepts")
         if self._sampler is not None:
             out = tuple(np.asarray(c) for c in self._sampler(np.atleast_1d(tt)))
             return tuple(c[0] for c in out) if tt.ndim == 0 else out
-        return self._A(tt), self._B(tt), self._C(tt)
+        return tuple(_finite_matrix(f, tt) for f in (self._A, self._B, self._C))
 
     def taylor(self, t: ArrayLike, order: int, *, radius: float | None = None
                ) -> tuple[NDArray, NDArray, NDArray]:
@@ -354,6 +356,7 @@ class LTVSystem(control.NonlinearIOSystem):
         True
         """
         rtol = real(rtol, "rtol", lo=1e-15, hi=1.0, hi_open=True)
+        max_intervals = integer(max_intervals, "max_intervals", lo=1)
         src = self.source if self.source is not None else self
         t0, t1 = src.t_span
         if not (np.isfinite(t0) and np.isfinite(t1)):
@@ -483,6 +486,17 @@ class LTVSystem(control.NonlinearIOSystem):
         con = f", {self.nconstraint} constraint rows" if self.nconstraint else ""
         return (f"{kind} {self.name!r}: {self.nstates} states, {self.ninputs} "
                 f"inputs{con}, t in [{self.t_span[0]:g}, {self.t_span[1]:g}]")
+
+
+def _finite_matrix(f: TimeFunction, tt: NDArray) -> NDArray:
+    """``f(tt)``, refused (naming the callable and the time) if not finite."""
+    M = f(tt)
+    if not np.isfinite(M).all():
+        i = tuple(int(k) for k in np.argwhere(~np.isfinite(M))[0])
+        when = f"t = {float(tt[i[0]] if tt.ndim else tt):g}"
+        raise ValueError(f"{f.name} must be finite, got {M[i]} at {when} "
+                         f"(entry {i[1:] if tt.ndim else i})")
+    return M
 
 
 def _unused(t):  # matrix callables of sampler-based systems

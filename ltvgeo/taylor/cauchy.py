@@ -59,7 +59,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import integer, real_array
+from .._checks import boolean, integer, real_array
 from .evaluate import TimeFunction, evaluate, normalize_shape
 from .jet import Jet
 from .protocol import TAYLOR_PROTOCOL, protocol
@@ -707,6 +707,8 @@ def taylor_coefficients(
     order = check_order(order)
     tv, scalar = _check_times(t)
     shape = normalize_shape(shape)
+    adapt = boolean(adapt, "adapt")
+    full_output = boolean(full_output, "full_output")
     proto = protocol(f.fun if isinstance(f, TimeFunction) else f)
     if proto is not None:
         coef, err, rad = _protocol_coefficients(proto, tv, order, shape)
@@ -839,6 +841,10 @@ class FlatOutput:
     ) -> None:
         if not callable(f):
             raise TypeError(f"f must be callable, got {type(f).__name__}")
+        if derivs is not None and (callable(derivs) or isinstance(derivs, str)
+                                   or not hasattr(derivs, "__iter__")):
+            raise TypeError(f"derivs must be a sequence of callables [df, d2f, ...]"
+                            f", got {type(derivs).__name__}")
         derivs = tuple(derivs or ())
         for i, d in enumerate(derivs):
             if not callable(d):
@@ -849,7 +855,7 @@ class FlatOutput:
         self.f = f
         self.derivs = derivs
         self.shape = normalize_shape(shape)
-        self.jet = bool(jet)
+        self.jet = boolean(jet, "jet")
         self.taylor_kw = dict(taylor_kw)
         self._f = TimeFunction(f, self.shape)
 

@@ -58,6 +58,11 @@ def normalize_shape(shape: Any) -> tuple[int, ...] | None:
         return None
     if isinstance(shape, numbers.Integral):
         shape = (shape,)
+    if isinstance(shape, str) or not all(
+            isinstance(s, numbers.Integral) for s in np.atleast_1d(
+                np.asarray(shape, dtype=object))):
+        raise TypeError(f"shape must be None, an int or a tuple of ints, got "
+                        f"{shape!r}")
     try:
         out = tuple(int(s) for s in shape)
     except TypeError as exc:

@@ -72,11 +72,25 @@ def _cauchy_product(
     return out
 
 
-def _const(x: Any) -> np.ndarray:
+def _const(x: Any, name: str | None = None) -> np.ndarray:
     arr = np.asarray(x)
     if arr.dtype.kind not in "biufc":
+        if name is not None:
+            raise TypeError(f"{name} must be a number or a numeric array, got "
+                            f"{type(x).__name__} {x!r:.40}")
         raise TypeError(f"cannot combine a Jet with {type(x).__name__}")
     return arr
+
+
+def _require_nonzero(c0: np.ndarray, what: str) -> None:
+    """ValueError where a value the series divides by is 0 (no Taylor series:
+    infinite derivatives), rather than inf/NaN coefficients."""
+    zero = np.asarray(c0) == 0
+    if np.any(zero):
+        idx = tuple(int(i) for i in np.argwhere(zero)[0]) if zero.ndim else ()
+        where = f" at value index {idx}" if idx else ""
+        raise ValueError(f"{what} is 0{where}: the result has no Taylor series "
+                         f"there (infinite value or derivatives)")
 
 
 def _add(a: Any, b: Any) -> Jet:
@@ -116,10 +130,12 @@ def _mul(a: Any, b: Any) -> Jet:
 def _div(a: Any, b: Any) -> Jet:
     if not isinstance(b, Jet):
         x = _const(b)
+        _require_nonzero(x, "the divisor of a Jet")
         return Jet(_expand(a.coeffs, x.ndim) / x)
     if not isinstance(a, Jet):
         a = Jet.constant(a, b.order)
     ca, cb = _coef_pair(a, b)
+    _require_nonzero(cb[0], "the value of a Jet divisor")
     shape = np.broadcast_shapes(ca.shape, cb.shape)
     q = np.empty(shape, dtype=np.result_type(ca, cb, float))
     inv0 = 1.0 / cb[0]
@@ -194,7 +210,7 @@ class Jet:
         Jet
         """
         order = integer(order, "order", lo=0)
-        x = _const(x)
+        x = _const(x, "x")
         c = np.zeros((order + 1,) + x.shape, dtype=np.result_type(x, float))
         c[0] = x
         return cls(c)
@@ -238,7 +254,12 @@ class Jet:
         -------
         Jet
         """
-        return cls(np.moveaxis(np.asarray(coeffs), axis, 0))
+        c = np.asarray(coeffs)
+        if c.ndim < 1:
+            raise ValueError(f"coeffs must have a coefficient axis, got shape "
+                             f"{c.shape}")
+        axis = integer(axis, "axis", lo=-c.ndim, hi=c.ndim - 1)
+        return cls(np.moveaxis(c, axis, 0))
 
     @classmethod
     def from_callable(cls, f: Callable | Any, t: Any, order: int, **kwargs: Any) -> Jet:
@@ -530,8 +551,10 @@ def _power(a: Any, p: Any) -> Jet:
     b = np.empty(
         np.broadcast_shapes(c.shape, np.shape(p)), dtype=np.result_type(c, float)
     )
+    if a.order:
+        _require_nonzero(c[0], "the base of a Jet to a non-integer power")
     b[0] = c[0] ** p
-    inv0 = 1.0 / c[0]
+    inv0 = 1.0 / c[0] if a.order else 0.0
     i = np.arange(1, a.order + 1, dtype=float).reshape((-1,) + (1,) * a.ndim)
     for k in range(1, a.order + 1):
         wts = (p + 1.0) * i[:k] - k
@@ -581,8 +604,10 @@ def _empty(a: Jet) -> tuple[np.ndarray, np.ndarray]:
         np.sqrt)
 def sqrt(a: Jet) -> Jet:
     c, s = _empty(a)
+    if a.order:
+        _require_nonzero(c[0], "the value under the square root of a Jet")
     s[0] = np.sqrt(c[0])
-    inv = 0.5 / s[0]
+    inv = 0.5 / s[0] if a.order else 0.0
     for k in range(1, a.order + 1):
         acc = c[k] - (s[1:k] * s[k - 1 : 0 : -1]).sum(axis=0) if k > 1 else c[k]
         s[k] = acc * inv
@@ -608,6 +633,7 @@ def exp(a: Jet) -> Jet:
 @_unary("Natural logarithm of a Jet or an array.", np.log)
 def log(a: Jet) -> Jet:
     c, out = _empty(a)
+    _require_nonzero(c[0], "the value under the logarithm of a Jet")
     out[0] = np.log(c[0])
     inv0 = 1.0 / c[0]
     for k in range(1, a.order + 1):

@@ -28,6 +28,8 @@ from collections.abc import Sequence
 import control
 import numpy as np
 
+from . import _checks
+
 __all__ = ["plot_response", "plot_errors", "plot_overlay", "plot_sphere",
            "plot_path_3d"]
 
@@ -102,6 +104,9 @@ def _responses(responses, labels):
         _check_response(r, f"responses[{k}]")
     if labels is None:
         return responses, [f"run {k + 1}" for k in range(len(responses))]
+    if isinstance(labels, str):
+        raise TypeError(f"labels must be a sequence of {len(responses)} str, got "
+                        f"the str {labels!r}")
     labels = [str(s) for s in labels]
     if len(labels) != len(responses):
         raise ValueError(f"labels must have {len(responses)} entries, got "
@@ -208,12 +213,13 @@ def _finish(fig, axes, lines, title, legends=None):
 def _panel_rows(resp, metrics):
     """Metric keys laid out one row per space component (or 3 per row)."""
     if metrics is not None:
-        keys = list(metrics)
+        keys = [metrics] if isinstance(metrics, str) else list(metrics)
         if not keys:
             raise ValueError("metrics must name at least one metric")
         for k in keys:
-            if k not in resp.metrics:
-                raise ValueError(f"unknown metric {k!r}; have {list(resp.metrics)}")
+            if not isinstance(k, str) or k not in resp.metrics:
+                raise ValueError(f"metrics has the unknown metric {k!r}; the "
+                                 f"response has {list(resp.metrics)}")
         return [keys[i:i + 3] for i in range(0, len(keys), 3)]
     rows, row, comp = [], [], None
     for k in resp.metrics:
@@ -256,6 +262,7 @@ def plot_errors(resp, metrics: Sequence[str] | None = None, *, logy: bool = True
         Euclidean errors, ``e_R[0]`` … otherwise).
     """
     _check_response(resp)
+    logy = _checks.boolean(logy, "logy")
     rows = _panel_rows(resp, metrics)
     keys = [k for r in rows for k in r]
     if ax is not None:
@@ -318,9 +325,16 @@ def plot_overlay(responses, metrics: Sequence[str] | None = None, *,
         One axes per metric, one line per response (per member of a batch).
     """
     responses, labels = _responses(responses, labels)
-    keys = list(responses[0].metrics) if metrics is None else list(metrics)
+    logy = _checks.boolean(logy, "logy")
+    keys = list(responses[0].metrics) if metrics is None else (
+        [metrics] if isinstance(metrics, str) else list(metrics))
     if not keys:
         raise ValueError("metrics must name at least one metric")
+    for key in keys:
+        for k, r in enumerate(responses):
+            if not isinstance(key, str) or key not in r.metrics:
+                raise ValueError(f"metrics has {key!r}, which responses[{k}] does "
+                                 f"not have; it has {list(r.metrics)}")
     if ax is not None:
         panel_axes, axes = _given_axes(ax, len(keys))
         fig = panel_axes[0].figure
@@ -334,8 +348,6 @@ def plot_overlay(responses, metrics: Sequence[str] | None = None, *,
     for a, key in zip(panel_axes, keys):
         drawn = []
         for k, r in enumerate(responses):
-            if key not in r.metrics:
-                raise ValueError(f"responses[{k}] has no metric {key!r}")
             for b, vb in enumerate(np.atleast_2d(r.metric_norm(key))):
                 drawn += a.plot(r.time, vb, color=f"C{k % 10}", lw=1.3,
                                 label=labels[k] if b == 0 else None)
@@ -357,6 +369,11 @@ def plot_overlay(responses, metrics: Sequence[str] | None = None, *,
 def _component(resp, kind: str, component: str | None):
     space = resp.space
     if component is not None:
+        _checks.text(component, "component")
+        names = [c.name for c in space.components]
+        if component not in names:
+            raise ValueError(f"component {component!r} is not in {space}; its "
+                             f"components are {names}")
         i, c = space.component(component)
         if c.kind != kind:
             raise ValueError(f"component {component!r} is {c.kind}, expected {kind}")
@@ -477,6 +494,7 @@ def plot_sphere(responses, component: str | None = None, *,
         line labelled ``"desired $q_d$"``, initial points are markers.
     """
     responses, labels = _responses(responses, labels)
+    detail = _checks.boolean(detail, "detail")
     if labels == ["run 1"] and not responses[0].batch:
         labels = ["actual"]
     i, c = _component(responses[0], "s2", component)
@@ -563,6 +581,7 @@ def plot_path_3d(responses, component: str | None = None, *,
         member of a batch) and a marker at every initial point.
     """
     responses, labels = _responses(responses, labels)
+    margin = _checks.nonnegative(margin, "margin")
     i, c = _component(responses[0], "euclidean", component)
     if c.dim != 3:
         raise ValueError(f"component {c.name!r} must be 3-dimensional, got {c.dim}")
@@ -620,8 +639,7 @@ def plot_response(resp, kind: str = "errors", **kwargs):
     -------
     control.ControlPlot
     """
+    kind = _checks.choice(kind, "kind", ("errors", "states"))
     if kind == "errors":
         return plot_errors(resp, **kwargs)
-    if kind == "states":
-        return control.time_response_plot(resp, **kwargs)
-    raise ValueError(f"kind must be 'errors' or 'states', got {kind!r}")
+    return control.time_response_plot(resp, **kwargs)

@@ -404,10 +404,8 @@ class FiniteHorizonLQR:
                 "controller() needs a plant and a reference (the LTV system "
                 "was not a linearization; pass plant= and reference=)")
         check_plant(plant, self)
-        for attr in ("state", "input"):
-            if not callable(getattr(reference, attr, None)):
-                raise TypeError(f"reference must have state(t) and input(t), got "
-                                f"{_checks._show(reference)}")
+        _check_reference(reference, plant, self.t_span[0])
+        _checks.text(name, "name", allow_none=True)
         space, lqr = plant.space, self
 
         def outfcn(t, x, u, params):
@@ -421,6 +419,27 @@ class FiniteHorizonLQR:
                             name=name or "tvlqr", dt=0)
         sys.lqr = self
         return sys
+
+
+def _check_reference(reference, plant, t0: float) -> None:
+    """TypeError unless ``reference`` has ``state(t)``/``input(t)``; ValueError
+    unless their sizes (and a Reference's state names) are the plant's."""
+    from ..reference import Reference
+    from ..reference.core import check_plant as check_reference_plant
+
+    for attr in ("state", "input"):
+        if not callable(getattr(reference, attr, None)):
+            raise TypeError(f"reference must have state(t) and input(t), got "
+                            f"{_checks._show(reference)}")
+    if isinstance(reference, Reference):
+        check_reference_plant(reference, plant)
+        return
+    pname = getattr(plant, "name", None) or type(plant).__name__
+    for what, value, n in (("states", reference.state(t0), plant.nstates),
+                           ("inputs", reference.input(t0), plant.ninputs)):
+        if np.shape(value) != (n,):
+            raise ValueError(f"reference has {what} of shape {np.shape(value)} at "
+                             f"t = {t0:g}, but plant {pname!r} has {n} {what}")
 
 
 def _labels(spec, k: int, prefix: str, name: str) -> list[str]:

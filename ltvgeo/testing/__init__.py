@@ -1,16 +1,21 @@
 """Assertions for testing controllers built with ltvgeo (like ``numpy.testing``).
 
 Each assertion raises :class:`AssertionError` with a readable report of the
-numbers behind the verdict. Hypothesis strategies for rotations, unit
-vectors, SPD matrices, states and smooth flat outputs live in
-:mod:`ltvgeo.testing.strategies` (imported on first use; hypothesis is an
-optional dependency, installed with the ``test`` extra).
+numbers behind the verdict; arguments that cannot be tested (not a space,
+a response or a gain table, an unknown metric, a negative tolerance) raise
+``TypeError`` or ``ValueError`` as everywhere in ltvgeo. Hypothesis
+strategies for rotations, unit vectors, SPD matrices, states and smooth
+flat outputs live in :mod:`ltvgeo.testing.strategies` (imported on first
+use; hypothesis is an optional dependency, installed with the ``test``
+extra).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from .. import _checks
 
 __all__ = [
     "assert_on_manifold",
@@ -37,6 +42,10 @@ def assert_on_manifold(x: ArrayLike, space, atol: float = 1e-9) -> None:
     ------
     AssertionError
         Listing each violated invariant with its worst value and index.
+    TypeError
+        ``space`` is not a ProductSpace, ``x`` not numeric.
+    ValueError
+        A negative ``atol``.
 
     Examples
     --------
@@ -44,7 +53,12 @@ def assert_on_manifold(x: ArrayLike, space, atol: float = 1e-9) -> None:
     >>> from ltvgeo.testing import assert_on_manifold
     >>> assert_on_manifold([0.0, 0.0, 1.0, 0.5, 0.0, 0.0], ProductSpace([S2("q")]))
     """
-    x = np.asarray(x, dtype=float)
+    from ..spaces import ProductSpace
+
+    if not isinstance(space, ProductSpace):
+        raise TypeError(f"space must be a ProductSpace, got {_checks._show(space)}")
+    atol = _checks.nonnegative(atol, "atol")
+    x = _checks.real_array(x, "x", finite=False)
     if x.shape[-1:] != (space.nstates,):
         raise AssertionError(
             f"x has shape {x.shape}, expected (..., {space.nstates}) for {space}"
@@ -134,7 +148,7 @@ def assert_state_constrained_controllable(ltv, times: ArrayLike, **kwargs) -> No
     """
     from ..controllability import constrained_controllability
 
-    for t in np.atleast_1d(np.asarray(times, dtype=float)):
+    for t in np.atleast_1d(_checks.real_array(times, "times", ndim=(0, 1))):
         res = constrained_controllability(ltv, float(t), **kwargs)
         if not res.controllable:
             raise AssertionError(f"not state-constrained controllable at t = {t:g}:\n"
@@ -143,9 +157,13 @@ def assert_state_constrained_controllable(ltv, times: ArrayLike, **kwargs) -> No
 
 def _metric_series(response, metric: str) -> np.ndarray:
     metrics = getattr(response, "metrics", None)
-    if metrics is None:
-        raise AssertionError("response has no .metrics (expected a TrackingResponse)")
-    if metric not in metrics:
+    if not isinstance(metrics, dict) or not hasattr(response, "time"):
+        raise TypeError(f"response must be a TrackingResponse (with time and "
+                        f"metrics), got {_checks._show(response)}")
+    if not isinstance(metric, str):
+        raise TypeError(f"metric must be a str (a key of response.metrics), got "
+                        f"{_checks._show(metric)}")
+    if metric not in metrics:  # the response does not have it: a failed test
         raise AssertionError(f"metric {metric!r} not in response.metrics; have "
                              f"{sorted(metrics)}")
     v = np.asarray(metrics[metric], dtype=float)
@@ -175,10 +193,20 @@ def assert_tracks(response, metric: str, below: float, after: float | None = Non
     ------
     AssertionError
         With the worst time and value, the time after which the metric
-        stays below the threshold (if any), and the divergence report.
+        stays below the threshold (if any), and the divergence report; or
+        the response has no such metric.
+    TypeError
+        ``response`` is not a TrackingResponse, or a number is not real.
+    ValueError
+        A negative ``below``, or ``after`` beyond the end of the response.
     """
-    t = np.asarray(response.time, dtype=float)
     v = _metric_series(response, metric)
+    t = np.asarray(response.time, dtype=float)
+    below = _checks.nonnegative(below, "below")
+    after = _checks.real(after, "after", allow_none=True)
+    if after is not None and after > t[-1]:
+        raise ValueError(f"after = {after:g} must not exceed the end of the "
+                         f"response, t = {t[-1]:g}")
     if getattr(response, "diverged", False):
         raise AssertionError(
             f"simulation diverged at t = {getattr(response, 'diverged_time', None)}: "
@@ -220,8 +248,6 @@ def assert_gain_table_equal(a, b, *, rtol: float = 0.0, atol: float = 0.0) -> No
         An argument is not a gain table (needs ``timepts``, ``K(t)`` and
         ``S(t)``), or a tolerance is not a real number.
     """
-    from .. import _checks
-
     for name, tab in (("a", a), ("b", b)):
         if not (hasattr(tab, "timepts") and callable(getattr(tab, "K", None))
                 and callable(getattr(tab, "S", None))):

@@ -58,7 +58,10 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _checks
 from ..linearize import variation_linearize
 from ..plant import ManifoldSystem
+from ..spaces.base import check_convention
 from .discrete import (
+    STATE_TOL,
+    check_ltv,
     discrete_tvlqr,
     held_feedforward,
     reduced_model,
@@ -336,9 +339,9 @@ class VariationMPC:
         return self._T[k] @ self._coords(k, x)
 
     def _coords(self, k: int, x) -> NDArray:
-        x = np.asarray(x, dtype=float)
-        if x.shape != (self.plant.nstates,):
-            x = _checks.real_array(x, "x", shape=(self.plant.nstates,))  # raises
+        x = _checks.real_array(x, "x", shape=(self.plant.nstates,),
+                               what=f"state of {self.plant.space}")
+        self.plant.space.validate(x, "x", tol=STATE_TOL)
         s = self.plant.space.error(x, self._xd[k], convention=self.convention)
         return self._TT[k] @ s
 
@@ -538,10 +541,12 @@ def variation_mpc(plant, ref, Q: ArrayLike, R: ArrayLike, horizon: int, dt: floa
     _checks.no_unknown(kwargs, "variation_mpc()")
     if not isinstance(plant, ManifoldSystem):
         raise TypeError(f"plant must be a ManifoldSystem, got {type(plant).__name__}")
+    _check_reference(ref, plant)
     horizon = _checks.integer(horizon, "horizon", lo=1)
     _checks.positive(dt, "dt")
     _checks.choice(solver, "solver", tuple(SOLVERS))
     _checks.boolean(warm_start, "warm_start")
+    check_convention(convention)
     n, m = plant.space.nerror, plant.ninputs
     Q = _checks.weight(Q, "Q", n)
     Qf = Q if Qf is None else _checks.weight(Qf, "Qf", n)
@@ -554,11 +559,45 @@ def variation_mpc(plant, ref, Q: ArrayLike, R: ArrayLike, horizon: int, dt: floa
                         f"{type(solver_options).__name__}")
     limits = input_limits(input_bounds, m, plant.input_labels)
     sb = _state_bounds(state_bounds, n, plant.space.error_labels)
-    sample_grid(ref.t_span, dt, what="the reference's t_span")
+    grid = sample_grid(ref.t_span, dt, what="the reference's t_span")
+    _check_qp_size(horizon, m, len(grid), sb)
     if ltv is None:
         ltv = variation_linearize(plant, ref)
+    else:
+        check_ltv(ltv)
     return VariationMPC(plant, ref, ltv, Q, R, Qf, horizon, dt, limits, sb,
                         terminal, solver, convention, solver_options, warm_start)
+
+
+def _check_reference(ref, plant) -> None:
+    """TypeError unless ``ref`` is a reference; ValueError unless it is the
+    plant's (sizes, state names)."""
+    from ..reference import Reference
+    from ..reference.core import check_plant
+
+    if not (hasattr(ref, "t_span") and callable(getattr(ref, "state", None))
+            and callable(getattr(ref, "input", None))):
+        raise TypeError(f"ref must be a Reference (with t_span, state(t) and "
+                        f"input(t)), got {_checks._show(ref)}")
+    if isinstance(ref, Reference):
+        check_plant(ref, plant)
+
+
+#: Memory budget of the condensed QP tables (:mod:`ltvgeo.mpc.qp`).
+MAX_QP_BYTES = 2 ** 30
+
+
+def _check_qp_size(horizon: int, m: int, nk: int, sbounds) -> None:
+    """ValueError, before any computing, if the condensed tables (K + 1
+    dense (N m)² blocks, and the state-bound rows) exceed MAX_QP_BYTES."""
+    r = 0 if sbounds is None else len(sbounds[2])
+    nbytes = 8.0 * nk * (horizon * m) * (horizon * m + horizon * r)
+    if nbytes > MAX_QP_BYTES:
+        raise ValueError(
+            f"horizon = {horizon} is too long for this reference: the condensed "
+            f"QP tables of its {nk} samples need {nbytes / 2**30:.3g} GiB (> "
+            f"{MAX_QP_BYTES / 2**30:g} GiB; (K + 1)(N m)² floats); shorten the "
+            f"horizon, or use a larger dt")
 
 
 def create_variation_mpc_iosystem(mpc: VariationMPC, *, name: str | None = None):

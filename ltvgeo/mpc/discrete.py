@@ -50,12 +50,18 @@ from numpy.typing import ArrayLike, NDArray
 
 from .. import _checks
 from ..lqr._expm import expm_multi
+from ..spaces.base import check_convention
 
 __all__ = ["zoh_discretize", "discrete_tvlqr", "DiscreteTVLQR", "held_feedforward"]
 
 # Gauss–Legendre points of the fourth-order Magnus step on [0, 1]
 _G2 = np.array([0.5 - math.sqrt(3.0) / 6.0, 0.5 + math.sqrt(3.0) / 6.0])
 _COORDINATES = ("full", "reduced")
+
+
+#: Tolerance of the manifold check of the states given to the controllers
+#: (simulate keeps states on the manifold to round-off).
+STATE_TOL = 1e-8
 
 
 def sample_grid(t_span: tuple[float, float], dt: Any, name: str = "dt",
@@ -78,6 +84,16 @@ def sample_grid(t_span: tuple[float, float], dt: Any, name: str = "dt",
     grid = t0 + dt * np.arange(K + 1)
     grid[-1] = t1
     return grid
+
+
+def check_ltv(ltv) -> None:
+    """TypeError unless ``ltv`` is an LTV model (an LTVSystem or compatible:
+    ``nstates``, ``ninputs``, ``t_span`` and vectorized ``A(t)``, ``B(t)``)."""
+    ok = all(hasattr(ltv, a) for a in ("nstates", "ninputs", "t_span")) and all(
+        callable(getattr(ltv, a, None)) for a in ("A", "B"))
+    if not ok:
+        raise TypeError(f"ltv must be an LTVSystem (or have nstates, ninputs, "
+                        f"t_span, A(t) and B(t)), got {_checks._show(ltv)}")
 
 
 def zoh_discretize(ltv, timepts: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -111,6 +127,7 @@ def zoh_discretize(ltv, timepts: ArrayLike) -> tuple[NDArray, NDArray]:
     (array([[1. , 0.5],
            [0. , 1. ]]), array([0.125, 0.5  ]))
     """
+    check_ltv(ltv)
     tp = _checks.time_grid(timepts, "timepts", t_span=tuple(ltv.t_span),
                            what="ltv.t_span")
     n, m = int(ltv.nstates), int(ltv.ninputs)
@@ -313,6 +330,7 @@ class DiscreteTVLQR:
         if self._xd is None:
             self._xd = np.asarray(self.reference.state(self.timepts), dtype=float)
         x = _checks.real_array(x, "x", shape=(..., self.plant.nstates), ndim=(1, 2))
+        self.plant.space.validate(x, "x", tol=STATE_TOL)
         s = self.plant.space.error(x, self._xd[k], convention=self.convention)
         j = min(k, len(self.gains) - 1)
         return self.feedforward[j] - s @ self.gains[j].T
@@ -402,7 +420,9 @@ def discrete_tvlqr(ltv, Q: ArrayLike, R: ArrayLike, Qf: ArrayLike, dt: float, *,
     array([[0.99, 1.72]])
     """
     _checks.no_unknown(kwargs, "discrete_tvlqr()")
+    check_ltv(ltv)
     _checks.choice(coordinates, "coordinates", _COORDINATES)
+    check_convention(convention)
     n, m = int(ltv.nstates), int(ltv.ninputs)
     Q = _checks.weight(Q, "Q", n)
     R = _checks.weight(R, "R", m, definite=True)

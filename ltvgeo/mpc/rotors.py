@@ -139,6 +139,6 @@ def rotor_thrust_limits(f_max: ArrayLike, f_min: ArrayLike = 0.0, *,
     lo = limit_vector(f_min, "f_min", 4)
     if not (np.isfinite(hi).all() and np.isfinite(lo).all()):
         raise ValueError("rotor thrust limits f_min, f_max must be finite")
-    check_order(lo, hi, "rotor_thrust_limits", names)
+    check_order(lo, hi, "rotor_thrust_limits (f_min, f_max)", names)
     G = np.linalg.inv(rotor_mixer(arm_length, torque_coefficient))
     return InputLimits(G, lo, hi, names)

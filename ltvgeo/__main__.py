@@ -17,29 +17,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import tempfile
-from pathlib import Path
-
-
-def _out_dir_problem(out: str) -> str | None:
-    """Why ``out`` cannot be the output directory (None if it can).
-
-    Creates the directory (as the run would) and a probe file in it.
-    """
-    if not out.strip():
-        return f"must name a directory, got {out!r}"
-    path = Path(out)
-    for p in (path, *path.parents):
-        if p.exists() and not p.is_dir():
-            return (f"{str(p)!r} is a file, not a directory" if p == path else
-                    f"{str(path)!r} is under {str(p)!r}, which is a file")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".ltvgeo-probe-"):
-            pass
-    except OSError as exc:
-        return f"{str(path)!r} is not writable ({exc.strerror or exc})"
-    return None
 
 
 def _parser(systems) -> argparse.ArgumentParser:
@@ -94,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         Exit status: 0, or 2 for a bad argument.
     """
     from .paper import PARAMETER_SETS, SYSTEMS
+    from .paper.outdir import out_dir_problem
 
     args = _parser(SYSTEMS).parse_args(argv)
     if args.command == "demo" and args.params is not None \
@@ -101,9 +79,9 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(f"--params: {args.system} has the parameter sets "
                      f"{sorted(PARAMETER_SETS[args.system])}, got {args.params!r}")
     out = os.fspath(args.out)
-    problem = _out_dir_problem(out)
+    problem = out_dir_problem(out)
     if not problem and args.command == "demo":  # the run writes to OUT/SYSTEM
-        problem = _out_dir_problem(os.path.join(out, args.system))
+        problem = out_dir_problem(os.path.join(out, args.system))
     if problem:
         return _fail(f"--out: {problem}")
     if args.command == "reproduce":

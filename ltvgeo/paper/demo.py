@@ -25,18 +25,20 @@ word (``"converged"``, ``"not converged"``, ``"diverged"``).
 from __future__ import annotations
 
 import json
+import os
 import time
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
-from .._checks import choice
+from .._checks import boolean, choice, positive
 from ..controllability import constrained_controllability
 from ..linearize import variation_linearize, verify_linearization
 from ..lqr import finite_horizon_lqr
 from ..simulate import CONVERGED_TOL, simulate
 from .cases import PARAMETER_SETS, paper_case
+from .outdir import check_out_dir
 
 __all__ = ["run_demo", "format_summary"]
 
@@ -177,8 +179,16 @@ def run_demo(system: str, out: str | Path = "results", *, params: str | None = N
         ``files``: the paths written.
     """
     convention = choice(convention, "convention", ("consistent", "paper"))
+    fast, figures, verbose = (boolean(v, k) for k, v in (
+        ("fast", fast), ("figures", figures), ("verbose", verbose)))
+    dt = positive(dt, "dt", allow_none=True)
+    max_error = positive(max_error, "max_error")
     case = paper_case(system, params=params, horizon=horizon if horizon is not None
                       else (3.0 if fast else None))
+    if dt is not None and dt > case.t_span[1] - case.t_span[0]:
+        raise ValueError(f"dt = {dt:g} is longer than the horizon "
+                         f"{case.t_span[1] - case.t_span[0]:g} s")
+    check_out_dir(os.path.join(check_out_dir(out), system))  # before computing
     plant, (t0, t1) = case.plant, case.t_span
     if verbose:
         print(f"ltvgeo demo {system}: horizon {t1 - t0:g} s, error map {convention}")

@@ -25,8 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .._checks import boolean
 from ..simulate import CONVERGED_TOL, simulate
 from .cases import PARAMETER_SETS, paper_case
+from .outdir import check_out_dir
 
 __all__ = ["REPRO_MAPS", "reproduce", "reproduce_fig3", "reproduce_fig4",
            "reproduce_quadload", "reproduce_fig7", "attraction_fraction",
@@ -43,7 +45,10 @@ _HEADLINE = {"pendulum3d": "psi_R", "spherical": "psi_q", "quadload": "e_x"}
 BOUNDED = 10.0
 
 
-def _fast() -> bool:
+def _fast(fast: bool | None = None) -> bool:
+    """``fast`` checked, or (None) from the environment variable LTVGEO_FAST."""
+    if fast is not None:
+        return boolean(fast, "fast")
     return os.environ.get("LTVGEO_FAST", "").strip() not in ("", "0", "false", "no")
 
 
@@ -129,7 +134,7 @@ def reproduce_fig3(out=None, *, fast: bool | None = None,
         ``rows`` (one summary dict per run), ``files`` (PNG names),
         ``responses`` (by ``(horizon, map)``).
     """
-    fast = _fast() if fast is None else fast
+    fast = _fast(fast)
     horizons, dt = ((3.0,), 5e-3) if fast else (tuple(horizons), 1e-3)
     rows, files, responses = [], [], {}
     for T in horizons:
@@ -183,7 +188,7 @@ def reproduce_fig4(out=None, *, fast: bool | None = None,
         ``rows`` (with ``variant``: the tension sign), ``files``,
         ``responses`` (by ``(variant, map)``).
     """
-    fast = _fast() if fast is None else fast
+    fast = _fast(fast)
     T, dt = (3.0, 5e-3) if fast else (10.0, 1e-3)
     rows, files, responses = [], [], {}
     for variant, sign in TENSION_SIGNS:
@@ -321,7 +326,7 @@ def reproduce_quadload(out=None, *, fast: bool | None = None,
         ``responses`` (by ``(set, map)``), ``designs`` (``{set: (case, lqr,
         reference)}``, reused by :func:`reproduce_fig7`).
     """
-    fast = _fast() if fast is None else fast
+    fast = _fast(fast)
     T, dt = (3.0 if fast else 10.0), 2e-3
     params = tuple(params)[:1] if fast else tuple(params)
     rows, files, responses, designs = [], [], {}, {}
@@ -403,7 +408,7 @@ def reproduce_fig7(out=None, *, fast: bool | None = None,
     dict
         ``rows``, ``files``, ``responses`` (by ``(set, factor, map)``).
     """
-    fast = _fast() if fast is None else fast
+    fast = _fast(fast)
     T, dt = (3.0 if fast else 10.0), 2e-3
     params = tuple(params)[:1] if fast else tuple(params)
     rows, files, responses = [], [], {}
@@ -479,9 +484,9 @@ def reproduce(out: str | Path = "reproduce", *, fast: bool | None = None,
     dict
         ``rows``, ``attraction``, ``files``, ``timings_s``, ``fast``.
     """
-    fast = _fast() if fast is None else fast
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    fast = _fast(fast)
+    verbose = boolean(verbose, "verbose")
+    out = check_out_dir(out)
     rows, files, timings, quad = [], [], {}, {}
     tic = time.perf_counter()
     steps = (("fig3", reproduce_fig3, {}), ("fig4", reproduce_fig4, {}),

@@ -213,18 +213,34 @@ class ManifoldSystem(control.NonlinearIOSystem):
 
             return overridden
         fn = self._accelerations
+        unchecked = [True]  # the shape of the first result is checked once
+
+        def first(a, x):
+            unchecked.clear()
+            self._check_shape(np.asarray(a), x.shape[:-1], "accelerations")
+            return a
+
         if self.vectorized:
             def vectorized(t, x, u):
-                return fn(t if x.ndim == 1 else np.full(len(x), t), x, u, merged)
+                a = fn(t if x.ndim == 1 else np.full(len(x), t), x, u, merged)
+                return first(a, x) if unchecked else a
 
             return vectorized
 
         def pointwise(t, x, u):
             if x.ndim == 1:
-                return fn(t, x, u, merged)
+                a = fn(t, x, u, merged)
+                return first(a, x) if unchecked else a
             return np.stack([np.asarray(fn(t, xi, ui, merged)) for xi, ui in zip(x, u)])
 
         return pointwise
+
+    def _check_shape(self, a: NDArray, lead: tuple, what: str) -> None:
+        want = lead + (self.space.nvel,)
+        if a.shape != want:
+            raise ValueError(
+                f"{what} of {self.name!r} must return shape {want} (velocity "
+                f"derivatives of {self.space}), got {a.shape}")
 
     def _update(self, t, x, u, params):
         acc = self._call_acc(t, np.asarray(x), np.atleast_1d(u), params)

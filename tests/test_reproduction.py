@@ -142,7 +142,7 @@ def test_fig4_both_signs_converge_and_table_words():
     # tension converge; measured Ψ_q(3) = 3.5e-8 and 2.3e-5, settling
     # (Ψ_q ≤ 1e-3) at 0.85 s and 2.15 s (the printed error map: slow tier)
     res = reproduce_fig4(None, fast=True, maps=("consistent",))
-    rows = {(r["variant"], r["error_map"]): r for r in res["rows"]}
+    rows = {(r["variant"], r["convention"]): r for r in res["rows"]}
     assert len(rows) == 2
     for (variant, em), r in rows.items():
         assert r["outcome"] == "converged", (variant, em)
@@ -178,7 +178,7 @@ def test_pendulum3d_recovers_from_psi_2():
     # below 1e-3 from t ≈ 10.3 s; with the paper's T = 10 s, Ψ_R(10) =
     # 2.3e-3 (consistent) and 2.7e-3 (paper), still above 1e-3.
     res = reproduce_fig3(None, fast=False, horizons=(10.0, 20.0))
-    rows = {(r["horizon"], r["error_map"]): r for r in res["rows"]}
+    rows = {(r["horizon"], r["convention"]): r for r in res["rows"]}
     for em in ("consistent", "paper"):
         assert rows[(10.0, em)]["initial"] == pytest.approx(2.0, abs=1e-12)
         assert 1e-3 < rows[(10.0, em)]["final"] < 5e-3
@@ -241,7 +241,7 @@ def test_quadload_lab_parameters_and_geodesic_map():
     # (‖e_x(10)‖ = 1.4e-2 m, still decaying: "not converged" at T), not
     # trial 3.
     res = reproduce_quadload(None, fast=False, attraction=False)
-    rows = {(r["params"], r["error_map"], r["trial"]): r for r in res["rows"]}
+    rows = {(r["params"], r["convention"], r["trial"]): r for r in res["rows"]}
     for em in ("consistent", "paper", "geodesic"):
         for tr in ("trial1", "trial2", "trial3"):
             assert rows[("lab", em, tr)]["outcome"] == "converged", (em, tr)
@@ -259,7 +259,7 @@ def test_reproduce_cli_fast(tmp_path, capsys):
     summary = json.loads((tmp_path / "reproduce.json").read_text())
     assert summary["fast"] is True
     assert {r["figure"] for r in summary["rows"]} == {"3", "4", "5-6", "7"}
-    assert {r["error_map"] for r in summary["rows"]} >= {"consistent", "paper"}
+    assert {r["convention"] for r in summary["rows"]} >= {"consistent", "paper"}
     assert {r["outcome"] for r in summary["rows"]} <= {
         "converged", "not converged", "diverged"}
     for name in summary["files"]:

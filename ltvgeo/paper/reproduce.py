@@ -52,15 +52,15 @@ def _fast(fast: bool | None = None) -> bool:
     return os.environ.get("LTVGEO_FAST", "").strip() not in ("", "0", "false", "no")
 
 
-def _closed_loop(case, lqr, X0, error_map, *, reference, dt, max_error=1e3,
+def _closed_loop(case, lqr, X0, convention, *, reference, dt, max_error=1e3,
                  save_every=10, plant=None):
     """Batch closed-loop run of ``case`` with one of :data:`REPRO_MAPS`."""
     plant = case.plant if plant is None else plant
     return simulate(plant, lqr, X0, reference=reference, dt=dt,
-                    convention=error_map, max_error=max_error, save_every=save_every)
+                    convention=convention, max_error=max_error, save_every=save_every)
 
 
-def _rows(resp, names, *, figure, system, error_map, horizon, extra=None):
+def _rows(resp, names, *, figure, system, convention, horizon, extra=None):
     """Table rows (one per batch member) of a batch response."""
     metric = _HEADLINE[system]
     tol = CONVERGED_TOL[metric]
@@ -71,7 +71,7 @@ def _rows(resp, names, *, figure, system, error_map, horizon, extra=None):
     for b, name in enumerate(names):
         finals = {k: float(np.atleast_2d(resp.metric_norm(k))[b, -1])
                   for k in resp.metrics}
-        row = dict(figure=figure, system=system, trial=name, error_map=error_map,
+        row = dict(figure=figure, system=system, trial=name, convention=convention,
                    horizon=float(horizon), metric=metric, tol=tol,
                    initial=float(v[b, 0]), final=float(v[b, -1]),
                    max=float(np.nanmax(v[b])),
@@ -145,7 +145,7 @@ def reproduce_fig3(out=None, *, fast: bool | None = None,
             resp = _closed_loop(case, lqr, X0, em, reference=ref, dt=dt)
             responses[(T, em)] = resp
             rows += _rows(resp, ["fig3"], figure="3", system="pendulum3d",
-                          error_map=em, horizon=T)
+                          convention=em, horizon=T)
     if out is not None:
         for T in horizons:
             resp = responses[(T, maps[0])]
@@ -199,7 +199,7 @@ def reproduce_fig4(out=None, *, fast: bool | None = None,
             resp = _closed_loop(case, lqr, X0, em, reference=ref, dt=dt)
             responses[(variant, em)] = resp
             rows += _rows(resp, ["fig4"], figure="4", system="spherical",
-                          error_map=em, horizon=T, extra=dict(variant=variant))
+                          convention=em, horizon=T, extra=dict(variant=variant))
     if out is not None:
         _fig4_figures(responses, maps[0], out, files)
     return dict(rows=rows, files=files, responses=responses)
@@ -236,7 +236,7 @@ def _quad_trials(case, mirrored: bool = True) -> dict:
     return trials
 
 
-def attraction_fraction(case, lqr, x0, error_map="consistent", *, reference,
+def attraction_fraction(case, lqr, x0, convention="consistent", *, reference,
                         alphas=None, dt: float = 2e-3, tol: dict | None = None,
                         plant=None) -> dict:
     """Largest fraction of a trial's initial error that still converges.
@@ -252,7 +252,8 @@ def attraction_fraction(case, lqr, x0, error_map="consistent", *, reference,
         The quadrotor-load case (its plant, unless ``plant`` is given).
     lqr : FiniteHorizonLQR
     x0 : array_like, shape (24,)
-    error_map : {"consistent", "paper", "geodesic"}, optional
+    convention : {"consistent", "paper", "geodesic"}, optional
+        Error map of the feedback (as in :func:`~ltvgeo.simulate`).
     reference : Reference-like
     alphas : array_like, optional
         Grid (default 0.05, 0.10, …, 1.0).
@@ -280,7 +281,7 @@ def attraction_fraction(case, lqr, x0, error_map="consistent", *, reference,
     # grid member converges
     roa = region_of_attraction(plant, lqr, direction, reference=reference,
                                levels=alphas, resolution=np.inf, dt=dt,
-                               convention=error_map, max_error=1e3, tol=tol,
+                               convention=convention, max_error=1e3, tol=tol,
                                save_every=25)
     study = roa.studies[0]
     ok = study.converged
@@ -345,7 +346,7 @@ def reproduce_quadload(out=None, *, fast: bool | None = None,
             resp = _closed_loop(case, lqr, X0, em, reference=ref, dt=dt)
             responses[(pset, em)] = resp
             rows += _rows(resp, names, figure="5-6", system="quadload",
-                          error_map=em, horizon=T,
+                          convention=em, horizon=T,
                           extra=dict(params=pset, mL=case.plant.params["mL"]))
     attr = {}
     if attraction and not fast and "printed" in designs:
@@ -434,7 +435,7 @@ def reproduce_fig7(out=None, *, fast: bool | None = None,
                                     plant=plant)
                 responses[(pset, fac, em)] = resp
                 new = _rows(resp, names, figure="7", system="quadload",
-                            error_map=em, horizon=T,
+                            convention=em, horizon=T,
                             extra=dict(params=pset, mL=round(mL, 5), factor=fac))
                 for r in new:
                     r["bounded"] = r["outcome"] != "diverged" and r["max"] <= BOUNDED
@@ -551,7 +552,7 @@ def format_reproduction(summary: dict) -> str:
                                r["outcome"] != "converged" else "")
         lines.append(
             f"{r['figure']:<4}{r['system']:<11}{params:<16}{r['trial']:<16}"
-            f"{r['error_map']:<11}{r['horizon']:4g}  {r['metric']:<6}"
+            f"{r['convention']:<11}{r['horizon']:4g}  {r['metric']:<6}"
             f"{r['initial']:10.3g}{r['final']:10.3g}{st_s}  {word}")
     lines.append("converged: ran to the end, "
                  + ", ".join(f"{k} ≤ {v:g}" for k, v in CONVERGED_TOL.items())

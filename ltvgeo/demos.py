@@ -1,6 +1,7 @@
 """Former home of the paper's cases and the demo; now :mod:`ltvgeo.paper`.
 
-A re-export kept while other modules still import ``ltvgeo.demos``.
+A re-export kept for code written against ``ltvgeo.demos``; import from
+:mod:`ltvgeo.paper`.
 """
 
 from .paper import *  # noqa: F401,F403

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 
 from ltvgeo import S2, SO3, Euclidean, Pendulum3D, ProductSpace, QuadrotorLoad
+from ltvgeo.spaces import S1
 from ltvgeo.testing import (
     assert_gain_table_equal,
     assert_linearization_valid,
@@ -52,6 +53,28 @@ def test_smooth_paths_give_feasible_quadrotor_references(path):
                          0.0, (0.0, 2.0))
     t = np.linspace(0, 2, 9)
     assert ref.residual(quad, t, relative=True).max() <= 1e-8
+
+
+TORUS = ProductSpace([S1("phi"), S1("theta"), Euclidean("x", 1)])
+
+
+@given(lst.states(TORUS))
+def test_states_on_a_new_component(x):
+    # the component's own residuals hook: |‖z‖ - 1| within a few eps
+    assert_on_manifold(x, TORUS, atol=4 * np.finfo(float).eps)
+
+
+def test_assert_on_manifold_checks_every_component():
+    x = np.r_[1.0, 0.0, 0.2, 0.0, 1.0, -0.1, 0.5, 0.0]
+    assert_on_manifold(x, TORUS)
+    bad = x.copy()
+    bad[4] = 1.5
+    with pytest.raises(AssertionError, match=r"theta: \|‖theta‖ - 1\| = 5\.000e-01"):
+        assert_on_manifold(bad, TORUS)
+    reflection = np.r_[np.zeros(6), 0, 0, 1.0, 0, 0, 0,
+                       np.diag([1.0, 1.0, -1.0]).ravel(), np.zeros(3)]
+    with pytest.raises(AssertionError, match=r"R: \|det R - 1\| = 2\.0"):
+        assert_on_manifold(reflection, SPACE)
 
 
 def test_assert_on_manifold_reports_numbers():

@@ -586,6 +586,23 @@ class Component(BatchMaps):
         """
         raise NotImplementedError
 
+    def residuals(self, x: NDArray) -> dict[str, NDArray]:
+        """The component's manifold invariants, as deviations from zero.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, nstates)
+            State slices.
+
+        Returns
+        -------
+        dict of str to ndarray, shape (n,)
+            One entry per invariant, named as the error messages print it
+            (e.g. ``"max|RᵀR - I|"``, ``"|‖q‖ - 1|"``); empty for a vector
+            space.
+        """
+        return {}
+
     def validate(self, x: NDArray, name: str = "x", *, tol: float = 1e-9) -> None:
         """Raise ``ValueError`` if ``x`` is not a valid state of this component.
 

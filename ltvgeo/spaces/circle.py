@@ -115,6 +115,10 @@ class S1(Component):
         z = x[..., :2] / np.linalg.norm(x[..., :2], axis=-1, keepdims=True)
         return np.concatenate([z, x[..., 2:]], axis=-1)
 
+    def residuals(self, x):
+        z = np.asarray(x)[..., :2]
+        return {f"|‖{self.name}‖ - 1|": np.abs(np.linalg.norm(z, axis=-1) - 1.0)}
+
     def validate(self, x, name="x", *, tol=1e-9):
         z = np.asarray(x)[..., :2]
         err = np.abs(np.linalg.norm(z, axis=-1) - 1.0)

@@ -187,6 +187,11 @@ class SO3(Component):
              ) @ Vt
         return np.concatenate([R.reshape(R.shape[:-2] + (9,)), x[..., 9:]], axis=-1)
 
+    def residuals(self, x):
+        R = self.rotation(np.asarray(x))
+        dev = np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(3)).max(axis=(-2, -1))
+        return {"max|RᵀR - I|": dev, "|det R - 1|": np.abs(np.linalg.det(R) - 1.0)}
+
     def validate(self, x, name="x", *, tol=1e-9):
         check_rotation(self.rotation(np.asarray(x)), f"{name} ({self.name})", tol=tol)
 

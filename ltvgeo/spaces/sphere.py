@@ -174,6 +174,11 @@ class S2(Component):
         w = w - np.sum(w * q, axis=-1, keepdims=True) * q
         return np.concatenate([q, w], axis=-1)
 
+    def residuals(self, x):
+        q, w = self.split(np.asarray(x))
+        return {f"|‖{self.name}‖ - 1|": np.abs(np.linalg.norm(q, axis=-1) - 1.0),
+                f"{self.velocity_name}·{self.name}": np.abs(np.sum(q * w, axis=-1))}
+
     def validate(self, x, name="x", *, tol=1e-9):
         q, w = self.split(np.asarray(x))
         check_unit(q, f"{name} ({self.name})", tol=tol)

@@ -29,8 +29,10 @@ __all__ = [
 def assert_on_manifold(x: ArrayLike, space, atol: float = 1e-9) -> None:
     """Assert that state(s) ``x`` lie on ``space`` within ``atol``.
 
-    Checks ``‖RᵀR - I‖_max``, ``det R``, ``|‖q‖ - 1|`` and ``|ω · q|`` for
-    every component, over any leading batch axes.
+    Checks every component's invariants (:meth:`Component.residuals
+    <ltvgeo.spaces.Component.residuals>`: ``‖RᵀR - I‖_max`` and
+    ``|det R - 1|`` on SO(3), ``|‖q‖ - 1|`` and ``|ω · q|`` on S², the unit
+    norm on S¹) over any leading batch axes.
 
     Parameters
     ----------
@@ -70,29 +72,11 @@ def assert_on_manifold(x: ArrayLike, space, atol: float = 1e-9) -> None:
         problems.append(f"non-finite entry {space.state_labels[i[1]]!r} at sample "
                         f"{i[0]}")
     for i, c in enumerate(space.components):
-        part = xf[:, space.slices(i)["x"]]
-        if c.kind == "so3":
-            R = part[:, :9].reshape(-1, 3, 3)
-            dev = np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)).max(axis=(1, 2))
-            det = np.linalg.det(R)
-            k = int(np.argmax(dev))
-            if dev[k] > atol:
-                problems.append(f"{c.name}: max|RᵀR - I| = {dev[k]:.3e} > {atol:.1e} "
-                                f"at sample {k}")
-            if np.any(det <= 0):
-                problems.append(f"{c.name}: det R = {det.min():.3g} <= 0")
-        elif c.kind == "s2":
-            q, w = part[:, :3], part[:, 3:]
-            dn = np.abs(np.linalg.norm(q, axis=1) - 1)
-            dw = np.abs(np.sum(q * w, axis=1))
-            if dn.max() > atol:
-                k = int(np.argmax(dn))
-                problems.append(f"{c.name}: |‖q‖ - 1| = {dn[k]:.3e} > {atol:.1e} at "
+        for what, dev in c.residuals(xf[:, space.slices(i)["x"]]).items():
+            k = int(np.argmax(np.where(np.isnan(dev), np.inf, dev)))
+            if not dev[k] <= atol:
+                problems.append(f"{c.name}: {what} = {dev[k]:.3e} > {atol:.1e} at "
                                 f"sample {k}")
-            if dw.max() > atol:
-                k = int(np.argmax(dw))
-                problems.append(f"{c.velocity_name}·{c.name} = {dw[k]:.3e} > "
-                                f"{atol:.1e} at sample {k}")
     if problems:
         raise AssertionError("state not on the manifold " + str(space) + ":\n  "
                              + "\n  ".join(problems))

@@ -125,7 +125,7 @@ def spd_matrices(draw, n: int = 3, min_eig: float = 1e-2, max_eig: float = 10.0)
 
 @st.composite
 def states(draw, space, speed: float = 1.0):
-    """Valid states of ``space``: R ∈ SO(3), unit q with ω ⊥ q, any x, v.
+    """Valid states of ``space``: R ∈ SO(3), unit q with ω ⊥ q, unit z on S¹, any x, v.
 
     Parameters
     ----------
@@ -141,14 +141,36 @@ def states(draw, space, speed: float = 1.0):
     """
     parts = []
     for c in space.components:
-        if c.kind == "euclidean":
-            parts.append(draw(_vec(2 * c.dim, speed)))
-        elif c.kind == "s2":
-            q = draw(unit_vectors())
-            parts.append(np.r_[q, draw(tangent_vectors(q, speed))])
-        else:
-            parts.append(np.r_[draw(rotations()).ravel(), draw(_vec(3, speed))])
+        try:
+            component_state = _COMPONENT_STATES[type(c).kind]
+        except KeyError:
+            raise TypeError(f"no state strategy for the component {c!r} (kind "
+                            f"{type(c).kind!r}); register one in "
+                            "ltvgeo.testing.strategies._COMPONENT_STATES") from None
+        parts.append(component_state(draw, c, speed))
     return np.concatenate(parts)
+
+
+def _circle_state(draw, c, speed):
+    phi = draw(st.floats(-np.pi, np.pi))
+    return np.r_[np.cos(phi), np.sin(phi), draw(_vec(1, speed))]
+
+
+def _sphere_state(draw, c, speed):
+    q = draw(unit_vectors())
+    return np.r_[q, draw(tangent_vectors(q, speed))]
+
+
+#: One hypothesis strategy per kind of component (strategies live with the
+#: tests' tools, not in ltvgeo.spaces, which does not depend on hypothesis):
+#: a new component registers its own here.
+_COMPONENT_STATES = {
+    "euclidean": lambda draw, c, speed: draw(_vec(2 * c.dim, speed)),
+    "s1": _circle_state,
+    "s2": _sphere_state,
+    "so3": lambda draw, c, speed: np.r_[draw(rotations()).ravel(),
+                                        draw(_vec(3, speed))],
+}
 
 
 @st.composite

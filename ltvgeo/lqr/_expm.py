@@ -9,6 +9,11 @@ norms of the powers (Al-Mohy & Higham, 2009: for non-normal X,
 ``‖X⁴‖^(1/4)`` can be much smaller than ``‖X‖``, which saves squarings).
 The work per matrix does not depend on the batch, so a batch can be split
 into cache-sized pieces without changing a bit of the result.
+
+:func:`expm_near_identity` is for the small exponents of the Magnus
+corrections: the Taylor polynomial of the lowest degree whose truncation
+error is below the unit round-off, chosen per matrix from its norm
+(two or three products instead of six).
 """
 
 from __future__ import annotations
@@ -92,3 +97,42 @@ def expm_multi(X: NDArray, alphas=(1.0,)) -> list[NDArray]:
             P = Bj[j] + P @ Y4
         out.append(_square(P, s))
     return out
+
+
+#: Taylor degree m = 1, 2, ... may be used for ‖X‖_F ≤ _THETA[m - 1]: the
+#: remainder Σ_{k>m} ‖X‖^k/k! ≤ 1.2 ‖X‖^(m+1)/(m+1)! stays ≤ 2^-53
+#: (the factor 1.2 bounds the tail's geometric sum for ‖X‖ ≤ 1/2)
+_THETA = np.array([(2.0 ** -53 * math.factorial(m + 1) / 1.2) ** (1.0 / (m + 1))
+                   for m in range(1, 13)])
+
+
+def expm_near_identity(X: NDArray) -> NDArray:
+    """Batched ``exp(X)`` for matrices of small norm (N, k, k).
+
+    The Taylor series summed from low to high degree, each matrix to the
+    lowest degree m ≤ 12 whose truncation error ``1.2 ‖X‖^(m+1)/(m+1)!``
+    (Frobenius norm) is below 2^-53; matrices with ``‖X‖_F`` above the
+    degree-12 limit (0.32) go to :func:`expm_multi`. A matrix's result does
+    not depend on the rest of the batch.
+    """
+    nrm = np.sqrt(np.einsum("nij,nij->n", X, X))
+    deg = np.searchsorted(_THETA, nrm) + 1            # 13: too large
+    big = deg > len(_THETA)
+    P = X.copy()
+    P[:, np.arange(X.shape[-1]), np.arange(X.shape[-1])] += 1.0
+    term = X
+    for k in range(2, int(deg[~big].max(initial=1)) + 1):
+        need = (deg >= k) & ~big
+        if need.all():
+            term = (term @ X) * (1.0 / k)
+            P += term
+        else:
+            idx = np.nonzero(need)[0]
+            tk = term[idx] @ X[idx] * (1.0 / k)
+            P[idx] += tk
+            term = term.copy() if term is X else term
+            term[idx] = tk
+    if big.any():
+        idx = np.nonzero(big)[0]
+        P[idx] = expm_multi(X[idx])[0]
+    return P

@@ -61,7 +61,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ._expm import expm_multi
+from ._expm import expm_multi, expm_near_identity
 
 __all__: list[str] = []
 
@@ -185,7 +185,7 @@ def magnus_transition(h: NDArray, A3: NDArray, G3: NDArray, Q: NDArray) -> NDArr
     a2 = (math.sqrt(15.0) / 3.0) * hh * (K3 - K1)
     a3 = (10.0 / 3.0) * hh * (K3 + K1)
     Om = a3 / 12.0 + (a2 @ a3 - a3 @ a2) / 240.0
-    return Ef @ expm_multi(Om)[0]
+    return Ef @ expm_near_identity(Om)
 
 
 def transition_maps(Phi: NDArray):

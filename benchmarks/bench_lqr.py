@@ -6,6 +6,7 @@ Run on demand:
     python benchmarks/bench_lqr.py [--repeats 3] [--only quad]
     python benchmarks/bench_lqr.py --baseline 5e1ffa3 --no-rk45   # speed guard
     python benchmarks/bench_lqr.py --breakdown --only quad        # where time goes
+    python benchmarks/bench_lqr.py --expm --no-rk45 --repeats 5   # Magnus corrections
 
 For each problem it prints the wall time (best of ``--repeats``), the maximal
 relative error max_t ‖S(t) - S_ref(t)‖_F / ‖S_ref(t)‖_F on a common set of
@@ -39,6 +40,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from functools import partial
 from pathlib import Path
 
@@ -455,6 +457,64 @@ def breakdown(makers, rtol: float) -> None:
         print(f"  {'the rest':28s} {rest:7.2f} s  {100 * rest / total:5.1f} %\n")
 
 
+@contextmanager
+def _correction_expm(kind: str):
+    """Exponentiate the Magnus correction Ω with ``kind``: "taylor" (the
+    solver's expm_near_identity) or "multi" (the general expm_multi)."""
+    from ltvgeo.lqr import _expm, riccati
+
+    saved = riccati.expm_near_identity
+    if kind == "multi":
+        riccati.expm_near_identity = lambda X: _expm.expm_multi(X)[0]
+    try:
+        yield
+    finally:
+        riccati.expm_near_identity = saved
+
+
+def compare_expm(makers, repeats: int) -> None:
+    """Side by side, same process, alternating, best of ``repeats`` in CPU
+    time: the Magnus correction exp(Ω) by expm_near_identity against
+    expm_multi, in the interval maps alone (model sampled once beforehand)
+    and in the whole default solve; and how far the gains move."""
+    from ltvgeo.lqr import riccati
+
+    def cpu(f):
+        t0 = time.process_time()
+        out = f()
+        return time.process_time() - t0, out
+
+    print(f"{'problem':30s} {'part':24s} {'multi [s]':>9s} {'taylor [s]':>10s} "
+          f"{'multi/taylor':>12s}")
+    for make in makers:
+        name, sys_, Q, R, Qf, _ = make()
+        lqr = _solve(sys_, Q, R, Qf)           # warm-up, and the grid
+        n, m = Q.shape[0], R.shape[0]
+        W = riccati.Weights(Q, np.linalg.inv(R), Qf)
+        A3, B3 = riccati.Samples(riccati.Model(sys_, n, m)).gauss(lqr.timepts)
+        G3, h = W.G(B3), np.diff(lqr.timepts)
+        jobs = {"interval maps": partial(riccati.interval_maps, h, A3, G3, Q),
+                "whole solve": partial(_solve, sys_, Q, R, Qf)}
+        for part, job in jobs.items():
+            best, out = {}, {}
+            for _ in range(repeats):
+                for kind in ("multi", "taylor"):
+                    with _correction_expm(kind):
+                        t, out[kind] = cpu(job)
+                    best[kind] = min(best.get(kind, np.inf), t)
+            print(f"{name:30s} {part:24s} {best['multi']:9.3f} "
+                  f"{best['taylor']:10.3f} {best['multi'] / best['taylor']:12.2f}")
+        a, b = out["multi"], out["taylor"]
+        if len(a.timepts) != len(b.timepts):
+            print(f"{name:30s} grids differ: {len(a.timepts)} / "
+                  f"{len(b.timepts)} nodes\n")
+            continue
+        dK = np.linalg.norm(a.K_table - b.K_table, axis=(1, 2)).max() \
+            / np.linalg.norm(a.K_table, axis=(1, 2)).max()
+        print(f"{name:30s} {len(a.timepts)} / {len(b.timepts)} nodes, "
+              f"max ‖ΔK‖/max ‖K‖ = {dK:.1e}\n", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -474,6 +534,9 @@ def main(argv=None):
                     help="rtols of the --baseline comparison")
     ap.add_argument("--breakdown", action="store_true",
                     help="where the time of a default solve goes")
+    ap.add_argument("--expm", action="store_true",
+                    help="Magnus correction exponential: expm_near_identity "
+                         "against expm_multi, side by side")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--rtol", type=float, help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
@@ -483,6 +546,8 @@ def main(argv=None):
     makers = [m for m in PROBLEMS if args.only in m.__name__]
     if args.breakdown:
         breakdown(makers, 1e-9)
+    if args.expm:
+        compare_expm(makers, args.repeats)
     if args.baseline:
         compare_baseline(args.baseline, makers, args.repeats,
                          [float(r) for r in args.rtols.split(",")])

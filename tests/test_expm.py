@@ -26,7 +26,7 @@ def test_matches_scipy_from_1e_8_to_1(k, nonnormal):
     # norms 1e-8 .. 1 cover every Taylor degree 1..12 and the expm_multi
     # fallback above 0.33. Tolerance 4 eps x ‖e^X‖_F: the truncation error
     # is ≤ u = eps/2 in absolute terms (degree choice) and ‖e^X‖_F ≥
-    # √k e^(-‖X‖_F) ≳ 1 here,
+    # √k e^(-‖X‖_F/√k) ≥ 1 here,
     # the rounding of the sum is about u per entry (the terms after X fall
     # off geometrically), and scipy's Padé result carries its own error of a
     # few u; measured max 1.3 eps

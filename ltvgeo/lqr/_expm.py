@@ -13,7 +13,7 @@ into cache-sized pieces without changing a bit of the result.
 :func:`expm_near_identity` is for the small exponents of the Magnus
 corrections: the Taylor polynomial of the lowest degree whose truncation
 error is below the unit round-off, chosen per matrix from its norm
-(two or three products instead of six).
+(m - 1 products for degree m, against six for :func:`expm_multi`).
 """
 
 from __future__ import annotations
@@ -100,8 +100,10 @@ def expm_multi(X: NDArray, alphas=(1.0,)) -> list[NDArray]:
 
 
 #: Taylor degree m = 1, 2, ... may be used for ‖X‖_F ≤ _THETA[m - 1]: the
-#: remainder Σ_{k>m} ‖X‖^k/k! ≤ 1.2 ‖X‖^(m+1)/(m+1)! stays ≤ 2^-53
-#: (the factor 1.2 bounds the tail's geometric sum for ‖X‖ ≤ 1/2)
+#: remainder Σ_{j>m} ‖X‖^j/j! ≤ 1.2 ‖X‖^(m+1)/(m+1)! stays ≤ 2^-53
+#: (the factor 1.2 bounds the tail's geometric sum for ‖X‖ ≤ 1/2; with
+#: ‖e^X‖_F ≥ √k |det e^X|^(1/k) ≥ √k e^(-‖X‖/√k) ≥ 1 for k x k, k ≥ 2, that
+#: is below u relative to the result too)
 _THETA = np.array([(2.0 ** -53 * math.factorial(m + 1) / 1.2) ** (1.0 / (m + 1))
                    for m in range(1, 13)])
 
@@ -112,7 +114,7 @@ def expm_near_identity(X: NDArray) -> NDArray:
     The Taylor series summed from low to high degree, each matrix to the
     lowest degree m ≤ 12 whose truncation error ``1.2 ‖X‖^(m+1)/(m+1)!``
     (Frobenius norm) is below 2^-53; matrices with ``‖X‖_F`` above the
-    degree-12 limit (0.32) go to :func:`expm_multi`. A matrix's result does
+    degree-12 limit (0.33) go to :func:`expm_multi`. A matrix's result does
     not depend on the rest of the batch.
     """
     nrm = np.sqrt(np.einsum("nij,nij->n", X, X))

@@ -7,6 +7,10 @@ quadrotor-load closed loop) are in ``test_estimation_slow.py``.
 
 from __future__ import annotations
 
+import importlib.util
+import json
+import pathlib
+
 import control
 import numpy as np
 import pytest
@@ -247,6 +251,44 @@ def test_nees_and_chi2_bounds():
     assert nees(space, x, xh, P) == pytest.approx(5.0, rel=1e-12)
     lo, hi = chi2_bounds(4, 50)
     assert lo < 4 < hi and hi - lo < 2
+
+
+def _baseline():
+    path = pathlib.Path(__file__).parent / "data" / "record_ekf_baseline.py"
+    spec = importlib.util.spec_from_file_location("record_ekf_baseline", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod, json.loads(path.with_name("ekf_baseline.json").read_text())
+
+
+@pytest.mark.parametrize("method", ["taylor2", "rkmk4"])
+@pytest.mark.parametrize("linearization", ["automatic", "analytic"])
+def test_estimates_agree_with_the_recorded_filter(quad, method, linearization):
+    # tests/data/ekf_baseline.json holds a short seeded run of the
+    # quadrotor-load filter (24 cycles: IMU, position and camera updates, one
+    # two-step prediction) recorded by the filter before its speed work; the
+    # faster code does the same arithmetic in another order. Round-off of
+    # ~1e-16 per operation grows over the 24 predictions and updates (their
+    # gains amplify it by the state's scale, ~10): 64 eps times the scale of
+    # each quantity per cycle is the budget (observed ~2 eps).
+    mod, data = _baseline()
+    got = mod.run_quad(quad, method, linearization)
+    want = data[f"quadload_{method}_{linearization}"]
+    for key in ("x", "nis", "P"):
+        a, b = np.asarray(got[key]), np.asarray(want[key])
+        scale = np.abs(b).max()
+        assert np.abs(a - b).max() <= 64 * EPS * len(want["nis"]) * scale, key
+
+
+def test_full_state_estimates_agree_with_the_recorded_filter():
+    # the spherical pendulum with a full-state sensor (innovation on the
+    # manifold's null space), 12 cycles; tolerance as above
+    mod, data = _baseline()
+    got, want = mod.run_spherical(), data["spherical_full_state"]
+    for key in ("x", "nis", "P"):
+        a, b = np.asarray(got[key]), np.asarray(want[key])
+        scale = np.abs(b).max()
+        assert np.abs(a - b).max() <= 64 * EPS * len(want["nis"]) * scale, key
 
 
 # ---------------------------------------------------------------------------

@@ -74,6 +74,8 @@ def inv3(J: np.ndarray) -> np.ndarray:
 def member_scalar(v):
     """A parameter that may hold one value per batch member, shaped to
     broadcast against (..., k) vectors: a float, or shape (B, 1)."""
+    if type(v) is float:  # the common case, fast
+        return v
     v = np.asarray(v)
     return v if v.ndim == 0 else v[..., None]
 

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import real
-from ..geometry import _hat, cross
+from ..geometry import _hat
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
 from ..spaces import S2, SO3, Euclidean, ProductSpace
@@ -23,6 +23,23 @@ from ._params import (
 __all__ = ["QuadrotorLoad"]
 
 E3 = np.array([0.0, 0.0, 1.0])
+#: a × b = (a ⊗ b) flattened times this table: ±1 at (3i + j, k) for ε_ijk
+_CROSS_TABLE = np.zeros((9, 3))
+for _i, _j, _k in ((1, 2, 0), (2, 0, 1), (0, 1, 2)):
+    _CROSS_TABLE[3 * _i + _j, _k], _CROSS_TABLE[3 * _j + _i, _k] = 1.0, -1.0
+
+
+def _cross(a, b):
+    """``a × b`` over the last axis (3-vectors): one product and one sum."""
+    ab = a[..., :, None] * b[..., None, :]
+    return ab.reshape(ab.shape[:-2] + (9,)) @ _CROSS_TABLE
+
+
+def _dot(a, b):
+    """``a · b`` over the last axis (3-vectors), summed in index order, kept
+    as a last axis of length 1."""
+    ab = a * b
+    return (ab[..., 0] + ab[..., 1] + ab[..., 2])[..., None]
 
 
 class QuadrotorLoad(ManifoldSystem):
@@ -75,19 +92,22 @@ class QuadrotorLoad(ManifoldSystem):
 
     @staticmethod
     def _accelerations(t, x, u, params):
+        # the formula of the class docstring in few numpy calls (a filter and
+        # the automatic linearization evaluate it at every step): cross
+        # products as one product with a ±1 table (one rounding, the same
+        # bits as a₁b₂ − a₂b₁), dot products summed in index order
         mQ, mL, L, g = (member_scalar(params[k]) for k in ("mQ", "mL", "L", "g"))
         J = params["J"]
         q, w = x[..., 6:9], x[..., 9:12]
-        b3 = x[..., [14, 17, 20]]  # R e₃: third column of row-major R
+        b3 = x[..., 14:21:3]  # R e₃: third column of row-major R
         W = x[..., 21:24]
-        f, M = u[..., 0:1], u[..., 1:4]
-        F = f * b3
-        qdot = cross(w, q)
-        qF = np.sum(q * F, axis=-1, keepdims=True)
-        qq = np.sum(qdot * qdot, axis=-1, keepdims=True)
+        F = u[..., 0:1] * b3
+        qdot = _cross(w, q)
+        qF = _dot(q, F)
+        qq = _dot(qdot, qdot)
         vdot = (qF - mQ * L * qq) * q / (mQ + mL) - g * E3
-        wdot = -cross(q, F) / (mQ * L)
-        Wdot = matvec(inverse(J), M - cross(W, matvec(J, W)))
+        wdot = _cross(F, q) / (mQ * L)  # -q × F
+        Wdot = matvec(inverse(J), u[..., 1:4] - _cross(W, matvec(J, W)))
         return np.concatenate([vdot, wdot, Wdot], axis=-1)
 
     def reference(self, load_position, yaw, t_span: tuple[float, float], *,

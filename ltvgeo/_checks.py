@@ -189,6 +189,9 @@ def function(value: Any, name: str, signature: str = "", *,
     return value
 
 
+_FLOAT = np.dtype(float)
+
+
 def real_array(value: Any, name: str, *, shape: tuple | None = None,
                ndim: int | Iterable[int] | None = None, finite: bool = True,
                what: str = "", allow_complex: bool = False) -> NDArray:
@@ -218,6 +221,10 @@ def real_array(value: Any, name: str, *, shape: tuple | None = None,
     ValueError
         Wrong shape or non-finite entries.
     """
+    if (type(value) is np.ndarray and value.dtype == _FLOAT and ndim is None
+            and value.shape == shape
+            and (not finite or np.isfinite(value).all())):  # the hot path
+        return value
     if isinstance(value, (str, bytes)) or value is None:
         raise TypeError(f"{name} must be a real array, got {_show(value)}")
     try:

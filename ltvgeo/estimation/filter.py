@@ -41,8 +41,10 @@ sensor and value; the filter is left as it was before the update.
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -143,8 +145,12 @@ def project_covariance(P: NDArray, C: NDArray) -> NDArray:
     >>> np.diag(P)
     array([1., 1., 0.])
     """
-    if C.shape[0]:
-        Pi = projector(C)
+    return _project(P, projector(C) if C.shape[0] else None)
+
+
+def _project(P: NDArray, Pi: NDArray | None) -> NDArray:
+    """``Π P Π`` symmetrized (``Pi=None``: ``P`` only symmetrized)."""
+    if Pi is not None:
         P = Pi @ P @ Pi
     return 0.5 * (P + P.T)
 
@@ -155,13 +161,21 @@ def projector(C: NDArray) -> NDArray:
     if info:
         raise np.linalg.LinAlgError(f"constraint rows are linearly dependent "
                                     f"(CCᵀ not positive definite, info {info})")
-    Pi = -(C.T @ X)
-    Pi[_diag(len(Pi))] += 1.0
-    return Pi
+    return _eye(C.shape[1]) - C.T @ X
 
 
-def _diag(n: int):
-    return (np.arange(n), np.arange(n))
+@lru_cache(maxsize=16)
+def _eye(n: int) -> NDArray:
+    """The identity of size ``n`` (shared, read-only)."""
+    eye = np.eye(n)
+    eye.flags.writeable = False
+    return eye
+
+
+@lru_cache(maxsize=16)
+def _reciprocals(m: int) -> NDArray:
+    """``1/k`` for ``k = 1 ... m``, shaped to scale a stack of matrices."""
+    return (1.0 / np.arange(1, m + 1))[:, None, None]
 
 
 #: truncation tolerance of :func:`expm_series` (relative to ‖exp(M)‖ ≈ 1)
@@ -185,14 +199,12 @@ def expm_series(M: NDArray) -> NDArray:
     while bound > EXPM_TOL:
         m += 1
         bound *= norm / (m + 1)
-    eye = np.eye(len(M))
-    out = M * (1.0 / m)
+    eye = _eye(len(M))
+    Mk = M * _reciprocals(m)  # M/1, ..., M/m in one product
+    out = Mk[m - 1]
     for k in range(m - 1, 0, -1):  # I + M/1 (I + M/2 (... (I + M/m)))
-        out += eye
-        out = M @ out
-        out *= 1.0 / k
-    out += eye
-    return out
+        out = Mk[k - 1] @ (out + eye)
+    return out + eye
 
 
 def _psd(M: ArrayLike, name: str, n: int, *, definite: bool = False) -> NDArray:
@@ -337,6 +349,9 @@ class VariationEKF:
         self._x = space.project(x0)
         self._Q = _intensity(process_noise, "process_noise", space)
         self._maps = SpaceMaps(space)
+        self._hQ: dict[float, NDArray] = {}  # h Q by step
+        self._inputs = np.empty((0, plant.ninputs))  # the batch of u (complex step)
+        self._stacks: dict[tuple, tuple] = {}  # stacked R by sensors
         self._vel = space.error_velocity_indices
         self._conf = np.setdiff1d(np.arange(space.nerror), self._vel)
         self.sensors = self._bind_sensors(measurement, measurement_noise)
@@ -348,7 +363,7 @@ class VariationEKF:
         P0 = _checks.real_array(P0, "P0", ndim=(0, 1, 2))
         P0 = _psd(np.diag(np.broadcast_to(P0, (space.nerror,)) ** 2)
                   if P0.ndim < 2 else P0, "P0", space.nerror)
-        self._P, self._C = P0, None
+        self._P, self._C, self._Pi = P0, None, None
         self._settle()
         self.last_innovation: Innovation | None = None
 
@@ -421,10 +436,12 @@ class VariationEKF:
         return self._P.copy()
 
     def _settle(self) -> None:
-        """Project ``P`` onto N(C(x̂)) if a prediction left it pending."""
+        """Project ``P`` onto N(C(x̂)) if a prediction left it pending (and
+        keep ``C(x̂)`` and its projector ``Π``)."""
         if self._C is None:
             self._C = self._constraint(self._x)
-            self._P = project_covariance(self._P, self._C)
+            self._Pi = projector(self._C) if self._C.shape[0] else None
+            self._P = _project(self._P, self._Pi)
 
     def _constraint(self, x: NDArray) -> NDArray:
         c = self._maps.constraint
@@ -473,15 +490,24 @@ class VariationEKF:
         """
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
-        t = self.t if t is None else t
+        A, acc, _ = self._linearize(x, u, self.t if t is None else t)
+        return A, acc
+
+    def _linearize(self, x, u, t):
+        """:meth:`linearize` and the velocity rows of ``A``."""
         if self.linearization == "analytic":
             A = np.asarray(self.plant.variation_matrices(x, u)[0], dtype=float)
-            return A, np.asarray(self._acc(t, x, u), dtype=float)
+            return A, np.asarray(self._acc(t, x, u), dtype=float), A[self._vel]
         X = x + (1j * _H_CS) * self._maps.directions(x)
-        acc = self._acc(t, X, np.broadcast_to(u, (len(X), len(u))))
+        U = self._inputs
+        if U.shape != (len(X), len(u)):
+            U = self._inputs = np.empty((len(X), len(u)))
+        U[:] = u
+        acc = self._acc(t, X, U)
         A = self._maps.kinematics(x)
-        A[self._vel] = acc.imag.T / _H_CS
-        return A, acc[0].real
+        Av = acc.imag.T / _H_CS
+        A[self._vel] = Av
+        return A, acc[0].real, Av
 
     def predict(self, u: ArrayLike, dt: float | None = None) -> None:
         """Propagate the estimate and covariance over ``dt`` with ``u`` held.
@@ -505,28 +531,33 @@ class VariationEKF:
             if self.dt is None:
                 raise ValueError("predict needs dt (the filter has no default dt)")
             dt = self.dt
-        dt = _checks.positive(dt, "dt")
+        if not (type(dt) is float and 0.0 < dt < math.inf):
+            dt = _checks.positive(dt, "dt")
         u = _checks.real_array(u, "u", shape=(self.plant.ninputs,))
-        n = max(1, int(np.ceil(dt / self.max_step - 1e-9)))
+        n = max(1, math.ceil(dt / self.max_step - 1e-9))
         h = dt / n
         x, P, Q, t0 = self._x, self._P, self._Q, self.t
+        hQ = self._hQ.get(h)
+        if hQ is None:
+            hQ = self._hQ[h] = h * Q
         for k in range(n):
             if k:  # long predictions: back onto N(C) between the steps
                 P = project_covariance(P, self._constraint(x))
             t = t0 + k * h
-            A, acc = self.linearize(x, u, t)
+            A, acc, Av = self._linearize(x, u, t)
             Phi = expm_series(h * A)
             AQ = A @ Q
-            P = Phi @ P @ Phi.T + h * Q + (0.5 * h * h) * (AQ + AQ.T)
-            x = self._step(t, x, u, h, A, acc)
+            P = Phi @ P @ Phi.T + hQ + (0.5 * h * h) * (AQ + AQ.T)
+            x = self._step(t, x, u, h, A, acc, Av)
         if not (np.isfinite(x).all() and np.isfinite(P).all()):
             raise FilterDivergence(
                 f"the prediction from t = {t0:g} over dt = {dt:g} became "
                 "non-finite", t=t0 + dt)
         self._x, self._P, self._C, self.t = x, P, None, t0 + dt
 
-    def _step(self, t, x, u, h, A, acc) -> NDArray:
-        """The estimate after a step ``h`` (the accelerations at ``x`` known)."""
+    def _step(self, t, x, u, h, A, acc, Av=None) -> NDArray:
+        """The estimate after a step ``h`` (the accelerations at ``x`` and the
+        variation model there known; ``Av`` its velocity rows if at hand)."""
         rows = self.space.rows
         y0 = x.tolist()
         if self.method == "taylor2":
@@ -536,7 +567,7 @@ class VariationEKF:
             F = np.asarray(rows.algebra(y0, acc.tolist()))
             JF = np.empty_like(F)
             JF[self._conf] = acc
-            JF[self._vel] = A[self._vel] @ F
+            JF[self._vel] = (A[self._vel] if Av is None else Av) @ F
             th = h * F + (0.5 * h * h) * JF
             return np.array(rows.renormalize(rows.act(y0, th.tolist())))
         integ = self.integrator
@@ -576,26 +607,20 @@ class VariationEKF:
         items = self._items(y, sensor)
         if not items:
             raise ValueError("update needs at least one measurement")
-        x, ne = self._x, self.space.nerror
-        settled = self._C is not None
-        if not settled:
-            self._C = self._constraint(x)
-        Pi = projector(self._C) if self._C.shape[0] else None
-        if not settled:  # after a prediction: P onto N(C(x̂)) (Π kept for δs)
-            P = self._P if Pi is None else Pi @ self._P @ Pi
-            self._P = 0.5 * (P + P.T)
-        P = self._P
+        x, P, ne = self._x, self._P, self.space.nerror
+        if self._C is None:  # after a prediction: P onto N(C(x̂)) (Π kept for δs)
+            self._settle()
+            P = self._P
+        Pi = self._Pi
         X = np.empty((ne + 1, len(x)), dtype=complex)
-        X[:] = x
-        X[1:] += (1j * _H_CS) * self._maps.directions(x)
+        X[0] = x
+        np.add(x, (1j * _H_CS) * self._maps.directions(x), out=X[1:])
         parts = [m.linearize(X, ym, _H_CS) for m, ym in items]
-        nu = np.concatenate([p[0] for p in parts])
-        H = np.concatenate([p[1] for p in parts])
-        R = _block_diag([p[2] for p in parts])
+        names = tuple(m.name for m, _ in items)
+        nu, H, R = self._stack(names, parts)
         PHt = P @ H.T
         S = H @ PHt + R
         S = 0.5 * (S + S.T)
-        names = tuple(m.name for m, _ in items)
         _, W, info = _dposv(S, np.concatenate([PHt.T, nu[:, None]], axis=1))
         if info:
             raise FilterDivergence(
@@ -610,18 +635,31 @@ class VariationEKF:
         K = W[:, :-1].T
         rows = self.space.rows
         xn = np.array(rows.renormalize(rows.retract(x.tolist(), ds.tolist())))
-        IKH = -(K @ H)
-        IKH[_diag(ne)] += 1.0
+        IKH = _eye(ne) - K @ H
         KR = K @ R
         Pn = IKH @ P @ IKH.T + KR @ K.T
         Cn = self._constraint(xn)
-        Pn = project_covariance(Pn, Cn)
+        Pin = projector(Cn) if Cn.shape[0] else None
+        Pn = _project(Pn, Pin)
         if not (np.isfinite(xn).all() and np.isfinite(Pn).all()):
             raise FilterDivergence(f"the update at t = {self.t:g} ({names}) became "
                                    "non-finite", t=self.t, sensor=",".join(names))
-        self._x, self._P, self._C = xn, Pn, Cn
+        self._x, self._P, self._C, self._Pi = xn, Pn, Cn, Pin
         self.last_innovation = inn
         return inn
+
+    def _stack(self, names, parts):
+        """The stacked innovation, Jacobian and noise covariance of an update
+        (the block-diagonal ``R`` kept while the sensors' own are unchanged)."""
+        if len(parts) == 1:
+            return parts[0]
+        nu = np.concatenate([p[0] for p in parts])
+        H = np.concatenate([p[1] for p in parts])
+        Rs = [p[2] for p in parts]
+        kept = self._stacks.get(names)
+        if kept is None or any(a is not b for a, b in zip(kept[0], Rs)):
+            kept = self._stacks[names] = (Rs, _block_diag(Rs))
+        return nu, H, kept[1]
 
     def _items(self, y, sensor):
         if sensor is None and isinstance(y, Mapping):

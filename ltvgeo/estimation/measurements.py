@@ -37,6 +37,7 @@ unit vectors and the plant's error coordinates for full-state sensors.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -44,7 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _checks
-from ..geometry import cross, so3_exp
+from ..geometry import so3_exp
 
 __all__ = ["Measurement", "VectorValues", "UnitVectorValues", "StateValues",
            "point_position", "body_vector", "gyroscope", "direction", "full_state"]
@@ -73,20 +74,44 @@ def noise_covariance(noise: Any, name: str, dim: int) -> NDArray:
     return _checks.weight(arr, name, dim, definite=True)
 
 
+def _basis_entries(y: NDArray) -> tuple[float, ...]:
+    """The entries ``y``, ``a``, ``b`` (floats) of :func:`_unit_basis`."""
+    y0, y1, y2 = y.tolist()
+    m0, m1, m2 = abs(y0), abs(y1), abs(y2)
+    # a = y × e_k/‖·‖, e_k the first axis least aligned with y (components by
+    # hand: a plain-float hot path)
+    if m0 <= m1 and m0 <= m2:
+        a0, a1, a2 = 0.0, y2, -y1
+    elif m1 <= m2:
+        a0, a1, a2 = -y2, 0.0, y0
+    else:
+        a0, a1, a2 = y1, -y0, 0.0
+    na = (a0 * a0 + a1 * a1 + a2 * a2) ** -0.5
+    a0, a1, a2 = a0 * na, a1 * na, a2 * na
+    return (y0, y1, y2, a0, a1, a2, y1 * a2 - y2 * a1, y2 * a0 - y0 * a2,
+            y0 * a1 - y1 * a0)
+
+
 def _unit_basis(y: NDArray) -> NDArray:
     """Orthonormal basis (3, 2) of the plane orthogonal to a unit vector ``y``.
 
     ``a = y × e_k/‖·‖`` with ``e_k`` the axis least aligned with ``y`` (so
     ``‖y × e_k‖ ≥ √(2/3)``), ``b = y × a``.
     """
-    y0, y1, y2 = (float(v) for v in y)
-    k = min(range(3), key=lambda i: abs((y0, y1, y2)[i]))
-    # a = y × e_k (components by hand: a plain-float hot path)
-    a = ((0.0, y2, -y1), (-y2, 0.0, y0), (y1, -y0, 0.0))[k]
-    na = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) ** -0.5
-    a0, a1, a2 = a[0] * na, a[1] * na, a[2] * na
-    return np.array([[a0, y1 * a2 - y2 * a1], [a1, y2 * a0 - y0 * a2],
-                     [a2, y0 * a1 - y1 * a0]])
+    _, _, _, a0, a1, a2, b0, b1, b2 = _basis_entries(y)
+    return np.array([[a0, b0], [a1, b1], [a2, b2]])
+
+
+def _innovation_map(y: NDArray) -> NDArray:
+    """``G = ŷ^ᵀ B`` (3, 2) at a unit vector ``ŷ``: ``Bᵀ(ŷ × v) = v G``.
+
+    The columns are ``−ŷ × a = −b`` and ``−ŷ × b`` (``B = [a b]`` of
+    :func:`_unit_basis`), so the innovation of a stack of values is one
+    product.
+    """
+    y0, y1, y2, _, _, _, b0, b1, b2 = _basis_entries(y)
+    return np.array([[-b0, y2 * b1 - y1 * b2], [-b1, y0 * b2 - y2 * b0],
+                     [-b2, y1 * b0 - y0 * b1]])
 
 
 class VectorValues:
@@ -193,8 +218,8 @@ class UnitVectorValues(VectorValues):
         return 2
 
     def innovation(self, y, yhat):
-        # ŷ × exp(n̂) ŷ = n + O(|n|²) for n ⊥ ŷ: the rotation vector
-        return cross(yhat, y) @ _unit_basis(yhat)
+        # Bᵀ(ŷ × y): ŷ × exp(n̂) ŷ = n + O(|n|²) for n ⊥ ŷ, the rotation vector
+        return y @ _innovation_map(yhat)
 
     def covariance(self, noise, yhat):
         return noise
@@ -206,7 +231,7 @@ class UnitVectorValues(VectorValues):
         return so3_exp(_unit_basis(y) @ n) @ y
 
     def check(self, y, name):
-        dev = abs(float(np.sqrt(y @ y)) - 1.0)
+        dev = abs(math.sqrt(float(y @ y)) - 1.0)
         if not dev <= _UNIT_TOL:
             raise ValueError(f"{name} must be a unit vector (a direction on S2), got "
                              f"|‖y‖ − 1| = {dev:.3g}")
@@ -501,8 +526,15 @@ class Measurement:
         else:
             Y = np.stack([np.asarray(self.h(xk)) for xk in X])
         yhat = Y[0].real
-        V = self.space.innovation(np.concatenate([y[None], Y[1:]]), yhat)
-        return V[0].real, V[1:].imag.T / h, self.space.covariance(self._R, yhat)
+        space = self.space
+        kind = type(space).innovation
+        if kind is VectorValues.innovation:  # y − ŷ: H = Im Y/h
+            return y - yhat, Y[1:].imag.T / h, space.covariance(self._R, yhat)
+        if kind is UnitVectorValues.innovation:  # linear in y at ŷ: ν = y G
+            G = _innovation_map(yhat)
+            return y @ G, (Y[1:].imag @ G).T / h, space.covariance(self._R, yhat)
+        V = space.innovation(np.concatenate([y[None], Y[1:]]), yhat)
+        return V[0].real, V[1:].imag.T / h, space.covariance(self._R, yhat)
 
     def jacobian(self, x: NDArray, directions: NDArray) -> NDArray:
         """``H = ∂ν/∂s`` at ``x`` by one complex step along ``directions``.
@@ -696,10 +728,12 @@ def body_vector(plant, attitude: str, vector: ArrayLike, noise: float | None = N
     if nv == 0:
         raise ValueError("vector must be nonzero")
     v = v / nv
+    table = np.zeros((9, 3))  # Rᵀv = (R row-major) @ table: R_ij v_i at (3i + j, j)
+    for i in range(3):
+        table[3 * i:3 * i + 3] = v[i] * np.eye(3)
 
     def h(x):
-        R = x[..., sl]
-        return R.reshape(R.shape[:-1] + (3, 3)).swapaxes(-1, -2) @ v
+        return x[..., sl] @ table
 
     return Measurement(h, space="unit", noise=noise, rate=rate,
                        name=name or f"b_{attitude}", vectorized=True)

@@ -23,16 +23,22 @@ from ._params import (
 __all__ = ["QuadrotorLoad"]
 
 E3 = np.array([0.0, 0.0, 1.0])
-#: a × b = (a ⊗ b) flattened times this table: ±1 at (3i + j, k) for ε_ijk
-_CROSS_TABLE = np.zeros((9, 3))
-for _i, _j, _k in ((1, 2, 0), (2, 0, 1), (0, 1, 2)):
-    _CROSS_TABLE[3 * _i + _j, _k], _CROSS_TABLE[3 * _j + _i, _k] = 1.0, -1.0
+# The three cross products of the accelerations, w × q, F × q and W × JW, as
+# one product of two gathers from Z = (x, F, JW): a × b = a' b' − a'' b''
+# with a' = a[1, 2, 0], b' = b[2, 0, 1], a'' = a[2, 0, 1], b'' = b[1, 2, 0]
+# (the same operations, in the same order, as geometry.cross); the primed
+# factors of all three first, then the double-primed
+_PAIRS = ((9, 6), (24, 6), (21, 27))  # w, q; F, q; W, JW: offsets in Z
+_A_IDX = np.array([a + i for a, _ in _PAIRS for i in (1, 2, 0)]
+                  + [a + i for a, _ in _PAIRS for i in (2, 0, 1)])
+_B_IDX = np.array([b + i for _, b in _PAIRS for i in (2, 0, 1)]
+                  + [b + i for _, b in _PAIRS for i in (1, 2, 0)])
 
 
-def _cross(a, b):
-    """``a × b`` over the last axis (3-vectors): one product and one sum."""
-    ab = a[..., :, None] * b[..., None, :]
-    return ab.reshape(ab.shape[:-2] + (9,)) @ _CROSS_TABLE
+def _crosses(Z):
+    """``(w × q, F × q, W × JW)`` from ``Z = (x, F, JW)``, shape (..., 9)."""
+    ab = Z[..., _A_IDX] * Z[..., _B_IDX]
+    return ab[..., :9] - ab[..., 9:]
 
 
 def _dot(a, b):
@@ -93,21 +99,22 @@ class QuadrotorLoad(ManifoldSystem):
     @staticmethod
     def _accelerations(t, x, u, params):
         # the formula of the class docstring in few numpy calls (a filter and
-        # the automatic linearization evaluate it at every step): cross
-        # products as one product with a ±1 table (one rounding, the same
-        # bits as a₁b₂ − a₂b₁), dot products summed in index order
+        # the automatic linearization evaluate it at every step): the three
+        # cross products in one, dot products summed in index order
         mQ, mL, L, g = (member_scalar(params[k]) for k in ("mQ", "mL", "L", "g"))
         J = params["J"]
-        q, w = x[..., 6:9], x[..., 9:12]
+        q = x[..., 6:9]
         b3 = x[..., 14:21:3]  # R e₃: third column of row-major R
-        W = x[..., 21:24]
         F = u[..., 0:1] * b3
-        qdot = _cross(w, q)
+        JW = matvec(J, x[..., 21:24])
+        Z = np.concatenate([x, F, JW], axis=-1)
+        c = _crosses(Z)
+        qdot = c[..., 0:3]
         qF = _dot(q, F)
         qq = _dot(qdot, qdot)
         vdot = (qF - mQ * L * qq) * q / (mQ + mL) - g * E3
-        wdot = _cross(F, q) / (mQ * L)  # -q × F
-        Wdot = matvec(inverse(J), u[..., 1:4] - _cross(W, matvec(J, W)))
+        wdot = c[..., 3:6] / (mQ * L)  # -q × F
+        Wdot = matvec(inverse(J), u[..., 1:4] - c[..., 6:9])
         return np.concatenate([vdot, wdot, Wdot], axis=-1)
 
     def reference(self, load_position, yaw, t_span: tuple[float, float], *,

@@ -172,10 +172,16 @@ def _eye(n: int) -> NDArray:
     return eye
 
 
-@lru_cache(maxsize=16)
-def _reciprocals(m: int) -> NDArray:
-    """``1/k`` for ``k = 1 ... m``, shaped to scale a stack of matrices."""
-    return (1.0 / np.arange(1, m + 1))[:, None, None]
+@lru_cache(maxsize=32)
+def _series_blocks(m: int) -> tuple[int, NDArray]:
+    """Paterson–Stockmeyer layout of ``Σ_{k ≤ m} M^k/k!``: the block size
+    ``s`` and the coefficients ``c[j, i] = 1/(sj + i)!`` (0 beyond ``m``)."""
+    s = math.isqrt(m) + 1
+    r = -(-(m + 1) // s)
+    c = np.zeros((r, s))
+    for k in range(m + 1):
+        c[divmod(k, s)] = 1.0 / math.factorial(k)
+    return s, c
 
 
 #: truncation tolerance of :func:`expm_series` (relative to ‖exp(M)‖ ≈ 1)
@@ -183,12 +189,15 @@ EXPM_TOL = 1e-12
 
 
 def expm_series(M: NDArray) -> NDArray:
-    """``exp(M)`` by its Taylor series (Horner), for ``‖M‖₁ ≤ 1/2``.
+    """``exp(M)`` by its Taylor series, for ``‖M‖₁ ≤ 1/2``.
 
     The number of terms ``m`` is the smallest with ``‖M‖₁^(m+1)/(m+1)!
     ≤ EXPM_TOL`` (a bound of the truncation error, relative to ``‖exp(M)‖
-    ≈ 1``); larger ``M`` go to :func:`scipy.linalg.expm` (scaling and
-    squaring).
+    ≈ 1``); the polynomial is evaluated by Paterson and Stockmeyer's scheme,
+    ``B₀ + Mˢ(B₁ + Mˢ(B₂ + ...))`` with ``Bⱼ`` combinations of ``I, M, ...,
+    Mˢ⁻¹`` and ``s ≈ √m`` (about ``2√m`` matrix products instead of
+    Horner's ``m``). Larger ``M`` go to :func:`scipy.linalg.expm` (scaling
+    and squaring).
     """
     norm = float(np.abs(M).sum(axis=0).max())
     if norm > 0.5:
@@ -199,12 +208,20 @@ def expm_series(M: NDArray) -> NDArray:
     while bound > EXPM_TOL:
         m += 1
         bound *= norm / (m + 1)
-    eye = _eye(len(M))
-    Mk = M * _reciprocals(m)  # M/1, ..., M/m in one product
-    out = Mk[m - 1]
-    for k in range(m - 1, 0, -1):  # I + M/1 (I + M/2 (... (I + M/m)))
-        out = Mk[k - 1] @ (out + eye)
-    return out + eye
+    s, c = _series_blocks(m)
+    n = len(M)
+    powers = np.empty((s, n, n))  # I, M, ..., M^(s-1)
+    powers[0] = _eye(n)
+    powers[1] = M
+    for k in range(2, s):
+        np.matmul(powers[k - 1], M, out=powers[k])
+    B = (c @ powers.reshape(s, n * n)).reshape(len(c), n, n)
+    out = B[-1]
+    if len(c) > 1:
+        Ms = powers[s - 1] @ M
+        for j in range(len(c) - 2, -1, -1):
+            out = B[j] + Ms @ out
+    return out
 
 
 def _psd(M: ArrayLike, name: str, n: int, *, definite: bool = False) -> NDArray:

@@ -7,9 +7,10 @@ most two in the flattened state for every shipped component. A filter
 evaluates them at every step; :class:`QuadraticMap` tabulates such a map
 exactly once — ``F(x) = c + Lx + xᵀQx`` from its values at ``0``, ``±e_i``
 and ``e_i + e_j`` (one batched call; exact in floating point, the entries
-are sums of products of 0 and ±1) — and evaluates it with two small
-products. It is checked against the map itself at random states; a map
-that is not of degree ≤ 2 (a future component) is called directly.
+are sums of products of 0 and ±1) — and evaluates it as one product of
+``(1, x, x_a x_b)`` with a table. It is checked against the map itself at
+random states; a map that is not of degree ≤ 2 (a future component) is
+called directly.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__: list[str] = []
+
+_ONE = np.ones(1)
 
 
 class QuadraticMap:
@@ -49,11 +52,14 @@ class QuadraticMap:
         Qij = 0.5 * (Fij - c - L[iu] - L[ju] - Qd[iu] - Qd[ju])
         Q[iu, ju] = Qij
         Q[ju, iu] = Qij
-        self.c, self.L = c, L
-        var = np.flatnonzero(np.abs(Q).max(axis=(1, 2)) > 0)
-        out = np.flatnonzero(np.abs(Q).max(axis=(0, 1)) > 0)
-        self.var, self.out = var, out
-        self.Q = Q[np.ix_(var, var, out)].reshape(len(var), len(var) * len(out))
+        # one product per evaluation: F(x) = (1, x, x_a x_b for a ≤ b) @ table,
+        # each pair once with the coefficient of x_a x_b (Q_ab + Q_ba)
+        a, b = np.triu_indices(n)
+        W = np.where((a == b)[:, None], Q[a, b], Q[a, b] + Q[b, a])
+        keep = np.abs(W).max(axis=1) > 0
+        self._gather = np.concatenate([a[keep], b[keep]])
+        self._npairs = int(keep.sum())
+        self._table = np.concatenate([c[None], L, W[keep]])
         self.tabulated = True
         rng = np.random.default_rng(0)
         X = rng.normal(size=(3, n))
@@ -63,11 +69,9 @@ class QuadraticMap:
         self.tabulated = bool(np.abs(mine - direct).max() <= 1e-12 * scale)
 
     def _eval(self, x: NDArray) -> NDArray:
-        y = self.c + x @ self.L
-        if len(self.var):
-            xv = x[self.var]
-            y[self.out] += xv @ (xv @ self.Q).reshape(len(self.var), len(self.out))
-        return y
+        xx = x[self._gather]
+        k = self._npairs
+        return np.concatenate([_ONE, x, xx[:k] * xx[k:]]) @ self._table
 
     def __call__(self, x: NDArray) -> NDArray:
         """``F(x)`` for one state ``x`` of shape (n,)."""
@@ -94,9 +98,28 @@ class SpaceMaps:
     """
 
     def __init__(self, space):
-        n, ne = space.nstates, space.nerror
+        n, ne, nc = space.nstates, space.nerror, space.nconstraint
         E = np.eye(ne)
         self.directions = QuadraticMap(lambda X: space.tangent(X[:, None, :], E), n)
         self.kinematics = QuadraticMap(space.linear_kinematics, n)
-        self.constraint = QuadraticMap(space.constraint, n) if space.nconstraint \
-            else None
+        self.constraint = QuadraticMap(space.constraint, n) if nc else None
+        self._sizes = (ne * n, ne * ne, nc * ne)
+        self._shapes = ((ne, n), (ne, ne), (nc, ne))
+        maps = [self.directions, self.kinematics] + (
+            [self.constraint] if nc else [])
+        self._all = None
+        if all(m.tabulated for m in maps):
+            self._all = QuadraticMap(lambda X: np.concatenate(
+                [m.fn(X).reshape(len(X), -1) for m in maps], axis=1), n)
+
+    def at(self, x: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """``(directions, kinematics, constraint)`` at ``x`` in one product
+        (fresh arrays; the constraint (0, ne) without rows)."""
+        if self._all is None or not self._all.tabulated:
+            C = self.constraint(x) if self.constraint is not None \
+                else np.zeros(self._shapes[2])
+            return self.directions(x), self.kinematics(x), C
+        y = self._all(x)
+        i, j, _ = self._sizes
+        return (y[:i].reshape(self._shapes[0]), y[i:i + j].reshape(self._shapes[1]),
+                y[i + j:].reshape(self._shapes[2]))

@@ -366,6 +366,7 @@ class VariationEKF:
         self._x = space.project(x0)
         self._Q = _intensity(process_noise, "process_noise", space)
         self._maps = SpaceMaps(space)
+        self._at: tuple | None = None  # (x, maps at x) of the last estimate
         self._hQ: dict[float, NDArray] = {}  # h Q by step
         self._inputs = np.empty((0, plant.ninputs))  # the batch of u (complex step)
         self._stacks: dict[tuple, tuple] = {}  # stacked R by sensors
@@ -456,9 +457,17 @@ class VariationEKF:
         """Project ``P`` onto N(C(x̂)) if a prediction left it pending (and
         keep ``C(x̂)`` and its projector ``Π``)."""
         if self._C is None:
-            self._C = self._constraint(self._x)
+            self._C = self._maps_at(self._x)[2]
             self._Pi = projector(self._C) if self._C.shape[0] else None
             self._P = _project(self._P, self._Pi)
+
+    def _maps_at(self, x: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """Directions, kinematic rows and constraint rows at ``x`` (one of the
+        filter's own estimates: kept for the next step at the same array)."""
+        at = self._at
+        if at is None or at[0] is not x:
+            at = self._at = (x, *self._maps.at(x))
+        return at[1:]
 
     def _constraint(self, x: NDArray) -> NDArray:
         c = self._maps.constraint
@@ -515,13 +524,14 @@ class VariationEKF:
         if self.linearization == "analytic":
             A = np.asarray(self.plant.variation_matrices(x, u)[0], dtype=float)
             return A, np.asarray(self._acc(t, x, u), dtype=float), A[self._vel]
-        X = x + (1j * _H_CS) * self._maps.directions(x)
+        D, A, _ = self._maps_at(x)
+        X = x + (1j * _H_CS) * D
         U = self._inputs
         if U.shape != (len(X), len(u)):
             U = self._inputs = np.empty((len(X), len(u)))
         U[:] = u
         acc = self._acc(t, X, U)
-        A = self._maps.kinematics(x)
+        A = A.copy()
         Av = acc.imag.T / _H_CS
         A[self._vel] = Av
         return A, acc[0].real, Av
@@ -631,7 +641,7 @@ class VariationEKF:
         Pi = self._Pi
         X = np.empty((ne + 1, len(x)), dtype=complex)
         X[0] = x
-        np.add(x, (1j * _H_CS) * self._maps.directions(x), out=X[1:])
+        np.add(x, (1j * _H_CS) * self._maps_at(x)[0], out=X[1:])
         parts = [m.linearize(X, ym, _H_CS) for m, ym in items]
         names = tuple(m.name for m, _ in items)
         nu, H, R = self._stack(names, parts)
@@ -655,7 +665,7 @@ class VariationEKF:
         IKH = _eye(ne) - K @ H
         KR = K @ R
         Pn = IKH @ P @ IKH.T + KR @ K.T
-        Cn = self._constraint(xn)
+        Cn = self._maps_at(xn)[2]
         Pin = projector(Cn) if Cn.shape[0] else None
         Pn = _project(Pn, Pin)
         if not (np.isfinite(xn).all() and np.isfinite(Pn).all()):

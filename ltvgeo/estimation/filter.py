@@ -366,6 +366,7 @@ class VariationEKF:
         self._x = space.project(x0)
         self._Q = _intensity(process_noise, "process_noise", space)
         self._maps = SpaceMaps(space)
+        self._ne, self._ushape = space.nerror, (plant.ninputs,)
         self._at: tuple | None = None  # (x, maps at x) of the last estimate
         self._hQ: dict[float, NDArray] = {}  # h Q by step
         self._inputs = np.empty((0, plant.ninputs))  # the batch of u (complex step)
@@ -560,7 +561,7 @@ class VariationEKF:
             dt = self.dt
         if not (type(dt) is float and 0.0 < dt < math.inf):
             dt = _checks.positive(dt, "dt")
-        u = _checks.real_array(u, "u", shape=(self.plant.ninputs,))
+        u = _checks.real_array(u, "u", shape=self._ushape)
         n = max(1, math.ceil(dt / self.max_step - 1e-9))
         h = dt / n
         x, P, Q, t0 = self._x, self._P, self._Q, self.t
@@ -634,7 +635,7 @@ class VariationEKF:
         items = self._items(y, sensor)
         if not items:
             raise ValueError("update needs at least one measurement")
-        x, P, ne = self._x, self._P, self.space.nerror
+        x, P, ne = self._x, self._P, self._ne
         if self._C is None:  # after a prediction: P onto N(C(x̂)) (Π kept for δs)
             self._settle()
             P = self._P

@@ -21,7 +21,9 @@ Configurations measured in the same run (CPU time of the thread, best of
 Reference costs, measured in the same run, put the numbers in scale on a
 shared machine: one evaluation of the plant's accelerations
 (``acceleration_function``: real, and complex along the 18 directions),
-one 18 × 18 matrix product, and one ``ManifoldIntegrator.step`` (RKMK4).
+one 18 × 18 matrix product, and one ``ManifoldIntegrator.step`` (RKMK4);
+the table gives the IMU cycle in units of the matrix product and of the
+complex evaluation (ratios are steadier than µs on a loaded machine).
 The accuracy of ``taylor2`` against RKMK4 is reported as the largest
 difference of the estimates after the whole run (same data).
 
@@ -135,12 +137,17 @@ def main(argv=None):
         for c, f in filters.items():
             r = timed(f, x0, P0, U, Y)
             best[c] = (min(best[c][0], r[0]), min(best[c][1], r[1]))
+    refs = reference_costs(quad, x0, ref.input(0.0), args.repeat)
+    mm, cx = refs["18x18 matmul"], refs["acc (complex, 18 dirs)"]
     print(f"quadrotor-load V-EKF, {args.cycles} cycles of {DT * 1e3:g} ms, best of "
-          f"{args.repeat} (CPU µs per cycle)")
+          f"{args.repeat} (CPU µs per cycle; in units of the reference costs "
+          "below, same run)")
     print(f"  {'prediction':<10} {'covariance':<11} {'IMU cycle':>10} "
-          f"{'50 Hz cycle':>12}")
+          f"{'50 Hz cycle':>12} {'IMU/matmul':>11} {'IMU/acc(cx)':>12}")
     for c in configs:
-        print(f"  {c[0]:<10} {c[1]:<11} {best[c][0]:10.0f} {best[c][1]:12.0f}")
+        imu, full = best[c]
+        print(f"  {c[0]:<10} {c[1]:<11} {imu:10.0f} {full:12.0f} {imu / mm:11.0f} "
+              f"{imu / cx:12.1f}")
     est = {}
     for c in (("taylor2", "automatic"), ("rkmk4", "automatic")):
         f = filters[c]
@@ -154,7 +161,7 @@ def main(argv=None):
           f"{np.abs(d).max():.1e}")
     print("reference costs on this machine (CPU µs, best of "
           f"{args.repeat}):")
-    for k, v in reference_costs(quad, x0, ref.input(0.0), args.repeat).items():
+    for k, v in refs.items():
         print(f"  {k:<26} {v:8.1f}")
 
 

@@ -691,8 +691,12 @@ class VariationEKF:
 
     def _items(self, y, sensor):
         if sensor is None and isinstance(y, Mapping):
-            return [(self._sensor(k), self._sensor(k).check_value(v, f"y[{k!r}]"))
-                    for k, v in y.items() if v is not None]
+            items = []
+            for k, v in y.items():
+                if v is not None:
+                    m = self._sensor(k)
+                    items.append((m, m.check_value(v, f"y[{k!r}]")))
+            return items
         if sensor is None:
             if len(self.sensors) > 1:
                 raise ValueError(f"update needs sensor= (one of {sorted(self.sensors)})"
@@ -702,6 +706,9 @@ class VariationEKF:
         return [(m, m.check_value(y, "y"))]
 
     def _sensor(self, name) -> Measurement:
+        m = self.sensors.get(name) if type(name) is str else None
+        if m is not None:
+            return m
         if not isinstance(name, str):
             raise TypeError(f"sensor must be a sensor name (str), got "
                             f"{_checks._show(name)}")

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import real
-from ..geometry import _hat
+from ..geometry import _hat, cross
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
 from ..spaces import S2, SO3, Euclidean, ProductSpace
@@ -23,6 +23,8 @@ from ._params import (
 __all__ = ["QuadrotorLoad"]
 
 E3 = np.array([0.0, 0.0, 1.0])
+_I3 = np.eye(3)
+_I3.flags.writeable = False
 # The three cross products of the accelerations, w × q, F × q and W × JW, as
 # one product of two gathers from Z = (x, F, JW): a × b = a' b' − a'' b''
 # with a' = a[1, 2, 0], b' = b[2, 0, 1], a'' = a[2, 0, 1], b'' = b[1, 2, 0]
@@ -238,24 +240,26 @@ class QuadrotorLoad(ManifoldSystem):
         p = self.params
         mQ, mL, L, J = p["mQ"], p["mL"], p["L"], p["J"]
         x_d, u_d = np.asarray(x_d), np.asarray(u_d)
-        lead = np.broadcast_shapes(x_d.shape[:-1], u_d.shape[:-1])
-        x_d = np.broadcast_to(x_d, lead + (24,))
-        u_d = np.broadcast_to(u_d, lead + (4,))
+        lead = x_d.shape[:-1]
+        if u_d.shape[:-1] != lead:
+            lead = np.broadcast_shapes(lead, u_d.shape[:-1])
+            x_d = np.broadcast_to(x_d, lead + (24,))
+            u_d = np.broadcast_to(u_d, lead + (4,))
         q, w = x_d[..., 6:9], x_d[..., 9:12]
         R = x_d[..., 12:21].reshape(lead + (3, 3))
         W = x_d[..., 21:24]
         f = u_d[..., 0]
         b3 = R[..., :, 2]
         F = f[..., None] * b3
-        qdot = np.cross(w, q)
+        qdot = cross(w, q)  # geometry.cross: np.cross's operations, faster
         m = mQ + mL
-        I3 = np.eye(3)
+        I3 = _I3
         qq_T = q[..., :, None] * q[..., None, :]
         hq, hw = _hat(q), _hat(w)
         R_he3 = R @ _hat(E3)
         f_ = f[..., None, None]
         scal = (np.sum(q * F, -1) - mQ * L * np.sum(qdot * qdot, -1))[..., None, None]
-        Jinv = np.linalg.inv(J)
+        Jinv = inverse(J)
 
         dt = np.result_type(x_d, u_d, float)
         A = np.zeros(lead + (18, 18), dtype=dt)
@@ -272,7 +276,7 @@ class QuadrotorLoad(ManifoldSystem):
         # m_Q L δω̇ rows: A43, A45, b41 (errata 8)
         A[..., 9:12, 6:9] = -f_ * _hat(b3) @ hq / (mQ * L)
         A[..., 9:12, 12:15] = f_ * hq @ R_he3 / (mQ * L)
-        B[..., 9:12, 0] = -np.cross(q, b3) / (mQ * L)
+        B[..., 9:12, 0] = -cross(q, b3) / (mQ * L)
         # η̇ = -Ω̂_d η + δΩ;  J δΩ̇ = ((JΩ_d)^ - Ω̂_d J) δΩ + δM
         A[..., 12:15, 12:15] = -_hat(W)
         A[..., 12:15, 15:18] = I3

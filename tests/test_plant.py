@@ -7,6 +7,7 @@ import pytest
 from ltvgeo import S2, SO3, Euclidean, ManifoldSystem, ProductSpace, hat
 
 J = np.array([[1.0, 0.1, 0.0], [0.1, 2.0, 0.2], [0.0, 0.2, 3.0]])
+EPS = np.finfo(float).eps
 
 
 def rigid_body_acc(t, x, u, params):
@@ -140,3 +141,22 @@ def test_acceleration_function_equals_acceleration(rng):
     Xe, Ue = rng.normal(size=(5, 6)), rng.normal(size=(5, 3))
     np.testing.assert_allclose(vec.acceleration_function()(1.0, Xe, Ue),
                                Ue - 0.5 * Xe[:, 3:], atol=1e-15)
+
+
+def test_quadrotor_load_single_state_kernel_equals_the_array_formula(rng):
+    # one real state takes the float kernel, a batch the array formula: the
+    # same operations in the same order, so with a diagonal J (matrix-vector
+    # products with exact zeros) the results are identical bit for bit; with
+    # a full J the products' sums may be ordered differently by BLAS (1-2
+    # roundings each, twice in sequence): 8 eps of the largest entry.
+    from ltvgeo import QuadrotorLoad
+
+    full = [[2.3e-3, 1e-4, -2e-4], [1e-4, 2.4e-3, 3e-4], [-2e-4, 3e-4, 4e-3]]
+    for plant, exact in ((QuadrotorLoad(), True), (QuadrotorLoad(J=full), False)):
+        X, U = 3 * rng.normal(size=(50, 24)), 5 * rng.normal(size=(50, 4))
+        batch = plant.acceleration(np.zeros(50), X, U)
+        single = np.array([plant.acceleration(0.0, x, u) for x, u in zip(X, U)])
+        if exact:
+            assert np.array_equal(single, batch)
+        else:
+            assert np.abs(single - batch).max() <= 8 * EPS * np.abs(batch).max()

@@ -24,6 +24,7 @@ __all__ = ["QuadrotorLoad"]
 
 E3 = np.array([0.0, 0.0, 1.0])
 _I3 = np.eye(3)
+_FLOAT = np.dtype(float)
 _I3.flags.writeable = False
 # The three cross products of the accelerations, w × q, F × q and W × JW, as
 # one product of two gathers from Z = (x, F, JW): a × b = a' b' − a'' b''
@@ -48,6 +49,35 @@ def _dot(a, b):
     as a last axis of length 1."""
     ab = a * b
     return (ab[..., 0] + ab[..., 1] + ab[..., 2])[..., None]
+
+
+def _accelerations_floats(x, u, mQ, mL, L, g, J):
+    """The accelerations of one real state on floats (a list each): the
+    operations of the array formula, in its order (matrix-vector products
+    summed in index order)."""
+    q0, q1, q2, w0, w1, w2 = x[6:12]
+    b0, b1, b2 = x[14], x[17], x[20]
+    W0, W1, W2 = x[21:24]
+    f, M0, M1, M2 = u
+    F0, F1, F2 = f * b0, f * b1, f * b2
+    (J00, J01, J02), (J10, J11, J12), (J20, J21, J22) = J.tolist()
+    V0 = J00 * W0 + J01 * W1 + J02 * W2  # JW
+    V1 = J10 * W0 + J11 * W1 + J12 * W2
+    V2 = J20 * W0 + J21 * W1 + J22 * W2
+    d0, d1, d2 = w1 * q2 - w2 * q1, w2 * q0 - w0 * q2, w0 * q1 - w1 * q0  # q̇
+    qF = q0 * F0 + q1 * F1 + q2 * F2
+    s = qF - mQ * L * (d0 * d0 + d1 * d1 + d2 * d2)
+    m, mQL = mQ + mL, mQ * L
+    N0 = M0 - (W1 * V2 - W2 * V1)  # M − W × JW
+    N1 = M1 - (W2 * V0 - W0 * V2)
+    N2 = M2 - (W0 * V1 - W1 * V0)
+    (K00, K01, K02), (K10, K11, K12), (K20, K21, K22) = inverse(J).tolist()
+    return np.array([
+        s * q0 / m - 0.0, s * q1 / m - 0.0, s * q2 / m - g,
+        (F1 * q2 - F2 * q1) / mQL, (F2 * q0 - F0 * q2) / mQL,
+        (F0 * q1 - F1 * q0) / mQL,
+        K00 * N0 + K01 * N1 + K02 * N2, K10 * N0 + K11 * N1 + K12 * N2,
+        K20 * N0 + K21 * N1 + K22 * N2])
 
 
 class QuadrotorLoad(ManifoldSystem):
@@ -105,6 +135,9 @@ class QuadrotorLoad(ManifoldSystem):
         # cross products in one, dot products summed in index order
         mQ, mL, L, g = (member_scalar(params[k]) for k in ("mQ", "mL", "L", "g"))
         J = params["J"]
+        if x.ndim == 1 and x.dtype == _FLOAT and u.dtype == _FLOAT \
+                and J.ndim == 2 and type(mQ) is type(mL) is type(L) is type(g) is float:
+            return _accelerations_floats(x.tolist(), u.tolist(), mQ, mL, L, g, J)
         q = x[..., 6:9]
         b3 = x[..., 14:21:3]  # R e₃: third column of row-major R
         F = u[..., 0:1] * b3

@@ -485,3 +485,17 @@ def test_a_diverging_filter_is_reported(spherical):
     resp = simulate_output_feedback(sp, lqr, bad, ref.state(0.0), dt=0.01, seed=0)
     assert resp.diverged and resp.diverged_cause.startswith("filter:")
     assert "NIS" in resp.diverged_cause and resp.diverged_time < 1.0
+
+
+def test_linearize_of_a_reused_state_array_is_not_stale(quad_ekf, quad):
+    # the filter keeps the space maps of its own estimate; linearize(x) of a
+    # caller's array must not be served maps of an earlier content of it
+    rng = np.random.default_rng(5)
+    x = _random_state(quad.space, rng)
+    u = rng.normal(size=4)
+    quad_ekf.linearize(x, u)
+    x[:] = _random_state(quad.space, rng)
+    A, _ = quad_ekf.linearize(x, u)
+    fresh = VariationEKF(quad, point_position(quad, {"x_L": 1.0}, 0.1), 0.1,
+                         x0=x, P0=0.1)
+    assert np.array_equal(A, fresh.linearize(x, u)[0])

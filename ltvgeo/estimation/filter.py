@@ -517,15 +517,16 @@ class VariationEKF:
         """
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
-        A, acc, _ = self._linearize(x, u, self.t if t is None else t)
+        A, acc, _ = self._linearize(x, u, self.t if t is None else t, own=False)
         return A, acc
 
-    def _linearize(self, x, u, t):
-        """:meth:`linearize` and the velocity rows of ``A``."""
+    def _linearize(self, x, u, t, own=True):
+        """:meth:`linearize` and the velocity rows of ``A`` (``own``: ``x`` is
+        the filter's estimate, whose space maps are kept)."""
         if self.linearization == "analytic":
             A = np.asarray(self.plant.variation_matrices(x, u)[0], dtype=float)
             return A, np.asarray(self._acc(t, x, u), dtype=float), A[self._vel]
-        D, A, _ = self._maps_at(x)
+        D, A, _ = self._maps_at(x) if own else self._maps.at(x)
         X = x + (1j * _H_CS) * D
         U = self._inputs
         if U.shape != (len(X), len(u)):

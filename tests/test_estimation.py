@@ -270,7 +270,7 @@ def test_estimates_agree_with_the_recorded_filter(quad, method, linearization):
     # faster code does the same arithmetic in another order. Round-off of
     # ~1e-16 per operation grows over the 24 predictions and updates (their
     # gains amplify it by the state's scale, ~10): 64 eps times the scale of
-    # each quantity per cycle is the budget (observed ~2 eps).
+    # each quantity per cycle is the budget (observed: at most 5 eps).
     mod, data = _baseline()
     got = mod.run_quad(quad, method, linearization)
     want = data[f"quadload_{method}_{linearization}"]

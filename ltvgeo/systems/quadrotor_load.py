@@ -23,6 +23,61 @@ from ._params import (
 __all__ = ["QuadrotorLoad"]
 
 E3 = np.array([0.0, 0.0, 1.0])
+_I3 = np.eye(3)
+_FLOAT = np.dtype(float)
+_I3.flags.writeable = False
+# The three cross products of the accelerations, w × q, F × q and W × JW, as
+# one product of two gathers from Z = (x, F, JW): a × b = a' b' − a'' b''
+# with a' = a[1, 2, 0], b' = b[2, 0, 1], a'' = a[2, 0, 1], b'' = b[1, 2, 0]
+# (the same operations, in the same order, as geometry.cross); the primed
+# factors of all three first, then the double-primed
+_PAIRS = ((9, 6), (24, 6), (21, 27))  # w, q; F, q; W, JW: offsets in Z
+_A_IDX = np.array([a + i for a, _ in _PAIRS for i in (1, 2, 0)]
+                  + [a + i for a, _ in _PAIRS for i in (2, 0, 1)])
+_B_IDX = np.array([b + i for _, b in _PAIRS for i in (2, 0, 1)]
+                  + [b + i for _, b in _PAIRS for i in (1, 2, 0)])
+
+
+def _crosses(Z):
+    """``(w × q, F × q, W × JW)`` from ``Z = (x, F, JW)``, shape (..., 9)."""
+    ab = Z[..., _A_IDX] * Z[..., _B_IDX]
+    return ab[..., :9] - ab[..., 9:]
+
+
+def _dot(a, b):
+    """``a · b`` over the last axis (3-vectors), summed in index order, kept
+    as a last axis of length 1."""
+    ab = a * b
+    return (ab[..., 0] + ab[..., 1] + ab[..., 2])[..., None]
+
+
+def _accelerations_floats(x, u, mQ, mL, L, g, J):
+    """The accelerations of one real state on floats (a list each): the
+    operations of the array formula, in its order (matrix-vector products
+    summed in index order)."""
+    q0, q1, q2, w0, w1, w2 = x[6:12]
+    b0, b1, b2 = x[14], x[17], x[20]
+    W0, W1, W2 = x[21:24]
+    f, M0, M1, M2 = u
+    F0, F1, F2 = f * b0, f * b1, f * b2
+    (J00, J01, J02), (J10, J11, J12), (J20, J21, J22) = J.tolist()
+    V0 = J00 * W0 + J01 * W1 + J02 * W2  # JW
+    V1 = J10 * W0 + J11 * W1 + J12 * W2
+    V2 = J20 * W0 + J21 * W1 + J22 * W2
+    d0, d1, d2 = w1 * q2 - w2 * q1, w2 * q0 - w0 * q2, w0 * q1 - w1 * q0  # q̇
+    qF = q0 * F0 + q1 * F1 + q2 * F2
+    s = qF - mQ * L * (d0 * d0 + d1 * d1 + d2 * d2)
+    m, mQL = mQ + mL, mQ * L
+    N0 = M0 - (W1 * V2 - W2 * V1)  # M − W × JW
+    N1 = M1 - (W2 * V0 - W0 * V2)
+    N2 = M2 - (W0 * V1 - W1 * V0)
+    (K00, K01, K02), (K10, K11, K12), (K20, K21, K22) = inverse(J).tolist()
+    return np.array([
+        s * q0 / m - 0.0, s * q1 / m - 0.0, s * q2 / m - g,
+        (F1 * q2 - F2 * q1) / mQL, (F2 * q0 - F0 * q2) / mQL,
+        (F0 * q1 - F1 * q0) / mQL,
+        K00 * N0 + K01 * N1 + K02 * N2, K10 * N0 + K11 * N1 + K12 * N2,
+        K20 * N0 + K21 * N1 + K22 * N2])
 
 
 class QuadrotorLoad(ManifoldSystem):
@@ -75,19 +130,26 @@ class QuadrotorLoad(ManifoldSystem):
 
     @staticmethod
     def _accelerations(t, x, u, params):
+        # the formula of the class docstring in few numpy calls (a filter and
+        # the automatic linearization evaluate it at every step): the three
+        # cross products in one, dot products summed in index order
         mQ, mL, L, g = (member_scalar(params[k]) for k in ("mQ", "mL", "L", "g"))
         J = params["J"]
-        q, w = x[..., 6:9], x[..., 9:12]
-        b3 = x[..., [14, 17, 20]]  # R e₃: third column of row-major R
-        W = x[..., 21:24]
-        f, M = u[..., 0:1], u[..., 1:4]
-        F = f * b3
-        qdot = cross(w, q)
-        qF = np.sum(q * F, axis=-1, keepdims=True)
-        qq = np.sum(qdot * qdot, axis=-1, keepdims=True)
+        if x.ndim == 1 and x.dtype == _FLOAT and u.dtype == _FLOAT \
+                and J.ndim == 2 and type(mQ) is type(mL) is type(L) is type(g) is float:
+            return _accelerations_floats(x.tolist(), u.tolist(), mQ, mL, L, g, J)
+        q = x[..., 6:9]
+        b3 = x[..., 14:21:3]  # R e₃: third column of row-major R
+        F = u[..., 0:1] * b3
+        JW = matvec(J, x[..., 21:24])
+        Z = np.concatenate([x, F, JW], axis=-1)
+        c = _crosses(Z)
+        qdot = c[..., 0:3]
+        qF = _dot(q, F)
+        qq = _dot(qdot, qdot)
         vdot = (qF - mQ * L * qq) * q / (mQ + mL) - g * E3
-        wdot = -cross(q, F) / (mQ * L)
-        Wdot = matvec(inverse(J), M - cross(W, matvec(J, W)))
+        wdot = c[..., 3:6] / (mQ * L)  # -q × F
+        Wdot = matvec(inverse(J), u[..., 1:4] - c[..., 6:9])
         return np.concatenate([vdot, wdot, Wdot], axis=-1)
 
     def reference(self, load_position, yaw, t_span: tuple[float, float], *,
@@ -211,24 +273,26 @@ class QuadrotorLoad(ManifoldSystem):
         p = self.params
         mQ, mL, L, J = p["mQ"], p["mL"], p["L"], p["J"]
         x_d, u_d = np.asarray(x_d), np.asarray(u_d)
-        lead = np.broadcast_shapes(x_d.shape[:-1], u_d.shape[:-1])
-        x_d = np.broadcast_to(x_d, lead + (24,))
-        u_d = np.broadcast_to(u_d, lead + (4,))
+        lead = x_d.shape[:-1]
+        if u_d.shape[:-1] != lead:
+            lead = np.broadcast_shapes(lead, u_d.shape[:-1])
+            x_d = np.broadcast_to(x_d, lead + (24,))
+            u_d = np.broadcast_to(u_d, lead + (4,))
         q, w = x_d[..., 6:9], x_d[..., 9:12]
         R = x_d[..., 12:21].reshape(lead + (3, 3))
         W = x_d[..., 21:24]
         f = u_d[..., 0]
         b3 = R[..., :, 2]
         F = f[..., None] * b3
-        qdot = np.cross(w, q)
+        qdot = cross(w, q)  # geometry.cross: np.cross's operations, faster
         m = mQ + mL
-        I3 = np.eye(3)
+        I3 = _I3
         qq_T = q[..., :, None] * q[..., None, :]
         hq, hw = _hat(q), _hat(w)
         R_he3 = R @ _hat(E3)
         f_ = f[..., None, None]
         scal = (np.sum(q * F, -1) - mQ * L * np.sum(qdot * qdot, -1))[..., None, None]
-        Jinv = np.linalg.inv(J)
+        Jinv = inverse(J)
 
         dt = np.result_type(x_d, u_d, float)
         A = np.zeros(lead + (18, 18), dtype=dt)
@@ -245,7 +309,7 @@ class QuadrotorLoad(ManifoldSystem):
         # m_Q L δω̇ rows: A43, A45, b41 (errata 8)
         A[..., 9:12, 6:9] = -f_ * _hat(b3) @ hq / (mQ * L)
         A[..., 9:12, 12:15] = f_ * hq @ R_he3 / (mQ * L)
-        B[..., 9:12, 0] = -np.cross(q, b3) / (mQ * L)
+        B[..., 9:12, 0] = -cross(q, b3) / (mQ * L)
         # η̇ = -Ω̂_d η + δΩ;  J δΩ̇ = ((JΩ_d)^ - Ω̂_d J) δΩ + δM
         A[..., 12:15, 12:15] = -_hat(W)
         A[..., 12:15, 15:18] = I3

@@ -63,7 +63,10 @@ _CROSS_2 = np.array([2, 0, 1])
 
 
 def _vectors(v: ArrayLike, name: str) -> NDArray:
-    v = np.asarray(v)
+    try:
+        v = np.asarray(v)
+    except ValueError as exc:  # ragged nested sequences
+        raise TypeError(f"{name} must be a numeric array: {exc}") from None
     if v.dtype.kind not in "biufc":  # (cheaper than np.issubdtype: hot path)
         raise TypeError(f"{name} must be a numeric array, got dtype {v.dtype}")
     if v.ndim < 1 or v.shape[-1] != 3:
@@ -72,7 +75,10 @@ def _vectors(v: ArrayLike, name: str) -> NDArray:
 
 
 def _matrices(m: ArrayLike, name: str) -> NDArray:
-    m = np.asarray(m)
+    try:
+        m = np.asarray(m)
+    except ValueError as exc:  # ragged nested sequences
+        raise TypeError(f"{name} must be a numeric array: {exc}") from None
     if m.dtype.kind not in "biufc":
         raise TypeError(f"{name} must be a numeric array, got dtype {m.dtype}")
     if m.ndim < 2 or m.shape[-2:] != (3, 3):

@@ -399,12 +399,17 @@ def labels(value: Any, name: str, n: int, prefix: str, *,
     return out
 
 
-def text(value: Any, name: str, *, allow_none: bool = False) -> str | None:
-    """Return ``value`` if it is a str (names of systems, signals, files)."""
+def text(value: Any, name: str, *, allow_none: bool = False,
+         nonempty: bool = False) -> str | None:
+    """Return ``value`` if it is a str (names of systems, signals, files);
+    ``nonempty``: the empty string is a ``ValueError``."""
     if value is None and allow_none:
         return None
     if not isinstance(value, str):
-        raise TypeError(f"{name} must be a str, got {_show(value)}")
+        raise TypeError(f"{name} must be a{' non-empty' if nonempty else ''} str, "
+                        f"got {_show(value)}")
+    if nonempty and not value:
+        raise ValueError(f"{name} must be a non-empty str, got ''")
     return value
 
 

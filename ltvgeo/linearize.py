@@ -143,7 +143,8 @@ def variation_matrices(
     # Directions: each unit variation pushed forward, then each unit input.
     E = np.eye(ne)
     dX = np.concatenate(
-        [space.tangent(x_d[..., None, :], E), np.zeros(lead + (m, space.nstates))],
+        [space.tangent(x_d[..., None, :], E, check=False),
+         np.zeros(lead + (m, space.nstates))],
         axis=-2,
     )
     dU = np.concatenate([np.zeros((ne, m)), np.eye(m)], axis=0)
@@ -162,7 +163,7 @@ def variation_matrices(
     A[..., vel, :] = np.swapaxes(D[..., :ne, :], -1, -2)
     B = np.zeros(lead + (ne, m), dtype=A.dtype)
     B[..., vel, :] = np.swapaxes(D[..., ne:, :], -1, -2)
-    return A, B, space.constraint(x_d)
+    return A, B, space.constraint(x_d, check=False)
 
 
 def _direction_names(plant) -> tuple[list[str], list[str]]:
@@ -667,7 +668,7 @@ def _initial_variation(space, x_d0, s0, rng) -> NDArray:
     """``s0`` checked, projected onto N(C(t0)) and normalized."""
     from scipy.linalg import null_space
 
-    C0 = space.constraint(x_d0)
+    C0 = space.constraint(x_d0, check=False)
     N = null_space(C0) if C0.shape[0] else np.eye(space.nerror)
     if s0 is None:
         s0 = rng.normal(size=space.nerror)
@@ -712,12 +713,13 @@ def _mismatch(plant, ref, models, s0, du, eps, T, rtol) -> dict:
 
     errors = []
     for e in eps:
-        sol = solve_ivp(plant_rhs, (t0, t0 + T), space.retract(x_d0, e * s0),
+        x_e = space.retract(x_d0, e * s0, check=False)
+        sol = solve_ivp(plant_rhs, (t0, t0 + T), x_e,
                         t_eval=t_eval, args=(e,), **tol)
         if not sol.success:
             raise RuntimeError(f"nonlinear integration failed at eps={e:g}: "
                                f"{sol.message}")
-        errors.append(space.error(sol.y.T, x_ref))
+        errors.append(space.error(sol.y.T, x_ref, check=False))
     mismatch = {}
     for name, model in models.items():
         def lin_rhs(t, s, model=model):

@@ -639,7 +639,9 @@ def _python_control_body_loop(T=1.0):
     space = plant.space
 
     def out(t, x, u, params):
-        return ref.input(t) - lqr.K(t) @ space.error(u, ref.state(t))
+        # check=False: python-control first evaluates static outputs at zero
+        # inputs (the interconnection's fixed-point iteration)
+        return ref.input(t) - lqr.K(t) @ space.error(u, ref.state(t), check=False)
 
     ctrl = control.nlsys(None, out, inputs=plant.state_labels,
                          outputs=plant.input_labels, name="ctrl")

@@ -96,7 +96,8 @@ class SpaceMaps:
     def __init__(self, space):
         n, ne = space.nstates, space.nerror
         E = np.eye(ne)
-        self.directions = QuadraticMap(lambda X: space.tangent(X[:, None, :], E), n)
+        self.directions = QuadraticMap(
+            lambda X: space.tangent(X[:, None, :], E, check=False), n)
         self.kinematics = QuadraticMap(space.linear_kinematics, n)
-        self.constraint = QuadraticMap(space.constraint, n) if space.nconstraint \
-            else None
+        self.constraint = QuadraticMap(lambda X: space.constraint(X, check=False), n) \
+            if space.nconstraint else None

@@ -71,7 +71,7 @@ class EmbeddedEKF:
 
     def _tangent(self, x: NDArray) -> NDArray:
         """Push-forward ``T(x)``, shape (nstates, nerror)."""
-        return self.space.tangent(x, np.eye(self.space.nerror)).T
+        return self.space.tangent(x, np.eye(self.space.nerror), check=False).T
 
     def tangent_covariance(self) -> NDArray:
         """The covariance pulled back to error coordinates, ``T⁺ P T⁺ᵀ``.
@@ -137,7 +137,7 @@ class EmbeddedEKF:
         x = x + K @ nu
         if not np.isfinite(x).all():
             raise FilterDivergence("the embedded EKF became non-finite", t=self.t)
-        self.x = self.space.project(x) if self.renormalize else x
+        self.x = self.space.project(x, check=False) if self.renormalize else x
 
     def reset(self, x: ArrayLike, P: ArrayLike, t: float = 0.0) -> None:
         """Set the estimate and the covariance (in error coordinates).
@@ -148,7 +148,7 @@ class EmbeddedEKF:
         P : array_like, shape (nerror, nerror)
         t : float, optional
         """
-        self.x = self.space.project(np.asarray(x, dtype=float))
+        self.x = self.space.project(np.asarray(x, dtype=float), check=False)
         T = self._tangent(self.x)
         self.P = T @ _psd(P, "P", self.space.nerror) @ T.T
         self.t = float(t)

@@ -84,7 +84,8 @@ class EstimationResponse(TrackingResponse):
         space = plant.space
         X, Xh = np.asarray(states).T, np.asarray(estimate).T
         with np.errstate(invalid="ignore"):
-            self.estimation_error = space.error(X, Xh, convention="geodesic").T
+            self.estimation_error = space.error(X, Xh, convention="geodesic",
+                                                check=False).T
         self.nees = _nees(space, X, Xh, covariance) if len(time) else np.zeros(0)
         self.nees_dof = space.nerror - space.nconstraint
 
@@ -136,7 +137,7 @@ class EstimationResponse(TrackingResponse):
         """
         X, Xh = np.asarray(self.states).T, np.asarray(self.estimate).T
         return {k: (v.T if v.ndim == 2 else v)
-                for k, v in self.space.metrics(X, Xh).items()}
+                for k, v in self.space.metrics(X, Xh, check=False).items()}
 
 
 # ----------------------------------------------------------------------------
@@ -427,9 +428,9 @@ class _Run:
             xr = np.asarray(reference.state(t), dtype=float).reshape(len(t), -1)
             ur = np.asarray(reference.input(t), dtype=float).reshape(len(t), -1)
             kw = dict(reference=reference, reference_states=xr.T,
-                      reference_inputs=ur.T, s=space.error(X, xr).T,
+                      reference_inputs=ur.T, s=space.error(X, xr, check=False).T,
                       metrics={k: (v.T if v.ndim == 2 else v)
-                               for k, v in space.metrics(X, xr).items()})
+                               for k, v in space.metrics(X, xr, check=False).items()})
         meas = {k: (np.array(v[0]), np.array(v[1]).reshape(len(v[0]), -1))
                 for k, v in self.meas.items()}
         return EstimationResponse(

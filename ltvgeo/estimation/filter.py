@@ -334,7 +334,7 @@ class VariationEKF:
         self.t = _checks.real(t0, "t0")
         x0 = space.validate(_checks.real_array(x0, "x0", shape=(space.nstates,),
                                                what=f"a state of {space}"), "x0")
-        self._x = space.project(x0)
+        self._x = space.project(x0, check=False)
         self._Q = _intensity(process_noise, "process_noise", space)
         self._maps = SpaceMaps(space)
         self._vel = space.error_velocity_indices
@@ -444,7 +444,7 @@ class VariationEKF:
         """
         space = self.space
         x = space.validate(_checks.real_array(x, "x", shape=(space.nstates,)), "x")
-        self._x = space.project(x)
+        self._x = space.project(x, check=False)
         self._P, self._C = _psd(P, "P", space.nerror), None
         self._settle()
         if t is not None:

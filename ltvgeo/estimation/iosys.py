@@ -175,7 +175,7 @@ def create_vekf_iosystem(estimator: VariationEKF, *, dt: float | None = None,
         updfcn = _discrete(ekf, sensors, splits, ny, dt)
 
     def outfcn(t, z, inp, params):
-        return space.project(np.asarray(z[:n], dtype=float))
+        return space.project(np.asarray(z[:n], dtype=float), check=False)
 
     sys = control.nlsys(updfcn, outfcn, inputs=ylab + ulab, outputs=xlab,
                         states=xlab + plab, name=name or "vekf",
@@ -192,7 +192,7 @@ def _continuous(ekf, sensors, splits, ny):
 
     def updfcn(t, z, inp, params):
         z = np.asarray(z, dtype=float)
-        x = space.project(z[:n])
+        x = space.project(z[:n], check=False)
         P = z[n:].reshape(ne, ne)
         P = 0.5 * (P + P.T)
         inp = np.asarray(inp, dtype=float)
@@ -214,7 +214,7 @@ def _continuous(ekf, sensors, splits, ny):
                                         "positive definite")
         K = W[:, :-1].T  # P Hᵀ R⁻¹
         ds = Pi @ (P @ (H.T @ W[:, -1]))
-        xdot = space.vector_field(x, acc) + space.tangent(x, ds)
+        xdot = space.vector_field(x, acc) + space.tangent(x, ds, check=False)
         Pdot = A @ P + P @ A.T + Pi @ Q @ Pi - K @ R @ K.T
         return np.concatenate([xdot, (0.5 * (Pdot + Pdot.T)).ravel()])
 

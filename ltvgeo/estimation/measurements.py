@@ -235,14 +235,14 @@ class StateValues(VectorValues):
     def _basis(self, yhat):
         from scipy.linalg import null_space
 
-        C = self.space.constraint(yhat)
+        C = self.space.constraint(yhat, check=False)
         return null_space(C) if C.shape[0] else np.eye(self.space.nerror)
 
     def dim(self, yhat):
         return self.space.nerror - self.space.nconstraint
 
     def innovation(self, y, yhat):
-        return self.space.error(y, yhat) @ self._basis(yhat)
+        return self.space.error(y, yhat, check=False) @ self._basis(yhat)
 
     def covariance(self, noise, yhat):
         N = self._basis(yhat)
@@ -253,7 +253,8 @@ class StateValues(VectorValues):
 
     def perturb(self, y, n):
         N = self._basis(y)
-        return self.space.project(self.space.retract(y, N @ (N.T @ n)))
+        return self.space.project(self.space.retract(y, N @ (N.T @ n), check=False),
+                                  check=False)
 
     def check(self, y, name):
         self.space.validate(y, name, tol=1e-8)
@@ -325,8 +326,7 @@ class Measurement:
             raise TypeError(f"space must be 'vector', 'unit' or a value space "
                             f"(VectorValues, UnitVectorValues, StateValues), got "
                             f"{_checks._show(space)}")
-        if not isinstance(name, str) or not name:
-            raise TypeError(f"name must be a non-empty str, got {_checks._show(name)}")
+        _checks.text(name, "name", nonempty=True)
         self.name = name
         self.noise = None if noise is None else _checks.real_array(noise, "noise",
                                                                    ndim=(0, 1, 2))

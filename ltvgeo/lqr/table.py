@@ -442,7 +442,7 @@ class FiniteHorizonLQR:
             else:
                 xd = np.asarray(reference.state(t), dtype=float)
                 ud = np.asarray(reference.input(t), dtype=float)
-            s = np.asarray(space.error(np.asarray(u, dtype=float), xd))
+            s = np.asarray(space.error(np.asarray(u, dtype=float), xd, check=False))
             return ud - lqr.K(t) @ s
 
         sys = control.nlsys(None, outfcn, inputs=list(plant.state_labels),

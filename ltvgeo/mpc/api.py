@@ -342,7 +342,8 @@ class VariationMPC:
         x = _checks.real_array(x, "x", shape=(self.plant.nstates,),
                                what=f"state of {self.plant.space}")
         self.plant.space.validate(x, "x", tol=STATE_TOL)
-        s = self.plant.space.error(x, self._xd[k], convention=self.convention)
+        s = self.plant.space.error(x, self._xd[k], convention=self.convention,
+                                    check=False)
         return self._TT[k] @ s
 
     def solve(self, t: float, x: ArrayLike) -> MPCPlan:

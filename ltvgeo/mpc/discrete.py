@@ -331,7 +331,8 @@ class DiscreteTVLQR:
             self._xd = np.asarray(self.reference.state(self.timepts), dtype=float)
         x = _checks.real_array(x, "x", shape=(..., self.plant.nstates), ndim=(1, 2))
         self.plant.space.validate(x, "x", tol=STATE_TOL)
-        s = self.plant.space.error(x, self._xd[k], convention=self.convention)
+        s = self.plant.space.error(x, self._xd[k], convention=self.convention,
+                                    check=False)
         j = min(k, len(self.gains) - 1)
         return self.feedforward[j] - s @ self.gains[j].T
 

@@ -491,7 +491,7 @@ def initial_states(plant, x0, tol):
     if x0.ndim == 2 and len(x0) == 0:
         raise ValueError("x0 must contain at least one initial state")
     x0 = plant.space.validate(x0, "x0", tol=ck.positive(tol, "x0_tol"))
-    return np.atleast_2d(plant.space.project(x0)), x0.ndim == 2
+    return np.atleast_2d(plant.space.project(x0, check=False)), x0.ndim == 2
 
 
 def _tabulate(reference, law, space, reference_dt):

@@ -98,7 +98,7 @@ class _Embedding:
         single = is_single(y)
         Y = np.atleast_2d(np.array(y) if single else stack_rows(y).T)
         ok = np.isfinite(Y).all(axis=1)  # (the divergence test reports the rest)
-        Y[ok] = self.space.project(Y[ok])
+        Y[ok] = self.space.project(Y[ok], check=False)
         return Y[0].tolist() if single else list(np.ascontiguousarray(Y.T))
 
     def scale(self, y):

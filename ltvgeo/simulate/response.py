@@ -464,9 +464,10 @@ def build_response(plant, result, *, reference=None, convention="consistent",
         xs = np.moveaxis(states, 0, -1)  # (..., N, n)
         space = plant.space
         with np.errstate(invalid="ignore"):
-            s = np.moveaxis(space.error(xs, xr, convention=convention), -1, 0)
+            s = np.moveaxis(space.error(xs, xr, convention=convention,
+                                         check=False), -1, 0)
             metrics = {k: (np.moveaxis(v, -1, 0) if v.ndim == xs.ndim else v)
-                       for k, v in space.metrics(xs, xr).items()}
+                       for k, v in space.metrics(xs, xr, check=False).items()}
         xr, ur = xr.T, ur.T
     stats = result.stats
     nsteps = result.nsteps

@@ -32,7 +32,16 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Component", "BatchMaps", "ERROR_CONVENTIONS"]
+from .. import _checks as ck
+
+__all__ = ["Component", "BatchMaps", "ERROR_CONVENTIONS", "STATE_TOL"]
+
+#: How far a state given to the checked maps (``retract``, ``error``,
+#: ``tangent``, ``constraint``, ``metrics``) may be off its manifold:
+#: ``|‖q‖ − 1|``, ``max|RᵀR − I|``, ``|ω·q|`` ≤ 1e-4 admits the drift of a
+#: general-purpose integrator (``solve_ivp`` on the flattened state) and
+#: refuses mistakes (a non-rotation, ``‖q‖ = 2``, a wrong layout).
+STATE_TOL = 1e-4
 
 #: Error maps: ``"consistent"`` agrees with the variation to first order
 #: (design.md §3); ``"paper"`` is the paper's printed eqs. (2) and (4), whose
@@ -139,7 +148,27 @@ class BatchMaps:
         return apply_rows(self._rk_act, (self._x(x, "x"), self._s(theta, "theta")),
                           self.nstates)
 
-    def retract(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
+    def _state(self, x: ArrayLike, name: str, check: bool, *,
+               allow_complex: bool = False) -> NDArray:
+        """State argument: with ``check``, real, finite and on the manifold
+        within :data:`STATE_TOL` (TypeError/ValueError naming ``name``); else
+        only shaped. ``allow_complex``: maps analytic in the state (complex
+        steps), whose real part is checked."""
+        if not ck.boolean(check, "check"):
+            return self._x(x, name)
+        x = ck.real_array(x, name, shape=(..., self.nstates), what=f"state of {self}",
+                          allow_complex=allow_complex)
+        self._check_state(x.real, name)
+        return x
+
+    def _variation(self, s: ArrayLike, name: str, check: bool) -> NDArray:
+        """Variation argument: real and finite with ``check``, else only shaped."""
+        if not check:
+            return self._s(s, name)
+        return ck.real_array(s, name, shape=(..., self.nerror),
+                             what=f"variation of {self}")
+
+    def retract(self, x_d: ArrayLike, s: ArrayLike, *, check: bool = True) -> NDArray:
         """Point on the manifold reached from ``x_d`` along variation ``s``.
 
         Parameters
@@ -148,6 +177,12 @@ class BatchMaps:
             Reference state.
         s : array_like, shape (..., nerror)
             Variation.
+        check : bool, optional
+            Refuse (``TypeError``/``ValueError`` naming the argument) an
+            ``x_d`` off the manifold (beyond
+            :data:`~ltvgeo.spaces.base.STATE_TOL`) and non-finite or complex
+            entries (default). ``check=False`` is the unchecked fast path
+            for inner loops.
 
         Returns
         -------
@@ -155,11 +190,12 @@ class BatchMaps:
             The retracted state: ``x_d + δx``, ``exp(ξ̂) q_d`` or
             ``R_d exp(η̂)``, with the velocity shifted by its variation.
         """
-        return apply_rows(self._rk_retract, (self._x(x_d, "x_d"), self._s(s, "s")),
+        x_d = self._state(x_d, "x_d", check)
+        return apply_rows(self._rk_retract, (x_d, self._variation(s, "s", check)),
                           self.nstates)
 
-    def error(self, x: ArrayLike, x_d: ArrayLike, *, convention: str = "consistent"
-              ) -> NDArray:
+    def error(self, x: ArrayLike, x_d: ArrayLike, *, convention: str = "consistent",
+              check: bool = True) -> NDArray:
         """Error coordinates ``s`` of ``x`` relative to ``x_d``.
 
         With the default ``convention="consistent"``,
@@ -174,14 +210,18 @@ class BatchMaps:
         x, x_d : array_like, shape (..., nstates)
         convention : {"consistent", "paper", "geodesic"}, optional
             See :data:`ERROR_CONVENTIONS`.
+        check : bool, optional
+            Refuse states off the manifold, non-finite or complex (default;
+            see :meth:`retract`).
 
         Returns
         -------
         ndarray, shape (..., nerror)
         """
         check_convention(convention)
+        x, x_d = self._state(x, "x", check), self._state(x_d, "x_d", check)
         return apply_rows(lambda a, b, o: self._rk_error(a, b, o, convention),
-                          (self._x(x, "x"), self._x(x_d, "x_d")), self.nerror)
+                          (x, x_d), self.nerror)
 
     def dexpinv(self, theta: ArrayLike, a: ArrayLike, *, exact: bool = True
                 ) -> NDArray:
@@ -339,12 +379,8 @@ class Component(BatchMaps):
     manifold: ClassVar[str] = ""
 
     def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name:
-            raise TypeError(f"name must be a non-empty str, got {self.name!r}")
-        if self.velocity is not None and (not isinstance(self.velocity, str)
-                                          or not self.velocity):
-            raise TypeError(f"velocity must be a non-empty str or None, got "
-                            f"{self.velocity!r}")
+        ck.text(self.name, "name", nonempty=True)
+        ck.text(self.velocity, "velocity", nonempty=True, allow_none=True)
 
     # sizes -----------------------------------------------------------------
     @property
@@ -472,6 +508,9 @@ class Component(BatchMaps):
     def _x(self, x, name):
         return np.asarray(x)
 
+    def _check_state(self, x, name):
+        self.validate(x, name, tol=STATE_TOL)
+
     _s = _x
 
     def _rk_act(self, x, th, out):
@@ -510,7 +549,8 @@ class Component(BatchMaps):
         """
         return apply_rows(lambda a, o: self._kinematics(a, o, 0, 0), (x,), self.nconf)
 
-    def metrics(self, x: ArrayLike, x_d: ArrayLike) -> dict[str, NDArray]:
+    def metrics(self, x: ArrayLike, x_d: ArrayLike, *, check: bool = True
+                ) -> dict[str, NDArray]:
         """The paper's error metrics of this component (generic names).
 
         The configuration and velocity errors of the printed maps (eqs. (2),
@@ -520,13 +560,17 @@ class Component(BatchMaps):
         Parameters
         ----------
         x, x_d : array_like, shape (..., nstates)
+        check : bool, optional
+            Refuse states off the manifold, non-finite or complex entries
+            (default; see :meth:`retract`); ``False`` skips the checks.
 
         Returns
         -------
         dict of str to ndarray
             Vector errors of shape (..., nvel), Ψ of shape (...).
         """
-        e = self.error(x, x_d, convention="paper")
+        x, x_d = self._state(x, "x", check), self._state(x_d, "x_d", check)
+        e = self.error(x, x_d, convention="paper", check=False)
         names = self.metric_names
         out = {names[0]: e[..., : self.nvel], names[1]: e[..., self.nvel :]}
         if len(names) > 2:

@@ -112,7 +112,11 @@ class S1(Component):
 
     def project(self, x):
         x = np.array(x, dtype=float)
-        z = x[..., :2] / np.linalg.norm(x[..., :2], axis=-1, keepdims=True)
+        nz = np.linalg.norm(x[..., :2], axis=-1, keepdims=True)
+        if not np.all(nz > 0):
+            raise ValueError(f"x ({self.name}) must be nonzero to be projected onto "
+                             f"the circle, got {self.name} = 0")
+        z = x[..., :2] / nz
         return np.concatenate([z, x[..., 2:]], axis=-1)
 
     def validate(self, x, name="x", *, tol=1e-9):

@@ -8,13 +8,15 @@ is the components' maps on their slices, in component order. Its
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .base import BatchMaps, Component, apply_rows, broadcast_lead
+from .. import _checks as ck
+from .base import STATE_TOL, BatchMaps, Component, apply_rows, broadcast_lead
 
 __all__ = ["ProductSpace"]
 
@@ -156,6 +158,10 @@ class ProductSpace(BatchMaps):
     def __init__(self, components):
         if isinstance(components, Component):
             components = [components]
+        if isinstance(components, (str, bytes)) or not isinstance(components,
+                                                                  Iterable):
+            raise TypeError(f"components must be a sequence of Component, got "
+                            f"{ck._show(components)}")
         components = tuple(components)
         if not components:
             raise ValueError("components must contain at least one Component")
@@ -382,8 +388,28 @@ class ProductSpace(BatchMaps):
                                for c, o in zip(self.components, self._offsets)],
                               axis=1)
 
-    def tangent(self, x_d: ArrayLike, s: ArrayLike) -> NDArray:
-        x_d, s = self._x(x_d, "x_d"), self._s(s)
+    def _check_state(self, x: NDArray, name: str) -> None:
+        for c, o in zip(self.components, self._offsets):
+            c.validate(x[..., o["x"]], name, tol=STATE_TOL)
+
+    def tangent(self, x_d: ArrayLike, s: ArrayLike, *, check: bool = True) -> NDArray:
+        """Push-forward ``d/dε retract(x_d, ε s)`` at ε = 0 (linear in ``s``).
+
+        Parameters
+        ----------
+        x_d, s : array_like
+            As for :meth:`retract` (``x_d`` may be complex: the map is
+            analytic; its real part is checked).
+        check : bool, optional
+            Refuse states off the manifold, non-finite or complex entries
+            (default; see :meth:`retract`); ``False`` skips the checks.
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+        """
+        x_d = self._state(x_d, "x_d", check, allow_complex=True)
+        s = self._variation(s, "s", check)
         x_d, s = broadcast_lead(x_d, s)
         return np.concatenate([c.tangent(x_d[..., o["x"]], s[..., o["s"]])
                                for c, o in zip(self.components, self._offsets)], -1)
@@ -446,8 +472,23 @@ class ProductSpace(BatchMaps):
             A[..., r0 : r0 + c.nvel, o["s"]] = c.linear_kinematics(x_d[..., o["x"]])
         return A
 
-    def constraint(self, x_d: ArrayLike) -> NDArray:
-        x_d = self._x(x_d, "x_d")
+    def constraint(self, x_d: ArrayLike, *, check: bool = True) -> NDArray:
+        """Constraint matrix ``C(x_d)`` of the variation (``C s = 0``).
+
+        Parameters
+        ----------
+        x_d : array_like, shape (..., nstates)
+            Reference state (may be complex, as for :meth:`tangent`).
+        check : bool, optional
+            Refuse states off the manifold, non-finite or complex entries
+            (default; see :meth:`retract`); ``False`` skips the checks.
+
+        Returns
+        -------
+        ndarray, shape (..., nconstraint, nerror)
+            The paper's eq. (3) rows for each S².
+        """
+        x_d = self._state(x_d, "x_d", check, allow_complex=True)
         C = np.zeros(x_d.shape[:-1] + (self.nconstraint, self.nerror),
                      dtype=np.result_type(x_d.dtype, float))
         for c, o in zip(self.components, self._offsets):
@@ -455,7 +496,29 @@ class ProductSpace(BatchMaps):
                 C[..., o["con"], o["s"]] = c.constraint(x_d[..., o["x"]])
         return C
 
-    def project(self, x: ArrayLike) -> NDArray:
+    def project(self, x: ArrayLike, *, check: bool = True) -> NDArray:
+        """Nearest point of the manifold (see :meth:`Component.project`).
+
+        Parameters
+        ----------
+        x : array_like, shape (..., nstates)
+            State, e.g. perturbed by round-off or noise.
+        check : bool, optional
+            Refuse non-finite or complex entries and states with no nearest
+            point (q = 0, a singular R) by a ``ValueError`` (default).
+
+        Returns
+        -------
+        ndarray, shape (..., nstates)
+
+        Raises
+        ------
+        ValueError
+            Non-finite entries, or a component with no nearest point.
+        """
+        if ck.boolean(check, "check"):
+            x = ck.real_array(x, "x", shape=(..., self.nstates),
+                              what=f"state of {self}")
         x = self._x(x, "x")
         return np.concatenate([c.project(x[..., o["x"]])
                                for c, o in zip(self.components, self._offsets)], -1)
@@ -474,20 +537,24 @@ class ProductSpace(BatchMaps):
         return [(i, k, f"{k}_{c.name}" if names.count(k) > 1 else k)
                 for i, c in enumerate(self.components) for k in c.metric_names]
 
-    def metrics(self, x: ArrayLike, x_d: ArrayLike) -> dict[str, NDArray]:
+    def metrics(self, x: ArrayLike, x_d: ArrayLike, *, check: bool = True
+                ) -> dict[str, NDArray]:
         """The paper's error metrics of every component (:meth:`metric_keys`).
 
         Parameters
         ----------
         x, x_d : array_like, shape (..., nstates)
+        check : bool, optional
+            Refuse states off the manifold, non-finite or complex entries
+            (default; see :meth:`retract`); ``False`` skips the checks.
 
         Returns
         -------
         dict of str to ndarray
             Vector errors of shape (..., k), Ψ of shape (...).
         """
-        x, x_d = self._x(x, "x"), self._x(x_d, "x_d")
-        per = [c.metrics(x[..., o["x"]], x_d[..., o["x"]])
+        x, x_d = self._state(x, "x", check), self._state(x_d, "x_d", check)
+        per = [c.metrics(x[..., o["x"]], x_d[..., o["x"]], check=False)
                for c, o in zip(self.components, self._offsets)]
         return {key: per[i][name] for i, name, key in self.metric_keys()}
 

@@ -181,7 +181,11 @@ class SO3(Component):
     def project(self, x):
         # nearest rotation in the Frobenius norm: U diag(1, 1, det UVᵀ) Vᵀ
         x = np.array(x, dtype=float)
-        U, _, Vt = np.linalg.svd(self.rotation(x))
+        U, sv, Vt = np.linalg.svd(self.rotation(x))
+        if not np.all(sv[..., -1] > 1e-12 * sv[..., 0]):  # no unique polar factor
+            raise ValueError(f"x ({self.name}) must be a nonsingular 3x3 matrix to be "
+                             f"projected onto SO(3), got singular values "
+                             f"{np.min(sv[..., -1]):.3g} / {np.max(sv[..., 0]):.3g}")
         d = np.sign(np.linalg.det(U @ Vt))
         R = (U * np.stack([np.ones_like(d), np.ones_like(d), d], axis=-1)[..., None, :]
              ) @ Vt

@@ -169,7 +169,11 @@ class S2(Component):
 
     def project(self, x):
         x = np.array(x, dtype=float)
-        q = x[..., :3] / np.linalg.norm(x[..., :3], axis=-1, keepdims=True)
+        nq = np.linalg.norm(x[..., :3], axis=-1, keepdims=True)
+        if not np.all(nq > 0):
+            raise ValueError(f"x ({self.name}) must be nonzero to be projected onto "
+                             f"the sphere, got {self.name} = 0")
+        q = x[..., :3] / nq
         w = x[..., 3:]
         w = w - np.sum(w * q, axis=-1, keepdims=True) * q
         return np.concatenate([q, w], axis=-1)

@@ -185,7 +185,8 @@ def region_of_attraction(plant, controller, directions: ArrayLike,
             break
         idx = [(i, a) for i, al in todo.items() for a in al]
         S = np.array([a * D[i] for i, a in idx])
-        X0 = plant.space.project(plant.space.retract(center, S))
+        X0 = plant.space.project(plant.space.retract(center, S, check=False),
+                                 check=False)
         rseed = int(np.random.SeedSequence(entropy, spawn_key=(r,))
                     .generate_state(1)[0])
         res: MonteCarloResult = monte_carlo(plant, controller, X0, t_span,

@@ -251,4 +251,4 @@ class QuadrotorLoad(ManifoldSystem):
         A[..., 12:15, 15:18] = I3
         A[..., 15:18, 15:18] = Jinv @ (_hat(W @ J.T) - _hat(W) @ J)
         B[..., 15:18, 1:4] = Jinv
-        return A, B, self.space.constraint(x_d)
+        return A, B, self.space.constraint(x_d, check=False)

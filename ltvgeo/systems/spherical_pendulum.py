@@ -145,4 +145,5 @@ class SphericalPendulum(ManifoldSystem):
         A[..., 3:, :3] = _hat(u_d - m * g * E3) @ _hat(q) / (m * l)
         B = np.zeros(lead + (6, 3), dtype=A.dtype)
         B[..., 3:, :] = _hat(q) / (m * l)
-        return A, B, self.space.constraint(np.broadcast_to(x_d, lead + (6,)))
+        return A, B, self.space.constraint(np.broadcast_to(x_d, lead + (6,)),
+                                           check=False)

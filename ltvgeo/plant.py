@@ -182,7 +182,7 @@ class ManifoldSystem(control.NonlinearIOSystem):
         if params is None:
             return self.params
         merged = dict(self.params)
-        merged.update(params)
+        merged.update(self.check_params(params))
         return merged
 
     def acceleration_function(self, params: Mapping[str, Any] | None = None

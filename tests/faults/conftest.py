@@ -6,7 +6,8 @@ raised by ltvgeo itself (the innermost frame of the traceback is in the
 package), so that a message of numpy, scipy or the standard library
 ("could not broadcast", "math domain error", "not enough values to
 unpack") counts as a failure of the case. Python's own "unexpected keyword
-argument" TypeError, raised at the call, names the keyword and is accepted.
+argument" TypeError, raised at the call, and python-control's "unrecognized
+keywords" name the keyword and are accepted.
 
 The fixtures build one small problem per plant once per session (horizons
 of 1 s, a few hundred Riccati nodes): the whole suite stays fast.
@@ -52,7 +53,8 @@ def refused(exc, arg, fn, *args, **kwargs):
         f"raised {type(err).__name__}: {err} (expected {exc.__name__})")
     msg = str(err)
     assert re.search(arg, msg), f"message does not name {arg!r}: {msg}"
-    builtin_kw = isinstance(err, TypeError) and "unexpected keyword" in msg
+    builtin_kw = isinstance(err, TypeError) and re.search(
+        "unexpected keyword|unrecognized keyword", msg)  # Python's, python-control's
     assert builtin_kw or raised_in_package(info), (
         f"raised outside ltvgeo (numpy/scipy/stdlib message): "
         f"{type(err).__name__}: {msg}")

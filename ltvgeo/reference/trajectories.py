@@ -155,7 +155,9 @@ def waypoint_trajectory(
         elif isinstance(derivatives_at_ends, (int, float)) and derivatives_at_ends == 0:
             start = end = 0
         else:
-            raise ValueError(
+            kind = ValueError if isinstance(derivatives_at_ends,
+                                           (int, float, tuple, str)) else TypeError
+            raise kind(
                 "derivatives_at_ends must be 0, None or a pair (start, end), got "
                 f"{derivatives_at_ends!r}"
             )
@@ -203,6 +205,9 @@ def yaw_trajectory(
     3.283185
     """
     y = real_array(yaw, "yaw", ndim=1, what="yaw angles in radians")
+    if len(y) != np.size(times):
+        raise ValueError(f"yaw must hold one angle per time ({np.size(times)}), got "
+                         f"{len(y)}")
     if boolean(unwrap, "unwrap"):
         y = np.unwrap(y)
     return waypoint_trajectory(times, y, degree=degree,

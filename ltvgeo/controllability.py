@@ -248,6 +248,7 @@ def _ctrb(ltv, t, order, sign, rtol, timescale, stop, basis=None, target=None,
     rtol = _DEFAULT_RTOL if rtol is None else positive(rtol, "rtol")
     timescale = positive(timescale, "timescale", allow_none=True)
     radius = positive(radius, "radius", allow_none=True)
+    stop = boolean(stop, "stop")
     target = n if target is None else target
     for Ks in _stages(K, stop):
         Ac, Bc, Cc = _taylor(ltv, t, max(Ks, min_order), radius, what)

@@ -422,7 +422,7 @@ class LTVSystem(control.NonlinearIOSystem):
         control.StateSpace
             ``StateSpace(A(t), B(t), I, 0)``.
         """
-        t = real(t, "t")
+        t = float(self._times(real(t, "t"), "t"))
         n, m = self.nstates, self.ninputs
         A, B, _ = self.sample(t)
         return control.ss(

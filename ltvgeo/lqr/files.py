@@ -190,7 +190,7 @@ def _read_npz(name: str, head: bytes) -> tuple[dict, dict]:
 
 def _check_record(name: str, rec: dict) -> float:
     fmt = rec.get("format")
-    if fmt != FORMAT and fmt not in OLD_FORMATS:
+    if not isinstance(fmt, str) or (fmt != FORMAT and fmt not in OLD_FORMATS):
         known = ", ".join([FORMAT, *OLD_FORMATS])
         raise GainFileError(name, f"format {fmt!r} is not a gain-table format "
                                   f"this version reads ({known})")

@@ -162,7 +162,8 @@ def _read_npz(name: str, head: bytes) -> tuple[dict, dict]:
         raise GainFileError(name, "not an .npz archive (no zip header); gain "
                                   "tables are written by FiniteHorizonLQR.save")
     try:
-        with np.load(name, allow_pickle=False) as z:
+        # our own file object: closed even when the archive is damaged
+        with open(name, "rb") as f, np.load(f, allow_pickle=False) as z:
             files = set(z.files)
             if "meta" not in files:
                 raise GainFileError(name, "no 'meta' entry: not a gain table")

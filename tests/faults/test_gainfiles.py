@@ -4,6 +4,7 @@ problem; nothing is ever unpickled (issue 13)."""
 import json
 import os
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,8 +22,7 @@ def saved(p3d, tmp_path_factory):
     d = tmp_path_factory.mktemp("gains")
     npz = p3d.lqr.save(str(d / "good.npz"))
     js = p3d.lqr.save(str(d / "good.json"))
-    with open(js) as f:
-        doc = json.load(f)
+    doc = json.loads(Path(js).read_text())
     return types_ns(dir=d, npz=npz, json=js, doc=doc)
 
 
@@ -48,7 +48,7 @@ def _load_refused(path, what):
 # damaged files
 # ----------------------------------------------------------------------
 def test_truncated_npz(saved, tmp_path):
-    data = open(saved.npz, "rb").read()
+    data = Path(saved.npz).read_bytes()
     _load_refused(_write(tmp_path / "t.npz", data[: len(data) // 2]), "truncated")
 
 
@@ -92,7 +92,7 @@ def test_npy_file(tmp_path):
 
 
 def test_truncated_json(saved, tmp_path):
-    text = open(saved.json).read()
+    text = Path(saved.json).read_text()
     _load_refused(_write(tmp_path / "t.json", text[: len(text) // 2].encode()),
                   "JSON|truncated")
 
@@ -228,7 +228,7 @@ def test_random_bytes(tmp_path_factory, data):
 @settings(max_examples=25)
 @given(cut=st.floats(0.0, 0.999), flip=st.integers(0, 10**6))
 def test_damaged_npz(saved, tmp_path_factory, cut, flip):
-    data = bytearray(open(saved.npz, "rb").read())
+    data = bytearray(Path(saved.npz).read_bytes())
     i = flip % len(data)
     data[i] ^= 0xFF
     data = bytes(data[: max(1, int(cut * len(data)))])

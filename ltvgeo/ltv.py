@@ -376,7 +376,8 @@ class LTVSystem(control.NonlinearIOSystem):
         table, info = fit_values(values, (t0, t1), rtol=rtol, breaks=breaks,
                                  groups=[slice(0, cut[0]), slice(cut[0], cut[1]),
                                          slice(cut[1], None)],
-                                 max_intervals=max_intervals)
+                                 max_intervals=max_intervals,
+                                 what="the model A(t), B(t), constraint(t)")
 
         def sampler(t):
             v = table(t)

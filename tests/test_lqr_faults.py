@@ -64,8 +64,8 @@ def test_extreme_weight_scales(small):
     # clear error, not "t must be finite"
     for kw in ({"Q": 1e300 * np.eye(3)}, {"R": 1e-300 * np.eye(2)}):
         args = {"Q": Q, "R": R, "Qf": Qf, **kw}
-        with pytest.raises(RuntimeError, match=r"first grid needs .* intervals.*"
-                                               r"shortest time scale"):
+        with pytest.raises(RuntimeError, match=r"time scales overflow.*Hamiltonian"
+                                               r".*Q/R"):
             finite_horizon_lqr(sys, args["Q"], args["R"], args["Qf"])
     with pytest.raises(ValueError, match="R⁻¹ overflows"):
         finite_horizon_lqr(sys, Q, 1e-320 * np.eye(2), Qf)

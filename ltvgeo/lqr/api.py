@@ -246,9 +246,8 @@ def finite_horizon_lqr(
     method = _checks.choice(method, "method", METHODS)
     integrator = _checks.choice(integrator, "integrator", INTEGRATORS)
     extrapolate = _checks.choice(extrapolate, "extrapolate", ("error", "hold"))
-    if not (isinstance(coordinates, str) and coordinates in ("full", "reduced")):
-        raise ValueError(
-            f"coordinates must be 'full' or 'reduced', got {coordinates!r}")
+    coordinates = _checks.choice(coordinates, "coordinates", ("full", "reduced"))
+    _checks.positive(atol, "atol", allow_none=True)  # used by method="solve_ivp"
     max_nodes = _checks.integer(max_nodes, "max_nodes", lo=33)
     _check_ltv(ltv)
     tabulate = _checks.boolean(tabulate, "tabulate")

@@ -382,13 +382,21 @@ def default_grid(A, B, tq, W: Weights, rtol: float, max_nodes: int) -> NDArray:
         s_tot = s_int[0] + math.log((L + tau0) / tau0) / c_end
     if not s_tot <= (max_nodes - 1) // 2:
         k = int(np.argmax(dens))
+        if np.isfinite(dens[k]):
+            need = (f"the first grid needs {s_tot:.3g} intervals, more than "
+                    f"(max_nodes - 1)/2 = {(max_nodes - 1) // 2}: the shortest "
+                    f"time scale of the problem, {1.0 / dens[k]:.3g} s near t = "
+                    f"{tq[k]:g} (closed loop, ‖A‖ or the Hamiltonian's "
+                    f"eigenvalues), is far below the horizon {L:g} s")
+        else:  # the Hamiltonian [[A, -B R⁻¹ Bᵀ], [-Q, -Aᵀ]] overflows
+            need = (f"the problem's time scales overflow near t = {tq[k]:g}: the "
+                    f"Hamiltonian [[A, -B R⁻¹ Bᵀ], [-Q, -Aᵀ]] has non-finite "
+                    f"entries or eigenvalues (the ratio of the weights Q/R is "
+                    f"too extreme to be resolved on any grid)")
         raise RuntimeError(
-            f"finite_horizon_lqr: the first grid needs {s_tot:.3g} intervals, "
-            f"more than (max_nodes - 1)/2 = {(max_nodes - 1) // 2}: the "
-            f"shortest time scale of the problem, {1.0 / dens[k]:.3g} s near "
-            f"t = {tq[k]:g} (closed loop, ‖A‖ or the Hamiltonian's eigenvalues),"
-            f" is far below the horizon {L:g} s. Check the weights' scales (Q, "
-            "R, Qf), loosen rtol or raise max_nodes")
+            f"finite_horizon_lqr: {need}. Check the weights' scales (Q, R, Qf; "
+            "scaled together they give the same gains), loosen rtol or raise "
+            "max_nodes")
     N = max(16, int(math.ceil(s_tot)))
     # invert s(t) with a fine piecewise description near T
     tfine = np.unique(np.concatenate([

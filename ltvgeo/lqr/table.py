@@ -12,6 +12,7 @@ python-control I/O system by :meth:`FiniteHorizonLQR.controller`.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from typing import Any
 
@@ -20,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicHermiteSpline
 
 from .. import _checks
+from ..spaces.base import BatchMaps
 from . import files
 from .files import GainExport
 
@@ -435,6 +437,10 @@ class FiniteHorizonLQR:
         _check_reference(reference, plant, self.t_span[0])
         _checks.text(name, "name", allow_none=True)
         space, lqr = plant.space, self
+        # ltvgeo's spaces: the unchecked fast path (python-control evaluates
+        # static outputs at zero inputs first); duck-typed spaces as they are
+        error = functools.partial(space.error, check=False) if isinstance(
+            space, BatchMaps) else space.error
 
         def outfcn(t, x, u, params):
             if callable(getattr(reference, "sample", None)):
@@ -442,7 +448,7 @@ class FiniteHorizonLQR:
             else:
                 xd = np.asarray(reference.state(t), dtype=float)
                 ud = np.asarray(reference.input(t), dtype=float)
-            s = np.asarray(space.error(np.asarray(u, dtype=float), xd, check=False))
+            s = np.asarray(error(np.asarray(u, dtype=float), xd))
             return ud - lqr.K(t) @ s
 
         sys = control.nlsys(None, outfcn, inputs=list(plant.state_labels),

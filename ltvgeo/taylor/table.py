@@ -484,6 +484,7 @@ def fit_values(
     groups: Sequence[slice] | None = None,
     degrees: Sequence[int] = (8, 16),
     max_intervals: int = 20000,
+    what: str = "the function",
 ) -> tuple[PiecewisePolynomial, dict]:
     """Chebyshev table from values, refined adaptively.
 
@@ -505,6 +506,8 @@ def fit_values(
         multiple of the previous, so the points nest).
     max_intervals : int, optional
         Interval budget.
+    what : str, optional
+        What ``fun`` is, for messages.
 
     Returns
     -------
@@ -517,7 +520,8 @@ def fit_values(
     Raises
     ------
     ValueError
-        If the interval budget is exhausted.
+        If the interval budget is exhausted, or intervals reach round-off
+        width (a jump or a kink).
     """
     t0, t1 = t_span
     x = np.linspace(t0, t1, 9) if breaks is None else np.unique(np.r_[t0, breaks, t1])
@@ -552,8 +556,10 @@ def fit_values(
                 full[:, 0::2], full[:, 1::2] = vals[todo], fresh
                 vals = np.zeros((a.size, n + 1, fresh.shape[2]))
                 vals[todo] = full
-            seen.append(vals[todo].reshape(-1, vals.shape[2]))
-            scale = _scales(np.concatenate(seen), groups, rtol)
+            # running max of |samples| (all _scales needs): O(1) per round
+            seen = [np.abs(np.concatenate(seen + [vals[todo].reshape(
+                -1, vals.shape[2])])).max(axis=0, keepdims=True)]
+            scale = _scales(seen[0], groups, rtol)
             coef = _chebyshev_coefficients(vals[todo])
             tail = np.abs(coef[:, -2:]).max(axis=1) / scale
             good = (tail <= rtol / _SAFETY).all(axis=1)
@@ -569,6 +575,14 @@ def fit_values(
                 f"for rtol={rtol:g} near [{a[i]:.6g}, {b[i]:.6g}]; pass a larger "
                 "rtol or max_intervals (is the function smooth there?)")
         m = 0.5 * (a + b)[~ok]
+        narrow = (b - a)[~ok] <= 64 * np.finfo(float).eps * max(
+            1.0, abs(t0), abs(t1))
+        if narrow.any():  # halving no longer helps: a jump or a kink
+            i = int(np.flatnonzero(~ok)[np.argmax(narrow)])
+            raise ValueError(
+                f"{what} is not smooth near t = {a[i]:.15g}: intervals down "
+                f"to round-off width there still miss rtol={rtol:g} (a jump or "
+                "a kink? put a breakpoint there, or sample the model)")
         a, b = np.r_[a[~ok], m], np.r_[m, b[~ok]]
     ba = np.concatenate(keep_a)
     srt = np.argsort(ba)

@@ -5,10 +5,10 @@ import pytest
 
 import ltvgeo
 from ltvgeo import (
-    ManifoldSystem,
-    ProductSpace,
     S2,
     SO3,
+    ManifoldSystem,
+    ProductSpace,
     constrained_controllability,
     ctrb_gramian,
     ltv_ctrb,

@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 
 import ltvgeo
-from ltvgeo import ManifoldSystem, Pendulum3D, ProductSpace, QuadrotorLoad, S2, \
-    SphericalPendulum
+from ltvgeo import (
+    S2,
+    ManifoldSystem,
+    Pendulum3D,
+    ProductSpace,
+    QuadrotorLoad,
+    SphericalPendulum,
+)
 
 from .conftest import refused
 

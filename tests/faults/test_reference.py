@@ -125,8 +125,8 @@ def test_spherical_tension(flat, exc):
 
 def test_zero_tension_is_a_flat_singularity():
     zero = lambda t: np.zeros(np.shape(t) + (3,))  # noqa: E731
-    refused(ltvgeo.FlatSingularityError, "tension", ltvgeo.SphericalPendulum().reference,
-            zero, (0.0, 1.0))
+    refused(ltvgeo.FlatSingularityError, "tension",
+            ltvgeo.SphericalPendulum().reference, zero, (0.0, 1.0))
 
 
 @pytest.mark.parametrize("yaw, exc", [("abc", TypeError), ([1.0, 2.0], TypeError),

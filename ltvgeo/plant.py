@@ -181,8 +181,8 @@ class ManifoldSystem(control.NonlinearIOSystem):
     def _params(self, params):
         if params is None:
             return self.params
-        merged = dict(self.params)
-        merged.update(self.check_params(params))
+        merged = dict(self.params)  # unchecked: batches pass per-member arrays
+        merged.update(params)
         return merged
 
     def acceleration_function(self, params: Mapping[str, Any] | None = None

@@ -8,6 +8,7 @@ stepping loop (:mod:`.loop`); the result is a
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -240,6 +241,7 @@ def simulate(
                    input_limits=input_limits, disturbance=disturbance,
                    measurement_noise=measurement_noise, progress=progress)
     X0, batch = initial_states(plant, x0, x0_tol)
+    _check_seed(seed)
     return plan.response(plan.loop(len(X0), seeds=seed, batch=batch).run(X0),
                          batch=batch)
 
@@ -266,6 +268,8 @@ class RunPlan:
                             f"{type(plant).__name__}")
         method = ck.choice(method, "method", METHODS)
         convention = check_convention(convention)
+        if vectorized is not None:
+            ck.boolean(vectorized, "vectorized")
         given = reference is not None
         law, reference = as_control_law(controller, plant, reference,
                                         convention=convention, vectorized=vectorized)
@@ -284,6 +288,8 @@ class RunPlan:
         self.sigma = _noise_sigma(plant, self.settings, method, measurement_noise)
         self.disturbance = None if disturbance is None else ck.function(
             disturbance, "disturbance", "d(t, x)")
+        if method not in ADAPTIVE:
+            _check_step(plant, law, self.settings)
 
     def loop(self, B: int, *, seeds=None, params=None, disturbances=None,
              batch: bool = True, recorder=None) -> Loop:
@@ -418,6 +424,7 @@ def _settings(method, t0, t1, timepts, kw) -> Settings:
         if timepts is not None:
             raise ValueError("pass either a time vector t_span or t_eval, not both")
         timepts = ck.time_grid(t_eval, "t_eval", t_span=(t0, t1), min_len=1)
+    max_steps = ck.integer(kw["max_steps"], "max_steps", lo=1)
     s = Settings(
         t0=t0, t1=t1, dt=dt if (adaptive or dt is not None) else 1e-3,
         t_out=timepts, save_every=ck.integer(kw["save_every"], "save_every", lo=1),
@@ -430,11 +437,55 @@ def _settings(method, t0, t1, timepts, kw) -> Settings:
             raise ValueError(f"rtol must be >= 1e-14 (round-off), got {kw['rtol']!r}")
         s.atol = ck.positive(kw["atol"], "atol")
         s.max_step = ck.positive(kw["max_step"], "max_step", finite=False)
-        s.max_steps = ck.integer(kw["max_steps"], "max_steps", lo=1)
+        s.max_steps = max_steps
     elif s.sample_time is not None:  # steps that fit the sample period
         hold = max(1, int(np.ceil(s.sample_time / s.dt - 1e-9)))
         s.dt = s.sample_time / hold
     return s
+
+
+#: Fixed steps warn when dt·max|λ(A - B K)| at t0 exceeds this (RK4's
+#: stability interval on the negative real axis ends at 2.785).
+STEP_WARN = 2.0
+
+
+def _check_step(plant, law, settings) -> None:
+    """Warn when the fixed step ``dt`` exceeds the closed loop's time scale
+    at ``t0``: the eigenvalues of ``A - B K`` (the variation model there,
+    the gain's K)."""
+    gain = getattr(law, "gain", None)
+    if gain is None or not callable(getattr(gain, "Kfun", None)):
+        return
+    from ..linearize import variation_matrices
+
+    t0 = settings.t0
+    K = np.asarray(gain.Kfun(np.array([t0])), dtype=float)[0]
+    ref = gain.reference
+    A, B, _ = variation_matrices(plant, ref.state(t0), ref.input(t0), t0,
+                                 check=False)
+    with np.errstate(all="ignore"):
+        lam = float(np.abs(np.linalg.eigvals(A - B @ K)).max())
+    if np.isfinite(lam) and settings.dt * lam > STEP_WARN:
+        warnings.warn(
+            f"dt = {settings.dt:g} is long for the closed loop: its fastest mode "
+            f"at t = {t0:g} has time scale 1/max|λ(A - BK)| = {1 / lam:.3g} s "
+            f"(dt·|λ| = {settings.dt * lam:.3g} > {STEP_WARN:g}); the fixed-step "
+            f"result may be inaccurate or unstable. Pass dt <= {STEP_WARN / lam:.3g}"
+            " or an adaptive method", UserWarning, stacklevel=4)
+
+
+def _check_seed(seed) -> None:
+    """A seed is None, an int >= 0, a SeedSequence, a Generator, or a sequence
+    of those (one per member)."""
+    if seed is None or isinstance(seed, (np.random.SeedSequence,
+                                         np.random.Generator)):
+        return
+    if isinstance(seed, (list, tuple, np.ndarray)) and np.ndim(seed) == 1:
+        for k, v in enumerate(seed):
+            if not isinstance(v, (np.random.SeedSequence, np.random.Generator)):
+                ck.integer(v, f"seed[{k}]", lo=0)
+        return
+    ck.integer(seed, "seed", lo=0)
 
 
 def _noise_sigma(plant, settings, method, noise):
@@ -484,7 +535,7 @@ def _limited(law, plant, limits):
 def initial_states(plant, x0, tol):
     """``x0`` checked and projected, as (B, n), and whether it was a batch."""
     n = plant.nstates
-    x0 = np.asarray(x0)
+    x0 = ck.real_array(x0, "x0", finite=False)  # finiteness: validate, by label
     if x0.ndim not in (1, 2) or x0.shape[-1] != n:
         raise ValueError(f"x0 must have shape ({n},) or (B, {n}) (state of "
                          f"{plant.space}), got {x0.shape}")

@@ -95,17 +95,16 @@ def test_manifold_system_numpy_integer_inputs():
 
 
 @pytest.mark.parametrize("value, exc", [(-1.0, ValueError), ("abc", TypeError),
-                                        (np.nan, ValueError)])
-def test_params_given_to_a_plant_are_checked(p3d, value, exc):
-    # per-call params reach the same checks as the constructor
-    plant = p3d.plant
-    refused(exc, r"\bm\b", plant.vector_field, 0.0, p3d.x0, np.zeros(3),
-            params={"m": value})
+                                        (np.nan, ValueError), (1j, TypeError)])
+def test_check_params(p3d, value, exc):
+    # the validator simulate, monte_carlo and acceleration_function use
+    refused(exc, r"\bm\b", p3d.plant.check_params, {"m": value})
 
 
-def test_params_unknown_key(p3d):
-    refused(ValueError, "bogus", p3d.plant.vector_field, 0.0, p3d.x0, np.zeros(3),
-            params={"bogus": 1.0})
+def test_check_params_unknown_key_and_kind(p3d):
+    refused(ValueError, "bogus", p3d.plant.check_params, {"bogus": 1.0})
+    refused(TypeError, "params", p3d.plant.check_params, [("m", 1.0)])
+    refused(ValueError, r"\bm\b", p3d.plant.acceleration_function, {"m": -1.0})
 
 
 @pytest.mark.parametrize("x, u, exc, arg", [

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import ltvgeo
-from ltvgeo import ManifoldSystem, ProductSpace, SO3, simulate
+from ltvgeo import SO3, ManifoldSystem, ProductSpace, simulate
 
 from .conftest import refused
 

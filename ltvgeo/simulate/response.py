@@ -16,6 +16,8 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _checks as ck
+
 __all__ = ["TrackingResponse", "CONVERGED_TOL"]
 
 #: Final-error thresholds of a "converged" run (:meth:`TrackingResponse.outcome`):
@@ -33,7 +35,7 @@ def thresholds(tol: dict[str, float] | None = None) -> dict[str, float]:
         if unknown:
             raise ValueError(f"tol has unknown metrics {sorted(unknown)}; "
                              f"expected keys among {sorted(CONVERGED_TOL)}")
-        out.update({k: float(v) for k, v in tol.items()})
+        out.update({k: ck.positive(v, f"tol[{k!r}]") for k, v in tol.items()})
     return out
 
 

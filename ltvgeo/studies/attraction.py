@@ -154,8 +154,14 @@ def region_of_attraction(plant, controller, directions: ArrayLike,
     if D.shape[1] != plant.space.nerror:
         raise ValueError(f"directions must have shape (k, {plant.space.nerror}) "
                          f"(variations of {plant.space}), got {D.shape}")
+    if not len(D) or not np.all(np.abs(D).max(axis=1) > 0):
+        raise ValueError(f"directions must hold nonzero rows (directions of the "
+                         f"error), got {'none' if not len(D) else 'a zero row'}")
     radius = ck.positive(radius, "radius")
     resolution = ck.positive(resolution, "resolution", finite=False)
+    if resolution >= radius:
+        raise ValueError(f"resolution must be smaller than radius = {radius:g}, got "
+                         f"{resolution:g}")
     points = ck.integer(points, "points", lo=1)
     max_rounds = ck.integer(max_rounds, "max_rounds", lo=1)
     ref = reference

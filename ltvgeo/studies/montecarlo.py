@@ -203,6 +203,7 @@ def monte_carlo(
     ck.no_unknown({k: v for k, v in options.items() if k not in _OPTIONS},
                   "monte_carlo")
     engine = check_engine(engine)
+    initial_states = ck.real_array(initial_states, "initial_states", finite=False)
     if np.ndim(initial_states) != 2:
         raise ValueError(f"initial_states must have shape (n, {plant.nstates}), got "
                          f"{np.shape(initial_states)}")
@@ -213,6 +214,9 @@ def monte_carlo(
     trial_params = _trial_params(params, n, entropy)
     dists = None
     if disturbance is not None and not callable(disturbance):
+        if isinstance(disturbance, (str, bytes)) or not np.iterable(disturbance):
+            raise TypeError(f"disturbance must be a callable d(t, x) or one per "
+                            f"trial, got {ck._show(disturbance)}")
         dists = list(disturbance)
         if len(dists) != n:
             raise ValueError(f"disturbance must be one callable or {n} (one per "
@@ -264,6 +268,9 @@ def _trial_params(params, n, entropy):
                         "sampler params(rng) -> dict; for one set for all trials "
                         "build the plant with it")
     else:
+        if isinstance(params, (str, bytes)) or not np.iterable(params):
+            raise TypeError(f"params must be a sequence of dicts (one per trial) or "
+                            f"a sampler params(rng) -> dict, got {ck._show(params)}")
         out = list(params)
         if len(out) != n:
             raise ValueError(f"params must have one dict per trial ({n}), got "

@@ -83,7 +83,8 @@ def sample_states(source, around, n: int, scale: dict[str, float], *,
         around = np.asarray(around.state(float(around.t_span[0])), dtype=float)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(
         None if seed is None else ck.integer(seed, "seed", lo=0))
-    return space.sample(np.asarray(around), radii, n, rng)
+    around = space.validate(around, "around", tol=1e-6)
+    return space.sample(around, radii, n, rng)
 
 
 def _directions(space, around: ArrayLike, states: ArrayLike) -> NDArray:

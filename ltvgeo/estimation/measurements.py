@@ -330,6 +330,12 @@ class Measurement:
         self.name = name
         self.noise = None if noise is None else _checks.real_array(noise, "noise",
                                                                    ndim=(0, 1, 2))
+        if self.noise is not None:  # (sizes are checked when bound to a plant)
+            if self.noise.ndim < 2 and not np.all(self.noise > 0):
+                raise ValueError(f"noise must hold standard deviations > 0, got "
+                                 f"{_checks._show(noise)}")
+            if self.noise.ndim == 2:
+                _checks.weight(self.noise, "noise", len(self.noise), definite=True)
         self.rate = _checks.positive(rate, "rate", allow_none=True)
         self.vectorized = _checks.boolean(vectorized, "vectorized")
         self._labels = None if labels is None else [str(s) for s in labels]

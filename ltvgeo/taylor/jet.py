@@ -183,6 +183,9 @@ class Jet:
 
     def __init__(self, coeffs: Any) -> None:
         c = np.asarray(coeffs)
+        if c.dtype.kind not in "biufc":
+            raise TypeError(f"coeffs must be numeric Taylor coefficients, got "
+                            f"dtype {c.dtype}")
         if c.ndim < 1 or c.shape[0] < 1:
             raise ValueError(
                 f"coeffs must have shape (K + 1, *shape) with K >= 0, got {c.shape}"

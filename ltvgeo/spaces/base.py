@@ -191,8 +191,15 @@ class BatchMaps:
             ``R_d exp(η̂)``, with the velocity shifted by its variation.
         """
         x_d = self._state(x_d, "x_d", check)
-        return apply_rows(self._rk_retract, (x_d, self._variation(s, "s", check)),
-                          self.nstates)
+        s = self._variation(s, "s", check)
+        if not check:
+            return apply_rows(self._rk_retract, (x_d, s), self.nstates)
+        with np.errstate(all="ignore"):  # overflow: refused below
+            out = apply_rows(self._rk_retract, (x_d, s), self.nstates)
+        if not np.isfinite(out).all():
+            raise ValueError(f"s is too large to retract: the result overflows "
+                             f"(max|s| = {np.abs(s).max():.3g})")
+        return out
 
     def error(self, x: ArrayLike, x_d: ArrayLike, *, convention: str = "consistent",
               check: bool = True) -> NDArray:

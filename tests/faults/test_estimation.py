@@ -68,7 +68,8 @@ def test_constructor(kw, exc, arg):
 @pytest.mark.parametrize("u, dt, exc, arg", [
     (np.zeros(2), None, ValueError, r"\bu\b"), ("abc", None, TypeError, r"\bu\b"),
     (np.full(3, np.nan), None, ValueError, r"\bu\b"),
-    (np.zeros(3), -0.1, ValueError, r"\bdt\b"), (np.zeros(3), "a", TypeError, r"\bdt\b"),
+    (np.zeros(3), -0.1, ValueError, r"\bdt\b"),
+    (np.zeros(3), "a", TypeError, r"\bdt\b"),
     (np.zeros(3), np.inf, ValueError, r"\bdt\b"),
 ])
 def test_predict(u, dt, exc, arg):

@@ -4,6 +4,8 @@ import re
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import ltvgeo
 from ltvgeo import S1, S2, SO3, Euclidean, ProductSpace
@@ -141,3 +143,38 @@ def test_component_lookup(name, exc):
 def test_error_retract_round_trip_is_finite():
     finite(SPACE.error(SPACE.retract(XD, S), XD))
     assert isinstance(ltvgeo.ProductSpace, type)
+
+
+# ----------------------------------------------------------------------
+# generated states: on the manifold they map to finite values, off it
+# (beyond STATE_TOL) they are refused naming the component
+# ----------------------------------------------------------------------
+@settings(max_examples=40)
+@given(scale=st.floats(-3.0, 3.0), which=st.sampled_from(["q", "R"]),
+       entry=st.integers(0, 8))
+def test_generated_off_manifold_states(scale, which, entry):
+    x = XD.copy()
+    sl = Q_SLICE if which == "q" else R_SLICE
+    x[sl.start + entry % (sl.stop - sl.start)] += scale
+    off = np.abs(SPACE.project(x, check=False) - x).max() if np.linalg.norm(
+        x[Q_SLICE]) > 0 else 1.0
+    if off <= 1e-6:
+        finite(SPACE.error(x, XD))
+    elif off > 1e-2:
+        refused(ValueError, rf"\({which}\)", SPACE.error, x, XD)
+
+
+@settings(max_examples=30)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64),
+                min_size=SPACE.nerror, max_size=SPACE.nerror))
+def test_generated_variations(values):
+    s = np.array(values)
+    if not np.isfinite(s).all():
+        refused(ValueError, r"\bs\b", SPACE.retract, XD, s)
+        return
+    try:
+        out = SPACE.retract(XD, s)
+    except ValueError as err:  # only when the retraction overflows
+        assert "s is too large" in str(err) and np.abs(s).max() > 1e150
+    else:
+        assert np.isfinite(out).all()

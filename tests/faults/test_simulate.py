@@ -153,10 +153,15 @@ def test_overflowing_accelerations_are_reported(method):
 
 
 def test_bounded_non_converging_run_says_so(p3d):
-    # a weak controller on a 1 s horizon: bounded, not converged
-    weak = p3d.lqr
+    # 1.5 rad off on a 1 s horizon: bounded (Ψ_R 0.93 -> 0.20), not converged
     x0 = p3d.plant.space.retract(p3d.ref.state(0.0), np.r_[1.5, 0, 0, 0, 0, 0])
-    r = simulate(p3d.plant, weak, x0, dt=0.02)
-    text = str(r.summary()) if hasattr(r, "summary") else str(r)
-    assert "converged" in text.lower() or "not" in text.lower()
-    assert ltvgeo.CONVERGED_TOL
+    r = simulate(p3d.plant, p3d.lqr, x0, dt=0.01)
+    assert not r.diverged and r.outcome() == "not converged"
+    assert "outcome: not converged" in str(r)
+    assert r.metrics["psi_R"][-1] > ltvgeo.CONVERGED_TOL["psi_R"]
+
+
+def test_six_state_plant_with_a_twelve_state_reference(p3d, sph):
+    err = refused(ValueError, "reference", simulate, sph.plant, sph.lqr, sph.x0,
+                  reference=p3d.ref, dt=0.01)
+    assert "12" in str(err) and "6" in str(err)

@@ -43,6 +43,7 @@ def nees(space, x: ArrayLike, x_hat: ArrayLike, P: ArrayLike) -> NDArray:
 
     Examples
     --------
+    >>> from ltvgeo.estimation import nees
     >>> from ltvgeo import SO3, ProductSpace, so3_exp
     >>> space = ProductSpace([SO3("R")])
     >>> xh = np.r_[np.eye(3).ravel(), 0.0, 0.0, 0.0]
@@ -88,6 +89,7 @@ def chi2_bounds(dof: int, runs: int = 1, level: float = 0.95) -> tuple[float, fl
 
     Examples
     --------
+    >>> from ltvgeo.estimation import chi2_bounds
     >>> lo, hi = chi2_bounds(4, runs=50)
     >>> bool(lo < 4 < hi), round(lo, 2), round(hi, 2)
     (True, 3.25, 4.82)

@@ -139,6 +139,7 @@ def project_covariance(P: NDArray, C: NDArray) -> NDArray:
 
     Examples
     --------
+    >>> from ltvgeo.estimation import project_covariance
     >>> P = project_covariance(np.eye(3), np.array([[0.0, 0.0, 1.0]]))
     >>> np.diag(P)
     array([1., 1., 0.])

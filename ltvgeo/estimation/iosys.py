@@ -65,6 +65,7 @@ def create_sensor_iosystem(estimator: VariationEKF, *, name: str = "sensors"):
 
     Examples
     --------
+    >>> from ltvgeo.estimation import create_sensor_iosystem
     >>> from ltvgeo import SphericalPendulum
     >>> from ltvgeo.estimation import VariationEKF, point_position
     >>> sp = SphericalPendulum()

@@ -304,6 +304,7 @@ class Measurement:
     --------
     The mass of a unit spherical pendulum seen by a position sensor:
 
+    >>> from ltvgeo.estimation import Measurement
     >>> from ltvgeo import SphericalPendulum
     >>> sensor = Measurement(lambda x: x[..., :3], noise=0.01, rate=100.0,
     ...                      name="p", vectorized=True)
@@ -629,6 +630,7 @@ def point_position(plant, terms: Mapping[str, Any], noise: ArrayLike | None = No
     The mass of a spherical pendulum of length ``l`` (pivot at the origin),
     and the quadrotor of the quadrotor-load (``x_Q = x_L − L q``):
 
+    >>> from ltvgeo.estimation import point_position
     >>> from ltvgeo import SphericalPendulum, QuadrotorLoad
     >>> mass = point_position(SphericalPendulum(), {"q": 1.0}, noise=0.01)
     >>> quad = QuadrotorLoad()
@@ -691,6 +693,7 @@ def body_vector(plant, attitude: str, vector: ArrayLike, noise: float | None = N
 
     Examples
     --------
+    >>> from ltvgeo.estimation import body_vector
     >>> from ltvgeo import Pendulum3D
     >>> acc = body_vector(Pendulum3D(), "R", [0, 0, 1], noise=0.02, name="g")
     >>> np.round(acc.predict(np.r_[np.eye(3).ravel(), 0, 0, 0]), 12) + 0.0
@@ -733,6 +736,7 @@ def gyroscope(plant, attitude: str = "R", noise: ArrayLike | None = None, *,
 
     Examples
     --------
+    >>> from ltvgeo.estimation import gyroscope
     >>> from ltvgeo import Pendulum3D
     >>> gyro = gyroscope(Pendulum3D(), noise=0.01, rate=200.0)
     >>> gyro.predict(np.r_[np.eye(3).ravel(), 0.1, 0.2, 0.3])
@@ -776,6 +780,7 @@ def direction(plant, component: str = "q", noise: float | None = None, *,
 
     Examples
     --------
+    >>> from ltvgeo.estimation import direction
     >>> from ltvgeo import QuadrotorLoad
     >>> cam = direction(QuadrotorLoad(), "q", noise=0.02, rate=50.0)
     >>> cam.period
@@ -810,6 +815,7 @@ def full_state(plant, noise: ArrayLike | None = None, *, rate: float | None = No
 
     Examples
     --------
+    >>> from ltvgeo.estimation import full_state
     >>> from ltvgeo import SphericalPendulum
     >>> sp = SphericalPendulum()
     >>> m = full_state(sp, noise=0.01).bind(sp)

@@ -60,6 +60,7 @@ def rotor_mixer(arm_length: float = ARM_LENGTH,
 
     Examples
     --------
+    >>> from ltvgeo.mpc import rotor_mixer
     >>> rotor_mixer(0.2, 0.01)
     array([[ 1.  ,  1.  ,  1.  ,  1.  ],
            [ 0.  ,  0.2 ,  0.  , -0.2 ],

@@ -309,7 +309,9 @@ def test_reduced_without_constraint_rows_equals_full(small):
 @pytest.mark.parametrize("value", ["Reduced", "z", None, 1, ("full",)])
 def test_bad_coordinates(small, value):
     sys, Q, R, Qf = small
-    with pytest.raises(ValueError, match="coordinates must be 'full' or 'reduced'"):
+    # a str that is not an option: ValueError; another kind: TypeError
+    err = ValueError if isinstance(value, str) else TypeError
+    with pytest.raises(err, match=r"coordinates must be one of \('full', 'reduced'\)"):
         finite_horizon_lqr(sys, Q, R, Qf, coordinates=value)
     lqr = finite_horizon_lqr(sys, Q, R, Qf)
     with pytest.raises(ValueError, match="coordinates must be one of"):

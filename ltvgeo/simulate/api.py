@@ -444,9 +444,10 @@ def _settings(method, t0, t1, timepts, kw) -> Settings:
     return s
 
 
-#: Fixed steps warn when dt·max|λ(A - B K)| at t0 exceeds this (RK4's
-#: stability interval on the negative real axis ends at 2.785).
-STEP_WARN = 2.0
+#: Fixed steps warn when dt·max|λ(A - B K)| at t0 exceeds this: the end of
+#: the stability interval of the 4th-order methods on the negative real axis
+#: (2.785); beyond it the fastest closed-loop mode is integrated unstably.
+STEP_WARN = 2.78
 
 
 def _check_step(plant, law, settings) -> None:
@@ -469,9 +470,10 @@ def _check_step(plant, law, settings) -> None:
         warnings.warn(
             f"dt = {settings.dt:g} is long for the closed loop: its fastest mode "
             f"at t = {t0:g} has time scale 1/max|λ(A - BK)| = {1 / lam:.3g} s "
-            f"(dt·|λ| = {settings.dt * lam:.3g} > {STEP_WARN:g}); the fixed-step "
-            f"result may be inaccurate or unstable. Pass dt <= {STEP_WARN / lam:.3g}"
-            " or an adaptive method", UserWarning, stacklevel=4)
+            f"(dt·|λ| = {settings.dt * lam:.3g} > {STEP_WARN:g}, the stability "
+            f"limit of the fixed-step 4th-order methods): the result may be "
+            f"unstable or inaccurate. Pass dt <= {STEP_WARN / lam:.3g} or an "
+            "adaptive method", UserWarning, stacklevel=4)
 
 
 def _check_seed(seed) -> None:

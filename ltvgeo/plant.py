@@ -181,7 +181,7 @@ class ManifoldSystem(control.NonlinearIOSystem):
     def _params(self, params):
         if params is None:
             return self.params
-        merged = dict(self.params)
+        merged = dict(self.params)  # unchecked: batches pass per-member arrays
         merged.update(params)
         return merged
 

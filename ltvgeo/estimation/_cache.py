@@ -100,9 +100,11 @@ class SpaceMaps:
     def __init__(self, space):
         n, ne, nc = space.nstates, space.nerror, space.nconstraint
         E = np.eye(ne)
-        self.directions = QuadraticMap(lambda X: space.tangent(X[:, None, :], E), n)
+        self.directions = QuadraticMap(
+            lambda X: space.tangent(X[:, None, :], E, check=False), n)
         self.kinematics = QuadraticMap(space.linear_kinematics, n)
-        self.constraint = QuadraticMap(space.constraint, n) if nc else None
+        self.constraint = QuadraticMap(
+            lambda X: space.constraint(X, check=False), n) if nc else None
         self._sizes = (ne * n, ne * ne, nc * ne)
         self._shapes = ((ne, n), (ne, ne), (nc, ne))
         maps = [self.directions, self.kinematics] + (

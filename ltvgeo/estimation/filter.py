@@ -141,6 +141,7 @@ def project_covariance(P: NDArray, C: NDArray) -> NDArray:
 
     Examples
     --------
+    >>> from ltvgeo.estimation import project_covariance
     >>> P = project_covariance(np.eye(3), np.array([[0.0, 0.0, 1.0]]))
     >>> np.diag(P)
     array([1., 1., 0.])
@@ -363,7 +364,7 @@ class VariationEKF:
         self.t = _checks.real(t0, "t0")
         x0 = space.validate(_checks.real_array(x0, "x0", shape=(space.nstates,),
                                                what=f"a state of {space}"), "x0")
-        self._x = space.project(x0)
+        self._x = space.project(x0, check=False)
         self._Q = _intensity(process_noise, "process_noise", space)
         self._maps = SpaceMaps(space)
         self._ne, self._ushape = space.nerror, (plant.ninputs,)
@@ -488,7 +489,7 @@ class VariationEKF:
         """
         space = self.space
         x = space.validate(_checks.real_array(x, "x", shape=(space.nstates,)), "x")
-        self._x = space.project(x)
+        self._x = space.project(x, check=False)
         self._P, self._C = _psd(P, "P", space.nerror), None
         self._settle()
         if t is not None:

@@ -261,14 +261,14 @@ class StateValues(VectorValues):
     def _basis(self, yhat):
         from scipy.linalg import null_space
 
-        C = self.space.constraint(yhat)
+        C = self.space.constraint(yhat, check=False)
         return null_space(C) if C.shape[0] else np.eye(self.space.nerror)
 
     def dim(self, yhat):
         return self.space.nerror - self.space.nconstraint
 
     def innovation(self, y, yhat):
-        return self.space.error(y, yhat) @ self._basis(yhat)
+        return self.space.error(y, yhat, check=False) @ self._basis(yhat)
 
     def covariance(self, noise, yhat):
         N = self._basis(yhat)
@@ -279,7 +279,8 @@ class StateValues(VectorValues):
 
     def perturb(self, y, n):
         N = self._basis(y)
-        return self.space.project(self.space.retract(y, N @ (N.T @ n)))
+        return self.space.project(self.space.retract(y, N @ (N.T @ n), check=False),
+                                  check=False)
 
     def check(self, y, name):
         self.space.validate(y, name, tol=1e-8)
@@ -329,6 +330,7 @@ class Measurement:
     --------
     The mass of a unit spherical pendulum seen by a position sensor:
 
+    >>> from ltvgeo.estimation import Measurement
     >>> from ltvgeo import SphericalPendulum
     >>> sensor = Measurement(lambda x: x[..., :3], noise=0.01, rate=100.0,
     ...                      name="p", vectorized=True)
@@ -351,11 +353,16 @@ class Measurement:
             raise TypeError(f"space must be 'vector', 'unit' or a value space "
                             f"(VectorValues, UnitVectorValues, StateValues), got "
                             f"{_checks._show(space)}")
-        if not isinstance(name, str) or not name:
-            raise TypeError(f"name must be a non-empty str, got {_checks._show(name)}")
+        _checks.text(name, "name", nonempty=True)
         self.name = name
         self.noise = None if noise is None else _checks.real_array(noise, "noise",
                                                                    ndim=(0, 1, 2))
+        if self.noise is not None:  # (sizes are checked when bound to a plant)
+            if self.noise.ndim < 2 and not np.all(self.noise > 0):
+                raise ValueError(f"noise must hold standard deviations > 0, got "
+                                 f"{_checks._show(noise)}")
+            if self.noise.ndim == 2:
+                _checks.weight(self.noise, "noise", len(self.noise), definite=True)
         self.rate = _checks.positive(rate, "rate", allow_none=True)
         self.vectorized = _checks.boolean(vectorized, "vectorized")
         self._labels = None if labels is None else [str(s) for s in labels]
@@ -661,6 +668,7 @@ def point_position(plant, terms: Mapping[str, Any], noise: ArrayLike | None = No
     The mass of a spherical pendulum of length ``l`` (pivot at the origin),
     and the quadrotor of the quadrotor-load (``x_Q = x_L − L q``):
 
+    >>> from ltvgeo.estimation import point_position
     >>> from ltvgeo import SphericalPendulum, QuadrotorLoad
     >>> mass = point_position(SphericalPendulum(), {"q": 1.0}, noise=0.01)
     >>> quad = QuadrotorLoad()
@@ -723,6 +731,7 @@ def body_vector(plant, attitude: str, vector: ArrayLike, noise: float | None = N
 
     Examples
     --------
+    >>> from ltvgeo.estimation import body_vector
     >>> from ltvgeo import Pendulum3D
     >>> acc = body_vector(Pendulum3D(), "R", [0, 0, 1], noise=0.02, name="g")
     >>> np.round(acc.predict(np.r_[np.eye(3).ravel(), 0, 0, 0]), 12) + 0.0
@@ -767,6 +776,7 @@ def gyroscope(plant, attitude: str = "R", noise: ArrayLike | None = None, *,
 
     Examples
     --------
+    >>> from ltvgeo.estimation import gyroscope
     >>> from ltvgeo import Pendulum3D
     >>> gyro = gyroscope(Pendulum3D(), noise=0.01, rate=200.0)
     >>> gyro.predict(np.r_[np.eye(3).ravel(), 0.1, 0.2, 0.3])
@@ -810,6 +820,7 @@ def direction(plant, component: str = "q", noise: float | None = None, *,
 
     Examples
     --------
+    >>> from ltvgeo.estimation import direction
     >>> from ltvgeo import QuadrotorLoad
     >>> cam = direction(QuadrotorLoad(), "q", noise=0.02, rate=50.0)
     >>> cam.period
@@ -844,6 +855,7 @@ def full_state(plant, noise: ArrayLike | None = None, *, rate: float | None = No
 
     Examples
     --------
+    >>> from ltvgeo.estimation import full_state
     >>> from ltvgeo import SphericalPendulum
     >>> sp = SphericalPendulum()
     >>> m = full_state(sp, noise=0.01).bind(sp)

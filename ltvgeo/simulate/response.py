@@ -16,6 +16,8 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _checks as ck
+
 __all__ = ["TrackingResponse", "CONVERGED_TOL"]
 
 #: Final-error thresholds of a "converged" run (:meth:`TrackingResponse.outcome`):
@@ -33,7 +35,7 @@ def thresholds(tol: dict[str, float] | None = None) -> dict[str, float]:
         if unknown:
             raise ValueError(f"tol has unknown metrics {sorted(unknown)}; "
                              f"expected keys among {sorted(CONVERGED_TOL)}")
-        out.update({k: float(v) for k, v in tol.items()})
+        out.update({k: ck.positive(v, f"tol[{k!r}]") for k, v in tol.items()})
     return out
 
 
@@ -464,9 +466,10 @@ def build_response(plant, result, *, reference=None, convention="consistent",
         xs = np.moveaxis(states, 0, -1)  # (..., N, n)
         space = plant.space
         with np.errstate(invalid="ignore"):
-            s = np.moveaxis(space.error(xs, xr, convention=convention), -1, 0)
+            s = np.moveaxis(space.error(xs, xr, convention=convention,
+                                         check=False), -1, 0)
             metrics = {k: (np.moveaxis(v, -1, 0) if v.ndim == xs.ndim else v)
-                       for k, v in space.metrics(xs, xr).items()}
+                       for k, v in space.metrics(xs, xr, check=False).items()}
         xr, ur = xr.T, ur.T
     stats = result.stats
     nsteps = result.nsteps

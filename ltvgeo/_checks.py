@@ -319,7 +319,8 @@ def time_grid(value: Any, name: str = "timepts", *,
 
 
 def weight(value: Any, name: str, n: int, *, definite: bool = False,
-           allow_indefinite: bool = False, rtol: float = 1e-10) -> NDArray:
+           allow_indefinite: bool = False, rtol: float = 1e-10,
+           hint: str = "") -> NDArray:
     """A symmetric positive (semi)definite ``n × n`` weight matrix.
 
     A scalar means ``value · I``, a vector of length ``n`` a diagonal.
@@ -336,6 +337,9 @@ def weight(value: Any, name: str, n: int, *, definite: bool = False,
         Skip the semidefiniteness check.
     rtol : float, optional
         Relative tolerance of the symmetry test.
+    hint : str, optional
+        Appended to the message of an indefinite matrix (the caller's way
+        out, e.g. its ``allow_indefinite=`` option; default none).
 
     Raises
     ------
@@ -370,10 +374,9 @@ def weight(value: Any, name: str, n: int, *, definite: bool = False,
             raise ValueError(f"{name} must be symmetric positive definite "
                              f"(smallest eigenvalue {lam.min():.3g})")
         if lam.min() < -1e-12 * scale:
-            hint = "; pass allow_indefinite=True to use it anyway" if not definite \
-                else ""
             raise ValueError(f"{name} must be symmetric positive semidefinite "
-                             f"(smallest eigenvalue {lam.min():.3g}){hint}")
+                             f"(smallest eigenvalue {lam.min():.3g})"
+                             f"{'' if definite else hint}")
     return M
 
 

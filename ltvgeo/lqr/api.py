@@ -81,8 +81,9 @@ def _check_rtol(rtol) -> float:
 
 def _problem(ltv, Q, R, Qf, timepts, rtol, allow_indefinite) -> _Problem:
     n, m, t_span = _check_ltv(ltv)
-    Q = _checks.weight(Q, "Q", n, allow_indefinite=allow_indefinite)
-    Qf = _checks.weight(Qf, "Qf", n, allow_indefinite=allow_indefinite)
+    hint = "; pass allow_indefinite=True to use it anyway"
+    Q = _checks.weight(Q, "Q", n, allow_indefinite=allow_indefinite, hint=hint)
+    Qf = _checks.weight(Qf, "Qf", n, allow_indefinite=allow_indefinite, hint=hint)
     R = _checks.weight(R, "R", m, definite=True)
     # the problem (αQ, αR, αQf) has the solution αS and the same gains: solve
     # it with α = 4^k, max|αR| ~ 1 (an even power of 2 leaves every bit of

@@ -5,7 +5,8 @@ expected exception type, the message names the argument, and the error is
 raised by ltvgeo itself (the innermost frame of the traceback is in the
 package), so that a message of numpy, scipy or the standard library
 ("could not broadcast", "math domain error", "not enough values to
-unpack") counts as a failure of the case. Python's own "unexpected keyword
+unpack") counts as a failure of the case, and a message that suggests
+``pass name=`` names an option the function takes. Python's own "unexpected keyword
 argument" TypeError, raised at the call, and python-control's "unrecognized
 keywords" name the keyword and are accepted.
 
@@ -15,6 +16,7 @@ of 1 s, a few hundred Riccati nodes): the whole suite stays fast.
 
 from __future__ import annotations
 
+import inspect
 import os
 import re
 import types
@@ -33,6 +35,31 @@ def raised_in_package(excinfo) -> bool:
     while tb.tb_next is not None:
         tb = tb.tb_next
     return os.path.abspath(tb.tb_frame.f_code.co_filename).startswith(PACKAGE)
+
+
+def accepts(fn, keyword: str) -> bool:
+    """Whether the callable or code object ``fn`` takes ``keyword``."""
+    code = fn if isinstance(fn, types.CodeType) else None
+    if code is None:
+        try:
+            params = inspect.signature(fn).parameters
+        except (TypeError, ValueError):  # no signature to read
+            return True
+        return keyword in params or any(p.kind is p.VAR_KEYWORD
+                                        for p in params.values())
+    names = code.co_varnames[:code.co_argcount + code.co_kwonlyargcount]
+    return keyword in names or bool(code.co_flags & inspect.CO_VARKEYWORDS)
+
+
+def entry_point(excinfo) -> types.CodeType | None:
+    """Code of the outermost traceback frame in ltvgeo: the function called."""
+    tb = excinfo.tb
+    while tb is not None:
+        code = tb.tb_frame.f_code
+        if os.path.abspath(code.co_filename).startswith(PACKAGE):
+            return code
+        tb = tb.tb_next
+    return None
 
 
 def refused(exc, arg, fn, *args, **kwargs):
@@ -58,6 +85,13 @@ def refused(exc, arg, fn, *args, **kwargs):
     assert builtin_kw or raised_in_package(info), (
         f"raised outside ltvgeo (numpy/scipy/stdlib message): "
         f"{type(err).__name__}: {msg}")
+    for where, kw in re.findall(r"(?:\bin (\w+), )?\bpass (\w+)=", msg):
+        # "in simulate, pass ...": that function; else the ltvgeo function called
+        target = getattr(ltvgeo, where) if where else entry_point(info) or fn
+        assert accepts(target, kw), (
+            f"the message suggests {kw}=, which "
+            f"{getattr(target, 'co_qualname', getattr(target, '__name__', target))} "
+            f"does not take: {msg}")
     return err
 
 

@@ -93,7 +93,7 @@ print(resp)
 # ``q̂^ P_ξξ q̂^ᵀ``, and ``δω`` shifts ``ω`` directly.
 
 fig, axes = plt.subplots(2, 3, figsize=(11, 5.5), sharex=True)
-labels = ["q₀", "q₁", "q₂", "ω₀ (rad/s)", "ω₁ (rad/s)", "ω₂ (rad/s)"]
+labels = ["q_x", "q_y", "q_z", "ω_x (rad/s)", "ω_y (rad/s)", "ω_z (rad/s)"]
 Hq = lg.hat(resp.estimate[:3].T)  # (N, 3, 3)
 Pq = Hq @ resp.covariance[:, :3, :3] @ np.swapaxes(Hq, 1, 2)
 sig = np.vstack([np.sqrt(np.diagonal(Pq, axis1=1, axis2=2)).T, resp.sigma[3:]])
@@ -280,15 +280,17 @@ for key in ("e_x", "psi_q", "psi_R"):
 # 3σ bound (the attitude and load direction angles, the position):
 
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
-for key, c in (("e_x", "C0"), ("psi_q", "C1"), ("psi_R", "C2")):
+for key, name, c in (("e_x", "‖e_x‖ load position (m)", "C0"),
+                     ("psi_q", "Ψ_q load direction", "C1"),
+                     ("psi_R", "Ψ_R attitude", "C2")):
     axes[0].semilogy(qfull.time, np.maximum(qfull.metric_norm(key), 1e-12), c,
                      lw=1, ls="--")
     axes[0].semilogy(qresp.time, np.maximum(qresp.metric_norm(key), 1e-12), c,
-                     lw=1, label=key)
+                     lw=1, label=name)
 axes[0].plot([], [], "k--", label="full state")
 axes[0].plot([], [], "k", label="estimate (sensors)")
 axes[0].set_ylabel("tracking error (m; Ψ dimensionless)")
-axes[0].legend(fontsize=8, ncol=2)
+axes[0].legend(fontsize=8, ncol=1)
 ee = qresp.estimation_error
 sg = qresp.sigma
 for sl, name, c in ((slice(0, 3), "load position (m)", "C0"),

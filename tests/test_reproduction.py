@@ -157,6 +157,20 @@ def test_fig4_both_signs_converge_and_table_words():
 # --------------------------------------------------------------------------
 # Done-when items (slow)
 # --------------------------------------------------------------------------
+def test_attraction_fraction_reports_its_grid():
+    # A short (0.5 s) run of the interface: one round of region_of_attraction
+    # on the α grid, in the linear regime the final error scales with α
+    # (measured ratio 2.00 for α = 0.1 and 0.2); nothing converges in 0.5 s.
+    case = paper_case("quadload", horizon=0.5)
+    ref, lqr = case.design()
+    res = attraction_fraction(case, lqr, case.initial_states["trial2"],
+                              reference=ref, alphas=[0.2, 0.1], dt=2e-3)
+    assert res["alphas"] == [0.1, 0.2] and res["converged"] == [False, False]
+    assert res["alpha_star"] == 0.0
+    ex = res["final_e_x"]
+    assert np.all(np.isfinite(ex)) and ex[1] / ex[0] == pytest.approx(2.0, rel=0.05)
+
+
 @pytest.mark.slow
 def test_demo_quadload_converges_on_all_three_trials(tmp_path):
     # issue 19: the first run of `python -m ltvgeo demo quadload` (params

@@ -277,10 +277,10 @@ def attraction_fraction(case, lqr, x0, convention="consistent", *, reference,
     plant = case.plant if plant is None else plant
     xd0 = np.asarray(reference.state(reference.t_span[0]), dtype=float)
     direction = plant.space.error(np.asarray(x0, float), xd0, convention="geodesic")
-    # one round on the grid (resolution inf): the largest α up to which every
-    # grid member converges
+    # one round on the grid: the largest α up to which every grid member
+    # converges
     roa = region_of_attraction(plant, lqr, direction, reference=reference,
-                               levels=alphas, resolution=np.inf, dt=dt,
+                               levels=alphas, max_rounds=1, dt=dt,
                                convention=convention, max_error=1e3, tol=tol,
                                save_every=25)
     study = roa.studies[0]

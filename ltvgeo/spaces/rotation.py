@@ -14,6 +14,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import _checks
 from ..geometry import (
     _abs,
     _add,
@@ -33,6 +34,8 @@ from ..geometry import (
     so3_log,
 )
 from .base import Component, ball, broadcast_lead, unit_vectors
+
+_EYE3 = np.eye(3)
 
 __all__ = ["SO3"]
 
@@ -197,7 +200,13 @@ class SO3(Component):
         return {"max|RᵀR - I|": dev, "|det R - 1|": np.abs(np.linalg.det(R) - 1.0)}
 
     def validate(self, x, name="x", *, tol=1e-9):
-        check_rotation(self.rotation(np.asarray(x)), f"{name} ({self.name})", tol=tol)
+        R = self.rotation(np.asarray(x))
+        tol = _checks.nonnegative(tol, "tol")
+        if R.dtype.kind == "f":  # fast acceptance; check_rotation words a refusal
+            dev = np.abs(np.swapaxes(R, -1, -2) @ R - _EYE3).max(initial=0.0)
+            if dev <= tol and np.all(np.linalg.det(R) > 0):
+                return
+        check_rotation(R, f"{name} ({self.name})", tol=tol)
 
     # spline-fit hooks (ltvgeo.reference fits sampled states on the manifold)
     def fit_coordinates(self, conf):

@@ -13,6 +13,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from .. import _checks
 from ..geometry import (
     _abs,
     _add,
@@ -185,6 +186,13 @@ class S2(Component):
 
     def validate(self, x, name="x", *, tol=1e-9):
         q, w = self.split(np.asarray(x))
+        tol = _checks.nonnegative(tol, "tol")
+        if q.dtype.kind == "f":  # fast acceptance; the checks below word a refusal
+            dn = np.abs(np.sqrt(np.sum(q * q, axis=-1)) - 1.0)
+            dot = np.abs(np.sum(q * w, axis=-1))
+            wn = np.sqrt(np.sum(w * w, axis=-1))
+            if np.all(dn <= tol) and np.all(dot <= tol * np.maximum(1.0, wn)):
+                return
         check_unit(q, f"{name} ({self.name})", tol=tol)
         dot = np.abs(np.sum(q * w, axis=-1))
         if np.any(dot > tol * np.maximum(1.0, np.linalg.norm(w, axis=-1))):

@@ -231,11 +231,14 @@ def real_array(value: Any, name: str, *, shape: tuple | None = None,
         arr = np.asarray(value)
     except (TypeError, ValueError) as exc:  # ragged nested sequences
         raise TypeError(f"{name} must be a real array: {exc}") from None
-    if arr.dtype.kind == "c" and not allow_complex:
+    complex_ = np.iscomplexobj(arr)
+    if complex_ and not allow_complex:
         raise TypeError(f"{name} must be real, got complex entries")
-    if arr.dtype.kind not in "biufc":
+    numeric = (np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_) \
+        and not np.issubdtype(arr.dtype, np.timedelta64)
+    if not numeric:
         raise TypeError(f"{name} must be a real numeric array, got dtype {arr.dtype}")
-    if arr.dtype.kind != "c":
+    if not complex_:
         arr = arr.astype(float, copy=False)
     desc = f" ({what})" if what else ""
     if ndim is not None:

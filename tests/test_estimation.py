@@ -238,7 +238,11 @@ def test_missing_samples_and_single_sensor_updates(quad, quad_ekf):
     inn = ekf.update({"gyro": ekf.sensors["gyro"].predict(x), "cam": None})
     assert inn.sensors == ("gyro",)
     inn = ekf.update(ekf.sensors["cam"].predict(ekf.x), sensor="cam")
-    assert inn.dof == 2 and inn.nis <= 1e-20  # a perfect measurement
+    # a perfect measurement: the innovation is round-off of a unit vector
+    # (a few eps) and the NIS that round-off seen through the smallest
+    # eigenvalue of S
+    assert inn.dof == 2 and np.abs(inn.nu).max() <= 4 * EPS
+    assert inn.nis <= inn.dof * (4 * EPS) ** 2 / np.linalg.eigvalsh(inn.S).min()
 
 
 def test_nees_and_chi2_bounds():

@@ -158,7 +158,7 @@ class Pendulum3D(ManifoldSystem):
         Jinv = np.linalg.inv(J)
         W = x_d[..., 9:12]
         lead = x_d.shape[:-1]
-        A = np.zeros(lead + (6, 6), dtype=x_d.dtype if x_d.dtype.kind == "c" else float)
+        A = np.zeros(lead + (6, 6), dtype=complex if np.iscomplexobj(x_d) else float)
         A[..., :3, :3] = -_hat(W)
         A[..., :3, 3:] = np.eye(3)
         A[..., 3:, :3] = -m * g * Jinv @ _hat(rho) @ _hat(x_d[..., 6:9])

@@ -116,12 +116,14 @@ def test_shipped_models_predict_what_they_say(quad):
     xL, q, R, W = x[0:3], x[6:9], x[12:21].reshape(3, 3), x[21:24]
     L = quad.params["L"]
     s = _quad_sensors(quad)
-    assert np.allclose(s["pos"].predict(x), xL - L * q, rtol=0, atol=1e-15)
-    assert np.allclose(s["g"].predict(x), R.T @ [0, 0, 1], rtol=0, atol=1e-15)
+    # one product and one sum per entry: a few eps of the values' scale
+    tol = 4 * EPS * max(1.0, np.abs(xL).max() + L)
+    assert np.allclose(s["pos"].predict(x), xL - L * q, rtol=0, atol=tol)
+    assert np.allclose(s["g"].predict(x), R.T @ [0, 0, 1], rtol=0, atol=4 * EPS)
     assert np.allclose(s["gyro"].predict(x), W, rtol=0, atol=0)
     assert np.allclose(s["cam"].predict(x), q, rtol=0, atol=0)
     off = point_position(quad, {"x_L": 1.0, "R": [0.1, 0.0, 0.2]})
-    assert np.allclose(off.predict(x), xL + R @ [0.1, 0.0, 0.2], atol=1e-15)
+    assert np.allclose(off.predict(x), xL + R @ [0.1, 0.0, 0.2], rtol=0, atol=tol)
 
 
 # ---------------------------------------------------------------------------
@@ -146,7 +148,8 @@ def test_linearization_about_the_estimate_is_the_variation_model(system):
         scale = np.abs(A_auto).max()
         assert np.abs(A - A_auto).max() <= 8 * EPS * scale
         assert np.abs(A - A_an).max() <= 1e-12 * scale
-        assert np.allclose(acc, plant.acceleration(0.0, x, u), rtol=1e-15, atol=0)
+        ref = plant.acceleration(0.0, x, u)  # same formula, other evaluation order
+        assert np.abs(acc - ref).max() <= 8 * EPS * np.abs(ref).max()
 
 
 def test_expm_series_equals_expm(rng):

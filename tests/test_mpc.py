@@ -150,7 +150,9 @@ def test_rotor_mixer_is_the_sum_of_forces_and_moments(rng):
     pos = d * np.array([[1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]], float)
     spin = np.array([-1.0, 1.0, -1.0, 1.0])
     M = sum(np.cross(pos[i], f[i] * e3) + spin[i] * c * f[i] * e3 for i in range(4))
-    assert np.allclose(G @ f, np.r_[f.sum(), M], rtol=0, atol=1e-15)
+    # four products and sums per entry against another order of the same sums
+    want = np.r_[f.sum(), M]
+    assert np.abs(G @ f - want).max() <= 8 * np.finfo(float).eps * np.abs(want).max()
     u = G @ f
     assert np.allclose(rotor_thrusts(u, d, c), f, rtol=0, atol=1e-14)
 

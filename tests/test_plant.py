@@ -139,8 +139,8 @@ def test_acceleration_function_equals_acceleration(rng):
                          lambda t, x, u, p: u - p["c"] * x[..., 3:], inputs=3,
                          params={"c": 0.5}, vectorized=True)
     Xe, Ue = rng.normal(size=(5, 6)), rng.normal(size=(5, 3))
-    np.testing.assert_allclose(vec.acceleration_function()(1.0, Xe, Ue),
-                               Ue - 0.5 * Xe[:, 3:], atol=1e-15)
+    want = Ue - 0.5 * Xe[:, 3:]  # the same two operations: equal to the bit
+    assert np.array_equal(vec.acceleration_function()(1.0, Xe, Ue), want)
 
 
 def test_quadrotor_load_single_state_kernel_equals_the_array_formula(rng):

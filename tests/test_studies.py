@@ -193,8 +193,9 @@ def test_per_trial_controller_factory(loop):
     res = lg.monte_carlo(plant, lg.per_trial(lambda k: Counting()), X0[:3],
                          reference=ref, **OPTS)
     plain = lg.monte_carlo(plant, ctrl, X0[:3], **OPTS)
-    assert np.allclose(res.final_errors["psi_R"], plain.final_errors["psi_R"],
-                       rtol=1e-9, atol=1e-15)  # (a BLAS product vs ordered sums)
+    a, b = res.final_errors["psi_R"], plain.final_errors["psi_R"]
+    # a BLAS product against ordered sums in the gain law, carried over the run
+    assert np.allclose(a, b, rtol=1e-9, atol=4 * EPS * np.abs(b).max())
     calls = [c.calls for c in made[-3:]]
     assert len(set(calls)) == 1 and calls[0] > 0  # no state shared between trials
 

@@ -52,7 +52,6 @@ __all__ = ["Measurement", "VectorValues", "UnitVectorValues", "StateValues",
 
 _H_CS = 1e-30  # complex-step size (error O(h²) relative, no cancellation)
 _UNIT_TOL = 1e-9  # |‖y‖ − 1| admitted for unit-vector values
-_FLOAT = np.dtype(float)
 
 
 def noise_covariance(noise: Any, name: str, dim: int) -> NDArray:
@@ -367,7 +366,6 @@ class Measurement:
         self.vectorized = _checks.boolean(vectorized, "vectorized")
         self._labels = None if labels is None else [str(s) for s in labels]
         self.size = None if self.space is None else self.space.size
-        self._shape = None  # (size,) once bound
         self._R = None
 
     @property
@@ -428,7 +426,6 @@ class Measurement:
                 f"({self.space.size},) for {self.space!r}, got {y.shape}")
         self.space.check(y, f"measurement {self.name!r}: h(x)")
         self.size = self.space.size
-        self._shape = (self.size,)
         if self._labels is not None and len(self._labels) != self.size:
             raise ValueError(f"labels of {self.name!r} must be {self.size} names, got "
                              f"{len(self._labels)}")
@@ -492,11 +489,8 @@ class Measurement:
         TypeError, ValueError
         """
         label = f"{name} (sensor {self.name!r})"
-        if not (type(y) is np.ndarray and y.dtype == _FLOAT and y.shape == self._shape
-                and np.isfinite(y).all()):  # else: the checks, with their messages
-            y = _checks.real_array(y, label, shape=(self.size,), what=repr(self.space))
-        if type(self.space).check is not VectorValues.check:  # (that one: none)
-            self.space.check(y, label)
+        y = _checks.real_array(y, label, shape=(self.size,), what=repr(self.space))
+        self.space.check(y, label)
         return y
 
     def covariance(self, yhat: NDArray) -> NDArray:

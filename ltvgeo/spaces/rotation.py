@@ -202,7 +202,7 @@ class SO3(Component):
     def validate(self, x, name="x", *, tol=1e-9):
         R = self.rotation(np.asarray(x))
         tol = _checks.nonnegative(tol, "tol")
-        if R.dtype.kind == "f":  # fast acceptance; check_rotation words a refusal
+        if R.dtype == np.float64:  # fast acceptance; check_rotation words a refusal
             dev = np.abs(np.swapaxes(R, -1, -2) @ R - _EYE3).max(initial=0.0)
             if dev <= tol and np.all(np.linalg.det(R) > 0):
                 return

@@ -187,7 +187,7 @@ class S2(Component):
     def validate(self, x, name="x", *, tol=1e-9):
         q, w = self.split(np.asarray(x))
         tol = _checks.nonnegative(tol, "tol")
-        if q.dtype.kind == "f":  # fast acceptance; the checks below word a refusal
+        if q.dtype == np.float64:  # fast acceptance; the checks below word a refusal
             dn = np.abs(np.sqrt(np.sum(q * q, axis=-1)) - 1.0)
             dot = np.abs(np.sum(q * w, axis=-1))
             wn = np.sqrt(np.sum(w * w, axis=-1))

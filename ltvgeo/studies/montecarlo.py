@@ -214,13 +214,8 @@ def monte_carlo(
     trial_params = _trial_params(params, n, entropy)
     dists = None
     if disturbance is not None and not callable(disturbance):
-        if isinstance(disturbance, (str, bytes)) or not np.iterable(disturbance):
-            raise TypeError(f"disturbance must be a callable d(t, x) or one per "
-                            f"trial, got {ck._show(disturbance)}")
-        dists = list(disturbance)
-        if len(dists) != n:
-            raise ValueError(f"disturbance must be one callable or {n} (one per "
-                             f"trial), got {len(dists)}")
+        dists = _one_per_trial(disturbance, "disturbance", n, "callable",
+                               "a callable d(t, x) or one per trial")
         for k, d in enumerate(dists):
             ck.function(d, f"disturbance[{k}]", "d(t, x)")
     kw = dict(reference=reference, measurement_noise=measurement_noise,
@@ -257,6 +252,17 @@ def monte_carlo(
         entropy=entropy, tol=tol, noise=measurement_noise is not None)
 
 
+def _one_per_trial(value, name: str, n: int, each: str, expected: str) -> list:
+    """``value`` as a list of ``n`` entries, one per trial (checked)."""
+    if isinstance(value, (str, bytes)) or not np.iterable(value):
+        raise TypeError(f"{name} must be {expected}, got {ck._show(value)}")
+    out = list(value)
+    if len(out) != n:
+        raise ValueError(f"{name} must have one {each} per trial ({n}), got "
+                         f"{len(out)}")
+    return out
+
+
 def _trial_params(params, n, entropy):
     if params is None:
         return None
@@ -268,13 +274,8 @@ def _trial_params(params, n, entropy):
                         "sampler params(rng) -> dict; for one set for all trials "
                         "build the plant with it")
     else:
-        if isinstance(params, (str, bytes)) or not np.iterable(params):
-            raise TypeError(f"params must be a sequence of dicts (one per trial) or "
-                            f"a sampler params(rng) -> dict, got {ck._show(params)}")
-        out = list(params)
-        if len(out) != n:
-            raise ValueError(f"params must have one dict per trial ({n}), got "
-                             f"{len(out)}")
+        out = _one_per_trial(params, "params", n, "dict", "a sequence of dicts "
+                             "(one per trial) or a sampler params(rng) -> dict")
     for k, p in enumerate(out):
         if not isinstance(p, dict):
             raise TypeError(f"params[{k}] must be a dict, got {type(p).__name__}")

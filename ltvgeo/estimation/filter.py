@@ -44,14 +44,13 @@ import copy
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg.lapack import dposv as _dposv
 
 from .. import _checks
+from . import _kernels
 from ._cache import SpaceMaps
 from .measurements import Measurement
 
@@ -62,6 +61,7 @@ _H_CS = 1e-30  # complex-step size
 #: probability of the χ² tail beyond the default divergence bound on the NIS
 DIVERGENCE_PROBABILITY = 1e-12
 _PSD_TOL = 1e-10  # relative eigenvalue tolerance of the PSD checks
+_NO_ROWS = np.zeros((0, 0))  # "no projector" for the kernels
 
 
 class FilterDivergence(RuntimeError):
@@ -146,43 +146,29 @@ def project_covariance(P: NDArray, C: NDArray) -> NDArray:
     >>> np.diag(P)
     array([1., 1., 0.])
     """
-    return _project(P, projector(C) if C.shape[0] else None)
+    return _projected(P, C)[1]
 
 
-def _project(P: NDArray, Pi: NDArray | None) -> NDArray:
-    """``Π P Π`` symmetrized (``Pi=None``: ``P`` only symmetrized)."""
-    if Pi is not None:
-        P = Pi @ P @ Pi
-    return 0.5 * (P + P.T)
+def _projected(P: NDArray, C: NDArray) -> tuple[NDArray | None, NDArray]:
+    """``(Π, Π P Π symmetrized)``; ``Π`` is None without constraint rows."""
+    Pi, out, info = _kernels.project(np.ascontiguousarray(P, dtype=float),
+                                     np.ascontiguousarray(C, dtype=float))
+    if info:
+        raise _dependent_rows(info)
+    return (Pi if C.shape[0] else None), out
+
+
+def _dependent_rows(info: int) -> np.linalg.LinAlgError:
+    return np.linalg.LinAlgError(f"constraint rows are linearly dependent "
+                                 f"(CCᵀ not positive definite, info {info})")
 
 
 def projector(C: NDArray) -> NDArray:
     """Orthogonal projector ``I − Cᵀ(CCᵀ)⁻¹C`` onto N(C) (rows independent)."""
-    _, X, info = _dposv(C @ C.T, C)
+    Pi, info = _kernels.projector(np.ascontiguousarray(C, dtype=float))
     if info:
-        raise np.linalg.LinAlgError(f"constraint rows are linearly dependent "
-                                    f"(CCᵀ not positive definite, info {info})")
-    return _eye(C.shape[1]) - C.T @ X
-
-
-@lru_cache(maxsize=16)
-def _eye(n: int) -> NDArray:
-    """The identity of size ``n`` (shared, read-only)."""
-    eye = np.eye(n)
-    eye.flags.writeable = False
-    return eye
-
-
-@lru_cache(maxsize=32)
-def _series_blocks(m: int) -> tuple[int, NDArray]:
-    """Paterson–Stockmeyer layout of ``Σ_{k ≤ m} M^k/k!``: the block size
-    ``s`` and the coefficients ``c[j, i] = 1/(sj + i)!`` (0 beyond ``m``)."""
-    s = math.isqrt(m) + 1
-    r = -(-(m + 1) // s)
-    c = np.zeros((r, s))
-    for k in range(m + 1):
-        c[divmod(k, s)] = 1.0 / math.factorial(k)
-    return s, c
+        raise _dependent_rows(info)
+    return Pi
 
 
 #: truncation tolerance of :func:`expm_series` (relative to ‖exp(M)‖ ≈ 1)
@@ -190,39 +176,16 @@ EXPM_TOL = 1e-12
 
 
 def expm_series(M: NDArray) -> NDArray:
-    """``exp(M)`` by its Taylor series, for ``‖M‖₁ ≤ 1/2``.
+    """``exp(M)`` by its Taylor series for ``‖M‖₁ ≤ 1/2``
+    (:func:`~ltvgeo.estimation._kernels.expm_taylor`, truncated at
+    ``EXPM_TOL`` relative to ``‖exp(M)‖ ≈ 1``); larger ``M`` go to
+    :func:`scipy.linalg.expm` (scaling and squaring)."""
+    E, ok = _kernels.expm_taylor(np.ascontiguousarray(M, dtype=float), EXPM_TOL)
+    if ok:
+        return E
+    from scipy.linalg import expm
 
-    The number of terms ``m`` is the smallest with ``‖M‖₁^(m+1)/(m+1)!
-    ≤ EXPM_TOL`` (a bound of the truncation error, relative to ``‖exp(M)‖
-    ≈ 1``); the polynomial is evaluated by Paterson and Stockmeyer's scheme,
-    ``B₀ + Mˢ(B₁ + Mˢ(B₂ + ...))`` with ``Bⱼ`` combinations of ``I, M, ...,
-    Mˢ⁻¹`` and ``s ≈ √m`` (about ``2√m`` matrix products instead of
-    Horner's ``m``). Larger ``M`` go to :func:`scipy.linalg.expm` (scaling
-    and squaring).
-    """
-    norm = float(np.abs(M).sum(axis=0).max())
-    if norm > 0.5:
-        from scipy.linalg import expm
-
-        return expm(M)
-    m, bound = 1, norm * norm / 2.0
-    while bound > EXPM_TOL:
-        m += 1
-        bound *= norm / (m + 1)
-    s, c = _series_blocks(m)
-    n = len(M)
-    powers = np.empty((s, n, n))  # I, M, ..., M^(s-1)
-    powers[0] = _eye(n)
-    powers[1] = M
-    for k in range(2, s):
-        np.matmul(powers[k - 1], M, out=powers[k])
-    B = (c @ powers.reshape(s, n * n)).reshape(len(c), n, n)
-    out = B[-1]
-    if len(c) > 1:
-        Ms = powers[s - 1] @ M
-        for j in range(len(c) - 2, -1, -1):
-            out = B[j] + Ms @ out
-    return out
+    return expm(M)
 
 
 def _psd(M: ArrayLike, name: str, n: int, *, definite: bool = False) -> NDArray:
@@ -369,7 +332,6 @@ class VariationEKF:
         self._maps = SpaceMaps(space)
         self._ne, self._ushape = space.nerror, (plant.ninputs,)
         self._at: tuple | None = None  # (x, maps at x) of the last estimate
-        self._hQ: dict[float, NDArray] = {}  # h Q by step
         self._inputs = np.empty((0, plant.ninputs))  # the batch of u (complex step)
         self._stacks: dict[tuple, tuple] = {}  # stacked R by sensors
         self._vel = space.error_velocity_indices
@@ -460,8 +422,7 @@ class VariationEKF:
         keep ``C(x̂)`` and its projector ``Π``)."""
         if self._C is None:
             self._C = self._maps_at(self._x)[2]
-            self._Pi = projector(self._C) if self._C.shape[0] else None
-            self._P = _project(self._P, self._Pi)
+            self._Pi, self._P = _projected(self._P, self._C)
 
     def _maps_at(self, x: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """Directions, kinematic rows and constraint rows at ``x`` (one of the
@@ -567,17 +528,17 @@ class VariationEKF:
         n = max(1, math.ceil(dt / self.max_step - 1e-9))
         h = dt / n
         x, P, Q, t0 = self._x, self._P, self._Q, self.t
-        hQ = self._hQ.get(h)
-        if hQ is None:
-            hQ = self._hQ[h] = h * Q
         for k in range(n):
             if k:  # long predictions: back onto N(C) between the steps
                 P = project_covariance(P, self._constraint(x))
             t = t0 + k * h
             A, acc, Av = self._linearize(x, u, t)
-            Phi = expm_series(h * A)
-            AQ = A @ Q
-            P = Phi @ P @ Phi.T + hQ + (0.5 * h * h) * (AQ + AQ.T)
+            Pn, ok = _kernels.predict_covariance(A, P, Q, h, EXPM_TOL)
+            if not ok:  # a long step: scaling and squaring
+                Phi = expm_series(h * A)
+                AQ = A @ Q
+                Pn = Phi @ P @ Phi.T + h * Q + (0.5 * h * h) * (AQ + AQ.T)
+            P = Pn
             x = self._step(t, x, u, h, A, acc, Av)
         if not (np.isfinite(x).all() and np.isfinite(P).all()):
             raise FilterDivergence(
@@ -648,29 +609,20 @@ class VariationEKF:
         parts = [m.linearize(X, ym, _H_CS) for m, ym in items]
         names = tuple(m.name for m, _ in items)
         nu, H, R = self._stack(names, parts)
-        PHt = P @ H.T
-        S = H @ PHt + R
-        S = 0.5 * (S + S.T)
-        _, W, info = _dposv(S, np.concatenate([PHt.T, nu[:, None]], axis=1))
+        ds, S, nis, Pn, info = _kernels.kalman_update(
+            P, np.ascontiguousarray(H, dtype=float), R, nu,
+            _NO_ROWS if Pi is None else Pi)
         if info:
             raise FilterDivergence(
                 f"filter diverged at t = {self.t:g}: the innovation covariance of "
                 f"{', '.join(names)} is not positive definite", t=self.t,
                 sensor=",".join(names))
-        ds = PHt @ W[:, -1]
-        if Pi is not None:
-            ds = Pi @ ds
-        inn = Innovation(self.t, names, nu, S, float(nu @ W[:, -1]), ds)
+        inn = Innovation(self.t, names, nu, S, float(nis), ds)
         self._check_nis(inn, items)
-        K = W[:, :-1].T
         rows = self.space.rows
         xn = np.array(rows.renormalize(rows.retract(x.tolist(), ds.tolist())))
-        IKH = _eye(ne) - K @ H
-        KR = K @ R
-        Pn = IKH @ P @ IKH.T + KR @ K.T
         Cn = self._maps_at(xn)[2]
-        Pin = projector(Cn) if Cn.shape[0] else None
-        Pn = _project(Pn, Pin)
+        Pin, Pn = _projected(Pn, Cn)
         if not (np.isfinite(xn).all() and np.isfinite(Pn).all()):
             raise FilterDivergence(f"the update at t = {self.t:g} ({names}) became "
                                    "non-finite", t=self.t, sensor=",".join(names))

@@ -29,9 +29,10 @@ from __future__ import annotations
 import copy
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _dposv
 
 from .. import _checks
-from .filter import VariationEKF, _block_diag, _dposv, projector
+from .filter import VariationEKF, _block_diag, projector
 
 __all__ = ["create_vekf_iosystem", "create_sensor_iosystem"]
 

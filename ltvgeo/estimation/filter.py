@@ -338,7 +338,7 @@ class VariationEKF:
         self._conf = np.setdiff1d(np.arange(space.nerror), self._vel)
         self.sensors = self._bind_sensors(measurement, measurement_noise)
         self._max_nis = self._bounds(max_nis)
-        self._chi2: dict[int, float] = {}
+        self._chi2: dict = {}  # NIS bounds by dof, and by (sensors, dof)
         self.linearization = _checks.choice(linearization, "linearization",
                                             ("automatic", "analytic"))
         self._check_model()
@@ -679,13 +679,21 @@ class VariationEKF:
             self._chi2[dof] = float(chi2.isf(DIVERGENCE_PROBABILITY, dof))
         return self._chi2[dof]
 
+    def _nis_bound(self, inn: Innovation, items) -> float:
+        key = (inn.sensors, inn.dof)
+        bound = self._chi2.get(key)
+        if bound is None:
+            given = [self._max_nis[m.name] for m, _ in items]
+            if all(b is None for b in given):  # one tail probability for the stack
+                bound = self._default_bound(inn.dof)
+            else:
+                bound = sum(b if b is not None else self._default_bound(
+                    m.space.dim(None)) for b, (m, _) in zip(given, items))
+            self._chi2[key] = bound
+        return bound
+
     def _check_nis(self, inn: Innovation, items) -> None:
-        given = [self._max_nis[m.name] for m, _ in items]
-        if all(b is None for b in given):  # one tail probability for the stack
-            bound = self._default_bound(inn.dof)
-        else:
-            bound = sum(b if b is not None else self._default_bound(
-                m.space.dim(None)) for b, (m, _) in zip(given, items))
+        bound = self._nis_bound(inn, items)
         if not inn.nis <= bound:
             raise FilterDivergence(
                 f"filter diverged at t = {self.t:g}: the innovation of "

@@ -44,7 +44,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .. import _checks
+from .. import _checks, _jit
+from .._jit import njit
 from ..geometry import so3_exp
 
 __all__ = ["Measurement", "VectorValues", "UnitVectorValues", "StateValues",
@@ -74,12 +75,12 @@ def noise_covariance(noise: Any, name: str, dim: int) -> NDArray:
     return _checks.weight(arr, name, dim, definite=True)
 
 
-def _basis_entries(y: NDArray) -> tuple[float, ...]:
-    """The entries ``y``, ``a``, ``b`` (floats) of :func:`_unit_basis`."""
-    y0, y1, y2 = y.tolist()
+@njit
+def _basis_entries(y0: float, y1: float, y2: float) -> tuple[float, ...]:
+    """The entries ``a``, ``b`` (6 floats) of :func:`_unit_basis` at ``y``."""
     m0, m1, m2 = abs(y0), abs(y1), abs(y2)
     # a = y × e_k/‖·‖, e_k the first axis least aligned with y (components by
-    # hand: a plain-float hot path)
+    # hand: plain floats, also inside the compiled kernels)
     if m0 <= m1 and m0 <= m2:
         a0, a1, a2 = 0.0, y2, -y1
     elif m1 <= m2:
@@ -88,8 +89,14 @@ def _basis_entries(y: NDArray) -> tuple[float, ...]:
         a0, a1, a2 = y1, -y0, 0.0
     na = (a0 * a0 + a1 * a1 + a2 * a2) ** -0.5
     a0, a1, a2 = a0 * na, a1 * na, a2 * na
-    return (y0, y1, y2, a0, a1, a2, y1 * a2 - y2 * a1, y2 * a0 - y0 * a2,
-            y0 * a1 - y1 * a0)
+    return (a0, a1, a2, y1 * a2 - y2 * a1, y2 * a0 - y0 * a2, y0 * a1 - y1 * a0)
+
+
+@njit
+def _innovation_entries(y0: float, y1: float, y2: float) -> tuple[float, ...]:
+    """The entries of :func:`_innovation_map` (row-major, 6 floats)."""
+    _, _, _, b0, b1, b2 = _basis_entries(y0, y1, y2)
+    return (-b0, y2 * b1 - y1 * b2, -b1, y0 * b2 - y2 * b0, -b2, y1 * b0 - y0 * b1)
 
 
 def _unit_basis(y: NDArray) -> NDArray:
@@ -98,7 +105,7 @@ def _unit_basis(y: NDArray) -> NDArray:
     ``a = y × e_k/‖·‖`` with ``e_k`` the axis least aligned with ``y`` (so
     ``‖y × e_k‖ ≥ √(2/3)``), ``b = y × a``.
     """
-    _, _, _, a0, a1, a2, b0, b1, b2 = _basis_entries(y)
+    a0, a1, a2, b0, b1, b2 = _basis_entries(*y.tolist())
     return np.array([[a0, b0], [a1, b1], [a2, b2]])
 
 
@@ -109,9 +116,78 @@ def _innovation_map(y: NDArray) -> NDArray:
     :func:`_unit_basis`), so the innovation of a stack of values is one
     product.
     """
-    y0, y1, y2, _, _, _, b0, b1, b2 = _basis_entries(y)
-    return np.array([[-b0, y2 * b1 - y1 * b2], [-b1, y0 * b2 - y2 * b0],
-                     [-b2, y1 * b0 - y0 * b1]])
+    return np.array(_innovation_entries(*y.tolist())).reshape(3, 2)
+
+
+class _LinearMap:
+    """``h(x) = x[..., cols] @ table``: a shipped model linear in the state.
+
+    The one definition of the models :func:`point_position`,
+    :func:`body_vector`, :func:`gyroscope` and :func:`direction`; the
+    filter's update evaluates it, and its Jacobian, in one compiled kernel
+    (:func:`_linear_rows`).
+
+    Parameters
+    ----------
+    cols : sequence of int
+        The state entries read, shape (k,).
+    table : array_like, shape (k, d)
+    """
+
+    def __init__(self, cols, table):
+        self.cols = np.asarray(cols, dtype=np.int64)
+        self.table = np.ascontiguousarray(table, dtype=float)
+        c = self.cols
+        # a slice where the entries are contiguous (no copy in numpy)
+        self._index = slice(int(c[0]), int(c[-1]) + 1) \
+            if np.array_equal(c, np.arange(c[0], c[0] + len(c))) else c
+
+    def __call__(self, x):
+        return x[..., self._index] @ self.table
+
+
+@njit
+def _linear_rows(X, cols, table):
+    """``Y[0] = Re X[0, cols] @ table`` and ``Y[j] = Im X[j, cols] @ table``.
+
+    For ``h(x) = x[cols] @ table`` and rows ``X[j] = x + i h T(x) e_j``,
+    ``Y[0] = h(x)`` and ``Y[j]/h = ∂h/∂s_j``: the complex step, exact for a
+    linear ``h`` and without the complex arithmetic.
+    """
+    n, k, d = X.shape[0], cols.shape[0], table.shape[1]
+    Y = np.zeros((n, d))
+    for i in range(k):
+        c = cols[i]
+        for r in range(d):
+            a = table[i, r]
+            Y[0, r] += X[0, c].real * a
+            for j in range(1, n):
+                Y[j, r] += X[j, c].imag * a
+    return Y
+
+
+@njit
+def _vector_linearization(X, y, cols, table, h, nu, H):
+    """Fill ``ν = y − ŷ`` and ``H = ∂ν/∂s`` (vector values; ``nu``, ``H``
+    of shapes (d,), (d, len(X) − 1))."""
+    Y = _linear_rows(X, cols, table)
+    for r in range(y.shape[0]):
+        nu[r] = y[r] - Y[0, r]
+        for j in range(H.shape[1]):
+            H[r, j] = Y[j + 1, r] / h
+
+
+@njit
+def _unit_linearization(X, y, cols, table, h, nu, H):
+    """Fill ``ν = y G`` and ``H = (∂ŷ/∂s G)ᵀ`` with ``G`` the innovation map
+    at ``ŷ`` (unit-vector values; ``nu``, ``H`` of shapes (2,), (2, len(X) − 1))."""
+    Y = _linear_rows(X, cols, table)
+    g = _innovation_entries(Y[0, 0], Y[0, 1], Y[0, 2])
+    for i in range(2):
+        g0, g1, g2 = g[i], g[2 + i], g[4 + i]
+        nu[i] = y[0] * g0 + y[1] * g1 + y[2] * g2
+        for j in range(H.shape[1]):
+            H[i, j] = (Y[j + 1, 0] * g0 + Y[j + 1, 1] * g1 + Y[j + 1, 2] * g2) / h
 
 
 class VectorValues:
@@ -289,6 +365,11 @@ class StateValues(VectorValues):
 
 
 _SPACES = {"vector": None, "unit": UnitVectorValues}
+# the compiled linearization of a _LinearMap model by value space (its
+# innovation and covariance those of the class itself); with the kernels
+# uncompiled, the complex step through numpy is the faster path
+_KERNELS = {VectorValues: _vector_linearization,
+            UnitVectorValues: _unit_linearization} if _jit.ENABLED else {}
 
 
 class Measurement:
@@ -528,12 +609,18 @@ class Measurement:
         R : ndarray, shape (dim, dim)
             Noise covariance in innovation coordinates.
         """
+        space = self.space
+        kernel = _KERNELS.get(type(space)) if type(self.h) is _LinearMap else None
+        if kernel is not None:  # a shipped linear model: one compiled call
+            dim = space.dim(None)
+            nu, H = np.empty(dim), np.empty((dim, len(X) - 1))
+            kernel(X, y, self.h.cols, self.h.table, h, nu, H)
+            return nu, H, self._R
         if self.vectorized:
             Y = np.asarray(self.h(X))
         else:
             Y = np.stack([np.asarray(self.h(xk)) for xk in X])
         yhat = Y[0].real
-        space = self.space
         kind = type(space).innovation
         if kind is VectorValues.innovation:  # y − ŷ: H = Im Y/h
             return y - yhat, Y[1:].imag.T / h, space.covariance(self._R, yhat)
@@ -672,28 +759,20 @@ def point_position(plant, terms: Mapping[str, Any], noise: ArrayLike | None = No
     if not isinstance(terms, Mapping) or not terms:
         raise TypeError(f"terms must be a non-empty dict of component name to "
                         f"coefficient, got {_checks._show(terms)}")
-    parts = []
+    cols, rows = [], []  # y = Σ x[cols] @ rows
     for key, coef in terms.items():
         c = _checks.real_array(coef, f"terms[{key!r}]", ndim=(0, 1))
-        if c.ndim == 0:
-            parts.append((_conf_slice(plant, key, (3,), "point_position"), float(c),
-                          None))
-        elif c.shape == (3,):
-            parts.append((_conf_slice(plant, key, (9,), "point_position"), None, c))
+        if c.ndim == 0:  # scale · conf
+            sl = _conf_slice(plant, key, (3,), "point_position")
+            rows.append(float(c) * np.eye(3))
+        elif c.shape == (3,):  # R r, R row-major: R_ij r_j at (3i + j, i)
+            sl = _conf_slice(plant, key, (9,), "point_position")
+            rows.append(np.kron(np.eye(3), c[:, None]))
         else:
             raise ValueError(f"terms[{key!r}] must be a scalar or a 3-vector body "
                              f"offset, got shape {c.shape}")
-
-    def h(x):
-        y = 0.0
-        for sl, scale, offset in parts:
-            conf = x[..., sl]
-            if offset is None:
-                y = y + scale * conf
-            else:  # R r, R row-major
-                y = y + (conf.reshape(conf.shape[:-1] + (3, 3)) @ offset)
-        return y
-
+        cols.extend(range(sl.start, sl.stop))
+    h = _LinearMap(cols, np.concatenate(rows))
     return Measurement(h, noise=noise, rate=rate, name=name, vectorized=True)
 
 
@@ -737,13 +816,8 @@ def body_vector(plant, attitude: str, vector: ArrayLike, noise: float | None = N
     if nv == 0:
         raise ValueError("vector must be nonzero")
     v = v / nv
-    table = np.zeros((9, 3))  # Rᵀv = (R row-major) @ table: R_ij v_i at (3i + j, j)
-    for i in range(3):
-        table[3 * i:3 * i + 3] = v[i] * np.eye(3)
-
-    def h(x):
-        return x[..., sl] @ table
-
+    # Rᵀv = (R row-major) @ table: R_ij v_i at (3i + j, j)
+    h = _LinearMap(range(sl.start, sl.stop), np.kron(v[:, None], np.eye(3)))
     return Measurement(h, space="unit", noise=noise, rate=rate,
                        name=name or f"b_{attitude}", vectorized=True)
 
@@ -784,10 +858,7 @@ def gyroscope(plant, attitude: str = "R", noise: ArrayLike | None = None, *,
     except KeyError as exc:
         raise ValueError(f"gyroscope: {exc.args[0]}") from None
     sl = space.slices(i)["vel"]
-
-    def h(x):
-        return x[..., sl]
-
+    h = _LinearMap(range(sl.start, sl.stop), np.eye(sl.stop - sl.start))
     return Measurement(h, noise=noise, rate=rate, name=name, vectorized=True)
 
 
@@ -821,10 +892,7 @@ def direction(plant, component: str = "q", noise: float | None = None, *,
     0.02
     """
     sl = _conf_slice(plant, component, (3,), "direction")
-
-    def h(x):
-        return x[..., sl]
-
+    h = _LinearMap(range(sl.start, sl.stop), np.eye(3))
     return Measurement(h, space="unit", noise=noise, rate=rate,
                        name=name or component, vectorized=True)
 

@@ -20,6 +20,7 @@ in the package.
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Iterable, Mapping
 from typing import Any
@@ -192,6 +193,19 @@ def function(value: Any, name: str, signature: str = "", *,
 _FLOAT = np.dtype(float)
 
 
+def _all_finite(arr: NDArray) -> bool:
+    """True if every entry of the float array ``arr`` is finite.
+
+    Small vectors by their sum as Python floats (a non-finite entry makes
+    the IEEE sum inf or nan; a sum of finite entries can overflow: a false
+    "no", after which :func:`real_array`'s full check accepts), ~10× cheaper
+    than ``np.isfinite(arr).all()`` at 3 entries.
+    """
+    if arr.ndim == 1 and arr.shape[0] <= 32:
+        return math.isfinite(sum(arr.tolist()))
+    return bool(np.isfinite(arr).all())
+
+
 def real_array(value: Any, name: str, *, shape: tuple | None = None,
                ndim: int | Iterable[int] | None = None, finite: bool = True,
                what: str = "", allow_complex: bool = False) -> NDArray:
@@ -223,7 +237,7 @@ def real_array(value: Any, name: str, *, shape: tuple | None = None,
     """
     if (type(value) is np.ndarray and value.dtype == _FLOAT and ndim is None
             and value.shape == shape
-            and (not finite or np.isfinite(value).all())):  # the hot path
+            and (not finite or _all_finite(value))):  # the hot path
         return value
     if isinstance(value, (str, bytes)) or value is None:
         raise TypeError(f"{name} must be a real array, got {_show(value)}")

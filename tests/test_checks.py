@@ -70,6 +70,22 @@ def test_real_array_shapes_and_kinds():
         ck.real_array([0.0, np.nan], "x")
 
 
+@pytest.mark.parametrize("bad", [[np.inf, 1.0, 2.0], [1.0, -np.inf, np.inf],
+                                 [np.nan, 0.0, 0.0], [0.0] * 31 + [np.nan]])
+def test_real_array_fast_path_refuses_every_non_finite_entry(bad):
+    # a float array of the wanted shape takes the fast path; a non-finite
+    # entry still gets the full check's message with its index
+    with pytest.raises(ValueError, match=r"x must be finite.*at index"):
+        ck.real_array(np.array(bad), "x", shape=(len(bad),))
+
+
+def test_real_array_fast_path_accepts_finite_entries_whose_sum_overflows():
+    a = np.array([1e308, 1e308, -1e308])  # sum overflows to inf; all finite
+    assert ck.real_array(a, "x", shape=(3,)) is a
+    b = np.full(40, 1.0)  # (a longer vector: np.isfinite)
+    assert ck.real_array(b, "x", shape=(40,)) is b
+
+
 def test_span_and_times():
     assert ck.span((0, np.float32(2.0))) == (0.0, 2.0)
     for bad, exc in (((1.0, 1.0), ValueError), ((2.0, 1.0), ValueError),

@@ -307,7 +307,8 @@ class UnitVectorValues(VectorValues):
         return so3_exp(_unit_basis(y) @ n) @ y
 
     def check(self, y, name):
-        dev = abs(math.sqrt(float(y @ y)) - 1.0)
+        y0, y1, y2 = y.tolist()  # (plain floats: a fraction of y @ y's cost)
+        dev = abs(math.sqrt(y0 * y0 + y1 * y1 + y2 * y2) - 1.0)
         if not dev <= _UNIT_TOL:
             raise ValueError(f"{name} must be a unit vector (a direction on S2), got "
                              f"|‖y‖ − 1| = {dev:.3g}")

@@ -333,12 +333,21 @@ class StateValues(VectorValues):
     def __init__(self, space):
         self.space = space
         self.size = space.nstates
+        self._kept = (b"", None)  # the last (yhat's bytes, basis)
 
     def _basis(self, yhat):
+        # kept for the last yhat: an update asks for it twice (innovation and
+        # covariance), each an SVD
+        key = yhat.tobytes()
+        kept = self._kept
+        if kept[0] == key:
+            return kept[1]
         from scipy.linalg import null_space
 
         C = self.space.constraint(yhat, check=False)
-        return null_space(C) if C.shape[0] else np.eye(self.space.nerror)
+        N = null_space(C) if C.shape[0] else np.eye(self.space.nerror)
+        self._kept = (key, N)
+        return N
 
     def dim(self, yhat):
         return self.space.nerror - self.space.nconstraint
@@ -615,6 +624,8 @@ class Measurement:
         if kernel is not None:  # a shipped linear model: one compiled call
             dim = space.dim(None)
             nu, H = np.empty(dim), np.empty((dim, len(X) - 1))
+            if not y.flags.c_contiguous:  # (one compiled layout)
+                y = np.ascontiguousarray(y)
             kernel(X, y, self.h.cols, self.h.table, h, nu, H)
             return nu, H, self._R
         if self.vectorized:

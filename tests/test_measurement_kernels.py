@@ -184,3 +184,21 @@ def test_a_users_h_goes_through_the_complex_step(quad, ekf, rng):
     want = ekf.sensors["gyro"].linearize(X, y, H_CS)
     for a, b in zip(got[:2], want[:2]):
         assert np.abs(a - b).max() <= 4 * EPS * max(1.0, np.abs(b).max())
+
+
+def test_full_state_basis_follows_its_point(quad, rng):
+    # the null-space basis kept for the last ŷ is that of the ŷ asked for:
+    # N spans N(C(ŷ)) (C N = 0 to round-off of the SVD, 64 eps) at each of
+    # two alternating states, also when a ŷ array is changed in place
+    sensor = lg.estimation.full_state(quad, noise=0.05).bind(quad)
+    vals = sensor.space
+    a = quad.space.project(rng.normal(size=24))
+    b = quad.space.project(rng.normal(size=24))
+    yhat = a.copy()
+    for x in (a, b, a, b):
+        yhat[:] = x
+        N = vals._basis(yhat)
+        C = quad.space.constraint(x)
+        assert N.shape == (18, 16)
+        assert np.abs(C @ N).max() <= 64 * EPS * max(1.0, np.abs(C).max())
+        assert np.abs(N.T @ N - np.eye(16)).max() <= 64 * EPS

@@ -21,6 +21,12 @@ directions ``T(x̂) e_k`` of the error coordinates (Squire & Trapp 1998),
 exact to round-off; it is cross-checked once against central differences
 (:meth:`Measurement.check_analytic`).
 
+The shipped models other than :func:`full_state` are linear in the state,
+``h(x) = x[cols] @ table`` (one table per model, the only definition of its
+``h``); the filter's update evaluates ``ν`` and ``H`` of such a model in one
+compiled kernel (numba, ``ltvgeo._jit``) from the same complex-step rows, the
+imaginary parts being the tangent directions themselves.
+
 The shipped models (factories): :func:`point_position` (a point on the
 body or load), :func:`body_vector` (a known inertial direction seen in the
 body frame: gravity or accelerometer direction, magnetometer),

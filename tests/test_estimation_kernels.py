@@ -114,3 +114,41 @@ def test_kernels_equal_their_python_originals(problem):
             a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
             scale = max(1.0, float(np.abs(b).max(initial=0.0)))
             assert np.abs(a - b).max(initial=0.0) <= 256 * EPS * scale, kernel
+
+
+def test_complex_points_and_model_assembly():
+    # exact: the points are x + i h D[k] entry by entry, and the model's rows
+    # are the imaginary parts divided by h (the same IEEE operations)
+    rng = np.random.default_rng(5)
+    x, D = rng.normal(size=6), rng.normal(size=(4, 6))
+    h = 1e-30
+    X = K.complex_points(x, D, h, 1)
+    assert X.shape == (5, 6) and np.array_equal(X[0], x.astype(complex))
+    assert np.array_equal(X[1:], x + 1j * (h * D))
+    assert np.array_equal(K.complex_points(x, D, h, 0), X[1:])
+    Akin = rng.normal(size=(4, 4))
+    Akin0 = Akin.copy()
+    vel = np.array([1, 3])
+    acc = rng.normal(size=(4, 2)) + 1j * h * rng.normal(size=(4, 2))
+    A, Av, a0 = K.assemble_model(Akin, acc, vel, h)
+    want = Akin.copy()
+    want[vel] = acc.imag.T / h
+    assert np.array_equal(A, want) and np.array_equal(Av, want[vel])
+    assert np.array_equal(a0, acc[0].real)
+    assert np.array_equal(Akin, Akin0)  # the input is not written
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_all_finite(bad):
+    M = np.ones((3, 3))
+    assert K.all_finite(M)
+    M[2, 1] = bad
+    assert not K.all_finite(M)
+
+
+def test_finite_vector_test_survives_an_overflowing_sum():
+    from ltvgeo.estimation.filter import _finite
+
+    assert _finite(np.array([1e308, 1e308, -1.0]))  # the sum overflows
+    assert not _finite(np.array([1.0, np.nan]))
+    assert not _finite(np.array([np.inf, -np.inf]))  # the sum is nan

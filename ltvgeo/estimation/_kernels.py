@@ -164,3 +164,47 @@ def project(P, C):
         return Pi, P, info
     out = Pi @ P @ Pi
     return Pi, 0.5 * (out + out.T), 0
+
+
+@njit
+def complex_points(x, D, h, base):
+    """The complex-step points ``x + i h D[k]`` (rows of ``D``), after ``x``
+    itself when ``base`` (shape (len(D) + base, len(x)), complex)."""
+    k, n = D.shape
+    X = np.empty((k + base, n), dtype=np.complex128)
+    if base:
+        for c in range(n):
+            X[0, c] = x[c]
+    for r in range(k):
+        for c in range(n):
+            X[r + base, c] = complex(x[c], h * D[r, c])
+    return X
+
+
+@njit
+def assemble_model(Akin, acc, vel, h):
+    """The variation model from its kinematic rows and the complex-step
+    accelerations ``acc`` (one row per error coordinate): ``(A, A[vel],
+    Re acc[0])`` with ``A[vel, k] = Im acc[k]/h``."""
+    A = Akin.copy()
+    ne, nv = acc.shape
+    Av = np.empty((nv, ne))
+    for i in range(nv):
+        r = vel[i]
+        for k in range(ne):
+            v = acc[k, i].imag / h
+            A[r, k] = v
+            Av[i, k] = v
+    a0 = np.empty(nv)
+    for i in range(nv):
+        a0[i] = acc[0, i].real
+    return A, Av, a0
+
+
+@njit
+def all_finite(M):
+    """True when every entry of ``M`` is finite."""
+    for v in M.ravel():
+        if not math.isfinite(v):
+            return False
+    return True

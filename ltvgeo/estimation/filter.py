@@ -57,6 +57,7 @@ from .measurements import Measurement
 __all__ = ["VariationEKF", "FilterDivergence", "Innovation", "project_covariance"]
 
 _H_CS = 1e-30  # complex-step size
+_COMPLEX = np.dtype(complex)
 
 #: probability of the χ² tail beyond the default divergence bound on the NIS
 DIVERGENCE_PROBABILITY = 1e-12
@@ -489,16 +490,16 @@ class VariationEKF:
             A = np.asarray(self.plant.variation_matrices(x, u)[0], dtype=float)
             return A, np.asarray(self._acc(t, x, u), dtype=float), A[self._vel]
         D, A, _ = self._maps_at(x) if own else self._maps.at(x)
-        X = x + (1j * _H_CS) * D
+        X = _kernels.complex_points(x, D, _H_CS, 0)
         U = self._inputs
         if U.shape != (len(X), len(u)):
             U = self._inputs = np.empty((len(X), len(u)))
         U[:] = u
-        acc = self._acc(t, X, U)
-        A = A.copy()
-        Av = acc.imag.T / _H_CS
-        A[self._vel] = Av
-        return A, acc[0].real, Av
+        acc = np.asarray(self._acc(t, X, U))
+        if acc.dtype != _COMPLEX:  # (a user's plant: one compiled layout)
+            acc = np.ascontiguousarray(acc, dtype=_COMPLEX)
+        A, Av, a0 = _kernels.assemble_model(A, acc, self._vel, _H_CS)
+        return A, a0, Av
 
     def predict(self, u: ArrayLike, dt: float | None = None) -> None:
         """Propagate the estimate and covariance over ``dt`` with ``u`` held.
@@ -540,7 +541,7 @@ class VariationEKF:
                 Pn = Phi @ P @ Phi.T + h * Q + (0.5 * h * h) * (AQ + AQ.T)
             P = Pn
             x = self._step(t, x, u, h, A, acc, Av)
-        if not (np.isfinite(x).all() and np.isfinite(P).all()):
+        if not (_finite(x) and _kernels.all_finite(P)):
             raise FilterDivergence(
                 f"the prediction from t = {t0:g} over dt = {dt:g} became "
                 "non-finite", t=t0 + dt)
@@ -598,14 +599,12 @@ class VariationEKF:
         items = self._items(y, sensor)
         if not items:
             raise ValueError("update needs at least one measurement")
-        x, P, ne = self._x, self._P, self._ne
+        x, P = self._x, self._P
         if self._C is None:  # after a prediction: P onto N(C(x̂)) (Π kept for δs)
             self._settle()
             P = self._P
         Pi = self._Pi
-        X = np.empty((ne + 1, len(x)), dtype=complex)
-        X[0] = x
-        np.add(x, (1j * _H_CS) * self._maps_at(x)[0], out=X[1:])
+        X = _kernels.complex_points(x, self._maps_at(x)[0], _H_CS, 1)
         parts = [m.linearize(X, ym, _H_CS) for m, ym in items]
         names = tuple(m.name for m, _ in items)
         nu, H, R = self._stack(names, parts)
@@ -623,7 +622,7 @@ class VariationEKF:
         xn = np.array(rows.renormalize(rows.retract(x.tolist(), ds.tolist())))
         Cn = self._maps_at(xn)[2]
         Pin, Pn = _projected(Pn, Cn)
-        if not (np.isfinite(xn).all() and np.isfinite(Pn).all()):
+        if not (_finite(xn) and _kernels.all_finite(Pn)):
             raise FilterDivergence(f"the update at t = {self.t:g} ({names}) became "
                                    "non-finite", t=self.t, sensor=",".join(names))
         self._x, self._P, self._C, self._Pi = xn, Pn, Cn, Pin
@@ -706,6 +705,12 @@ class VariationEKF:
     def __repr__(self) -> str:
         return (f"VariationEKF({self.plant.name!r} on {self.space}, sensors "
                 f"{list(self.sensors)}, t={self.t:g})")
+
+
+def _finite(x: NDArray) -> bool:
+    """True when every entry of a small vector is finite (its float sum is,
+    unless it overflows: then the full test)."""
+    return math.isfinite(sum(x.tolist())) or bool(np.isfinite(x).all())
 
 
 def _as_measurement(m, name) -> Measurement:

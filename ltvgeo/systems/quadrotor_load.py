@@ -2,82 +2,97 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._checks import real
+from .._jit import njit
 from ..geometry import _hat, cross
 from ..plant import ManifoldSystem
 from ..reference import Reference, require_nonzero
 from ..spaces import S2, SO3, Euclidean, ProductSpace
 from ..taylor.protocol import protocol
-from ._params import (
-    inverse,
-    matvec,
-    member_scalar,
-    nonnegative,
-    positive,
-    spd_matrix,
-)
+from ._params import inverse, nonnegative, positive, spd_matrix
 
 __all__ = ["QuadrotorLoad"]
 
 E3 = np.array([0.0, 0.0, 1.0])
 _I3 = np.eye(3)
-_FLOAT = np.dtype(float)
 _I3.flags.writeable = False
-# The three cross products of the accelerations, w × q, F × q and W × JW, as
-# one product of two gathers from Z = (x, F, JW): a × b = a' b' − a'' b''
-# with a' = a[1, 2, 0], b' = b[2, 0, 1], a'' = a[2, 0, 1], b'' = b[1, 2, 0]
-# (the same operations, in the same order, as geometry.cross); the primed
-# factors of all three first, then the double-primed
-_PAIRS = ((9, 6), (24, 6), (21, 27))  # w, q; F, q; W, JW: offsets in Z
-_A_IDX = np.array([a + i for a, _ in _PAIRS for i in (1, 2, 0)]
-                  + [a + i for a, _ in _PAIRS for i in (2, 0, 1)])
-_B_IDX = np.array([b + i for _, b in _PAIRS for i in (2, 0, 1)]
-                  + [b + i for _, b in _PAIRS for i in (1, 2, 0)])
+_FLOAT, _COMPLEX = np.dtype(float), np.dtype(complex)
+_NPAR = 22  # (mQ, mL, L, g, J row-major, J⁻¹ row-major)
 
 
-def _crosses(Z):
-    """``(w × q, F × q, W × JW)`` from ``Z = (x, F, JW)``, shape (..., 9)."""
-    ab = Z[..., _A_IDX] * Z[..., _B_IDX]
-    return ab[..., :9] - ab[..., 9:]
+@njit
+def _accelerations_rows(x, u, c, out):
+    """Write the accelerations of the rows of ``x`` (B, 24) with inputs
+    ``u`` (B, 4) into ``out`` (B, 9); ``c`` (1 or B, 22) holds the parameters
+    ``(mQ, mL, L, g, J, J⁻¹)`` of all members or of each.
+
+    Real or complex (the complex step). Products and sums in index order,
+    divisions by the masses last, as the formula reads.
+    """
+    each = c.shape[0] > 1
+    for r in range(x.shape[0]):
+        p = c[r] if each else c[0]
+        mQ, mL, L, g = p[0], p[1], p[2], p[3]
+        q0, q1, q2, w0, w1, w2 = x[r, 6], x[r, 7], x[r, 8], x[r, 9], x[r, 10], x[r, 11]
+        b0, b1, b2 = x[r, 14], x[r, 17], x[r, 20]  # R e₃ (row-major R)
+        W0, W1, W2 = x[r, 21], x[r, 22], x[r, 23]
+        f, M0, M1, M2 = u[r, 0], u[r, 1], u[r, 2], u[r, 3]
+        F0, F1, F2 = f * b0, f * b1, f * b2  # f R e₃
+        V0 = p[4] * W0 + p[5] * W1 + p[6] * W2  # J Ω
+        V1 = p[7] * W0 + p[8] * W1 + p[9] * W2
+        V2 = p[10] * W0 + p[11] * W1 + p[12] * W2
+        d0, d1, d2 = w1 * q2 - w2 * q1, w2 * q0 - w0 * q2, w0 * q1 - w1 * q0  # q̇
+        qF = q0 * F0 + q1 * F1 + q2 * F2
+        mQL = mQ * L
+        s = qF - mQL * (d0 * d0 + d1 * d1 + d2 * d2)
+        m = mQ + mL
+        N0 = M0 - (W1 * V2 - W2 * V1)  # M − Ω × JΩ
+        N1 = M1 - (W2 * V0 - W0 * V2)
+        N2 = M2 - (W0 * V1 - W1 * V0)
+        out[r, 0] = s * q0 / m  # v̇_L = s q/(m_Q + m_L) − g e₃
+        out[r, 1] = s * q1 / m
+        out[r, 2] = s * q2 / m - g
+        out[r, 3] = (F1 * q2 - F2 * q1) / mQL  # ω̇ = −q × F/(m_Q L)
+        out[r, 4] = (F2 * q0 - F0 * q2) / mQL
+        out[r, 5] = (F0 * q1 - F1 * q0) / mQL
+        out[r, 6] = p[13] * N0 + p[14] * N1 + p[15] * N2  # Ω̇ = J⁻¹ N
+        out[r, 7] = p[16] * N0 + p[17] * N1 + p[18] * N2
+        out[r, 8] = p[19] * N0 + p[20] * N1 + p[21] * N2
 
 
-def _dot(a, b):
-    """``a · b`` over the last axis (3-vectors), summed in index order, kept
-    as a last axis of length 1."""
-    ab = a * b
-    return (ab[..., 0] + ab[..., 1] + ab[..., 2])[..., None]
+@lru_cache(maxsize=64)
+def _packed(mQ: float, mL: float, L: float, g: float, J: bytes) -> NDArray:
+    Jm = np.frombuffer(J).reshape(3, 3)
+    c = np.concatenate([[mQ, mL, L, g], Jm.ravel(), inverse(Jm).ravel()])[None]
+    c.flags.writeable = False
+    return c
 
 
-def _accelerations_floats(x, u, mQ, mL, L, g, J):
-    """The accelerations of one real state on floats (a list each): the
-    operations of the array formula, in its order (matrix-vector products
-    summed in index order)."""
-    q0, q1, q2, w0, w1, w2 = x[6:12]
-    b0, b1, b2 = x[14], x[17], x[20]
-    W0, W1, W2 = x[21:24]
-    f, M0, M1, M2 = u
-    F0, F1, F2 = f * b0, f * b1, f * b2
-    (J00, J01, J02), (J10, J11, J12), (J20, J21, J22) = J.tolist()
-    V0 = J00 * W0 + J01 * W1 + J02 * W2  # JW
-    V1 = J10 * W0 + J11 * W1 + J12 * W2
-    V2 = J20 * W0 + J21 * W1 + J22 * W2
-    d0, d1, d2 = w1 * q2 - w2 * q1, w2 * q0 - w0 * q2, w0 * q1 - w1 * q0  # q̇
-    qF = q0 * F0 + q1 * F1 + q2 * F2
-    s = qF - mQ * L * (d0 * d0 + d1 * d1 + d2 * d2)
-    m, mQL = mQ + mL, mQ * L
-    N0 = M0 - (W1 * V2 - W2 * V1)  # M − W × JW
-    N1 = M1 - (W2 * V0 - W0 * V2)
-    N2 = M2 - (W0 * V1 - W1 * V0)
-    (K00, K01, K02), (K10, K11, K12), (K20, K21, K22) = inverse(J).tolist()
-    return np.array([
-        s * q0 / m - 0.0, s * q1 / m - 0.0, s * q2 / m - g,
-        (F1 * q2 - F2 * q1) / mQL, (F2 * q0 - F0 * q2) / mQL,
-        (F0 * q1 - F1 * q0) / mQL,
-        K00 * N0 + K01 * N1 + K02 * N2, K10 * N0 + K11 * N1 + K12 * N2,
-        K20 * N0 + K21 * N1 + K22 * N2])
+def _parameters(params, lead: tuple) -> NDArray:
+    """The kernel's parameter rows: (1, 22), or one row per member of the
+    batch ``lead`` (parameters with a leading batch axis)."""
+    mQ, mL, L, g, J = params["mQ"], params["mL"], params["L"], params["g"], params["J"]
+    if type(mQ) is type(mL) is type(L) is type(g) is float and J.shape == (3, 3):
+        if not (J.flags.c_contiguous and J.dtype == _FLOAT):
+            J = np.ascontiguousarray(J, dtype=float)
+        return _packed(mQ, mL, L, g, J.tobytes())
+    B = int(np.prod(lead))
+    c = np.empty(lead + (_NPAR,))
+    for k, v in enumerate((mQ, mL, L, g)):  # a value, or one per leading member
+        v = np.asarray(v, dtype=float)
+        c[..., k] = v.reshape(v.shape + (1,) * (len(lead) - v.ndim))
+    J = np.asarray(J, dtype=float)
+    lj = J.shape[:-2] + (1,) * (len(lead) - J.ndim + 2)
+    c[..., 4:13] = J.reshape(lj + (9,))
+    c[..., 13:] = inverse(J).reshape(lj + (9,))
+    c = c.reshape(B, _NPAR)
+    c.flags.writeable = False  # the kernel's one parameter type (read-only)
+    return c
 
 
 class QuadrotorLoad(ManifoldSystem):
@@ -130,27 +145,23 @@ class QuadrotorLoad(ManifoldSystem):
 
     @staticmethod
     def _accelerations(t, x, u, params):
-        # the formula of the class docstring in few numpy calls (a filter and
-        # the automatic linearization evaluate it at every step): the three
-        # cross products in one, dot products summed in index order
-        mQ, mL, L, g = (member_scalar(params[k]) for k in ("mQ", "mL", "L", "g"))
-        J = params["J"]
-        if x.ndim == 1 and x.dtype == _FLOAT and u.dtype == _FLOAT \
-                and J.ndim == 2 and type(mQ) is type(mL) is type(L) is type(g) is float:
-            return _accelerations_floats(x.tolist(), u.tolist(), mQ, mL, L, g, J)
-        q = x[..., 6:9]
-        b3 = x[..., 14:21:3]  # R e₃: third column of row-major R
-        F = u[..., 0:1] * b3
-        JW = matvec(J, x[..., 21:24])
-        Z = np.concatenate([x, F, JW], axis=-1)
-        c = _crosses(Z)
-        qdot = c[..., 0:3]
-        qF = _dot(q, F)
-        qq = _dot(qdot, qdot)
-        vdot = (qF - mQ * L * qq) * q / (mQ + mL) - g * E3
-        wdot = c[..., 3:6] / (mQ * L)  # -q × F
-        Wdot = matvec(inverse(J), u[..., 1:4] - c[..., 6:9])
-        return np.concatenate([vdot, wdot, Wdot], axis=-1)
+        # the formula of the class docstring, one compiled kernel for a single
+        # state, the complex step's batch and the studies' batches
+        lead = x.shape[:-1]
+        if u.shape[:-1] != lead:
+            lead = np.broadcast_shapes(lead, u.shape[:-1])
+            x, u = np.broadcast_to(x, lead + (24,)), np.broadcast_to(u, lead + (4,))
+        dt = x.dtype
+        if dt != u.dtype or not (dt == _FLOAT or dt == _COMPLEX):
+            dt = _COMPLEX if np.iscomplexobj(x) or np.iscomplexobj(u) else _FLOAT
+        X, U = x.reshape(-1, 24), u.reshape(-1, 4)
+        if not (X.flags.c_contiguous and X.dtype == dt):
+            X = np.ascontiguousarray(X, dtype=dt)
+        if not (U.flags.c_contiguous and U.dtype == dt):
+            U = np.ascontiguousarray(U, dtype=dt)
+        out = np.empty((len(X), 9), dtype=dt)
+        _accelerations_rows(X, U, _parameters(params, lead), out)
+        return out.reshape(lead + (9,))
 
     def reference(self, load_position, yaw, t_span: tuple[float, float], *,
                   name: str | None = None) -> Reference:

@@ -7,8 +7,10 @@ most two in the flattened state for every shipped component. A filter
 evaluates them at every step; :class:`QuadraticMap` tabulates such a map
 exactly once — ``F(x) = c + Lx + xᵀQx`` from its values at ``0``, ``±e_i``
 and ``e_i + e_j`` (one batched call; exact in floating point, the entries
-are sums of products of 0 and ±1) — and evaluates it as one product of
-``(1, x, x_a x_b)`` with a table. It is checked against the map itself at
+are sums of products of 0 and ±1) — and evaluates it from the table's
+nonzero entries alone (a few per output: a compiled kernel forms the
+monomials ``(1, x, x_a x_b)`` in use and sums ``coefficient × monomial``
+into each output, in table order). It is checked against the map itself at
 random states; a map that is not of degree ≤ 2 (a future component) is
 called directly.
 """
@@ -20,9 +22,27 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from .._jit import njit
+
 __all__: list[str] = []
 
-_ONE = np.ones(1)
+
+@njit
+def _polynomial(x, pairs, terms, coef, out):
+    """Write ``F(x)`` into ``out`` (K,): the monomials ``m = (1, x, x_a x_b)``
+    for the pairs ``(a, b)`` of ``pairs`` (2, P), then
+    ``out[k] = Σ coef[t] m[i]`` over the nonzero table entries
+    ``(i, k) = terms[:, t]`` (2, T), in their order."""
+    n = x.shape[0]
+    m = np.empty(1 + n + pairs.shape[1])
+    m[0] = 1.0
+    for i in range(n):
+        m[1 + i] = x[i]
+    for p in range(pairs.shape[1]):
+        m[1 + n + p] = x[pairs[0, p]] * x[pairs[1, p]]
+    out[:] = 0.0
+    for t in range(terms.shape[1]):
+        out[terms[1, t]] += coef[t] * m[terms[0, t]]
 
 
 class QuadraticMap:
@@ -57,9 +77,11 @@ class QuadraticMap:
         a, b = np.triu_indices(n)
         W = np.where((a == b)[:, None], Q[a, b], Q[a, b] + Q[b, a])
         keep = np.abs(W).max(axis=1) > 0
-        self._gather = np.concatenate([a[keep], b[keep]])
-        self._npairs = int(keep.sum())
-        self._table = np.concatenate([c[None], L, W[keep]])
+        self._pairs = np.stack([a[keep], b[keep]])
+        table = np.concatenate([c[None], L, W[keep]])
+        self._terms = np.stack(np.nonzero(table))  # (monomial, output), by row
+        self._coef = table[tuple(self._terms)]
+        self._size = table.shape[1]
         self.tabulated = True
         rng = np.random.default_rng(0)
         X = rng.normal(size=(3, n))
@@ -69,9 +91,9 @@ class QuadraticMap:
         self.tabulated = bool(np.abs(mine - direct).max() <= 1e-12 * scale)
 
     def _eval(self, x: NDArray) -> NDArray:
-        xx = x[self._gather]
-        k = self._npairs
-        return np.concatenate([_ONE, x, xx[:k] * xx[k:]]) @ self._table
+        out = np.empty(self._size)
+        _polynomial(x, self._pairs, self._terms, self._coef, out)
+        return out
 
     def __call__(self, x: NDArray) -> NDArray:
         """``F(x)`` for one state ``x`` of shape (n,)."""
@@ -115,7 +137,7 @@ class SpaceMaps:
                 [m.fn(X).reshape(len(X), -1) for m in maps], axis=1), n)
 
     def at(self, x: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-        """``(directions, kinematics, constraint)`` at ``x`` in one product
+        """``(directions, kinematics, constraint)`` at ``x`` in one evaluation
         (fresh arrays; the constraint (0, ne) without rows)."""
         if self._all is None or not self._all.tabulated:
             C = self.constraint(x) if self.constraint is not None \

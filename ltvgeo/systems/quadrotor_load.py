@@ -151,17 +151,18 @@ class QuadrotorLoad(ManifoldSystem):
         if u.shape[:-1] != lead:
             lead = np.broadcast_shapes(lead, u.shape[:-1])
             x, u = np.broadcast_to(x, lead + (24,)), np.broadcast_to(u, lead + (4,))
-        dt = x.dtype
-        if dt != u.dtype or not (dt == _FLOAT or dt == _COMPLEX):
+        dt = x.dtype  # float64 or complex128 rows for the kernel
+        if not (dt is u.dtype and (dt is _FLOAT or dt is _COMPLEX)):
             dt = _COMPLEX if np.iscomplexobj(x) or np.iscomplexobj(u) else _FLOAT
-        X, U = x.reshape(-1, 24), u.reshape(-1, 4)
-        if not (X.flags.c_contiguous and X.dtype == dt):
+        X = x if x.ndim == 2 else x.reshape(-1, 24)
+        U = u if u.ndim == 2 else u.reshape(-1, 4)
+        if X.dtype is not dt or not X.flags.c_contiguous:
             X = np.ascontiguousarray(X, dtype=dt)
-        if not (U.flags.c_contiguous and U.dtype == dt):
+        if U.dtype is not dt or not U.flags.c_contiguous:
             U = np.ascontiguousarray(U, dtype=dt)
         out = np.empty((len(X), 9), dtype=dt)
         _accelerations_rows(X, U, _parameters(params, lead), out)
-        return out.reshape(lead + (9,))
+        return out if len(lead) == 1 else out.reshape(lead + (9,))
 
     def reference(self, load_position, yaw, t_span: tuple[float, float], *,
                   name: str | None = None) -> Reference:

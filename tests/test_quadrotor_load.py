@@ -1,6 +1,6 @@
 """The quadrotor-load accelerations: one compiled kernel for every shape.
 
-The kernel (``quadrotor_load._accelerations_rows``) serves one real state,
+The kernel (``quadrotor_load._accelerations_kernel``) serves one real state,
 the complex step's batch and the studies' batches. It is checked against
 its Python original and against the numpy formula it replaced (kept here
 as the reference), in the shapes and dtypes the package uses.
@@ -64,17 +64,18 @@ def test_compiled_kernel_equals_its_python_original(rng):
     # by 1-2 ulp in each part: 2 eps of each part's largest entry.
     c = ql._parameters(QuadrotorLoad(J=FULL_J).params, ())
     X, U = _states(rng, 7)
-    kernel = ql._accelerations_rows
-    got, want = np.empty((7, 9)), np.empty((7, 9))
+    X, U = np.ascontiguousarray(X.T), np.ascontiguousarray(U.T)  # entries first
+    kernel = ql._accelerations_kernel
+    got, want = np.empty((9, 7)), np.empty((9, 7))
     kernel(X, U, c, got)
     kernel.py_func(X, U, c, want)
     assert np.array_equal(got, want)
     Xc = X + 1e-30j * rng.normal(size=X.shape)
     Uc = U + 1e-30j * rng.normal(size=U.shape)
-    got, want = np.empty((7, 9), complex), np.empty((7, 9), complex)
+    got, want = np.empty((9, 7), complex), np.empty((9, 7), complex)
     kernel(Xc, Uc, c, got)
     kernel.py_func(Xc, Uc, c, want)
-    assert np.array_equal(got[:, 6:], want[:, 6:])  # no division: bit-equal
+    assert np.array_equal(got[6:], want[6:])  # no division: bit-equal
     assert _rel(got, want) <= 2 * EPS
 
 
@@ -114,7 +115,8 @@ def test_batch_shapes_and_dtypes(rng):
     acc = plant.acceleration_function()
     assert np.array_equal(acc(0.0, np.ascontiguousarray(X.T).T, U), rows)
     one = plant.acceleration(np.zeros(6), X, U[0])
-    assert np.array_equal(one, plant.acceleration(np.zeros(6), X, np.tile(U[0], (6, 1))))
+    tiled = plant.acceleration(np.zeros(6), X, np.tile(U[0], (6, 1)))
+    assert np.array_equal(one, tiled)
     ui = np.array([7, 0, 1, -1])
     assert np.array_equal(plant.acceleration(0.0, X[0], ui),
                           plant.acceleration(0.0, X[0], ui.astype(float)))

@@ -26,22 +26,24 @@ _NPAR = 22  # (mQ, mL, L, g, J row-major, J⁻¹ row-major)
 
 
 @njit
-def _accelerations_rows(x, u, c, out):
-    """Write the accelerations of the rows of ``x`` (B, 24) with inputs
-    ``u`` (B, 4) into ``out`` (B, 9); ``c`` (1 or B, 22) holds the parameters
-    ``(mQ, mL, L, g, J, J⁻¹)`` of all members or of each.
+def _accelerations_kernel(x, u, c, out):
+    """Write the accelerations of the B states ``x`` (24, B) with inputs
+    ``u`` (4, B) into ``out`` (9, B): entry ``k`` of every member in row
+    ``k``, the integrators' layout (:mod:`ltvgeo.spaces.base`); ``c`` (1 or
+    B, 22) holds the parameters ``(mQ, mL, L, g, J, J⁻¹)`` of all members or
+    of each.
 
     Real or complex (the complex step). Products and sums in index order,
     divisions by the masses last, as the formula reads.
     """
     each = c.shape[0] > 1
-    for r in range(x.shape[0]):
+    for r in range(x.shape[1]):
         p = c[r] if each else c[0]
         mQ, mL, L, g = p[0], p[1], p[2], p[3]
-        q0, q1, q2, w0, w1, w2 = x[r, 6], x[r, 7], x[r, 8], x[r, 9], x[r, 10], x[r, 11]
-        b0, b1, b2 = x[r, 14], x[r, 17], x[r, 20]  # R e₃ (row-major R)
-        W0, W1, W2 = x[r, 21], x[r, 22], x[r, 23]
-        f, M0, M1, M2 = u[r, 0], u[r, 1], u[r, 2], u[r, 3]
+        q0, q1, q2, w0, w1, w2 = x[6, r], x[7, r], x[8, r], x[9, r], x[10, r], x[11, r]
+        b0, b1, b2 = x[14, r], x[17, r], x[20, r]  # R e₃ (row-major R)
+        W0, W1, W2 = x[21, r], x[22, r], x[23, r]
+        f, M0, M1, M2 = u[0, r], u[1, r], u[2, r], u[3, r]
         F0, F1, F2 = f * b0, f * b1, f * b2  # f R e₃
         V0 = p[4] * W0 + p[5] * W1 + p[6] * W2  # J Ω
         V1 = p[7] * W0 + p[8] * W1 + p[9] * W2
@@ -54,15 +56,15 @@ def _accelerations_rows(x, u, c, out):
         N0 = M0 - (W1 * V2 - W2 * V1)  # M − Ω × JΩ
         N1 = M1 - (W2 * V0 - W0 * V2)
         N2 = M2 - (W0 * V1 - W1 * V0)
-        out[r, 0] = s * q0 / m  # v̇_L = s q/(m_Q + m_L) − g e₃
-        out[r, 1] = s * q1 / m
-        out[r, 2] = s * q2 / m - g
-        out[r, 3] = (F1 * q2 - F2 * q1) / mQL  # ω̇ = −q × F/(m_Q L)
-        out[r, 4] = (F2 * q0 - F0 * q2) / mQL
-        out[r, 5] = (F0 * q1 - F1 * q0) / mQL
-        out[r, 6] = p[13] * N0 + p[14] * N1 + p[15] * N2  # Ω̇ = J⁻¹ N
-        out[r, 7] = p[16] * N0 + p[17] * N1 + p[18] * N2
-        out[r, 8] = p[19] * N0 + p[20] * N1 + p[21] * N2
+        out[0, r] = s * q0 / m  # v̇_L = s q/(m_Q + m_L) − g e₃
+        out[1, r] = s * q1 / m
+        out[2, r] = s * q2 / m - g
+        out[3, r] = (F1 * q2 - F2 * q1) / mQL  # ω̇ = −q × F/(m_Q L)
+        out[4, r] = (F2 * q0 - F0 * q2) / mQL
+        out[5, r] = (F0 * q1 - F1 * q0) / mQL
+        out[6, r] = p[13] * N0 + p[14] * N1 + p[15] * N2  # Ω̇ = J⁻¹ N
+        out[7, r] = p[16] * N0 + p[17] * N1 + p[18] * N2
+        out[8, r] = p[19] * N0 + p[20] * N1 + p[21] * N2
 
 
 @lru_cache(maxsize=64)
@@ -146,7 +148,8 @@ class QuadrotorLoad(ManifoldSystem):
     @staticmethod
     def _accelerations(t, x, u, params):
         # the formula of the class docstring, one compiled kernel for a single
-        # state, the complex step's batch and the studies' batches
+        # state, the complex step's batch and the studies' batches (whose
+        # states the integrators hold entry by entry: x.T without a copy)
         lead = x.shape[:-1]
         if u.shape[:-1] != lead:
             lead = np.broadcast_shapes(lead, u.shape[:-1])
@@ -154,15 +157,15 @@ class QuadrotorLoad(ManifoldSystem):
         dt = x.dtype  # float64 or complex128 rows for the kernel
         if not (dt is u.dtype and (dt is _FLOAT or dt is _COMPLEX)):
             dt = _COMPLEX if np.iscomplexobj(x) or np.iscomplexobj(u) else _FLOAT
-        X = x if x.ndim == 2 else x.reshape(-1, 24)
-        U = u if u.ndim == 2 else u.reshape(-1, 4)
+        X = (x if x.ndim == 2 else x.reshape(-1, 24)).T  # entries first
+        U = (u if u.ndim == 2 else u.reshape(-1, 4)).T
         if X.dtype is not dt or not X.flags.c_contiguous:
             X = np.ascontiguousarray(X, dtype=dt)
         if U.dtype is not dt or not U.flags.c_contiguous:
             U = np.ascontiguousarray(U, dtype=dt)
-        out = np.empty((len(X), 9), dtype=dt)
-        _accelerations_rows(X, U, _parameters(params, lead), out)
-        return out if len(lead) == 1 else out.reshape(lead + (9,))
+        out = np.empty((9, X.shape[1]), dtype=dt)
+        _accelerations_kernel(X, U, _parameters(params, lead), out)
+        return out.T if len(lead) == 1 else out.T.reshape(lead + (9,))
 
     def reference(self, load_position, yaw, t_span: tuple[float, float], *,
                   name: str | None = None) -> Reference:

@@ -24,7 +24,6 @@ from ..geometry import (
     _gram3,
     _hat3,
     _matmul3,
-    _mul,
     _sub,
     _tmatmul3,
     _tmatvec3,
@@ -140,7 +139,7 @@ class SO3(Component):
     def _renormalize(self, x, out, i):
         # one Newton–Schulz step towards the polar factor: R (3I − RᵀR)/2
         R = x[i : i + 9]
-        out[i : i + 9] = _sub(_mul(1.5, R), _mul(0.5, _matmul3(R, _gram3(R))))
+        out[i : i + 9] = [1.5 * r - 0.5 * m for r, m in zip(R, _matmul3(R, _gram3(R)))]
         out[i + 9 : i + 12] = x[i + 9 : i + 12]
 
     def _scale(self, x, out, i, j):

@@ -97,7 +97,8 @@ class S2(Component):
         # second-order small for s in N(C) and would leave TS²
         self._act(x, s, out, i, j)
         q, w = out[i : i + 3], out[i + 3 : i + 6]
-        out[i + 3 : i + 6] = _sub(w, _mul(_dot3(w, q), q))
+        c = _dot3(w, q)
+        out[i + 3 : i + 6] = [a - c * b for a, b in zip(w, q)]  # w − (w·q) q
 
     def _error(self, x, xd, out, i, j, convention):
         q, w = x[i : i + 3], x[i + 3 : i + 6]
@@ -119,9 +120,10 @@ class S2(Component):
     def _renormalize(self, x, out, i):
         # q <- q/‖q‖, ω <- ω − (ω·q) q
         q, w = x[i : i + 3], x[i + 3 : i + 6]
-        q = _mul(1.0 / _sqrt(_dot3(q, q)), q)
-        out[i : i + 3] = q
-        out[i + 3 : i + 6] = _sub(w, _mul(_dot3(w, q), q))
+        r = 1.0 / _sqrt(_dot3(q, q))
+        q = out[i : i + 3] = [r * a for a in q]
+        c = _dot3(w, q)
+        out[i + 3 : i + 6] = [a - c * b for a, b in zip(w, q)]
 
     def _scale(self, x, out, i, j):
         out[j] = out[j + 1] = out[j + 2] = 1.0

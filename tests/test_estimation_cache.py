@@ -67,6 +67,13 @@ def test_fresh_arrays_and_a_map_of_higher_degree(rng):
     a, b = maps.at(x), maps.at(x)
     assert all(np.array_equal(u, v) and u is not v and not np.shares_memory(u, v)
                for u, v in zip(a, b))
+    # other dtypes and layouts: a complex state gets the map's own values, a
+    # strided one the kernel's (the same entries: equal to the bit)
+    xc = x + 1e-3j * rng.normal(size=12)
+    want = SPACES["so3"].linear_kinematics(xc)
+    np.testing.assert_array_equal(maps.kinematics(xc), want)
+    strided = np.repeat(x, 2)[::2]
+    assert all(np.array_equal(u, v) for u, v in zip(maps.at(strided), a))
     cubic = QuadraticMap(lambda X: X[:, :2] ** 3, 4)
     assert not cubic.tabulated
     np.testing.assert_array_equal(cubic(x[:4]), x[:2] ** 3)

@@ -26,6 +26,8 @@ from .._jit import njit
 
 __all__: list[str] = []
 
+_FLOAT = np.dtype(float)
+
 
 @njit
 def _polynomial(x, pairs, terms, coef, out):
@@ -91,6 +93,10 @@ class QuadraticMap:
         self.tabulated = bool(np.abs(mine - direct).max() <= 1e-12 * scale)
 
     def _eval(self, x: NDArray) -> NDArray:
+        if x.dtype != _FLOAT:  # the kernel takes float64 (a complex x: the map)
+            return np.asarray(self.fn(x[None]))[0].reshape(-1)
+        if not x.flags.c_contiguous:
+            x = np.ascontiguousarray(x)
         out = np.empty(self._size)
         _polynomial(x, self._pairs, self._terms, self._coef, out)
         return out

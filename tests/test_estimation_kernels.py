@@ -152,3 +152,43 @@ def test_finite_vector_test_survives_an_overflowing_sum():
     assert _finite(np.array([1e308, 1e308, -1.0]))  # the sum overflows
     assert not _finite(np.array([1.0, np.nan]))
     assert not _finite(np.array([np.inf, -np.inf]))  # the sum is nan
+
+
+def test_taylor2_increment_is_the_lie_taylor_formula():
+    # θ = hF + h²/2 JF with JF = acc (configuration rows), Av F (velocity
+    # rows); only the matrix-vector sum may differ in order: a few eps
+    rng = np.random.default_rng(9)
+    F, acc, Av = rng.normal(size=6), rng.normal(size=3), rng.normal(size=(3, 6))
+    conf, vel = np.array([0, 2, 4]), np.array([1, 3, 5])
+    h = 5e-3
+    JF = np.empty(6)
+    JF[conf], JF[vel] = acc, Av @ F
+    want = h * F + 0.5 * h * h * JF
+    got = K.taylor2_increment(F, acc, Av, conf, vel, h)
+    assert np.abs(got - want).max() <= 8 * EPS * np.abs(want).max()
+
+
+def test_stacked_update_equals_the_sensors_one_by_one():
+    # the stack of shipped linear models written in place (one kernel per
+    # sensor into the rows of nu, H) against the concatenation of each
+    # sensor's own linearize: the same kernels, so exactly equal
+    import ltvgeo as lg
+    from ltvgeo.estimation import VariationEKF, body_vector, gyroscope
+    from ltvgeo.estimation.filter import _H_CS
+
+    quad = lg.QuadrotorLoad()
+    x = quad.space.project(np.r_[np.zeros(6), 0, 0, -1.0, np.zeros(3),
+                                 np.eye(3).ravel(), 0.1, -0.2, 0.3])
+    ekf = VariationEKF(quad, {"gyro": gyroscope(quad, "R", noise=0.01),
+                              "g": body_vector(quad, "R", [0, 0, 1], noise=0.02)},
+                       0.1, x0=x, P0=0.01, dt=0.005)
+    items = [(ekf.sensors["gyro"], np.array([0.1, -0.2, 0.31])),
+             (ekf.sensors["g"], np.array([0.0, 0.6, 0.8]))]
+    X = K.complex_points(x, ekf._maps.at(x)[0], _H_CS, 1)
+    nu, H, R = ekf._stack(("gyro", "g"), items, X)
+    parts = [m.linearize(X, y, _H_CS) for m, y in items]
+    assert np.array_equal(nu, np.concatenate([p[0] for p in parts]))
+    assert np.array_equal(H, np.concatenate([p[1] for p in parts]))
+    assert np.array_equal(R[:3, :3], parts[0][2])
+    assert np.array_equal(R[3:, 3:], parts[1][2])
+    assert not R[:3, 3:].any()

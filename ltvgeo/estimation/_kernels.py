@@ -16,8 +16,10 @@ as one compiled call:
 
 Failures (a matrix not positive definite, a step too long for the series)
 come back as flags; the filter raises with the context. Cholesky factors and
-triangular solves are written out (no LAPACK call inside a kernel: it would
-multiply the compile time); the matrices are at most a few dozen rows.
+triangular solves are written out, and so are the products (explicit loops:
+numba compiles them in about a second, where array expressions and LAPACK
+calls take five to ten, and runs them faster at these sizes); the matrices
+are at most a few dozen rows.
 """
 
 from __future__ import annotations
@@ -32,24 +34,62 @@ __all__: list[str] = []
 
 
 @njit
+def _mm(A, B, C):
+    """``C = A B`` (rows of A against rows of B, summed in index order)."""
+    n, k = A.shape
+    m = B.shape[1]
+    for i in range(n):
+        for j in range(m):
+            C[i, j] = 0.0
+        for p in range(k):
+            a = A[i, p]
+            for j in range(m):
+                C[i, j] += a * B[p, j]
+
+
+@njit
+def _mmt(A, B, C):
+    """``C = A Bᵀ``."""
+    n, k = A.shape
+    m = B.shape[0]
+    for i in range(n):
+        for j in range(m):
+            v = 0.0
+            for p in range(k):
+                v += A[i, p] * B[j, p]
+            C[i, j] = v
+
+
+@njit
+def _symmetrize(M):
+    """``M ← (M + Mᵀ)/2`` in place."""
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            v = 0.5 * (M[i, j] + M[j, i])
+            M[i, j] = v
+            M[j, i] = v
+
+
+@njit
 def cholesky_solve(S, B):
     """``X = S⁻¹ B`` for symmetric ``S`` by its Cholesky factor; ``info`` is 0,
     or the 1-based order of the first leading minor that is not positive."""
     k = S.shape[0]
     L = np.zeros((k, k))
+    X = B.copy()
     for j in range(k):
         d = S[j, j]
         for p in range(j):
             d -= L[j, p] * L[j, p]
         if not d > 0.0:
-            return B.copy(), j + 1
+            return X, j + 1
         L[j, j] = math.sqrt(d)
         for i in range(j + 1, k):
             v = S[i, j]
             for p in range(j):
                 v -= L[i, p] * L[j, p]
             L[i, j] = v / L[j, j]
-    X = B.copy()
     for c in range(X.shape[1]):  # L y = b, then Lᵀ x = y
         for i in range(k):
             v = X[i, c]
@@ -77,29 +117,40 @@ def expm_taylor(M, tol):
             col += abs(M[i, j])
         norm = max(norm, col)
     if not norm <= 0.5:
-        return M, False
+        return M.copy(), False
     m, bound = 1, norm * norm / 2.0
     while bound > tol:
         m += 1
         bound *= norm / (m + 1)
     s = int(math.sqrt(m)) + 1
     r = -(-(m + 1) // s)
-    powers = np.empty((s, n, n))  # I, M, ..., M^(s-1)
-    powers[0] = np.eye(n)
-    powers[1] = M
+    pw = np.zeros((s, n, n))  # I, M, ..., M^(s-1)
+    for i in range(n):
+        pw[0, i, i] = 1.0
+        for j in range(n):
+            pw[1, i, j] = M[i, j]
     for k in range(2, s):
-        powers[k] = powers[k - 1] @ M
+        _mm(pw[k - 1], M, pw[k])
+    B = np.zeros((r, n, n))  # B_q = Σ_p M^p/(sq + p)!
     fact = 1.0
-    B = np.zeros((r, n, n))
     for k in range(m + 1):
         if k:
             fact *= k
-        B[k // s] += powers[k % s] * (1.0 / fact)
+        c = 1.0 / fact
+        q, p = k // s, k % s
+        for i in range(n):
+            for j in range(n):
+                B[q, i, j] += pw[p, i, j] * c
     out = B[r - 1].copy()
     if r > 1:
-        Ms = powers[s - 1] @ M
-        for j in range(r - 2, -1, -1):
-            out = B[j] + Ms @ out
+        Ms = np.empty((n, n))
+        _mm(pw[s - 1], M, Ms)
+        tmp = np.empty((n, n))
+        for q in range(r - 2, -1, -1):
+            _mm(Ms, out, tmp)
+            for i in range(n):
+                for j in range(n):
+                    out[i, j] = B[q, i, j] + tmp[i, j]
     return out, True
 
 
@@ -107,11 +158,25 @@ def expm_taylor(M, tol):
 def predict_covariance(A, P, Q, h, tol):
     """``(Φ P Φᵀ + hQ + h²/2 (AQ + QAᵀ), True)``, ``Φ = exp(hA)``; ``(P,
     False)`` when ``‖hA‖₁ > 1/2`` (the caller takes the long way)."""
-    Phi, ok = expm_taylor(h * A, tol)
+    n = A.shape[0]
+    hA = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            hA[i, j] = h * A[i, j]
+    Phi, ok = expm_taylor(hA, tol)
     if not ok:
-        return P, False
-    AQ = A @ Q
-    return Phi @ P @ Phi.T + h * Q + (0.5 * h * h) * (AQ + AQ.T), True
+        return P.copy(), False
+    T = np.empty((n, n))
+    out = np.empty((n, n))
+    AQ = np.empty((n, n))
+    _mm(Phi, P, T)
+    _mmt(T, Phi, out)
+    _mm(A, Q, AQ)
+    c = 0.5 * h * h
+    for i in range(n):
+        for j in range(n):
+            out[i, j] += h * Q[i, j] + c * (AQ[i, j] + AQ[j, i])
+    return out, True
 
 
 @njit
@@ -123,25 +188,60 @@ def kalman_update(P, H, R, nu, Pi):
     when ``S`` is not positive definite (the other outputs are then void).
     """
     ne, k = P.shape[0], H.shape[0]
-    PHt = P @ H.T
-    S = H @ PHt + R
-    S = 0.5 * (S + S.T)
+    PHt = np.empty((ne, k))
+    _mmt(P, H, PHt)
+    S = np.empty((k, k))
+    _mm(H, PHt, S)
+    for i in range(k):
+        for j in range(k):
+            S[i, j] += R[i, j]
+    _symmetrize(S)
     rhs = np.empty((k, ne + 1))
-    rhs[:, :ne] = PHt.T
-    rhs[:, ne] = nu
+    for i in range(k):
+        for j in range(ne):
+            rhs[i, j] = PHt[j, i]
+        rhs[i, ne] = nu[i]
     W, info = cholesky_solve(S, rhs)
     if info:
-        return nu, S, 0.0, P, info
-    w = W[:, ne].copy()
-    ds = PHt @ w
+        return nu.copy(), S, 0.0, P.copy(), info
+    g = np.zeros(ne)  # P Hᵀ S⁻¹ ν
+    for i in range(ne):
+        for j in range(k):
+            g[i] += PHt[i, j] * W[j, ne]
     if Pi.shape[0]:
-        ds = Pi @ ds
+        ds = np.zeros(ne)
+        for i in range(ne):
+            for j in range(ne):
+                ds[i] += Pi[i, j] * g[j]
+    else:
+        ds = g
     nis = 0.0
     for i in range(k):
-        nis += nu[i] * w[i]
-    K = W[:, :ne].T.copy()
-    IKH = np.eye(ne) - K @ H
-    Pn = IKH @ P @ IKH.T + (K @ R) @ K.T
+        nis += nu[i] * W[i, ne]
+    IKH = np.empty((ne, ne))  # I − K H, K = Wᵀ (columns 0..ne-1)
+    for i in range(ne):
+        for j in range(ne):
+            v = 1.0 if i == j else 0.0
+            for p in range(k):
+                v -= W[p, i] * H[p, j]
+            IKH[i, j] = v
+    KR = np.empty((ne, k))
+    for i in range(ne):
+        for j in range(k):
+            v = 0.0
+            for p in range(k):
+                v += W[p, i] * R[p, j]
+            KR[i, j] = v
+    T = np.empty((ne, ne))
+    Pn = np.empty((ne, ne))
+    _mm(IKH, P, T)
+    _mmt(T, IKH, Pn)
+    for i in range(ne):
+        for j in range(ne):
+            v = 0.0
+            for p in range(k):
+                v += KR[i, p] * W[p, j]
+            Pn[i, j] += v
     return ds, S, nis, Pn, 0
 
 
@@ -149,21 +249,37 @@ def kalman_update(P, H, R, nu, Pi):
 def projector(C):
     """``(Π, info)``: the orthogonal projector ``I − Cᵀ(CCᵀ)⁻¹C`` onto N(C)
     (rows ≥ 1); ``info > 0`` when ``CCᵀ`` is not positive definite."""
-    X, info = cholesky_solve(C @ C.T, C)
-    return np.eye(C.shape[1]) - C.T @ X, info
+    k, n = C.shape
+    CCt = np.empty((k, k))
+    _mmt(C, C, CCt)
+    X, info = cholesky_solve(CCt, C)
+    Pi = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            v = 1.0 if i == j else 0.0
+            for p in range(k):
+                v -= C[p, i] * X[p, j]
+            Pi[i, j] = v
+    return Pi, info
 
 
 @njit
 def project(P, C):
     """``(Π, Π P Π symmetrized, info)`` (:func:`projector`); without rows
     ``Π`` is empty and ``P`` only symmetrized."""
+    n = P.shape[0]
+    out = P.copy()
     if C.shape[0] == 0:
-        return np.zeros((0, 0)), 0.5 * (P + P.T), 0
+        _symmetrize(out)
+        return np.zeros((0, 0)), out, 0
     Pi, info = projector(C)
     if info:
-        return Pi, P, info
-    out = Pi @ P @ Pi
-    return Pi, 0.5 * (out + out.T), 0
+        return Pi, out, info
+    T = np.empty((n, n))
+    _mm(Pi, P, T)
+    _mm(T, Pi, out)
+    _symmetrize(out)
+    return Pi, out, 0
 
 
 @njit
@@ -208,3 +324,23 @@ def all_finite(M):
         if not math.isfinite(v):
             return False
     return True
+
+
+@njit
+def taylor2_increment(F, acc, Av, conf, vel, h):
+    """``θ = h F + h²/2 J F`` of the second-order Lie–Taylor step: ``J F``
+    is ``acc`` in the configuration rows ``conf`` and ``Av F`` in the
+    velocity rows ``vel``."""
+    n = F.shape[0]
+    c = 0.5 * h * h
+    th = np.empty(n)
+    for i in range(n):
+        th[i] = h * F[i]
+    for i in range(conf.shape[0]):
+        th[conf[i]] += c * acc[i]
+    for i in range(vel.shape[0]):
+        v = 0.0
+        for j in range(n):
+            v += Av[i, j] * F[j]
+        th[vel[i]] += c * v
+    return th

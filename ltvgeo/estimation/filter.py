@@ -556,11 +556,9 @@ class VariationEKF:
             # θ(h) = h F + h²/2 J F: F = (velocities, acc) at x; J F has the
             # accelerations in the configuration rows and (∂acc/∂s) F in the
             # velocity rows (the dexp⁻¹ term vanishes: ad_F F = 0)
-            F = np.asarray(rows.algebra(y0, acc.tolist()))
-            JF = np.empty_like(F)
-            JF[self._conf] = acc
-            JF[self._vel] = (A[self._vel] if Av is None else Av) @ F
-            th = h * F + (0.5 * h * h) * JF
+            F = np.array(rows.algebra(y0, acc.tolist()))
+            th = _kernels.taylor2_increment(
+                F, acc, A[self._vel] if Av is None else Av, self._conf, self._vel, h)
             return np.array(rows.renormalize(rows.act(y0, th.tolist())))
         integ = self.integrator
         K = np.empty((integ.tableau.nstages + 1, integ.group.nalg))
@@ -605,9 +603,8 @@ class VariationEKF:
             P = self._P
         Pi = self._Pi
         X = _kernels.complex_points(x, self._maps_at(x)[0], _H_CS, 1)
-        parts = [m.linearize(X, ym, _H_CS) for m, ym in items]
         names = tuple(m.name for m, _ in items)
-        nu, H, R = self._stack(names, parts)
+        nu, H, R = self._stack(names, items, X)
         ds, S, nis, Pn, info = _kernels.kalman_update(
             P, np.ascontiguousarray(H, dtype=float), R, nu,
             _NO_ROWS if Pi is None else Pi)
@@ -629,14 +626,25 @@ class VariationEKF:
         self.last_innovation = inn
         return inn
 
-    def _stack(self, names, parts):
+    def _stack(self, names, items, X):
         """The stacked innovation, Jacobian and noise covariance of an update
-        (the block-diagonal ``R`` kept while the sensors' own are unchanged)."""
-        if len(parts) == 1:
-            return parts[0]
-        nu = np.concatenate([p[0] for p in parts])
-        H = np.concatenate([p[1] for p in parts])
-        Rs = [p[2] for p in parts]
+        (the block-diagonal ``R`` kept while the sensors' own are unchanged;
+        shipped linear models write into the stack's rows directly)."""
+        dims = [m.compiled_dim for m, _ in items]
+        if len(items) > 1 and None not in dims:
+            k = sum(dims)
+            nu, H = np.empty(k), np.empty((k, len(X) - 1))
+            Rs, a = [], 0
+            for (m, ym), d in zip(items, dims):
+                Rs.append(m.linearize_into(X, ym, _H_CS, nu[a:a + d], H[a:a + d]))
+                a += d
+        else:
+            parts = [m.linearize(X, ym, _H_CS) for m, ym in items]
+            if len(parts) == 1:
+                return parts[0]
+            nu = np.concatenate([p[0] for p in parts])
+            H = np.concatenate([p[1] for p in parts])
+            Rs = [p[2] for p in parts]
         kept = self._stacks.get(names)
         if kept is None or any(a is not b for a, b in zip(kept[0], Rs)):
             kept = self._stacks[names] = (Rs, _block_diag(Rs))

@@ -626,14 +626,10 @@ class Measurement:
             Noise covariance in innovation coordinates.
         """
         space = self.space
-        kernel = _KERNELS.get(type(space)) if type(self.h) is _LinearMap else None
-        if kernel is not None:  # a shipped linear model: one compiled call
-            dim = space.dim(None)
-            nu, H = np.empty(dim), np.empty((dim, len(X) - 1))
-            if not y.flags.c_contiguous:  # (one compiled layout)
-                y = np.ascontiguousarray(y)
-            kernel(X, y, self.h.cols, self.h.table, h, nu, H)
-            return nu, H, self._R
+        if self.compiled_dim is not None:  # a shipped linear model: one call
+            nu = np.empty(self.compiled_dim)
+            H = np.empty((self.compiled_dim, len(X) - 1))
+            return nu, H, self.linearize_into(X, y, h, nu, H)
         if self.vectorized:
             Y = np.asarray(self.h(X))
         else:
@@ -647,6 +643,29 @@ class Measurement:
             return y @ G, (Y[1:].imag @ G).T / h, space.covariance(self._R, yhat)
         V = space.innovation(np.concatenate([y[None], Y[1:]]), yhat)
         return V[0].real, V[1:].imag.T / h, space.covariance(self._R, yhat)
+
+    @property
+    def compiled_dim(self) -> int | None:
+        """Size of the innovation of a shipped linear model, whose
+        :meth:`linearize_into` runs one compiled kernel; None otherwise."""
+        if type(self.h) is not _LinearMap or type(self.space) not in _KERNELS:
+            return None
+        return self.space.dim(None)
+
+    def linearize_into(self, X: NDArray, y: NDArray, h: float, nu: NDArray,
+                       H: NDArray) -> NDArray:
+        """:meth:`linearize` of a shipped linear model into ``nu`` and ``H``
+        (views of a stacked update's arrays; see :attr:`compiled_dim`).
+
+        Returns
+        -------
+        R : ndarray, shape (dim, dim)
+            Noise covariance in innovation coordinates.
+        """
+        if not y.flags.c_contiguous:  # (one compiled layout)
+            y = np.ascontiguousarray(y)
+        _KERNELS[type(self.space)](X, y, self.h.cols, self.h.table, h, nu, H)
+        return self._R
 
     def jacobian(self, x: NDArray, directions: NDArray) -> NDArray:
         """``H = ∂ν/∂s`` at ``x`` by one complex step along ``directions``.

@@ -18,6 +18,13 @@ on every side:
     (``CubicSpline``) and integrates the Riccati equation backwards with
     ``solve_ivp`` RK45, rtol 1e-6, atol 1e-6 × max|Qf| (what the issue's
     user did).
+``scipy user at equal accuracy``
+    the same recipe at the cheapest setting of a small ladder (2001, 4001,
+    8001, 16001 samples; RK45 rtol 1e-6 ... 1e-10, atol rtol × max|Qf|)
+    whose error is ≤ 1e-8: for each sample count the loosest passing rtol
+    is a candidate (one run each to find it), the candidates are timed best
+    of ``--repeats`` and the fastest is shown. If no setting reaches 1e-8,
+    the most accurate one is shown and flagged.
 ``Drake``
     samples A, B on 4001 times into ``PiecewisePolynomial.FirstOrderHold``,
     wraps them in a ``TrajectoryAffineSystem`` and calls
@@ -136,6 +143,34 @@ def run_scipy(plant, make_ref, Q, R, Qf, nsamp=2001, rtol=1e-6):
     return S
 
 
+LADDER_SAMPLES = (2001, 4001, 8001, 16001)
+LADDER_RTOLS = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+
+
+def scipy_equal_accuracy(prob, te, Sref, repeats, goal=1e-8):
+    """The scipy user's cheapest ladder setting with error ≤ ``goal``:
+    (time, error, settings), or the most accurate setting, flagged."""
+    cands, tried = [], []
+    for nsamp in LADDER_SAMPLES:
+        for rtol in LADDER_RTOLS:  # loosest first: the first pass is cheapest
+            S = run_scipy(*prob, nsamp=nsamp, rtol=rtol)
+            e = relerr(S(te), Sref)
+            tried.append((e, nsamp, rtol))
+            if e <= goal:
+                cands.append((nsamp, rtol))
+                break
+    if not cands:
+        e, nsamp, rtol = min(tried)
+        t, _ = best(lambda: run_scipy(*prob, nsamp=nsamp, rtol=rtol), repeats)
+        return t, e, f"{nsamp} samples, RK45 {rtol:g} (best reached; none ≤ {goal:g})"
+    rows = []
+    for nsamp, rtol in cands:
+        t, S = best(lambda a=nsamp, b=rtol: run_scipy(*prob, nsamp=a, rtol=b),
+                    repeats)
+        rows.append((t, relerr(S(te), Sref), f"{nsamp} samples, RK45 {rtol:g}"))
+    return min(rows)
+
+
 def run_drake(plant, make_ref, Q, R, Qf, nsamp=4001):
     from pydrake.systems.analysis import SimulatorConfig  # noqa: F401
     from pydrake.systems.controllers import (
@@ -208,14 +243,15 @@ def main(argv=None):
         rows["ltvgeo"] = (t_l, e_l, f"rtol {rtol:g}")
         t_s, S = best(lambda p=prob: run_scipy(*p), args.repeats)
         rows["scipy user"] = (t_s, relerr(S(te), Sref), "2001 samples, RK45 1e-6")
+        rows["scipy, equal acc."] = scipy_equal_accuracy(prob, te, Sref, args.repeats)
         if have_drake:
             t_d, S = best(lambda p=prob: run_drake(*p),
                           max(1, args.repeats - 1))
             rows["Drake"] = (t_d, relerr(S(te), Sref), "4001 samples, sqrt, RK5")
         print(f"\n{name}  (n = {ltv.nstates}, T = {ltv.t_span[1]:g} s)")
-        print(f"  {'':12} {'time':>9} {'error':>9} {'ratio':>7}  settings")
+        print(f"  {'':18} {'time':>9} {'error':>9} {'ratio':>7}  settings")
         for k, (t, e, how) in rows.items():
-            print(f"  {k:12} {t:8.3f}s {e:9.1e} {t / t_l:6.1f}x  {how}", flush=True)
+            print(f"  {k:18} {t:8.3f}s {e:9.1e} {t / t_l:6.1f}x  {how}", flush=True)
 
 
 if __name__ == "__main__":

@@ -108,6 +108,46 @@ def test_expm_kernel_against_scipy():
         assert all(np.array_equal(a, b) for a, b in zip(whole, parts))
 
 
+def test_magnus_step_is_sixth_order_and_symplectic():
+    # one Magnus step of a smooth time-varying Hamiltonian against DOP853 at
+    # rtol 1e-13 (error ~1e-13, far below the step's): the local error
+    # falls like h^7 (measured slopes 6.5-7.2 over h = 0.4, 0.2, 0.1; a
+    # wrong conjugation of the Gauss-point terms gives ~2.6), and Φ is
+    # symplectic to round-off (ΦᵀJΦ = J within 100 eps x |Φ|², |Φ| ≲ 3)
+    from scipy.integrate import solve_ivp
+
+    from ltvgeo.lqr.riccati import GAUSS, hamiltonian, magnus_transition
+
+    rng = np.random.default_rng(3)
+    n = 3
+    A0, A1, A2 = rng.normal(size=(3, n, n))
+    B0, B1 = rng.normal(size=(2, n, 2))
+    Q = np.eye(n) + 0.3 * np.ones((n, n))
+
+    def AG(t):
+        t = np.asarray(t, dtype=float)[..., None, None]
+        B = B0 + np.cos(t) * B1
+        return A0 + t * A1 + np.sin(2 * t) * A2, B @ np.swapaxes(B, -1, -2)
+
+    def f(t, y):
+        return (hamiltonian(*AG(t), Q) @ y.reshape(2 * n, 2 * n)).ravel()
+
+    J = np.block([[np.zeros((n, n)), np.eye(n)], [-np.eye(n), np.zeros((n, n))]])
+    for t0 in (0.0, 0.7):
+        errs = []
+        for h in (0.4, 0.2, 0.1):
+            A3, G3 = AG(t0 + GAUSS * h)
+            P = magnus_transition(np.array([h]), A3[None], G3[None], Q)[0]
+            ref = solve_ivp(f, (t0, t0 + h), np.eye(2 * n).ravel(),
+                            method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+            ref = ref.reshape(2 * n, 2 * n)
+            errs.append(np.linalg.norm(P - ref) / np.linalg.norm(ref))
+            eps = np.finfo(float).eps
+            assert np.abs(P.T @ J @ P - J).max() <= 100 * eps * np.abs(P).max() ** 2
+        slopes = np.log2(np.array(errs[:-1]) / errs[1:])
+        assert slopes.min() >= 6.2, slopes
+
+
 @pytest.mark.parametrize("stiff", [False, True])
 def test_symmetric_psd_on_grid(stiff):
     sys, Q, R, Qf, _ = exact_problem(3, lam=(1e3, 30.0, 5.0) if stiff else

@@ -10,12 +10,15 @@ With the costate ``λ = S x`` the pair ``(x, λ)`` obeys the linear
 Hamiltonian system ``d/dt (x, λ) = H(t) (x, λ)``,
 ``H = [[A, -G], [-Q, -Aᵀ]]``. On each grid interval the transition matrix
 Φ of ``H`` is approximated by a sixth-order *modified* Magnus step (three
-Gauss points; the frozen midpoint Hamiltonian is exponentiated exactly and
-only the variation about it is Magnus-expanded — Iserles' interaction
-picture with the 6th-order Gauss-point formula of Blanes, Casas & Ros — so
-the stiff part is treated exactly). Φ is symplectic, so its inverse is
-``Jᵀ Φᵀ J`` (no solve). Φ becomes the interval's Riccati map in
-two-point-boundary form
+Gauss points; the frozen midpoint Hamiltonian ``H_m`` is exponentiated
+exactly and only the variation about it is Magnus-expanded — Iserles'
+interaction picture with the 6th-order Gauss-point formula of Blanes, Casas
+& Ros — so the stiff part is treated exactly). The picture is centred at
+the midpoint, ``Φ = e^(h H_m/2) e^Ω e^(h H_m/2)``: the Gauss points sit at
+``±a h`` about it (``a = √15/10``), so one exponential ``e^(a h H_m)`` and
+its symplectic inverse give both conjugations, and ``e^(h H_m/2)`` shares
+its powers of ``h H_m``. Φ is symplectic, so its inverse is ``Jᵀ Φᵀ J``
+(no solve). Φ becomes the interval's Riccati map in two-point-boundary form
 
     S_k = W_k + E_kᵀ S_{k+1} (I + Γ_k S_{k+1})⁻¹ E_k,
 
@@ -171,21 +174,25 @@ def sinv(X: NDArray) -> NDArray:
 def magnus_transition(h: NDArray, A3: NDArray, G3: NDArray, Q: NDArray) -> NDArray:
     """Forward transition matrices over intervals of length ``h`` from A and
     G at the three Gauss points (shapes (N, 3, n, n)): modified Magnus of
-    order 6 about the midpoint Hamiltonian (module docstring)."""
+    order 6 about the midpoint Hamiltonian, in the interaction picture
+    centred at the midpoint (module docstring).
+
+    With Φ = e^(h Hm/2) Z(h) e^(h Hm/2), Z' = K(t) Z and
+    K(t) = e^(-(t - h/2) Hm) (H(t) - Hm) e^((t - h/2) Hm): K vanishes at the
+    middle Gauss point and needs e^(∓a h Hm) at the outer ones (a = √15/10);
+    Z(h) = e^Ω by the Gauss-point formula with K2 = 0.
+    """
     hh = h[:, None, None]
     Hm = hamiltonian(A3[:, 1], G3[:, 1], Q)
     zero = np.zeros_like(Q)
-    E1, Eh = expm_multi(hh * Hm, (GAUSS[0], 0.5))  # exp(c1 h Hm), exp(h/2 Hm)
-    Ef = Eh @ Eh                                    # exp(h Hm)
-    E1i = sinv(E1)
-    E3 = Ef @ E1i                                   # exp(c3 h Hm), c3 = 1 - c1
-    K1 = E1i @ hamiltonian(A3[:, 0] - A3[:, 1], G3[:, 0] - G3[:, 1], zero) @ E1
-    K3 = sinv(E3) @ hamiltonian(A3[:, 2] - A3[:, 1], G3[:, 2] - G3[:, 1],
-                                zero) @ E3
+    Ea, Eh = expm_multi(hh * Hm, (GAUSS[2] - 0.5, 0.5))  # exp(a h Hm), exp(h/2 Hm)
+    Eai = sinv(Ea)                                       # exp(-a h Hm)
+    K1 = Ea @ hamiltonian(A3[:, 0] - A3[:, 1], G3[:, 0] - G3[:, 1], zero) @ Eai
+    K3 = Eai @ hamiltonian(A3[:, 2] - A3[:, 1], G3[:, 2] - G3[:, 1], zero) @ Ea
     a2 = (math.sqrt(15.0) / 3.0) * hh * (K3 - K1)
     a3 = (10.0 / 3.0) * hh * (K3 + K1)
     Om = a3 / 12.0 + (a2 @ a3 - a3 @ a2) / 240.0
-    return Ef @ expm_near_identity(Om)
+    return Eh @ expm_near_identity(Om) @ Eh
 
 
 def transition_maps(Phi: NDArray):

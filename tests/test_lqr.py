@@ -148,6 +148,22 @@ def test_magnus_step_is_sixth_order_and_symplectic():
         assert slopes.min() >= 6.2, slopes
 
 
+def test_interval_inverse_marks_breakdown_with_nan():
+    # a singular Φ₂₂ in a batch (a conjugate point, or a broken-down coarse
+    # pass) becomes NaN for that interval only, so that the error control
+    # halves the grid instead of aborting; the others are numpy's inverses
+    from ltvgeo.lqr.riccati import inv_or_nan
+
+    rng = np.random.default_rng(1)
+    M = rng.normal(size=(4, 3, 3)) + 3 * np.eye(3)
+    M[2] = np.outer([1.0, 2.0, 3.0], [1.0, 0.0, 1.0])   # rank one
+    out = inv_or_nan(M)
+    assert np.isnan(out[2]).all()
+    keep = [0, 1, 3]
+    np.testing.assert_array_equal(out[keep], np.linalg.inv(M[keep]))
+    np.testing.assert_array_equal(inv_or_nan(M[keep]), np.linalg.inv(M[keep]))
+
+
 @pytest.mark.parametrize("stiff", [False, True])
 def test_symmetric_psd_on_grid(stiff):
     sys, Q, R, Qf, _ = exact_problem(3, lam=(1e3, 30.0, 5.0) if stiff else

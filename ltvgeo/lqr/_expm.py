@@ -44,12 +44,22 @@ def _squarings(lnorm: NDArray, alpha: float) -> NDArray:
     log2 of ‖X‖, ‖X²‖, ‖X³‖, ‖X⁴‖ (shape (4, N)).
     """
     la = np.log2(abs(alpha)) if alpha else -1e300
-    s = _SCALINGS[:, None]
+    # s = 0..7 first (enough for the Magnus steps), then 0..64 where not
+    ok = _bound_ok(lnorm, la, _SCALINGS[:8, None])
+    s = np.where(ok.any(axis=0), ok.argmax(axis=0), -1)
+    wide = s < 0
+    if wide.any():
+        ok = _bound_ok(lnorm[:, wide], la, _SCALINGS[:, None])
+        s[wide] = np.where(ok.any(axis=0), ok.argmax(axis=0), _SCALINGS[-1])
+    return s
+
+
+def _bound_ok(lnorm: NDArray, la: float, s: NDArray) -> NDArray:
+    """Whether the truncation bound of :func:`_squarings` is ≤ 2^-53 for each
+    number of squarings in the column ``s`` (shape (len(s), N))."""
     lt = [lnorm[r - 1] + r * (la - s) + _LOG2_TAIL[r - 1] for r in (1, 2, 3)]
     tail = np.logaddexp2(np.logaddexp2(lt[0], lt[1]), lt[2])
-    lb = 4.0 * (lnorm[3] + 4.0 * (la - s)) + tail
-    ok = lb <= -53.0
-    return np.where(ok.any(axis=0), ok.argmax(axis=0), _SCALINGS[-1])
+    return 4.0 * (lnorm[3] + 4.0 * (la - s)) + tail <= -53.0
 
 
 def _square(P: NDArray, s: NDArray) -> NDArray:

@@ -195,10 +195,31 @@ def magnus_transition(h: NDArray, A3: NDArray, G3: NDArray, Q: NDArray) -> NDArr
     return Eh @ expm_near_identity(Om) @ Eh
 
 
+def inv_or_nan(M: NDArray) -> NDArray:
+    """Batched inverse, NaN for the matrices whose elimination breaks down.
+
+    A singular Φ₂₂ means a conjugate point (finite escape) inside the
+    interval; on a coarse pass it is a pass that broke down. Either way the
+    NaN shows in the estimates and in :func:`check_escape` instead of
+    aborting the whole batch (LAPACK's elimination overflows to NaN on
+    wildly scaled Φ, which numpy reports as a singular matrix).
+    """
+    try:
+        return np.linalg.inv(M)
+    except np.linalg.LinAlgError:
+        out = np.full_like(M, np.nan)
+        for i, Mi in enumerate(M):
+            try:
+                out[i] = np.linalg.inv(Mi)
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
 def transition_maps(Phi: NDArray):
     """Riccati map (E, Γ, W) of each interval from its forward transition."""
     n = Phi.shape[-1] // 2
-    P22i = np.linalg.inv(Phi[:, n:, n:])
+    P22i = inv_or_nan(Phi[:, n:, n:])
     return T(P22i), sym(-Phi[:, :n, n:] @ P22i), sym(-P22i @ Phi[:, n:, :n])
 
 

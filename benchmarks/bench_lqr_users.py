@@ -22,8 +22,9 @@ on every side:
     the same recipe at the cheapest setting of a small ladder (2001, 4001,
     8001, 16001 samples; RK45 rtol 1e-6 ... 1e-10, atol rtol × max|Qf|)
     whose error is ≤ 1e-8: for each sample count the loosest passing rtol
-    is a candidate (one run each to find it), the candidates are timed best
-    of ``--repeats`` and the fastest is shown. If no setting reaches 1e-8,
+    is a candidate (one run each to find it) unless fewer samples pass at
+    that rtol already; the candidates are timed best of ``--repeats`` and
+    the fastest is shown. If no setting reaches 1e-8,
     the most accurate one is shown and flagged.
 ``Drake``
     samples A, B on 4001 times into ``PiecewisePolynomial.FirstOrderHold``,
@@ -152,7 +153,9 @@ def scipy_equal_accuracy(prob, te, Sref, repeats, goal=1e-8):
     (time, error, settings), or the most accurate setting, flagged."""
     cands, tried = [], []
     for nsamp in LADDER_SAMPLES:
-        for rtol in LADDER_RTOLS:  # loosest first: the first pass is cheapest
+        # loosest first: the first to pass is the cheapest; more samples at
+        # an rtol no looser than a candidate's cost more (dominated)
+        for rtol in [r for r in LADDER_RTOLS if not cands or r > cands[-1][1]]:
             S = run_scipy(*prob, nsamp=nsamp, rtol=rtol)
             e = relerr(S(te), Sref)
             tried.append((e, nsamp, rtol))

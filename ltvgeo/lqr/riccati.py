@@ -180,7 +180,9 @@ def magnus_transition(h: NDArray, A3: NDArray, G3: NDArray, Q: NDArray) -> NDArr
     With Φ = e^(h Hm/2) Z(h) e^(h Hm/2), Z' = K(t) Z and
     K(t) = e^(-(t - h/2) Hm) (H(t) - Hm) e^((t - h/2) Hm): K vanishes at the
     middle Gauss point and needs e^(∓a h Hm) at the outer ones (a = √15/10);
-    Z(h) = e^Ω by the Gauss-point formula with K2 = 0.
+    Z(h) = e^Ω by the Gauss-point formula with K2 = 0. The formula is
+    equivariant under a constant conjugation, so this is the same map in
+    exact arithmetic as the picture centred at the interval's start.
     """
     hh = h[:, None, None]
     Hm = hamiltonian(A3[:, 1], G3[:, 1], Q)
@@ -198,11 +200,11 @@ def magnus_transition(h: NDArray, A3: NDArray, G3: NDArray, Q: NDArray) -> NDArr
 def inv_or_nan(M: NDArray) -> NDArray:
     """Batched inverse, NaN for the matrices whose elimination breaks down.
 
-    A singular Φ₂₂ means a conjugate point (finite escape) inside the
-    interval; on a coarse pass it is a pass that broke down. Either way the
-    NaN shows in the estimates and in :func:`check_escape` instead of
-    aborting the whole batch (LAPACK's elimination overflows to NaN on
-    wildly scaled Φ, which numpy reports as a singular matrix).
+    A singular Φ₂₂ is a conjugate point inside the interval (a finite
+    escape of an indefinite problem) or, on a coarse pass, a pass that broke
+    down (LAPACK's elimination overflows to NaN on a wildly scaled Φ, which
+    numpy reports as a singular matrix). Either way the NaN shows in the
+    estimates and in :func:`check_escape` instead of aborting the batch.
     """
     try:
         return np.linalg.inv(M)

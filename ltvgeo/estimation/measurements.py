@@ -657,6 +657,19 @@ class Measurement:
         """:meth:`linearize` of a shipped linear model into ``nu`` and ``H``
         (views of a stacked update's arrays; see :attr:`compiled_dim`).
 
+        Parameters
+        ----------
+        X : ndarray, shape (nerror + 1, nstates), complex
+            The state and its complex-step points, as for :meth:`linearize`.
+        y : ndarray, shape (size,)
+            The measurement.
+        h : float
+            The complex-step size of ``X``.
+        nu : ndarray, shape (compiled_dim,)
+            Filled with the innovation.
+        H : ndarray, shape (compiled_dim, nerror)
+            Filled with its Jacobian.
+
         Returns
         -------
         R : ndarray, shape (dim, dim)

@@ -144,11 +144,11 @@ def test_acceleration_function_equals_acceleration(rng):
 
 
 def test_quadrotor_load_single_state_kernel_equals_the_array_formula(rng):
-    # one real state takes the float kernel, a batch the array formula: the
-    # same operations in the same order, so with a diagonal J (matrix-vector
-    # products with exact zeros) the results are identical bit for bit; with
-    # a full J the products' sums may be ordered differently by BLAS (1-2
-    # roundings each, twice in sequence): 8 eps of the largest entry.
+    # one real state and a batch go through the plant's compiled kernel in
+    # different layouts (a vector, (24, B) entry rows): the same operations in
+    # the same order, so with a diagonal J the results are identical bit for
+    # bit; with a full J the budget of the former array formula is kept (its
+    # products' sums ordered by BLAS: 8 eps of the largest entry).
     from ltvgeo import QuadrotorLoad
 
     full = [[2.3e-3, 1e-4, -2e-4], [1e-4, 2.4e-3, 3e-4], [-2e-4, 3e-4, 4e-3]]

@@ -343,13 +343,12 @@ print(f"{loop.name}: {loop.nstates} states; estimation error "
 # Speed: ``benchmarks/bench_ekf.py`` times one predict + update cycle of the
 # quadrotor-load filter (24 states, 18 error coordinates) and the costs it
 # is made of on the machine it runs on. On the 2-core development machine
-# (shared with other jobs; CPU time, best of 5 runs of 400 cycles) a cycle
-# with the IMU costs about 470 µs with ``method="taylor2"`` and the automatic
-# model (510 µs when the position and camera samples arrive too), 590 µs
-# with RKMK4, 630 µs / 720 µs with the analytic model: about 225 products of
-# two 18 × 18 matrices measured in the same run. A 1 kHz loop does not fit
-# yet: the cycle is some 200 numpy calls of 1–3 µs each (the covariance
-# algebra, the complex-step Jacobians) and the manifold's float kernels of
-# the retraction and the group action.
+# (CPU time, best of 5 runs of 400 cycles) a cycle with the IMU costs about
+# 185 µs with ``method="taylor2"`` and the automatic model (200 µs when the
+# position and camera samples arrive too), 290 µs with RKMK4, 375 µs / 480 µs
+# with the analytic model: about 93 products of two 18 × 18 matrices measured
+# in the same run. A 1 kHz loop fits. The filter's linear algebra, the
+# plant's accelerations and the shipped sensors run as compiled kernels
+# (numba); the first filter on a machine compiles them, once (about 9 s).
 
 plt.show()

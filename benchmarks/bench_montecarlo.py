@@ -69,6 +69,10 @@ def main(argv=None):
                      1e6 * cpu / (n * steps),
                      "" if res is None else res.summary().counts["converged"]))
 
+    # warm-up, untimed: the plant's compiled kernels load (or compile, on a
+    # machine that has not run them yet) for one state and for batches
+    lg.simulate(plant, lqr, X[0], (0.0, 10 * dt), reference=ref, dt=dt)
+    lg.monte_carlo(plant, lqr, X[:2], (0.0, 10 * dt), **kw)
     # baseline: a loop of single simulate calls
     def singles():
         for x in X[: args.singles]:

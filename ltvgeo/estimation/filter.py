@@ -716,9 +716,9 @@ class VariationEKF:
 
 
 def _finite(x: NDArray) -> bool:
-    """True when every entry of a small vector is finite (its float sum is,
-    unless it overflows: then the full test)."""
-    return math.isfinite(sum(x.tolist())) or bool(np.isfinite(x).all())
+    """True when every entry of a small vector is finite (the float-sum test
+    of :mod:`ltvgeo._checks`; a sum that overflows gets the full test)."""
+    return _checks._all_finite(x) or bool(np.isfinite(x).all())
 
 
 def _as_measurement(m, name) -> Measurement:

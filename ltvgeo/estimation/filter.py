@@ -606,8 +606,8 @@ class VariationEKF:
         names = tuple(m.name for m, _ in items)
         nu, H, R = self._stack(names, items, X)
         ds, S, nis, Pn, info = _kernels.kalman_update(
-            P, np.ascontiguousarray(H, dtype=float), R, nu,
-            _NO_ROWS if Pi is None else Pi)
+            P, np.ascontiguousarray(H, dtype=float), R,
+            np.ascontiguousarray(nu, dtype=float), _NO_ROWS if Pi is None else Pi)
         if info:
             raise FilterDivergence(
                 f"filter diverged at t = {self.t:g}: the innovation covariance of "

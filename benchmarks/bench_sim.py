@@ -122,7 +122,9 @@ def closed_loop(plant, gains, reference):
     space = plant.space
 
     def out(t, x, u, params):
-        s = space.error(np.asarray(u, float), reference.state(t))
+        # check=False: python-control evaluates at zero states, and its
+        # integrators' trial stages leave the manifold (docs: errors page)
+        s = space.error(np.asarray(u, float), reference.state(t), check=False)
         return reference.input(t) + gains.K(t) @ s
 
     ctrl = control.nlsys(None, out, inputs=plant.state_labels,
@@ -136,7 +138,8 @@ def tight_solution(plant, make, x0, T, tsample):
     space = plant.space
 
     def rhs(t, x):
-        u = reference.input(t) + gains.K(t) @ space.error(x, reference.state(t))
+        s = space.error(x, reference.state(t), check=False)  # (trial stages)
+        u = reference.input(t) + gains.K(t) @ s
         return plant.vector_field(t, x, u)
 
     sol = solve_ivp(rhs, (0.0, T), x0, method="DOP853", rtol=1e-12, atol=1e-13,

@@ -57,6 +57,19 @@ def test_predict_covariance_is_the_van_loan_step(problem):
     assert ok and _rel(got, want) <= 10 * EXPM_TOL
 
 
+def test_long_step_propagates_with_scipy_exponential(problem):
+    # ‖hA‖₁ > 1/2: predict_covariance declines, and the long way is
+    # propagate_covariance with scipy's exponential (the same formula)
+    A, P, Q = problem[:3]
+    h = 0.05
+    assert not K.predict_covariance(A, P, Q, h, EXPM_TOL)[1]
+    Phi = expm(h * A)
+    want = Phi @ P @ Phi.T + h * Q + 0.5 * h * h * (A @ Q + Q @ A.T)
+    got = K.propagate_covariance(expm_series(h * A), A, P, Q, h)
+    # the products' sums in another order: a few eps times ‖Φ‖² ‖P‖
+    assert _rel(got, want) <= 64 * EPS * np.abs(Phi).max() ** 2 * 18
+
+
 def test_kalman_update_matches_the_textbook_formulas(problem):
     # the Cholesky solve against np.linalg.solve: a few eps times the
     # condition number of S (≈ 1e3 here) bounds the difference
@@ -106,6 +119,7 @@ def test_kernels_equal_their_python_originals(problem):
     Pi = K.project(P, C)[0]
     pairs = [
         (K.predict_covariance, (A, P, Q, 5e-3, EXPM_TOL)),
+        (K.propagate_covariance, (expm(5e-3 * A), A, P, Q, 5e-3)),
         (K.kalman_update, (P, H, R, nu, Pi)),
         (K.project, (P, C)),
     ]

@@ -155,17 +155,9 @@ def expm_taylor(M, tol):
 
 
 @njit
-def predict_covariance(A, P, Q, h, tol):
-    """``(Φ P Φᵀ + hQ + h²/2 (AQ + QAᵀ), True)``, ``Φ = exp(hA)``; ``(P,
-    False)`` when ``‖hA‖₁ > 1/2`` (the caller takes the long way)."""
+def propagate_covariance(Phi, A, P, Q, h):
+    """``Φ P Φᵀ + hQ + h²/2 (AQ + QAᵀ)`` (Van Loan's series to second order)."""
     n = A.shape[0]
-    hA = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            hA[i, j] = h * A[i, j]
-    Phi, ok = expm_taylor(hA, tol)
-    if not ok:
-        return P.copy(), False
     T = np.empty((n, n))
     out = np.empty((n, n))
     AQ = np.empty((n, n))
@@ -176,7 +168,23 @@ def predict_covariance(A, P, Q, h, tol):
     for i in range(n):
         for j in range(n):
             out[i, j] += h * Q[i, j] + c * (AQ[i, j] + AQ[j, i])
-    return out, True
+    return out
+
+
+@njit
+def predict_covariance(A, P, Q, h, tol):
+    """``(propagate_covariance(exp(hA), A, P, Q, h), True)`` with the Taylor
+    exponential; ``(P, False)`` when ``‖hA‖₁ > 1/2`` (the caller takes the
+    long way)."""
+    n = A.shape[0]
+    hA = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            hA[i, j] = h * A[i, j]
+    Phi, ok = expm_taylor(hA, tol)
+    if not ok:
+        return P.copy(), False
+    return propagate_covariance(Phi, A, P, Q, h), True
 
 
 @njit

@@ -536,9 +536,7 @@ class VariationEKF:
             A, acc, Av = self._linearize(x, u, t)
             Pn, ok = _kernels.predict_covariance(A, P, Q, h, EXPM_TOL)
             if not ok:  # a long step: scaling and squaring
-                Phi = expm_series(h * A)
-                AQ = A @ Q
-                Pn = Phi @ P @ Phi.T + h * Q + (0.5 * h * h) * (AQ + AQ.T)
+                Pn = _kernels.propagate_covariance(expm_series(h * A), A, P, Q, h)
             P = Pn
             x = self._step(t, x, u, h, A, acc, Av)
         if not (_finite(x) and _kernels.all_finite(P)):

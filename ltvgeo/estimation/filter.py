@@ -339,7 +339,8 @@ class VariationEKF:
         self._conf = np.setdiff1d(np.arange(space.nerror), self._vel)
         self.sensors = self._bind_sensors(measurement, measurement_noise)
         self._max_nis = self._bounds(max_nis)
-        self._chi2: dict = {}  # NIS bounds by dof, and by (sensors, dof)
+        self._chi2: dict[int, float] = {}  # χ² quantiles by degrees of freedom
+        self._nis_bounds: dict[tuple, float] = {}  # by (sensors, dof)
         self.linearization = _checks.choice(linearization, "linearization",
                                             ("automatic", "analytic"))
         self._check_model()
@@ -686,7 +687,7 @@ class VariationEKF:
 
     def _nis_bound(self, inn: Innovation, items) -> float:
         key = (inn.sensors, inn.dof)
-        bound = self._chi2.get(key)
+        bound = self._nis_bounds.get(key)
         if bound is None:
             given = [self._max_nis[m.name] for m, _ in items]
             if all(b is None for b in given):  # one tail probability for the stack
@@ -694,7 +695,7 @@ class VariationEKF:
             else:
                 bound = sum(b if b is not None else self._default_bound(
                     m.space.dim(None)) for b, (m, _) in zip(given, items))
-            self._chi2[key] = bound
+            self._nis_bounds[key] = bound
         return bound
 
     def _check_nis(self, inn: Innovation, items) -> None:

@@ -635,12 +635,6 @@ class Measurement:
         else:
             Y = np.stack([np.asarray(self.h(xk)) for xk in X])
         yhat = Y[0].real
-        kind = type(space).innovation
-        if kind is VectorValues.innovation:  # y − ŷ: H = Im Y/h
-            return y - yhat, Y[1:].imag.T / h, space.covariance(self._R, yhat)
-        if kind is UnitVectorValues.innovation:  # linear in y at ŷ: ν = y G
-            G = _innovation_map(yhat)
-            return y @ G, (Y[1:].imag @ G).T / h, space.covariance(self._R, yhat)
         V = space.innovation(np.concatenate([y[None], Y[1:]]), yhat)
         return V[0].real, V[1:].imag.T / h, space.covariance(self._R, yhat)
 

@@ -33,6 +33,13 @@ from .base import Component, broadcast_lead, tangent_disc
 __all__ = ["S2"]
 
 
+def _tangent(w, q):
+    """``w − (w·q) q``: the part of ``w`` tangent at the unit vector ``q``
+    (entries as floats or batch rows, like the row kernels)."""
+    c = _dot3(w, q)
+    return [a - c * b for a, b in zip(w, q)]
+
+
 def _angle_over_sine(sn, cs):
     """``atan2(sn, cs) / sn`` with the limit 1 at ``sn = 0``."""
     theta = _atan2(sn, cs)
@@ -96,9 +103,7 @@ class S2(Component):
         # exp(ξ̂) q_d, ω_d + δω, then ω made tangent: its component along q is
         # second-order small for s in N(C) and would leave TS²
         self._act(x, s, out, i, j)
-        q, w = out[i : i + 3], out[i + 3 : i + 6]
-        c = _dot3(w, q)
-        out[i + 3 : i + 6] = [a - c * b for a, b in zip(w, q)]  # w − (w·q) q
+        out[i + 3 : i + 6] = _tangent(out[i + 3 : i + 6], out[i : i + 3])
 
     def _error(self, x, xd, out, i, j, convention):
         q, w = x[i : i + 3], x[i + 3 : i + 6]
@@ -122,8 +127,7 @@ class S2(Component):
         q, w = x[i : i + 3], x[i + 3 : i + 6]
         r = 1.0 / _sqrt(_dot3(q, q))
         q = out[i : i + 3] = [r * a for a in q]
-        c = _dot3(w, q)
-        out[i + 3 : i + 6] = [a - c * b for a, b in zip(w, q)]
+        out[i + 3 : i + 6] = _tangent(w, q)
 
     def _scale(self, x, out, i, j):
         out[j] = out[j + 1] = out[j + 2] = 1.0

@@ -241,8 +241,9 @@ def test_user_grid_nodes_accurate():
 def test_model_samples_reused_across_refinements():
     # one sample per Gauss point of the final grid, one per node, plus the
     # 257 of the first grid; refinements reuse the samples of the intervals
-    # and nodes they keep (a counting model checks the report)
-    sys, Q, R, Qf, _ = exact_problem(2)
+    # and nodes they keep (a counting model checks the report; seed 0 needs
+    # one refinement at rtol 1e-9, measured)
+    sys, Q, R, Qf, _ = exact_problem(0)
     calls = []
     A0 = sys.A
 
@@ -486,7 +487,9 @@ def test_tabulated_model_by_default():
     # the solver samples a checked table of the model (one pass of model
     # evaluations) and keeps a table of a smooth reference; the gains agree
     # with the directly sampled model to the table's accuracy (rtol 1e-12 of
-    # the model moves S by ~1e-15 relative here; bar 1e-11)
+    # the model moves S by ~1e-15 relative here; bar 1e-11). At rtol 1e-10
+    # the direct solve samples the model ~1300 times (measured), the table
+    # ~130.
     from ltvgeo import Pendulum3D, variation_linearize
     from ltvgeo.geometry import so3_exp
 
@@ -495,8 +498,8 @@ def test_tabulated_model_by_default():
     ref = plant.reference(lambda t: so3_exp(np.multiply.outer(t, w)), (0.0, 2.0))
     ltv = variation_linearize(plant, ref)
     Q, R = np.eye(6), np.eye(3)
-    tab = finite_horizon_lqr(ltv, Q, R, Q, rtol=1e-8)
-    direct = finite_horizon_lqr(ltv, Q, R, Q, rtol=1e-8, tabulate=False)
+    tab = finite_horizon_lqr(ltv, Q, R, Q, rtol=1e-10)
+    direct = finite_horizon_lqr(ltv, Q, R, Q, rtol=1e-10, tabulate=False)
     assert direct.info["table_evaluations"] is None
     assert 0 < tab.info["table_evaluations"] < 0.1 * direct.info["model_samples"]
     tt = np.linspace(0.0, 2.0, 41)

@@ -151,16 +151,17 @@ def test_bad_horizon_and_model(small):
 # ----------------------------------------------------------------------
 def test_node_budget_names_the_interval():
     # a model with a jump at t = 1.3: the error control refines there
-    # (measured: 5309 nodes after 8 passes without a budget) until the
+    # (measured: 1777 nodes after 8 passes without a budget; the quintic
+    # table's h⁶ law splits less per pass than the cubic's h⁴ did) until the
     # budget runs out
     sys, Q, R, Qf = random_problem(3)
     jump = types.SimpleNamespace(
         nstates=3, ninputs=2, t_span=(0.0, 2.0), B=sys.B,
         A=lambda t: sys.A(t) + 3.0 * np.sign(np.asarray(t) - 1.3)[:, None, None]
         * np.eye(3))
-    with pytest.raises(RuntimeError, match=r"ran out of nodes.*max_nodes = 2000"
+    with pytest.raises(RuntimeError, match=r"ran out of nodes.*max_nodes = 1000"
                                            r".*largest in \[1\.[23]") as info:
-        finite_horizon_lqr(jump, Q, R, Qf, max_nodes=2000)
+        finite_horizon_lqr(jump, Q, R, Qf, max_nodes=1000)
     lo, hi = (float(v) for v in str(info.value).split("largest in [")[1]
               .split("]")[0].split(","))
     assert lo <= 1.3 <= hi

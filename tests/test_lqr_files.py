@@ -6,6 +6,7 @@ import math
 import shutil
 import subprocess
 import types
+import warnings
 import zipfile
 
 import numpy as np
@@ -36,7 +37,9 @@ def test_save_load_bit_exact(tmp_path, suffix, table):
     assert np.array_equal(back.K(t), table.K(t))
     assert np.array_equal(back.S(t), table.S(t))
     assert np.array_equal(back.timepts, table.timepts)
-    assert back.interpolation == "cubic_hermite"
+    assert back.interpolation == "quintic_hermite"
+    assert np.array_equal(back.ddS_table, table.ddS_table)
+    assert np.array_equal(back.ddK_table, table.ddK_table)
     assert back.extrapolate == "hold"
     assert back.state_labels == table.state_labels
     assert back.input_labels == table.input_labels
@@ -46,7 +49,7 @@ def test_save_load_bit_exact(tmp_path, suffix, table):
         with np.load(path, allow_pickle=False) as z:
             assert all(z[k].dtype != object for k in z.files)
             assert json.loads(str(z["meta"]))["format"] == \
-                "ltvgeo.FiniteHorizonLQR/2"
+                "ltvgeo.FiniteHorizonLQR/3"
 
 
 def test_name_without_suffix_resolves_the_same_way(tmp_path, table):
@@ -66,10 +69,11 @@ def test_name_without_suffix_resolves_the_same_way(tmp_path, table):
 
 @pytest.mark.parametrize("suffix", [".npz", ".json"])
 def test_old_sign_format_converts_with_a_warning(tmp_path, suffix, table):
-    # a format /1 file (u = u_d + K s, K = -R⁻¹BᵀS) loads with K negated
+    # a format /1 file (u = u_d + K s, K = -R⁻¹BᵀS, a cubic table) loads
+    # with K negated
     path = tmp_path / f"old{suffix}"
     table.save(path)
-    _rewrite(path, lambda doc: doc.update(
+    _rewrite(path, lambda doc: _cubic(doc) or doc.update(
         format="ltvgeo.FiniteHorizonLQR/1",
         K_table=(-np.asarray(doc["K_table"])).tolist(),
         dK_table=(-np.asarray(doc["dK_table"])).tolist()))
@@ -79,6 +83,36 @@ def test_old_sign_format_converts_with_a_warning(tmp_path, suffix, table):
     assert np.array_equal(back.dK_table, table.dK_table)
     assert "converted from ltvgeo.FiniteHorizonLQR/1" in back.info["note"]
     assert "note: converted" in str(back)
+
+
+def _cubic(doc):
+    """A saved document as format /2 wrote it: a cubic table."""
+    doc.pop("ddS_table")
+    doc.pop("ddK_table")
+    doc.update(format="ltvgeo.FiniteHorizonLQR/2", interpolation="cubic_hermite")
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".json"])
+def test_format_2_file_loads_as_a_cubic_table(tmp_path, suffix, table):
+    # format /2 stored slopes only: the table interpolates by cubic Hermite,
+    # through the same node values and slopes
+    path = tmp_path / f"cubic{suffix}"
+    table.save(path)
+    _rewrite(path, _cubic)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        back = FiniteHorizonLQR.load(path)
+    assert back.interpolation == "cubic_hermite" and back.ddK_table is None
+    # through the same node values (the end node is evaluated from the last
+    # piece, so both rules agree there to round-off of the polynomial sum)
+    tp = table.timepts
+    assert np.array_equal(back.K(tp[:-1]), table.K(tp[:-1]))
+    assert np.abs(back.K(tp[-1]) - table.K_table[-1]).max() <= 1e-13 * np.abs(
+        table.K_table).max()
+    mid = 0.5 * (table.timepts[1:] + table.timepts[:-1])
+    assert not np.array_equal(back.K(mid), table.K(mid))  # another rule
+    back.save(path)  # and it is written again as the cubic table it is
+    assert FiniteHorizonLQR.load(path).interpolation == "cubic_hermite"
 
 
 def test_load_file_without_coordinates_is_full(tmp_path, table):
@@ -102,7 +136,7 @@ def _rewrite(path, edit):
     edit(doc)
     arrays = {k: np.asarray(doc.pop(k)) for k in list(doc)
               if k in ("timepts", "S_table", "dS_table", "K_table", "dK_table",
-                       "Q", "R", "Qf")}
+                       "ddS_table", "ddK_table", "Q", "R", "Qf")}
     np.savez(path, meta=np.array(json.dumps(doc)), **arrays)
 
 

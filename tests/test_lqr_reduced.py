@@ -154,12 +154,14 @@ def test_reduced_ignores_normal_weights(spherical):
     CT1 = ltv.constraint(1.0)
     Qf2 = SPH_QF + 10.0 * CT1.T @ CT1
     full2 = finite_horizon_lqr(ltv, SPH_Q, SPH_R, Qf2, timepts=full.timepts)
-    red2 = finite_horizon_lqr(ltv, SPH_Q, SPH_R, Qf2, timepts=red.timepts,
-                              coordinates="reduced")
+    # both reduced solves on the same user grid (and so the same internal
+    # grid; the fixture's own solve has another)
+    red, red2 = (finite_horizon_lqr(ltv, SPH_Q, SPH_R, Qf_, timepts=red.timepts,
+                                    coordinates="reduced") for Qf_ in (SPH_QF, Qf2))
     scale = np.abs(red.S_table).max()
     # (measured: the normal block changes by 16.9, max |S| = 24)
     assert np.abs(full2.S_table - full.S_table).max() >= 0.5 * scale
-    # equal up to round-off on the same grid (measured 1.2e-13 relative: the
+    # equal up to round-off on the same grid (measured 7e-16 relative: the
     # N(C) block of the discrete maps does not see the normal weight either)
     assert np.abs(red2.S_table - red.S_table).max() <= 1e-10 * scale
     assert np.abs(red2.K_table - red.K_table).max() <= 1e-10 * np.abs(

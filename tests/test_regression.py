@@ -5,9 +5,14 @@ on the commit before the architecture change) holds the paper systems'
 A(t), B(t), the LQR tables and closed-loop samples for every integrator and
 error map. The refactored package must reproduce them.
 
-Tolerances: the model and the Riccati tables are compared to 1e-9 relative
-(the LQR's own error control is rtol = 1e-8, and the same grid is chosen
-from the same model; a change of the model at 1e-12 moves S at that level).
+Tolerances: the model is compared to 1e-9 relative (a change of the model
+at 1e-12 moves S at that level). The recorded tables were solved at
+rtol = 1e-8 and, until issue 18's quintic tables, the same grid was chosen
+again, so they agreed to 1e-9. The solver now picks another grid, so the
+tables are solved here at rtol = 1e-11 and compared to 1e-8, the recorded
+tables' own accuracy (measured 4.7e-9 on the spherical pendulum's K; at
+rtol 1e-8 on the new grid the quadrotor-load's closed-loop states moved by
+3.9e-8, at 1e-11 they keep the 1e-8 bar below).
 Closed-loop states to 1e-8 absolute at O(1) scale over 1–2 s of a stable
 loop (round-off differences of reordered operations grow at most by the
 loop's gain; measured ≤ 1e-12 after the move, except the adaptive runs,
@@ -48,7 +53,7 @@ def _setup(system):
         # tabulate=False: the model sampled as before the move (the default
         # table, issue 18, moves S by ~1e-15 and is tested in test_lqr.py;
         # the adaptive closed loops below amplify that to 1e-8 in u near T)
-        lqr = lg.finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-8,
+        lqr = lg.finite_horizon_lqr(ltv, case.Q, case.R, case.Qf, rtol=1e-11,
                                     tabulate=False)
         _CACHE[system] = case, ltv, lqr
     return _CACHE[system]
@@ -66,8 +71,8 @@ def test_model_and_lqr_tables_unchanged(system):
     tt = np.array(rec["t"])
     assert _rel(ltv.A(tt), rec["A"]) <= 1e-9
     assert _rel(ltv.B(tt), rec["B"]) <= 1e-9
-    assert _rel(lqr.S(tt), rec["S"]) <= 1e-9
-    assert _rel(lqr.K(tt), K_SIGN * np.asarray(rec["K"])) <= 1e-9
+    assert _rel(lqr.S(tt), rec["S"]) <= 1e-8
+    assert _rel(lqr.K(tt), K_SIGN * np.asarray(rec["K"])) <= 1e-8
 
 
 @pytest.mark.parametrize("method,kw", [

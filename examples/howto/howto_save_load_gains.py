@@ -48,9 +48,10 @@ for name in ("gains.npz", "gains.json"):
 # %%
 # What the file holds
 # -------------------
-# The time grid, ``S`` and ``K`` with their slopes at the nodes (for the
-# cubic Hermite interpolation), the weights, the signal names and the
-# plant's parameters — enough to check you load the table you meant:
+# The time grid, ``S`` and ``K`` with their first and second derivatives
+# at the nodes (for the quintic Hermite interpolation), the weights, the
+# signal names and the plant's parameters — enough to check you load the
+# table you meant:
 
 doc = json.loads((folder / "gains.json").read_text())
 print(sorted(doc))

@@ -262,8 +262,8 @@ def finite_horizon_lqr(
         n, m = prob.model.n, prob.model.m
         resid = reduced.check_invariance(ltv, prob.t0, prob.t1, n, m)
 
-        def proj(t, A):
-            return reduced.projector_and_slope(ltv, t, A, n)
+        def proj(t, A, dA):
+            return reduced.projector_derivatives(ltv, t, A, dA, n)
     with _progress_bar(_checks.boolean(progress, "progress")) as bar:
         if method == "magnus":
             sol = _solve_magnus(prob, proj, max_nodes, bar)
@@ -327,13 +327,18 @@ def _solve_magnus(prob: _Problem, proj, max_nodes: int, bar) -> _Solution:
     ms = riccati.solve_magnus(model, W, grid, prob.rtol, d=d, samples=samples,
                               proj=proj, max_nodes=max_nodes, progress=bar)
     if tp is None:
-        AB = (ms.A, ms.B, riccati.node_slopes(ms.tp, ms.B, ms.B3))
+        AB = _node_model(ms.tp, ms.A, ms.B, ms.A3, ms.B3)
         return _Solution(ms.tp, ms.S, AB, ms.tp, ms.S, ms.estimate, ms.passes)
     idx = np.searchsorted(ms.tp, tp)
-    A, B = ms.A[idx], ms.B[idx]
-    dB = riccati.node_slopes(tp, B, samples.gauss(tp)[1])
-    return _Solution(tp, ms.S[idx], (A, B, dB), ms.tp, ms.S, ms.estimate,
-                     ms.passes)
+    AB = _node_model(tp, ms.A[idx], ms.B[idx], *samples.gauss(tp))
+    return _Solution(tp, ms.S[idx], AB, ms.tp, ms.S, ms.estimate, ms.passes)
+
+
+def _node_model(tp, A, B, A3, B3) -> tuple:
+    """A, B, dA/dt, dB/dt, d²B/dt² at the nodes ``tp`` (from the samples at
+    the nodes and at the Gauss points of the intervals)."""
+    dB, ddB = riccati.node_derivatives(tp, B, B3)
+    return A, B, riccati.node_derivatives(tp, A, A3)[0], dB, ddB
 
 
 def _solve_ivp(prob: _Problem, integrator: str, atol) -> _Solution:
@@ -350,9 +355,8 @@ def _solve_ivp(prob: _Problem, integrator: str, atol) -> _Solution:
         atol = float(np.ldexp(_checks.positive(atol, "atol"), prob.scale))
     S = riccati.solve_riccati_ivp(prob.model, W, tp, integrator, prob.rtol, atol)
     samples = riccati.Samples(prob.model)
-    A, B = samples.nodes(tp)
-    dB = riccati.node_slopes(tp, B, samples.gauss(tp)[1])
-    return _Solution(tp, S, (A, B, dB), tp, S, None, 1)
+    AB = _node_model(tp, *samples.nodes(tp), *samples.gauss(tp))
+    return _Solution(tp, S, AB, tp, S, None, 1)
 
 
 def _check_solution(prob: _Problem, sol: _Solution, allow_indefinite: bool):
@@ -394,17 +398,21 @@ def _psd_fast(S: NDArray, scale: float) -> bool:
 def _table(ltv, prob: _Problem, sol: _Solution, proj, info: dict, method: str,
            integrator: str, extrapolate: str, coordinates: str, reference,
            tabulate_reference: bool):
-    """The gain table: slopes of S, K = R⁻¹ Bᵀ S and its slope at the nodes
-    (projected for reduced coordinates)."""
+    """The gain table: S, K = R⁻¹ Bᵀ S and their first two time derivatives
+    at the nodes, from the Riccati equation (projected for reduced
+    coordinates)."""
     W, tp, S = prob.W, sol.tp, sol.S
-    A, B, dB = sol.AB
-    dS = riccati.rhs(A, W.G(B), W.Q, S)
+    A, B, dA, dB, ddB = sol.AB
+    G, dG = W.G(B), W.dG(B, dB)
+    dS = riccati.rhs(A, G, W.Q, S)
+    ddS = riccati.rhs_slope(A, dA, G, dG, W.Q, S, dS)
     K = W.Rinv @ T(B) @ S
     dK = W.Rinv @ (T(dB) @ S + T(B) @ dS)
+    ddK = W.Rinv @ (T(ddB) @ S + 2.0 * T(dB) @ dS + T(B) @ ddS)
     S_fine = sol.S_fine
     if proj is not None:
-        S, dS, K, dK = reduced.reduce_table(ltv, tp, S, dS, K, dK, A,
-                                            prob.model.n)
+        S, dS, ddS, K, dK, ddK = reduced.reduce_table(
+            ltv, tp, (S, dS, ddS), (K, dK, ddK), A, dA, prob.model.n)
         if len(sol.fine) > len(tp):  # the internal solution, projected
             Pf = reduced.projector(ltv, sol.fine, prob.model.n)
             S_fine = Pf @ S_fine @ Pf
@@ -414,6 +422,7 @@ def _table(ltv, prob: _Problem, sol: _Solution, proj, info: dict, method: str,
 
     lqr = FiniteHorizonLQR(
         tp, unscale(S), unscale(dS), K, dK, unscale(W.Q), prob.R, unscale(W.Qf),
+        ddS=unscale(ddS), ddK=ddK,
         state_labels=getattr(ltv, "state_labels", None),
         input_labels=getattr(ltv, "input_labels", None),
         params=json_params(getattr(plant, "params", None)) if plant is not None

@@ -1,13 +1,15 @@
 """Gain files: the formats of :meth:`FiniteHorizonLQR.save`/``load``/``export``.
 
-``save`` writes format ``ltvgeo.FiniteHorizonLQR/2`` as ``.npz`` (numpy
+``save`` writes format ``ltvgeo.FiniteHorizonLQR/3`` as ``.npz`` (numpy
 arrays, no pickled objects) or ``.json`` (floats in round-trip ``repr``
-form): the time grid, S, K and their slopes at the nodes, the weights, the
-interpolation rule, the signal names and the plant's parameters. Gains use
-python-control's sign, ``u = u_d - K s``; format ``/1`` files (written
-before the sign change, ``u = u_d + K s``) load with K negated and a
-warning. Every problem with a file raises :class:`GainFileError`, naming
-the file and what is wrong; nothing is ever unpickled.
+form): the time grid, S, K and their first (and, for a quintic table,
+second) derivatives at the nodes, the weights, the interpolation rule, the
+signal names and the plant's parameters. Gains use python-control's sign,
+``u = u_d - K s``; format ``/2`` files (cubic tables) load unchanged, and
+format ``/1`` files (written before the sign change, ``u = u_d + K s``)
+load with K negated and a warning. Every problem with a file raises
+:class:`GainFileError`, naming the file and what is wrong; nothing is ever
+unpickled.
 
 ``export`` samples K(t) at a fixed rate for a table look-up on an embedded
 target (paper Remark 8): a CSV file, or a self-contained C99 header with
@@ -33,13 +35,17 @@ from .. import _checks
 
 __all__ = ["GainFileError", "GainExport"]
 
-FORMAT = "ltvgeo.FiniteHorizonLQR/2"
+FORMAT = "ltvgeo.FiniteHorizonLQR/3"
 #: earlier formats and the sign of their K relative to the current one
-OLD_FORMATS = {"ltvgeo.FiniteHorizonLQR/1": -1.0}
-INTERPOLATION = "cubic_hermite"
+OLD_FORMATS = {"ltvgeo.FiniteHorizonLQR/2": 1.0,
+               "ltvgeo.FiniteHorizonLQR/1": -1.0}
+#: the table's rules: with second derivatives, and with slopes only
+INTERPOLATIONS = ("quintic_hermite", "cubic_hermite")
 EXTRAPOLATE = ("error", "hold")
 COORDINATES = ("full", "reduced")
 ARRAYS = ("timepts", "S_table", "dS_table", "K_table", "dK_table", "Q", "R", "Qf")
+#: the arrays of a quintic table only
+SECOND = ("ddS_table", "ddK_table")
 _NPY_MAGIC = b"\x93NUMPY"
 _ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
 _MAX_EXPORT_SAMPLES = 10_000_000
@@ -96,14 +102,14 @@ def write(path, record: dict, arrays: dict[str, NDArray]) -> str:
     record = dict(record, format=FORMAT)
     if kind == "json":
         doc = dict(record)
-        for k in ARRAYS:
+        for k in arrays:
             doc[k] = np.asarray(arrays[k]).tolist()
         with open(name, "w", encoding="utf-8") as f:
             json.dump(doc, f, allow_nan=False)
     else:
         with open(name, "wb") as f:  # a file object: numpy adds no suffix
             np.savez(f, meta=np.array(json.dumps(record)),
-                     **{k: np.asarray(arrays[k]) for k in ARRAYS})
+                     **{k: np.asarray(v) for k, v in arrays.items()})
     return name
 
 
@@ -150,7 +156,7 @@ def _read_json(name: str) -> tuple[dict, dict]:
         raise GainFileError(name, f"the JSON document is a "
                                   f"{type(doc).__name__}, not an object with "
                                   f"the keys {', '.join(ARRAYS)}, ...")
-    return doc, {k: doc[k] for k in ARRAYS if k in doc}
+    return doc, {k: doc[k] for k in ARRAYS + SECOND if k in doc}
 
 
 def _read_npz(name: str, head: bytes) -> tuple[dict, dict]:
@@ -167,7 +173,7 @@ def _read_npz(name: str, head: bytes) -> tuple[dict, dict]:
             files = set(z.files)
             if "meta" not in files:
                 raise GainFileError(name, "no 'meta' entry: not a gain table")
-            raw = {k: z[k] for k in ARRAYS if k in files}
+            raw = {k: z[k] for k in ARRAYS + SECOND if k in files}
             meta = z["meta"]
     except GainFileError:
         raise
@@ -211,7 +217,7 @@ def _check_record(name: str, rec: dict) -> float:
     if not isinstance(rec["method"], str):
         raise GainFileError(name, "method must be a string")
     for key, options in (("extrapolate", EXTRAPOLATE),
-                         ("interpolation", (INTERPOLATION,)),
+                         ("interpolation", INTERPOLATIONS),
                          ("coordinates", COORDINATES)):
         v = rec.get(key, "full")
         if not (isinstance(v, str) and v in options):
@@ -243,10 +249,13 @@ def _as_real(name: str, key: str, value: Any) -> NDArray:
 
 
 def _check_arrays(name: str, raw: dict, rec: dict) -> dict[str, NDArray]:
-    missing = [k for k in ARRAYS if k not in raw]
+    quintic = rec["interpolation"] == INTERPOLATIONS[0]
+    need = ARRAYS + (SECOND if quintic else ())
+    missing = [k for k in need if k not in raw]
     if missing:
-        raise GainFileError(name, f"missing arrays {', '.join(missing)}")
-    arr = {k: _as_real(name, k, raw[k]) for k in ARRAYS}
+        raise GainFileError(name, f"missing arrays {', '.join(missing)}"
+                            + (" (a quintic_hermite table)" if quintic else ""))
+    arr = {k: _as_real(name, k, raw[k]) for k in need}
     tp = arr["timepts"]
     if tp.ndim != 1 or len(tp) < 2:
         raise GainFileError(name, f"timepts must be a 1-D grid of at least 2 "
@@ -259,6 +268,8 @@ def _check_arrays(name: str, raw: dict, rec: dict) -> dict[str, NDArray]:
     N, n, m = len(tp), len(rec["state_labels"]), len(rec["input_labels"])
     want = {"S_table": (N, n, n), "dS_table": (N, n, n), "K_table": (N, m, n),
             "dK_table": (N, m, n), "Q": (n, n), "R": (m, m), "Qf": (n, n)}
+    if quintic:
+        want.update(ddS_table=(N, n, n), ddK_table=(N, m, n))
     for k, shape in want.items():
         if arr[k].shape != shape:
             raise GainFileError(name, f"{k} must have shape {shape} ({N} "

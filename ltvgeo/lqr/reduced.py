@@ -17,9 +17,10 @@ Method: hence ``S_s = P S_full P`` and ``K_s = K_full P`` with the
 orthogonal projector ``P = N Nᵀ = I - C⁺ C`` at the nodes — no basis, no
 transport along the horizon. Under invariance its slope needs no Ċ: for an
 orthogonal projector ``Ṗ = (I-P) Ṗ P + [(I-P) Ṗ P]ᵀ`` and invariance says
-``(I-P) Ṗ P = (I-P) A P``, so ``Ṗ = (I-P) A P + P Aᵀ (I-P)``; the slopes
-``Ṡ_s = Ṗ S P + P Ṡ P + P S Ṗ`` and ``K̇_s = K̇ P + K Ṗ`` keep the cubic
-Hermite tables 4th order. The invariance is checked first, at 17 times,
+``(I-P) Ṗ P = (I-P) A P``, so ``Ṗ = (I-P) A P + P Aᵀ (I-P)`` holds at all
+times and can be differentiated once more for P̈ (needs Ȧ only). The
+derivatives of ``S_s`` and ``K_s`` by the product rule keep the quintic
+Hermite tables 6th order. The invariance is checked first, at 17 times,
 with :func:`ltvgeo.controllability.invariance_residuals` (Ċ from
 ``ltv.taylor`` or, where the model cannot be differentiated, 4th-order
 differences of ``ltv.constraint``).
@@ -31,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..controllability import INVARIANCE_RTOL, invariance_residuals
-from .riccati import T, sample_model, sym
+from .riccati import T, sample_model, sandwich, sym
 
 __all__: list[str] = []
 
@@ -56,11 +57,15 @@ def projector(ltv, tp: NDArray, n: int, C: NDArray | None = None) -> NDArray:
     return sym(np.eye(n) - CT @ np.linalg.solve(C @ CT, C))
 
 
-def projector_and_slope(ltv, tp: NDArray, A: NDArray, n: int):
-    """P at the nodes and ``Ṗ = (I-P) A P + P Aᵀ (I-P)`` (module docstring)."""
+def projector_derivatives(ltv, tp: NDArray, A: NDArray, dA: NDArray, n: int):
+    """P at the nodes, ``Ṗ = X + Xᵀ`` with ``X = (I-P) A P`` and ``P̈ = Ẋ + Ẋᵀ``,
+    ``Ẋ = -Ṗ A P + (I-P) (Ȧ P + A Ṗ)`` (module docstring)."""
     P = projector(ltv, tp, n)
-    X = (np.eye(n) - P) @ A @ P
-    return P, X + T(X)
+    I_P = np.eye(n) - P
+    X = I_P @ A @ P
+    dP = X + T(X)
+    dX = -dP @ A @ P + I_P @ (dA @ P + A @ dP)
+    return P, dP, dX + T(dX)
 
 
 def _constraint_derivative(ltv, t0: float, t1: float, n: int, m: int):
@@ -103,11 +108,12 @@ def check_invariance(ltv, t0: float, t1: float, n: int, m: int) -> float:
     return resid
 
 
-def reduce_table(ltv, tp, S, dS, K, dK, A, n):
+def reduce_table(ltv, tp, S3, K3, A, dA, n):
     """Tables of the reduced-coordinate LQR from the full-coordinate one:
-    ``S_s = P S P``, ``K_s = K P`` with slopes from Ṗ (module docstring)."""
-    P, dP = projector_and_slope(ltv, tp, A, n)
-    Ss = sym(P @ S @ P)
-    dPSP = dP @ S @ P
-    dSs = sym(dPSP + T(dPSP) + P @ dS @ P)
-    return Ss, dSs, K @ P, dK @ P + K @ dP
+    ``S_s = P S P``, ``K_s = K P`` and their first two derivatives from the
+    projector's (module docstring). ``S3``, ``K3``: S and K with their
+    first and second derivatives at the nodes ``tp``."""
+    P, dP, ddP = projector_derivatives(ltv, tp, A, dA, n)
+    K, dK, ddK = K3
+    return (*sandwich(P, dP, ddP, *S3), K @ P, dK @ P + K @ dP,
+            ddK @ P + 2.0 * dK @ dP + K @ ddP)

@@ -65,6 +65,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from ._expm import expm_multi, expm_near_identity
+from .hermite import quintic_hermite
 
 __all__: list[str] = []
 
@@ -138,6 +139,11 @@ class Weights:
     def G(self, B: NDArray) -> NDArray:
         """B R⁻¹ Bᵀ."""
         return B @ self.Rinv @ T(B)
+
+    def dG(self, B: NDArray, dB: NDArray) -> NDArray:
+        """d/dt (B R⁻¹ Bᵀ) from dB/dt."""
+        X = dB @ self.Rinv @ T(B)
+        return X + T(X)
 
 
 def rhs(A: NDArray, G: NDArray, Q: NDArray, S: NDArray) -> NDArray:
@@ -320,37 +326,59 @@ def coarse_samples(X3: NDArray) -> NDArray:
     return np.einsum("ji,ki...->kj...", WCOARSE, X6)
 
 
-def _slope_weights() -> tuple[NDArray, NDArray]:
-    """Derivatives at 0 and at 1 (per unit step) of the quartic through an
-    interval's ends and its three Gauss points."""
+def _node_weights() -> NDArray:
+    """Weights (2, 2, 5) of the first and second derivatives at 0 and at 1
+    (per unit step) of the quartic through an interval's ends and its three
+    Gauss points."""
     c = np.concatenate([[0.0], GAUSS, [1.0]])
     V = np.vander(c, 5, increasing=True)
-    return (np.linalg.solve(V.T, np.array([0, 1, 0, 0, 0.0])),
-            np.linalg.solve(V.T, np.array([0, 1, 2, 3, 4.0])))
+    rows = [[0, 1, 0, 0, 0.0], [0, 1, 2, 3, 4.0],     # d/dx at 0, at 1
+            [0, 0, 2, 0, 0.0], [0, 0, 2, 6, 12.0]]    # d²/dx² at 0, at 1
+    return np.linalg.solve(V.T, np.array(rows).T).T.reshape(2, 2, 5)
 
 
-_D0, _D1 = _slope_weights()
+_NODE_W = _node_weights()
 
 
-def node_slopes(tp: NDArray, B: NDArray, B3: NDArray) -> NDArray:
-    """dB/dt at the nodes from the quartic through each interval's end
-    samples ``B`` and Gauss samples ``B3`` (the mean of the two one-sided
-    values at interior nodes)."""
-    pts = np.concatenate([B[:-1, None], B3, B[1:, None]], axis=1)  # (N,5,n,m)
-    h = np.diff(tp)[:, None, None]
-    left = np.einsum("j,kjab->kab", _D0, pts) / h     # at t_k from [t_k, t_k+1]
-    right = np.einsum("j,kjab->kab", _D1, pts) / h    # at t_k+1
-    dB = np.empty_like(B)
-    dB[:-1] = left
-    dB[1:-1] = 0.5 * (dB[1:-1] + right[:-1])
-    dB[-1] = right[-1]
-    return dB
+def node_derivatives(tp: NDArray, X: NDArray, X3: NDArray
+                     ) -> tuple[NDArray, NDArray]:
+    """dX/dt and d²X/dt² at the nodes from the quartic through each
+    interval's end samples ``X`` and Gauss samples ``X3`` (the mean of the
+    two one-sided values at interior nodes)."""
+    pts = np.concatenate([X[:-1, None], X3, X[1:, None]], axis=1)  # (N,5,...)
+    h = np.diff(tp).reshape((-1,) + (1,) * (X.ndim - 1))
+    out = []
+    for p, W in ((1, _NODE_W[0]), (2, _NODE_W[1])):
+        left = np.einsum("j,kj...->k...", W[0], pts) / h ** p   # at t_k
+        right = np.einsum("j,kj...->k...", W[1], pts) / h ** p  # at t_k+1
+        D = np.empty_like(X)
+        D[:-1] = left
+        D[1:-1] = 0.5 * (D[1:-1] + right[:-1])
+        D[-1] = right[-1]
+        out.append(D)
+    return out[0], out[1]
+
+
+def rhs_slope(A, dA, G, dG, Q, S, dS) -> NDArray:
+    """d²S/dt² from the Riccati equation differentiated once (Q constant):
+    ``-(ȦᵀS + AᵀṠ + ṠA + SȦ - ṠGS - SĠS - SGṠ)``."""
+    X = T(dA) @ S + T(A) @ dS
+    Y = dS @ G @ S
+    return -(X + T(X) - Y - T(Y) - S @ dG @ S)
+
+
+def sandwich(P, dP, ddP, S, dS, ddS) -> tuple[NDArray, NDArray, NDArray]:
+    """``P S P`` (P, S symmetric) and its first two time derivatives."""
+    X = dP @ S @ P
+    Y = ddP @ S @ P + 2.0 * dP @ dS @ P + dP @ S @ dP
+    return (sym(P @ S @ P), sym(X + T(X) + P @ dS @ P),
+            sym(Y + T(Y) + P @ ddS @ P))
 
 
 # ----------------------------------------------------------------------
 # default grid
 # ----------------------------------------------------------------------
-_C_INT, _C_END = 1.5, 0.028
+_C_INT, _C_END = 4.0, 0.1
 _GRID_SAMPLES = 257
 
 
@@ -402,7 +430,7 @@ def default_grid(A, B, tq, W: Weights, rtol: float, max_nodes: int) -> NDArray:
     L = t1 - t0
     G = W.G(B)
     dens = _density(A, G, W, L, rtol)
-    c_end = _C_END * (rtol / 1e-9) ** 0.25
+    c_end = _C_END * (rtol / 1e-9) ** (1.0 / 6.0)
     with np.errstate(all="ignore"):
         lam_end = np.linalg.norm(G[-1] @ W.Qf, 2) + np.linalg.norm(A[-1])
         tau0 = min(L, 1.0 / max(lam_end, 1e-300))
@@ -528,12 +556,13 @@ class Samples:
 @dataclass
 class MagnusSolution:
     """Result of :func:`solve_magnus`: S on the grid ``tp``, A, B at its
-    nodes and at the Gauss points of its intervals (B3)."""
+    nodes and at the Gauss points of its intervals (A3, B3)."""
 
     tp: NDArray
     S: NDArray
     A: NDArray
     B: NDArray
+    A3: NDArray
     B3: NDArray
     estimate: float
     passes: int
@@ -547,25 +576,27 @@ def _estimates(tp, half, fine_maps, Sf, A, B, W: Weights, A3, G3, proj,
     Eh, Gh, Wh = fine_maps
     E, G, Wc = interval_maps(np.diff(tp), coarse_samples(A3), coarse_samples(G3),
                              W.Q, progress)
+    mid = 0.5 * (tp[1:] + tp[:-1])
     with np.errstate(all="ignore"):
         S = backward(E, G, Wc, W.Qf)
         Smid = apply(Eh[1::2], Gh[1::2], Wh[1::2], S[1:])
         S2 = apply(Eh[0::2], Gh[0::2], Wh[0::2], Smid)
-        dS = rhs(A[0::2], W.G(B[0::2]), W.Q, S)
-        hh = np.diff(tp)[:, None, None]
+        Gn = W.G(B)
+        dA = node_derivatives(half, A, A3)[0]
+        dG = node_derivatives(half, Gn, G3)[0]
+        dS = rhs(A[0::2], Gn[0::2], W.Q, S)
+        ddS = rhs_slope(A[0::2], dA[0::2], Gn[0::2], dG[0::2], W.Q, S, dS)
         if proj is None:
-            Sherm = 0.5 * (S[:-1] + S[1:]) + hh / 8.0 * (dS[:-1] - dS[1:])
+            Sherm = quintic_hermite(tp, S, dS, ddS)(mid)
             return (_relnorm(S, Sf[0::2]).max(), _relnorm(S2, S[:-1]),
                     _relnorm(Sherm, Sf[1::2]))
-        # the table of P S P interpolates with the slopes of P S P
-        Ph, dPh = proj(half, A)
-        Pc, dPc, Pm = Ph[0::2], dPh[0::2], Ph[1::2]
-        Sp = Pc @ S @ Pc
-        X = dPc @ S @ Pc
-        dSp = X + T(X) + Pc @ dS @ Pc
-        Sherm = 0.5 * (Sp[:-1] + Sp[1:]) + hh / 8.0 * (dSp[:-1] - dSp[1:])
-        return (_relnorm(Sp, Pc @ Sf[0::2] @ Pc).max(),
-                _relnorm(Pc[:-1] @ S2 @ Pc[:-1], Sp[:-1]),
+        # the table of P S P interpolates with the derivatives of P S P
+        Ph, dPh, ddPh = proj(half, A, dA)
+        P, dP, ddP, Pm = Ph[0::2], dPh[0::2], ddPh[0::2], Ph[1::2]
+        Sp, dSp, ddSp = sandwich(P, dP, ddP, S, dS, ddS)
+        Sherm = quintic_hermite(tp, Sp, dSp, ddSp)(mid)
+        return (_relnorm(Sp, P @ Sf[0::2] @ P).max(),
+                _relnorm(P[:-1] @ S2 @ P[:-1], Sp[:-1]),
                 _relnorm(Sherm, Pm @ Sf[1::2] @ Pm))
 
 
@@ -576,27 +607,32 @@ def _relnorm(X, Y):
     return np.where(np.isfinite(r), r, np.inf)
 
 
+#: error ratios of one halving, coarse grid over fine grid, for the Magnus
+#: maps and for the quintic Hermite table (both 2⁶ in the limit; measured
+#: 26-70 and 39-70 on the benchmark problems, rounded down)
+_HALVING_MAGNUS, _HALVING_HERMITE = 20.0, 32.0
+
+
 def _pieces(eg, el, ei, rtol):
     """How many pieces each coarse interval is split into: intervals with a
-    large Hermite error ``ei`` by the h⁴ law; when the global estimate is
-    too large, the intervals with the largest local errors are halved (the
-    factors 20 and 16 are the measured error ratios of one halving, rounded
-    down from 2⁶ and 2⁴)."""
+    large Hermite error ``ei`` by the h⁶ law; when the global estimate is
+    too large, the intervals with the largest local errors are halved."""
+    fm, fh = _HALVING_MAGNUS, _HALVING_HERMITE
     with np.errstate(all="ignore"):
         pieces = np.where(
-            ei > 16.0 * rtol,
-            np.clip(np.ceil(1.2 * (ei / (16.0 * rtol)) ** 0.25), 2, 8), 1)
+            ei > fh * rtol,
+            np.clip(np.ceil(1.2 * (ei / (fh * rtol)) ** (1.0 / 6.0)), 2, 8), 1)
         if not np.isfinite(eg):  # coarse pass broke down: halve everywhere
             pieces = np.where(np.isfinite(el) & np.isfinite(ei),
                               np.maximum(pieces, 2), 8)
-        elif eg > 20.0 * rtol:
-            pieces = np.where(el >= el.max() * 20.0 * rtol / eg,
+        elif eg > fm * rtol:
+            pieces = np.where(el >= el.max() * fm * rtol / eg,
                               np.maximum(pieces, 2), pieces)
     return pieces.astype(int)
 
 
 def _out_of_nodes(tp, el, ei, est, rtol, max_nodes, wanted):
-    k = int(np.argmax(ei if ei.max() > 16.0 * rtol else el))
+    k = int(np.argmax(ei if ei.max() > _HALVING_HERMITE * rtol else el))
     return RuntimeError(
         f"finite_horizon_lqr ran out of nodes: the error control needs "
         f"{wanted} nodes, more than max_nodes = {max_nodes}, to reach rtol = "
@@ -645,7 +681,7 @@ def solve_magnus(model: Model, W: Weights, tp: NDArray, rtol: float, *,
             break
         eg, el, ei = _estimates(tp, half, fine, Sf, A, B, Wb, A3, G3, proj,
                                 progress)
-        est = max(eg / 20.0, ei.max() / 16.0)
+        est = max(eg / _HALVING_MAGNUS, ei.max() / _HALVING_HERMITE)
         if est <= rtol:
             break
         pieces = _pieces(eg, el, ei, rtol)
@@ -658,7 +694,8 @@ def solve_magnus(model: Model, W: Weights, tp: NDArray, rtol: float, *,
             f"finite_horizon_lqr: error control stopped after {max_iter} "
             f"refinements with estimated relative error {est:.2g} > rtol = "
             f"{rtol:.2g}", RuntimeWarning, stacklevel=4)
-    return MagnusSolution(half, Sf / (d * d), A, B, B3, float(est), it + 1)
+    return MagnusSolution(half, Sf / (d * d), A, B, A3, B3, float(est),
+                          it + 1)
 
 
 # ----------------------------------------------------------------------

@@ -2,9 +2,10 @@
 
 The table stores, at the nodes of its time grid, the Riccati solution S,
 the gain ``K = R⁻¹ Bᵀ S`` (python-control's and Drake's sign: the tracking
-law is ``u = u_d(t) - K(t) s``) and their time derivatives, and
-interpolates both by piecewise cubic Hermite polynomials
-(:class:`scipy.interpolate.CubicHermiteSpline`, 4th order), so it needs no
+law is ``u = u_d(t) - K(t) s``) and their first two time derivatives, and
+interpolates both by piecewise quintic Hermite polynomials (6th order,
+:mod:`ltvgeo.lqr.hermite`; tables with first derivatives only, such as
+files of format ``/2``, interpolate by cubic Hermite), so it needs no
 access to the LTV model. It is saved and loaded without pickle
 (:mod:`ltvgeo.lqr.files`), exported for embedded targets, and turned into a
 python-control I/O system by :meth:`FiniteHorizonLQR.controller`.
@@ -18,12 +19,12 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import CubicHermiteSpline
 
 from .. import _checks
 from ..spaces.base import BatchMaps
 from . import files
 from .files import GainExport
+from .hermite import hermite
 
 __all__ = ["FiniteHorizonLQR"]
 
@@ -45,6 +46,10 @@ class FiniteHorizonLQR:
         derivative at the nodes.
     Q, R, Qf : array_like
         Weights (recorded).
+    ddS, ddK : array_like, optional
+        Second time derivatives of S (N, n, n) and K (N, m, n) at the
+        nodes, both or neither: with them the table interpolates by quintic
+        Hermite, without them by cubic Hermite.
     state_labels, input_labels : list of str, optional
         Names of s and u (default ``s[i]``, ``u[i]``).
     params : dict, optional
@@ -53,8 +58,8 @@ class FiniteHorizonLQR:
         How the table was computed (recorded).
     extrapolate : {"error", "hold"}, optional
         Policy outside ``[timepts[0], timepts[-1]]``.
-    interpolation : str, optional
-        Only ``"cubic_hermite"``.
+    interpolation : {"quintic_hermite", "cubic_hermite"}, optional
+        Default from ``ddS``/``ddK``; if given it must agree with them.
     plant, reference : object, optional
         Used by :meth:`controller` (not saved).
     info : dict, optional
@@ -75,6 +80,8 @@ class FiniteHorizonLQR:
         Riccati solution and its time derivative on the grid.
     K_table, dK_table : ndarray (N, m, n)
         Gain and its time derivative on the grid.
+    ddS_table, ddK_table : ndarray or None
+        Second time derivatives on the grid (None for a cubic table).
     Q, R, Qf : ndarray
         Weights.
     state_labels, input_labels : list of str
@@ -84,8 +91,10 @@ class FiniteHorizonLQR:
     extrapolate : {"error", "hold"}
         Policy for times outside ``[timepts[0], timepts[-1]]``: raise a
         ``ValueError`` (default) or hold the end values.
-    interpolation : str
-        ``"cubic_hermite"``.
+    interpolation : {"quintic_hermite", "cubic_hermite"}
+        ``"quintic_hermite"`` (error ~ h⁶/46080 max|S⁽⁶⁾| between nodes h
+        apart) when the second derivatives are stored, else
+        ``"cubic_hermite"`` (~ h⁴/384 max|S⁽⁴⁾|).
     coordinates : {"full", "reduced"}
         ``"reduced"``: the gains were computed on z with ``s = N(t) z``;
         ``K(t)`` and ``S(t)`` vanish on the constrained directions
@@ -97,9 +106,10 @@ class FiniteHorizonLQR:
         of an older format was converted on loading.
     """
 
-    def __init__(self, timepts, S, dS, K, dK, Q, R, Qf, *, state_labels=None,
+    def __init__(self, timepts, S, dS, K, dK, Q, R, Qf, *, ddS=None, ddK=None,
+                 state_labels=None,
                  input_labels=None, params=None, method="magnus",
-                 extrapolate="error", interpolation=files.INTERPOLATION,
+                 extrapolate="error", interpolation=None,
                  plant=None, reference=None, info=None, coordinates="full",
                  tabulate_reference=False):
         self.timepts = _checks.time_grid(timepts, "timepts")
@@ -115,7 +125,8 @@ class FiniteHorizonLQR:
         self.Q = _checks.real_array(Q, "Q", shape=(n, n))
         self.R = _checks.real_array(R, "R", shape=(m, m))
         self.Qf = _checks.real_array(Qf, "Qf", shape=(n, n))
-        _checks.choice(interpolation, "interpolation", (files.INTERPOLATION,))
+        self.ddS_table, self.ddK_table, interpolation = _second_derivatives(
+            ddS, ddK, interpolation, (N, n, n), (N, m, n))
         self.extrapolate = _checks.choice(extrapolate, "extrapolate",
                                           files.EXTRAPOLATE)
         self.coordinates = _checks.choice(coordinates, "coordinates",
@@ -130,10 +141,11 @@ class FiniteHorizonLQR:
         self._tabulate_reference = bool(tabulate_reference)
         self.info = dict(info or {})
         tp = self.timepts
-        self._Ssp = CubicHermiteSpline(tp, self.S_table.reshape(N, -1),
-                                       self.dS_table.reshape(N, -1), axis=0)
-        self._Ksp = CubicHermiteSpline(tp, self.K_table.reshape(N, -1),
-                                       self.dK_table.reshape(N, -1), axis=0)
+        quintic = self.ddS_table is not None
+        self._Ssp = hermite(tp, self.S_table, self.dS_table,
+                            self.ddS_table if quintic else None)
+        self._Ksp = hermite(tp, self.K_table, self.dK_table,
+                            self.ddK_table if quintic else None)
 
     @property
     def reference(self):
@@ -267,9 +279,9 @@ class FiniteHorizonLQR:
     def save(self, path) -> str:
         """Write the table to ``path``: ``.json`` → JSON, otherwise ``.npz``.
 
-        The file records the time grid, S, K and their slopes at the nodes, the
-        weights, the interpolation rule, the state and input names and the
-        plant's parameters (format ``ltvgeo.FiniteHorizonLQR/2``, see
+        The file records the time grid, S, K and their derivatives at the
+        nodes, the weights, the interpolation rule, the state and input names
+        and the plant's parameters (format ``ltvgeo.FiniteHorizonLQR/3``, see
         :mod:`ltvgeo.lqr.files`). ``.npz`` files hold no pickled objects;
         JSON stores floats in round-trip ``repr`` form, so both reproduce
         ``K(t)`` bit for bit. A name without ``.npz`` or ``.json`` gets
@@ -291,15 +303,18 @@ class FiniteHorizonLQR:
                   "input_labels": self.input_labels, "params": self.params,
                   "coordinates": self.coordinates,
                   "gain_sign": "u = u_d - K s"}
-        return files.write(path, record, {k: getattr(self, k) for k in files.ARRAYS})
+        names = files.ARRAYS + (files.SECOND if self.ddS_table is not None
+                                else ())
+        return files.write(path, record, {k: getattr(self, k) for k in names})
 
     @classmethod
     def load(cls, path) -> FiniteHorizonLQR:
         """Read a table written by :meth:`save` (``.npz`` or ``.json``).
 
-        Files of format ``ltvgeo.FiniteHorizonLQR/1`` (gains with the old
-        sign, ``u = u_d + K s``) are converted to the current sign with a
-        warning; ``info["note"]`` records the conversion.
+        Files of format ``ltvgeo.FiniteHorizonLQR/2`` (cubic Hermite tables)
+        load as they are; files of format ``/1`` (gains with the old sign,
+        ``u = u_d + K s``) are converted to the current sign with a warning;
+        ``info["note"]`` records the conversion.
 
         Parameters
         ----------
@@ -332,7 +347,9 @@ class FiniteHorizonLQR:
                           "to update the file", UserWarning, stacklevel=2)
         return cls(arr["timepts"], arr["S_table"], arr["dS_table"],
                    sign * arr["K_table"], sign * arr["dK_table"], arr["Q"],
-                   arr["R"], arr["Qf"], state_labels=rec["state_labels"],
+                   arr["R"], arr["Qf"], ddS=arr.get("ddS_table"),
+                   ddK=None if "ddK_table" not in arr else sign * arr["ddK_table"],
+                   state_labels=rec["state_labels"],
                    input_labels=rec["input_labels"], params=rec["params"],
                    method=rec["method"], extrapolate=rec["extrapolate"],
                    interpolation=rec["interpolation"],
@@ -456,6 +473,27 @@ class FiniteHorizonLQR:
                             name=name or "tvlqr", dt=0)
         sys.lqr = self
         return sys
+
+
+def _second_derivatives(ddS, ddK, interpolation, shape_S, shape_K):
+    """``(ddS, ddK, interpolation)`` checked: both tables or neither, and an
+    ``interpolation`` that agrees with them."""
+    if (ddS is None) != (ddK is None):
+        raise ValueError("ddS and ddK must be given together (quintic Hermite "
+                         "table) or not at all (cubic Hermite table)")
+    want = files.INTERPOLATIONS[ddS is None]
+    if interpolation is None:
+        interpolation = want
+    _checks.choice(interpolation, "interpolation", files.INTERPOLATIONS)
+    if interpolation != want:
+        raise ValueError(
+            f"interpolation={interpolation!r} needs "
+            f"{'ddS and ddK' if ddS is None else 'no ddS and ddK'}; "
+            f"with{'out' if ddS is None else ''} them the table is {want!r}")
+    if ddS is None:
+        return None, None, interpolation
+    return (_checks.real_array(ddS, "ddS", shape=shape_S),
+            _checks.real_array(ddK, "ddK", shape=shape_K), interpolation)
 
 
 def _check_reference(reference, plant, t0: float) -> None:

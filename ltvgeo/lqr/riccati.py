@@ -41,7 +41,7 @@ interval maps). The solver then runs a Richardson test: the backward pass
 on the grid with all midpoints added (fine) against the pass on the grid
 itself (coarse, whose Gauss-point Hamiltonians are interpolated from the
 fine ones), giving the global error, the local errors (step doubling) and
-the cubic-Hermite midpoint error; intervals are split until the estimates
+the quintic-Hermite midpoint error; intervals are split until the estimates
 meet ``rtol``, and the fine solution is returned.
 
 Model samples
@@ -396,9 +396,11 @@ def _density(A, G, W: Weights, L: float, rtol: float) -> NDArray:
     """Interior grid density 1/h(t) = ρ(t)/c on the sample times.
 
     ρ = 2‖A‖_F + 0.2 √(‖G‖_F ‖Q‖_F) + 1/L (the time scales of the
-    open-loop motion and of the closed loop), c = 1.5 (rtol/1e-9)^(1/6),
+    open-loop motion and of the closed loop), c = 4 (rtol/1e-9)^(1/6),
     and ``h max|Re λ(H)| ≤ cap(rtol)`` (eigenvalues on every 4th sample,
     each sample interval taking the larger of its two end values).
+    Calibrated with the quintic tables on the benchmark problems (the LQR
+    docs page gives the trade-off).
     """
     c = _C_INT * (rtol / 1e-9) ** (1.0 / 6.0)
     with np.errstate(all="ignore"):  # overflow: inf density, refused later
@@ -422,7 +424,7 @@ def default_grid(A, B, tq, W: Weights, rtol: float, max_nodes: int) -> NDArray:
     Step h(t) with 1/h = ρ(t)/c + 1/(c_end (T - t + τ0)) (:func:`_density`);
     the second term grades the grid geometrically (ratio 1 + c_end) towards
     T, where S relaxes from Qf on the scale τ0 = 1/(‖G(T) Qf‖ + ‖A(T)‖);
-    c_end = 0.028 (rtol/1e-9)^(1/4) for the cubic Hermite interpolation.
+    c_end = 0.1 (rtol/1e-9)^(1/6) for the quintic Hermite interpolation.
     Calibrated on the 3D-pendulum and random stiff problems (tests and
     benchmark); at least 16 intervals.
     """

@@ -156,3 +156,70 @@ def test_table_validates_second_derivatives():
     quintic = FiniteHorizonLQR(*args, ddS=lqr.ddS_table, ddK=lqr.ddK_table)
     t = np.linspace(0.0, 2.0, 77)
     assert np.array_equal(quintic.K(t), lqr.K(t))
+
+
+def test_maps_of_kept_intervals_are_reused_bit_for_bit(monkeypatch):
+    # a refinement recomputes only the intervals it splits; the kept ones
+    # reuse their maps, which equal a fresh computation exactly (the maps
+    # of an interval do not depend on the rest of the batch)
+    from ltvgeo.lqr import riccati
+
+    from ._lqr_problems import random_problem
+
+    ltv, Q, R, Qf = random_problem(4)
+    model = riccati.Model(ltv, 3, 2)
+    W = riccati.Weights(Q, np.linalg.inv(R), Qf)
+    store = riccati.Samples(model)
+    tp = np.linspace(0.0, 2.0, 17)
+    maps = riccati.Maps()
+    A3, B3 = store.gauss(tp)
+    maps.on(tp, A3, W.G(B3), Q)
+    pieces = np.ones(16, dtype=int)
+    pieces[[2, 9, 10]] = (2, 3, 2)
+    tp2 = riccati.refine(tp, pieces)
+    A3, B3 = store.gauss(tp2)
+    computed = []
+    real = riccati.interval_maps
+    monkeypatch.setattr(riccati, "interval_maps",
+                        lambda h, *a, **k: computed.append(len(h)) or real(h, *a, **k))
+    got = maps.on(tp2, A3, W.G(B3), Q)
+    assert computed == [7]  # the 2 + 3 + 2 pieces of the split intervals
+    fresh = real(np.diff(tp2), A3, W.G(B3), Q)
+    assert all(np.array_equal(g, f) for g, f in zip(got, fresh))
+
+
+def test_global_refinement_marks_the_intervals_carrying_the_excess():
+    # the global estimate 1.25x too large: the largest local errors are
+    # halved until they carry 1 - 0.5/1.25 = 60 % of the local error mass
+    # (the rule before halved only those within 1/1.25 of the largest)
+    from ltvgeo.lqr.riccati import _HALVING_MAGNUS, _pieces
+
+    rtol = 1e-9
+    el = np.array([1.0, 8.0, 0.5, 4.0, 2.0, 0.25, 0.25]) * 1e-9
+    ei = np.zeros_like(el)
+    eg = 1.25 * _HALVING_MAGNUS * rtol
+    p = _pieces(eg, el, ei, rtol)
+    # mass 16: 8 < 9.6 = 0.6 x 16 ≤ 8 + 4
+    assert p.tolist() == [1, 2, 1, 2, 1, 1, 1]
+    # the Hermite estimate splits by the h⁶ law, at most 8 pieces
+    ei = np.array([0, 0, 0, 0, 0, 0, 1e3]) * 32.0 * rtol
+    p = _pieces(0.0, el, ei, rtol)
+    assert p.tolist() == [1, 1, 1, 1, 1, 1, int(np.ceil(1.2 * 1e3 ** (1 / 6)))]
+
+
+def test_paper_spherical_pendulum_meets_the_default_rtol():
+    # before the marking above the refinement halved only the few largest
+    # local errors while the global estimate hovered at 1.01 rtol, and
+    # stopped after 8 passes with a warning (measured)
+    import warnings
+
+    from ltvgeo import variation_linearize
+    from ltvgeo.paper import paper_case
+
+    case = paper_case("spherical")
+    ltv = variation_linearize(case.plant, case.reference)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        lqr = finite_horizon_lqr(ltv, case.Q, case.R, case.Qf)
+    assert lqr.info["error_estimate"] <= 1e-9
+    assert lqr.info["refinements"] <= 3

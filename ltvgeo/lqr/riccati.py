@@ -248,6 +248,40 @@ def interval_maps(h: NDArray, A3: NDArray, G3: NDArray, Q: NDArray,
     return E, G, W
 
 
+class Maps:
+    """The Riccati maps of the last grid's intervals, kept for the next
+    grid: intervals it shares with the last one (both ends equal) reuse
+    their maps (their Gauss-point samples are the same too)."""
+
+    def __init__(self):
+        self.tp = self.maps = None
+
+    def on(self, tp: NDArray, A3: NDArray, G3: NDArray, Q: NDArray,
+           progress=None):
+        """(E, Γ, W) of the intervals of ``tp`` (:func:`interval_maps` for
+        the ones the last grid did not have)."""
+        N, n = len(tp) - 1, Q.shape[0]
+        have = np.zeros(N, dtype=bool)
+        if self.tp is not None:
+            k = np.searchsorted(self.tp, tp[:-1]).clip(0, len(self.tp) - 2)
+            have = (self.tp[k] == tp[:-1]) & (self.tp[k + 1] == tp[1:])
+        new = np.nonzero(~have)[0]
+        if not have.any():
+            maps = interval_maps(np.diff(tp), A3, G3, Q, progress)
+        else:
+            maps = tuple(np.empty((N, n, n)) for _ in range(3))
+            for M, old in zip(maps, self.maps):
+                M[have] = old[k[have]]
+            if len(new):
+                for M, M_new in zip(maps, interval_maps(
+                        tp[new + 1] - tp[new], A3[new], G3[new], Q, progress)):
+                    M[new] = M_new
+            if progress is not None:
+                progress.update(int(have.sum()))
+        self.tp, self.maps = tp, maps
+        return maps
+
+
 def compose(a, b):
     """Map of [t_a, t_b] ∪ [t_b, t_c]: S ↦ F_a(F_b(S))."""
     Ea, Ga, Wa = a
@@ -571,13 +605,14 @@ class MagnusSolution:
 
 
 def _estimates(tp, half, fine_maps, Sf, A, B, W: Weights, A3, G3, proj,
-               progress=None):
+               coarse: Maps, progress=None):
     """Richardson estimates on the coarse grid ``tp`` (module docstring):
     global ``eg`` (scalar), local ``el`` and Hermite midpoint ``ei`` (per
-    coarse interval), from the coarse pass and the fine solution ``Sf``."""
+    coarse interval), from the coarse pass (maps kept in ``coarse``) and
+    the fine solution ``Sf``."""
     Eh, Gh, Wh = fine_maps
-    E, G, Wc = interval_maps(np.diff(tp), coarse_samples(A3), coarse_samples(G3),
-                             W.Q, progress)
+    E, G, Wc = coarse.on(tp, coarse_samples(A3), coarse_samples(G3), W.Q,
+                         progress)
     mid = 0.5 * (tp[1:] + tp[:-1])
     with np.errstate(all="ignore"):
         S = backward(E, G, Wc, W.Qf)
@@ -618,7 +653,10 @@ _HALVING_MAGNUS, _HALVING_HERMITE = 20.0, 32.0
 def _pieces(eg, el, ei, rtol):
     """How many pieces each coarse interval is split into: intervals with a
     large Hermite error ``ei`` by the h⁶ law; when the global estimate is
-    too large, the intervals with the largest local errors are halved."""
+    too large, the intervals with the largest local errors are halved, as
+    many as carry the excess: the largest ``el`` whose sum reaches the
+    fraction ``1 - ½ target/eg`` of all local errors (halving an interval
+    removes ~98 % of its local error)."""
     fm, fh = _HALVING_MAGNUS, _HALVING_HERMITE
     with np.errstate(all="ignore"):
         pieces = np.where(
@@ -628,8 +666,11 @@ def _pieces(eg, el, ei, rtol):
             pieces = np.where(np.isfinite(el) & np.isfinite(ei),
                               np.maximum(pieces, 2), 8)
         elif eg > fm * rtol:
-            pieces = np.where(el >= el.max() * fm * rtol / eg,
-                              np.maximum(pieces, 2), pieces)
+            order = np.argsort(el)[::-1]
+            mass = np.cumsum(el[order])
+            m = np.searchsorted(mass, (1.0 - 0.5 * fm * rtol / eg) * mass[-1])
+            mark = order[:m + 1]
+            pieces[mark] = np.maximum(pieces[mark], 2)
     return pieces.astype(int)
 
 
@@ -666,6 +707,7 @@ def solve_magnus(model: Model, W: Weights, tp: NDArray, rtol: float, *,
             f"= {max_nodes}; raise max_nodes or give fewer timepts")
     Wb = W.balanced(d)
     store = Samples(model) if samples is None else samples
+    fine_maps, coarse_maps = Maps(), Maps()
     est, it = np.inf, 0
     while True:
         half = bisect(tp)
@@ -674,7 +716,7 @@ def solve_magnus(model: Model, W: Weights, tp: NDArray, rtol: float, *,
         if progress is not None:
             progress.total = progress.n + (len(half) - 1) + (len(tp) - 1)
             progress.set_postfix(refinement=it, nodes=len(half), refresh=False)
-        fine = interval_maps(np.diff(half), A3, G3, Wb.Q, progress)
+        fine = fine_maps.on(half, A3, G3, Wb.Q, progress)
         with np.errstate(all="ignore"):
             Sf = backward(*fine, Wb.Qf)
         check_escape(fine[1], Sf, half, model.n)
@@ -682,7 +724,7 @@ def solve_magnus(model: Model, W: Weights, tp: NDArray, rtol: float, *,
         if it == max_iter - 1:
             break
         eg, el, ei = _estimates(tp, half, fine, Sf, A, B, Wb, A3, G3, proj,
-                                progress)
+                                coarse_maps, progress)
         est = max(eg / _HALVING_MAGNUS, ei.max() / _HALVING_HERMITE)
         if est <= rtol:
             break

@@ -208,9 +208,9 @@ def test_global_refinement_marks_the_intervals_carrying_the_excess():
 
 
 def test_paper_spherical_pendulum_meets_the_default_rtol():
-    # before the marking above the refinement halved only the few largest
-    # local errors while the global estimate hovered at 1.01 rtol, and
-    # stopped after 8 passes with a warning (measured)
+    # from the quintic tables' coarser first grid, the earlier rule (halve
+    # the few largest local errors) left the global estimate at 1.01 rtol
+    # and stopped after 8 passes with a warning (measured); now 2 passes
     import warnings
 
     from ltvgeo import variation_linearize

@@ -28,7 +28,8 @@ The accuracy of ``taylor2`` against RKMK4 is reported as the largest
 difference of the estimates after the whole run (same data).
 
 Run ``python benchmarks/bench_ekf.py [--cycles N] [--repeat R]`` from the
-repository root.
+repository root (``--smoke``: 20 cycles, one repeat, a tenth of the
+reference-cost loops; what tests/test_benchmarks.py runs).
 """
 
 from __future__ import annotations
@@ -92,7 +93,7 @@ def timed(ekf, x0, P0, U, Y):
     return 1e6 * np.mean(imu), 1e6 * np.mean(full)
 
 
-def reference_costs(quad, x, u, repeat):
+def reference_costs(quad, x, u, repeat, scale=1.0):
     acc = quad.acceleration_function()
     X = x + 1e-30j * np.ones((18, 24))
     Ub = np.broadcast_to(u, (18, 4))
@@ -104,6 +105,7 @@ def reference_costs(quad, x, u, repeat):
                        ("18x18 matmul", lambda: M @ M, 3000),
                        ("ManifoldIntegrator.step", lambda: integ.step(0.0, x, u, DT),
                         100)]:
+        n = max(1, int(n * scale))
         best = np.inf
         for _ in range(repeat):
             a = time.thread_time()
@@ -118,7 +120,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cycles", type=int, default=400)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--smoke", action="store_true",
+                    help="20 cycles, 1 repeat: the code paths in seconds (tests)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.cycles, args.repeat = 20, 1
     case = paper_case("quadload")
     quad = case.plant
     ref = case.reference.resample(quad, dt=0.01)
@@ -137,7 +143,8 @@ def main(argv=None):
         for c, f in filters.items():
             r = timed(f, x0, P0, U, Y)
             best[c] = (min(best[c][0], r[0]), min(best[c][1], r[1]))
-    refs = reference_costs(quad, x0, ref.input(0.0), args.repeat)
+    refs = reference_costs(quad, x0, ref.input(0.0), args.repeat,
+                           scale=0.1 if args.smoke else 1.0)
     mm, cx = refs["18x18 matmul"], refs["acc (complex, 18 dirs)"]
     print(f"quadrotor-load V-EKF, {args.cycles} cycles of {DT * 1e3:g} ms, best of "
           f"{args.repeat} (CPU µs per cycle; in units of the reference costs "

@@ -2,7 +2,9 @@
 
 Run from the repository root: ``python benchmarks/ctrb_accuracy.py
 [--compare DIR]`` (``DIR``: another tree, e.g. the pre-refactor commit, run
-in the same session; accuracies side by side and time ratios).
+in the same session; accuracies side by side and time ratios;
+``--smoke``: one reference per system and one time, for
+tests/test_benchmarks.py).
 
 1. Block accuracy per order: the blocks M_k of :func:`ltv_ctrb` along random
    spherical-pendulum and 3D-pendulum references, against blocks computed
@@ -78,7 +80,7 @@ def exact_pendulum(p, ref, t):
     return A, B
 
 
-def block_accuracy():
+def block_accuracy(nref=5):
     rng = np.random.default_rng(0)
     worst, seconds = {}, {}
     for name, P, mkref, exact in (
@@ -86,7 +88,7 @@ def block_accuracy():
             ("pendulum3d", Pendulum3D, pendulum3d_reference, exact_pendulum)):
         for method in ("analytic", "auto"):
             err, spent = np.zeros(K + 1), 0.0
-            for _ in range(5):
+            for _ in range(nref):
                 p = P()
                 ref = mkref(p, rng, speed=rng.uniform(0.5, 3))
                 ltv = variation_linearize(p, ref, method)
@@ -100,27 +102,27 @@ def block_accuracy():
                      for g, w in zip(got, want)]
                 err = np.maximum(err, e)
             worst[f"{name} {method}"] = [float(v) for v in err]
-            seconds[f"{name} {method}"] = spent / 5
+            seconds[f"{name} {method}"] = spent / nref
     return worst, seconds
 
 
-def systems_table():
+def systems_table(nref=4, times=(0.25, 1.0, 1.75)):
     rng = np.random.default_rng(1)
     cases = []
-    for _ in range(4):
+    for _ in range(nref):
         p = Pendulum3D()
         cases.append(("pendulum3d", p, pendulum3d_reference(p, rng, speed=2.0)))
-    for _ in range(4):
+    for _ in range(nref):
         p = SphericalPendulum()
         cases.append(("spherical", p, spherical_reference(p, rng, speed=2.0)))
     p = QuadrotorLoad()
     cases.append(("quadload paper", p, quadrotor_reference(p)))
-    for _ in range(3):
+    for _ in range(nref - 1):
         cases.append(("quadload random", p, quadrotor_reference(p, rng)))
     lines, total = [], 0.0
     for name, p, ref in cases:
         ltv = variation_linearize(p, ref, "analytic")
-        for t in (0.25, 1.0, 1.75):
+        for t in times:
             t0 = time.perf_counter()
             res = constrained_controllability(ltv, t)
             dt = time.perf_counter() - t0
@@ -154,16 +156,19 @@ def main():
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--compare", metavar="DIR",
                     help="also run on another tree (e.g. the pre-refactor commit)")
+    ap.add_argument("--smoke", action="store_true",
+                    help="one reference per system, one time (tests)")
     args = ap.parse_args()
-    worst, seconds = block_accuracy()
-    lines, total = systems_table()
+    nref = 1 if args.smoke else 5
+    worst, seconds = block_accuracy(nref)
+    lines, total = (systems_table(1, (1.0,)) if args.smoke else systems_table())
     if args.json:
         print(json.dumps(dict(worst=worst, seconds=seconds, total=total)))
         return
     base = None
     if args.compare:
         base = baseline(__file__, args.compare)
-    print(f"Relative error of block M_k (worst of 5 references), k = 0..{K}; "
+    print(f"Relative error of block M_k (worst of {nref} references), k = 0..{K}; "
           "seconds per ltv_ctrb(order=10)")
     for key, e in worst.items():
         print(f"  {key:20s} " + " ".join(f"{v:.0e}" for v in e)

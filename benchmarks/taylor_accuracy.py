@@ -10,6 +10,9 @@ root (``--compare DIR`` also runs it on another tree, e.g. the
 pre-refactor commit, in the same session):
 
     PYTHONPATH=. python benchmarks/taylor_accuracy.py [--compare DIR]
+
+``--smoke`` (tests/test_benchmarks.py): every 10th time of each grid, and
+100 times timed once.
 """
 
 import math
@@ -108,10 +111,11 @@ def rel_errors(c, ex):
     return (np.abs(c - ex) / den).max(axis=(0, 2))
 
 
-def accuracy_rows():
+def accuracy_rows(stride=1):
     groups = [(1, 6), (7, 9), (10, 12)]
     rows = []
     for name, f, t, exact in CASES:
+        t = t[::stride]
         c, info = taylor_coefficients(f, t, K, full_output=True)
         c = c.reshape(t.size, K + 1, -1)
         ex = exact(t).reshape(c.shape)
@@ -125,8 +129,8 @@ def accuracy_rows():
     return rows
 
 
-def timing_rows():
-    t = np.linspace(0, 10, 1000)
+def timing_rows(n=1000, repeat=3):
+    t = np.linspace(0, 10, n)
     f = lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t])  # noqa: E731
     taylor_coefficients(f, t, 2)  # warm-up
     t0 = time.perf_counter()
@@ -136,11 +140,11 @@ def timing_rows():
     rows = []
     for order in (2, 6, 12):
         best = np.inf
-        for i in range(3):
+        for i in range(repeat):
             t0 = time.perf_counter()
             taylor_coefficients(f, t * (1 - 1e-9 * i), order)
             best = min(best, time.perf_counter() - t0)
-        rows.append(dict(order=order, seconds=best, base=base))
+        rows.append(dict(order=order, seconds=best, base=base, n=n))
     return rows
 
 
@@ -153,8 +157,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--compare", metavar="DIR")
+    ap.add_argument("--smoke", action="store_true",
+                    help="every 10th time, 100 times timed once (tests)")
     args = ap.parse_args()
-    acc, tim = accuracy_rows(), timing_rows()
+    if args.smoke:
+        acc, tim = accuracy_rows(stride=10), timing_rows(n=100, repeat=1)
+    else:
+        acc, tim = accuracy_rows(), timing_rows()
     if args.json:
         print(json.dumps(dict(acc=acc, tim=tim)))
         return
@@ -171,7 +180,7 @@ def main():
                   + f"  {b['ratio']:8.2g}")
     print()
     for i, r in enumerate(tim):
-        line = (f"1000 times, order {r['order']:2d}, 3 components: "
+        line = (f"{r['n']} times, order {r['order']:2d}, 3 components: "
                 f"{r['seconds'] * 1e3:6.1f} ms = {r['seconds'] / r['base']:5.0f} x one "
                 "real evaluation")
         if base:

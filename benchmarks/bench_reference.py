@@ -18,7 +18,8 @@ measured in the same run. ``--compare DIR`` also runs this script with
 subprocess and prints the ratios of the costs both versions have.
 
 Run ``python benchmarks/bench_reference.py [--compare DIR]`` from the
-repository root.
+repository root (``--smoke``: 1 s references, 100 times, one run; what
+tests/test_benchmarks.py runs).
 """
 
 import argparse
@@ -39,9 +40,19 @@ try:
 except ImportError:  # the pre-refactor layout
     from ltvgeo.trajectories import waypoint_trajectory, yaw_trajectory
 
-T = np.linspace(0.0, 10.0, 1000)
-T_RES = np.linspace(0.0, 10.0, 1001)
+SPAN = 10.0  # the references' horizon (--smoke: 1 s)
+REPEAT = 3   # timed runs, best taken (--smoke: 1)
+T = np.linspace(0.0, SPAN, 1000)
+T_RES = np.linspace(0.0, SPAN, 1001)
 T_MID = 0.005 + 0.01 * np.arange(1000)  # between the 0.01 samples
+
+
+def smoke():
+    """The smallest sizes (tests/test_benchmarks.py): 1 s, 100 times, 1 run."""
+    global SPAN, REPEAT, T, T_RES, T_MID
+    SPAN, REPEAT = 1.0, 1
+    T, T_RES = np.linspace(0.0, SPAN, 100), np.linspace(0.0, SPAN, 101)
+    T_MID = 0.005 + 0.01 * np.arange(100)
 
 
 def paper_attitude(t):
@@ -85,8 +96,8 @@ def figure_eight(t):
 
 def cases():
     p3, sp, quad = Pendulum3D(), SphericalPendulum(), QuadrotorLoad()
-    span = (0.0, 10.0)
-    tw = np.linspace(0.0, 10.0, 6)
+    span = (0.0, SPAN)
+    tw = np.linspace(0.0, 10.0, 6)  # (--smoke: the first second of it)
     wp = np.array([[0, 0, 0], [1, 1, 0.5], [2, 0, 1], [1, -1, 0.5], [0, 0, 0.2],
                    [0, 0, 0]])
     yield "Pendulum3D paper (VI-A)", p3, lambda: p3.reference(paper_attitude, span)
@@ -106,7 +117,8 @@ def cases():
                                   yaw_trajectory(tw, [0, 0.5, 1, 0.5, 0, 0]), span))
 
 
-def best_of(fn, n=3):
+def best_of(fn, n=None):
+    n = REPEAT if n is None else n
     best = np.inf
     for i in range(n):
         t0 = time.perf_counter()
@@ -123,8 +135,8 @@ def sample(ref, t):
 
 def costs(ref, n_scalar=50):
     """Seconds per 1000 times (batch, shifted per run) and per scalar call."""
-    batch = best_of(lambda i: sample(ref, T * (1 - 1e-9 * (i + 1))))
-    ts = np.linspace(0.0, 10.0, n_scalar)
+    batch = best_of(lambda i: sample(ref, T * (1 - 1e-9 * (i + 1)))) * 1000 / T.size
+    ts = np.linspace(0.0, SPAN, n_scalar)
     scalar = best_of(lambda i: [sample(ref, float(t)) for t in ts]) / n_scalar
     return batch, scalar
 
@@ -133,13 +145,13 @@ def scipy_table(ref, dt=0.01):
     """What a scipy user does: sample, spline entry-wise, evaluate."""
     from scipy.interpolate import make_interp_spline
 
-    t = np.linspace(0.0, 10.0, int(round(10.0 / dt)) + 1)
+    t = np.linspace(0.0, SPAN, int(round(SPAN / dt)) + 1)
     t0 = time.perf_counter()
     x, u = sample(ref, t)
     spl = make_interp_spline(t, np.hstack([x, u]), k=7, axis=0)
     build = time.perf_counter() - t0
-    batch = best_of(lambda i: spl(T * (1 - 1e-9 * (i + 1))))
-    ts = np.linspace(0.0, 10.0, 50)
+    batch = best_of(lambda i: spl(T * (1 - 1e-9 * (i + 1)))) * 1000 / T.size
+    ts = np.linspace(0.0, SPAN, 50)
     scalar = best_of(lambda i: [spl(float(s)) for s in ts]) / 50
     xe, ue = sample(ref, T_MID)
     err = np.abs(spl(T_MID) - np.hstack([xe, ue])).max()
@@ -232,7 +244,11 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--compare", metavar="DIR")
+    ap.add_argument("--smoke", action="store_true",
+                    help="1 s references, 100 times, one run (tests)")
     args = ap.parse_args()
+    if args.smoke:
+        smoke()
     rows = measure()
     if args.json:
         print(json.dumps(rows))

@@ -3,8 +3,25 @@
 The same closed loop (plant, controller u = u_d(t) - K(t) e(x, x_d(t)),
 reference) is integrated both ways; both are sampled every 0.1 s and
 compared against a tight solution (``solve_ivp`` DOP853, rtol 1e-12, in
-the embedding, with the exact reference). Accuracy is the largest state
-error over the samples.
+the embedding). Accuracy is the largest state error over the samples.
+
+The tight solution is independent of both timed sides: its integrator is
+neither, and for the flat references it evaluates ``x_d``, ``u_d`` from
+``reference.tabulate(rtol=1e-12)``, built once outside every timed region
+(a flat evaluation costs ~1 ms; DOP853 at rtol 1e-12 needs ~10⁴ of them).
+The table is certified: :meth:`ltvgeo.Reference.tabulate` refines until
+its error, checked against the exact flat values at three points per
+interval, is below rtol/4 relative to each entry's size, and this script
+checks it again against the flat reference at four other points per
+interval and prints the largest errors (~1e-15). The tight solution is
+computed at rtol 1e-12 and 1e-13 and their difference printed: the
+estimate of its error (measured once at T = 1 s: 7e-11 between the two
+rtols, while the 1e-12 solutions on the table and on the flat reference
+differ by 4e-12, so the table's error does not show; the table made it
+11x cheaper). The rtol-1e-13 solution is the reference of the errors.
+(The table is built the way ``finite_horizon_lqr`` tabulates the
+reference its controller tracks; python-control evaluates the flat
+reference itself.)
 
 Equal accuracy: python-control's tolerance is the *loosest* rung of the
 ladder rtol = 1e-3, 1e-4, ..., 1e-12 (atol = rtol/100) whose error is at
@@ -23,7 +40,10 @@ are printed in the same run.
 
 Cases
 -----
-1. ``pendulum3d/flat``: the 3D pendulum with its flat-output
+1. ``pendulum3d/flat`` (vectorized attitude R_z(1.5 t)) and
+   ``pendulum3d/scalar`` (the same attitude written for one time at a time,
+   as in ``bench_lqr_users.attitude_scalar``; its LQR is designed on it):
+   the 3D pendulum with its flat-output
    :class:`ltvgeo.Reference` (derivatives by the package, ~1 ms per call)
    and gains from ``finite_horizon_lqr`` (closed-loop eigenvalue -249 1/s
    over the whole horizon and down to ~-6e4 1/s in the last milliseconds,
@@ -39,7 +59,11 @@ Cases
    single run at the same setting.
 
 Run ``python benchmarks/bench_sim.py [--quick] [--repeat N]`` from the
-repository root.
+repository root. ``--smoke`` (tests/test_benchmarks.py) runs every code
+path in about half a minute: T = 0.5 s, loose settings, only the loosest
+rung of the ladder, tight solutions at rtol 1e-10 and 1e-11. (The fixed-step rows
+of the LQR loop are inaccurate at t = T: the gains rise towards Qf in the
+last milliseconds, a boundary layer that only adaptive steps resolve.)
 
 ``--baseline DIR`` instead times every ``simulate`` case against another
 checkout of ltvgeo (e.g. ``git worktree add /tmp/pre <commit>``) in the same
@@ -73,6 +97,14 @@ LADDER = [10.0 ** -k for k in range(3, 13)]  # python-control rtol, loose first
 def R_d(t):
     c, s, z = np.cos(1.5 * t), np.sin(1.5 * t), 0 * t
     return np.array([[c, -s, z], [s, c, z], [z, z, 1 + z]])
+
+
+def R_d_scalar(t):
+    """R_d for one time at a time, as users write it (``np.array`` of scalar
+    expressions and literals: an array ``t`` fails, the package evaluates the
+    callable time by time)."""
+    c, s = np.cos(1.5 * t), np.sin(1.5 * t)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def analytic_reference(plant, T):
@@ -125,7 +157,7 @@ def closed_loop(plant, gains, reference):
         # check=False: python-control evaluates at zero states, and its
         # integrators' trial stages leave the manifold (docs: errors page)
         s = space.error(np.asarray(u, float), reference.state(t), check=False)
-        return reference.input(t) + gains.K(t) @ s
+        return reference.input(t) - gains.K(t) @ s
 
     ctrl = control.nlsys(None, out, inputs=plant.state_labels,
                          outputs=plant.input_labels, name="ctrl")
@@ -133,18 +165,39 @@ def closed_loop(plant, gains, reference):
                                 outputs=plant.state_labels, name="cl")
 
 
-def tight_solution(plant, make, x0, T, tsample):
-    gains, reference = make()
+def tight_solution(plant, gains, reference, x0, T, tsample, rtol=1e-12):
+    """DOP853 in the embedding at ``rtol`` (atol = rtol/10) on ``reference``
+    (the flat cases pass its certified table: see the module docstring)."""
     space = plant.space
 
     def rhs(t, x):
         s = space.error(x, reference.state(t), check=False)  # (trial stages)
-        u = reference.input(t) + gains.K(t) @ s
+        u = reference.input(t) - gains.K(t) @ s
         return plant.vector_field(t, x, u)
 
-    sol = solve_ivp(rhs, (0.0, T), x0, method="DOP853", rtol=1e-12, atol=1e-13,
+    sol = solve_ivp(rhs, (0.0, T), x0, method="DOP853", rtol=rtol, atol=rtol / 10,
                     t_eval=tsample)
+    if sol.status != 0:
+        raise RuntimeError(f"tight solution failed: {sol.message}")
     return sol.y
+
+
+def checked_table(reference, T, rtol=1e-12):
+    """``reference.tabulate(rtol)`` and its largest errors against the exact
+    (flat) values at 4 points per table interval: of ``x_d`` relative to its
+    largest entry, of ``u_d`` absolute (here u_d ≡ 0, errata 9: the flat
+    values are round-off of size 1e-18, so no relative error means much)."""
+    t0 = time.perf_counter()
+    tab = reference.tabulate(rtol=rtol)
+    build = time.perf_counter() - t0
+    br = tab.table.breaks
+    t = np.unique(np.concatenate([br[:-1, None] + np.diff(br)[:, None]
+                                  * np.array([0.13, 0.37, 0.61, 0.89])]).ravel())
+    xe, ue = reference.sample(t)
+    xt, ut = tab.sample(t)
+    return tab, dict(build=build, nodes=br.size, checked=t.size,
+                     x_rel=float(np.abs(xt - xe).max() / np.abs(xe).max()),
+                     u_abs=float(np.abs(ut - ue).max()))
 
 
 def best_time(fn, repeat, flush):
@@ -181,7 +234,8 @@ def sim_kwargs(kw, tsample):
     return kw
 
 
-def compare(name, plant, make, x0, T, kw, x_true, tsample, repeat, flush, rows):
+def compare(name, plant, make, x0, T, kw, x_true, tsample, repeat, flush, rows,
+            ladder=LADDER):
     """One row: ``simulate`` with settings ``kw`` against the ladder."""
     label = _label(kw)
 
@@ -209,7 +263,7 @@ def compare(name, plant, make, x0, T, kw, x_true, tsample, repeat, flush, rows):
             solve_ivp_kwargs=dict(rtol=rtol, atol=rtol * 1e-2))
 
     chosen = None
-    for i, rtol in enumerate(LADDER):  # loosest rung at least as accurate
+    for i, rtol in enumerate(ladder):  # loosest rung at least as accurate
         t_c, rc = best_time(lambda rtol=rtol: run_ct(rtol), 1, flush)
         e_c = np.abs(rc.states - x_true).max()
         if e_c <= e_sim:
@@ -346,9 +400,68 @@ def compare_baseline(path, T, B, repeat):
         print(f"{name:<50} {a:9.4f} {b:9.4f} {b / a:6.2f}  {dx:.1e}{note}")
 
 
+def settings(args):
+    """Horizon, batch size, repeats, tight rtol, ladder and the rows to run."""
+    flat = [dict(dt=0.02), dict(dt=0.01), dict(dt=0.005),
+            dict(method="rkmk853", rtol=1e-6),
+            dict(method="rkmk853", rtol=1e-6, reference_dt=0.05),
+            dict(method="rkmk853", rtol=1e-8, reference_dt=0.05)]
+    analytic = [dict(dt=0.02), dict(dt=0.01), dict(dt=0.005),
+                dict(method="rkmk45", rtol=1e-7),
+                dict(method="rkmk853", rtol=1e-5), dict(method="rkmk853", rtol=1e-7),
+                dict(method="rkmk853", rtol=1e-9)]
+    batch = [dict(dt=0.01), dict(method="rkmk853", rtol=1e-7)]
+    if args.smoke:  # the code paths in seconds: loose settings, short ladder
+        flat = [dict(dt=0.01), dict(method="rkmk853", rtol=1e-4, reference_dt=0.05)]
+        analytic = batch = [dict(dt=0.01), dict(method="rkmk853", rtol=1e-4)]
+        return dict(T=0.5, B=2, repeat=1, tight=1e-10, ladder=LADDER[:1],
+                    flat=flat, analytic=analytic, batch=batch)
+    if args.quick:
+        flat, analytic = flat[1:2] + flat[4:5], analytic[1:2] + analytic[5:6]
+    return dict(T=2.0 if args.quick else 5.0, B=8 if args.quick else 32,
+                repeat=1 if args.quick else max(1, args.repeat), tight=1e-12,
+                ladder=LADDER, flat=flat, analytic=analytic, batch=batch)
+
+
+def flat_rows(name, plant, reference, x0, tsample, cfg, rows):
+    """The rows of one flat reference: gains (untimed), the checked table and
+    the tight solution on it (untimed), then ``simulate`` against the ladder."""
+    T = cfg["T"]
+    gains, kind = make_gains(plant, reference, T)  # built once, not timed
+
+    def flush():
+        # the Reference caches its last sample array: a repeated run must not
+        # find its own first evaluation there
+        reference.state(0.123456)
+
+    # warm-up (first-call costs of the reference machinery and numpy, the
+    # gains' own reference table) so that neither side pays them when timed
+    reference.state(np.linspace(0.0, T, 7))
+    reference.state(0.123)
+    simulate(plant, gains, x0, (0.0, 0.1), reference=reference, dt=0.01)
+    simulate(plant, gains, x0, (0.0, 0.1), reference=reference,
+             method="rkmk853", reference_dt=0.05)
+    tab, chk = checked_table(reference, T)
+    t0 = time.perf_counter()
+    x_loose = tight_solution(plant, gains, tab, x0, T, tsample, cfg["tight"])
+    x_true = tight_solution(plant, gains, tab, x0, T, tsample, cfg["tight"] / 10)
+    print(f"{name}: gains {kind}\n  reference table (untimed): {chk['nodes']} nodes "
+          f"in {chk['build']:.2f} s; against the flat reference at {chk['checked']} "
+          f"points: x_d relative error {chk['x_rel']:.1e}, u_d absolute error "
+          f"{chk['u_abs']:.1e} N m\n  tight solution (DOP853 on the table, untimed): "
+          f"rtol {cfg['tight']:g} vs {cfg['tight'] / 10:g} differ by "
+          f"{np.abs(x_loose - x_true).max():.1e}; {time.perf_counter() - t0:.1f} s",
+          flush=True)
+    for kw in cfg["flat"]:
+        compare(name, plant, lambda: (gains, reference), x0, T, kw, x_true, tsample,
+                cfg["repeat"], flush, rows, cfg["ladder"])
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="shorter horizon, fewer rows")
+    ap.add_argument("--smoke", action="store_true",
+                    help="0.5 s horizon, loose settings, two rows per case (tests)")
     ap.add_argument("--repeat", type=int, default=3,
                     help="timed runs per measurement, best taken (default 3)")
     ap.add_argument("--baseline", metavar="DIR",
@@ -358,62 +471,31 @@ def main(argv=None):
         compare_baseline(args.baseline, 2.0 if args.quick else 5.0,
                          8 if args.quick else 32, max(1, args.repeat))
         return
-    T = 2.0 if args.quick else 5.0
-    B = 8 if args.quick else 32
-    repeat = 1 if args.quick else max(1, args.repeat)
+    cfg = settings(args)
+    T, B, repeat = cfg["T"], cfg["B"], cfg["repeat"]
     plant = Pendulum3D()
     x0 = initial_states(plant, analytic_reference(plant, T), 1)[0]
     tsample = np.linspace(0.0, T, int(round(T / 0.1)) + 1)
     print(f"python-control {control.__version__}, numpy {np.__version__}; "
           f"horizon T = {T:g} s; best of {repeat}")
-
-    flat_ref = plant.reference(R_d, (0.0, T))
-    flat_gains, kind = make_gains(plant, flat_ref, T)  # built once, not timed
-    print(f"gains (flat case): {kind}")
-
-    def make_flat():
-        return flat_gains, flat_ref
+    rows = []
+    flat_rows("pendulum3d/flat", plant, plant.reference(R_d, (0.0, T)), x0, tsample,
+              cfg, rows)
+    flat_rows("pendulum3d/scalar", plant, plant.reference(R_d_scalar, (0.0, T)), x0,
+              tsample, cfg, rows)
 
     def make_analytic():
         ref = analytic_reference(plant, T)
         return GainTable(ref, T), ref
 
-    def flush():
-        # the Reference caches its last sample array: a repeated run must not
-        # find its own first evaluation there
-        flat_ref.state(0.123456)
-
-    # warm-up (first-call costs of the reference machinery and numpy) so that
-    # neither side pays them inside its timing
-    flat_ref.state(np.linspace(0.0, T, 7))
-    flat_ref.state(0.123)
-    simulate(plant, flat_gains, x0, (0.0, 0.1), reference=flat_ref, dt=0.05)
-    simulate(plant, flat_gains, x0, (0.0, 0.1), reference=flat_ref,
-             method="rkmk853", reference_dt=0.05)
-    rows = []
-    x_flat = tight_solution(plant, make_flat, x0, T, tsample)
-    flat_cases = [dict(dt=0.02), dict(dt=0.01), dict(dt=0.005),
-                  dict(method="rkmk853", rtol=1e-6),
-                  dict(method="rkmk853", rtol=1e-6, reference_dt=0.05),
-                  dict(method="rkmk853", rtol=1e-8, reference_dt=0.05)]
-    if args.quick:
-        flat_cases = flat_cases[1:2] + flat_cases[4:5]
-    for kw in flat_cases:
-        compare("pendulum3d/flat", plant, make_flat, x0, T, kw, x_flat, tsample,
-                repeat, flush, rows)
-    x_an = tight_solution(plant, make_analytic, x0, T, tsample)
-    an_cases = [dict(dt=0.02), dict(dt=0.01), dict(dt=0.005),
-                dict(method="rkmk45", rtol=1e-7),
-                dict(method="rkmk853", rtol=1e-5), dict(method="rkmk853", rtol=1e-7),
-                dict(method="rkmk853", rtol=1e-9)]
-    if args.quick:
-        an_cases = an_cases[1:2] + an_cases[5:6]
+    x_an = tight_solution(plant, *make_analytic(), x0, T, tsample, cfg["tight"] / 10)
     found = {}
-    for kw in an_cases:
+    for kw in cfg["analytic"]:
         found[_label(kw)] = compare("pendulum3d/analytic", plant, make_analytic,
-                                    x0, T, kw, x_an, tsample, repeat, flush, rows)
+                                    x0, T, kw, x_an, tsample, repeat, lambda: None,
+                                    rows, cfg["ladder"])
     X0 = initial_states(plant, analytic_reference(plant, T), B, seed=1)
-    for kw in (dict(dt=0.01), dict(method="rkmk853", rtol=1e-7)):
+    for kw in cfg["batch"]:
         rtol = found.get(_label(kw)) or 1e-8
         compare_batch(plant, make_analytic, X0, T, kw, rtol, repeat, rows)
     print("\nratios (input_output_response time / simulate time), same run:")

@@ -7,6 +7,7 @@ Run on demand:
     python benchmarks/bench_lqr.py --baseline 5e1ffa3 --no-rk45   # speed guard
     python benchmarks/bench_lqr.py --breakdown --only quad        # where time goes
     python benchmarks/bench_lqr.py --expm --no-rk45 --repeats 5   # Magnus corrections
+    python benchmarks/bench_lqr.py --smoke   # code paths in seconds (tests)
 
 For each problem it prints the wall time (best of ``--repeats``), the maximal
 relative error max_t ‖S(t) - S_ref(t)‖_F / ‖S_ref(t)‖_F on a common set of
@@ -28,6 +29,9 @@ corrected analytic model written out below (cheap A(t), and a hand-written
 lean RK45 right-hand side) and once from ``Pendulum3D`` +
 ``variation_linearize``; the paper's spherical pendulum and quadrotor-load
 problems (Section VI, T = 10 s); a random stiff LTV system.
+``--smoke`` runs the two cheap problems (the analytic 3D pendulum and the
+random stiff system) on a 1 s horizon, once, through the breakdown, the
+Magnus-correction comparison and the RK45 table.
 """
 
 from __future__ import annotations
@@ -188,8 +192,8 @@ def pend_lean_rhs(Q, R):
     return rhs
 
 
-def problem_pendulum():
-    sys_ = ltvsys(pend_A, pend_B, t_span=(0.0, 10.0))
+def problem_pendulum(T=10.0):
+    sys_ = ltvsys(pend_A, pend_B, t_span=(0.0, T))
     Q = np.diag([2.0, 2, 2, 5, 5, 5])
     R = 0.5 * np.eye(3)
     return ("3D pendulum (paper)", sys_, Q, R, 2.5 * np.eye(6),
@@ -537,6 +541,9 @@ def main(argv=None):
     ap.add_argument("--expm", action="store_true",
                     help="Magnus correction exponential: expm_near_identity "
                          "against expm_multi, side by side")
+    ap.add_argument("--smoke", action="store_true",
+                    help="the cheap problems on 1 s, one repeat, with --breakdown "
+                         "and --expm (tests)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--rtol", type=float, help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
@@ -544,6 +551,10 @@ def main(argv=None):
     if args.worker:
         return worker(args.worker, args.rtol, args.out)
     makers = [m for m in PROBLEMS if args.only in m.__name__]
+    if args.smoke:
+        makers = [partial(m, T=1.0) for m in (problem_pendulum, problem_random_stiff)
+                  if args.only in m.__name__]
+        args.repeats, args.breakdown, args.expm, args.baseline = 1, True, True, None
     if args.breakdown:
         breakdown(makers, 1e-9)
     if args.expm:

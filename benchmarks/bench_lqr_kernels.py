@@ -3,6 +3,7 @@
 Run on demand (numba needed; a few minutes, most of it compiling):
 
     python benchmarks/bench_lqr_kernels.py [--rounds 9]
+    python benchmarks/bench_lqr_kernels.py --smoke   # 3D pendulum, 0.5 s (tests)
 
 The record of a decision (issue 18): is a compiled kernel worth it for the
 Riccati solve? Two prototypes, written as numba kernels in the style of
@@ -272,7 +273,7 @@ def reldiff(a, b):
                         / np.linalg.norm(b, axis=(-2, -1))))
 
 
-def measure(name, rounds):
+def measure(name, rounds, solve_rounds=None):
     """Print the kernel and end-to-end comparisons on one problem."""
     prob, (h, A3, G3, Q) = fine_pass(name)
     t = time.perf_counter()
@@ -313,7 +314,7 @@ def measure(name, rounds):
     te = users.eval_times(*ltv.t_span)
     Sref = lg.finite_horizon_lqr(ltv, *prob[2:], rtol=1e-12, progress=False).S(te)
     ts, os_ = race({k: lambda p=p: solve(p) for k, p in patches.items()},
-                   max(3, rounds // 2))
+                   max(3, rounds // 2) if solve_rounds is None else solve_rounds)
     print("  solve    " + "  ".join(
         f"{k} {ts[k]:.3f} s (x{ts['numpy'] / ts[k]:.2f}, error "
         f"{users.relerr(os_[k](te), Sref):.1e})" for k in patches))
@@ -322,7 +323,14 @@ def measure(name, rounds):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rounds", type=int, default=9)
+    ap.add_argument("--smoke", action="store_true",
+                    help="the 3D pendulum on 0.5 s, one round (tests; the "
+                         "compilation still takes its time)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        users.smoke()
+        measure("pend-vectorized", 1, 1)
+        return
     for name in ("quadload", "pend-vectorized"):
         measure(name, args.rounds)
 

@@ -4,6 +4,7 @@ Run on demand (Drake is optional; install it in a separate environment,
 ``pip install drake``, and run this script with that interpreter):
 
     python benchmarks/bench_lqr_users.py [--repeats 3] [--only pend]
+    python benchmarks/bench_lqr_users.py --smoke   # 0.5 s horizons (tests)
 
 Each timed run starts from the plant and its flat-output reference and
 builds a fresh model (``variation_linearize``), so model sampling is timed
@@ -86,19 +87,35 @@ def attitude_vectorized(t):
     return Rz @ Rx
 
 
+# horizons and the scipy user's sample counts (smoke() shrinks them)
+T_PEND, T_QUAD = 4.0, 10.0
+SAMPLES, DRAKE_SAMPLES = 2001, 4001
+LADDER_SAMPLES = (2001, 4001, 8001, 16001)
+LADDER_RTOLS = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+
+
+def smoke():
+    """The smallest sizes (tests/test_benchmarks.py): 0.5 s horizons, a
+    tenth of the samples, a two-rung ladder."""
+    global T_PEND, T_QUAD, SAMPLES, DRAKE_SAMPLES, LADDER_SAMPLES, LADDER_RTOLS
+    T_PEND, T_QUAD, SAMPLES, DRAKE_SAMPLES = 0.5, 0.5, 201, 401
+    LADDER_SAMPLES, LADDER_RTOLS = (201, 401), (1e-6, 1e-8)
+
+
 def problems():
-    pend = paper_case("pendulum3d", horizon=4.0)
+    pend = paper_case("pendulum3d", horizon=T_PEND)
     quad = paper_case("quadload", params="printed")
     plant = pend.plant
     return {
-        "pend-scalar": (plant, lambda: plant.reference(attitude_scalar, (0.0, 4.0)),
+        "pend-scalar": (plant, lambda: plant.reference(attitude_scalar,
+                                                       (0.0, T_PEND)),
                         pend.Q, pend.R, pend.Qf),
         "pend-vectorized": (plant, lambda: plant.reference(attitude_vectorized,
-                                                           (0.0, 4.0)),
+                                                           (0.0, T_PEND)),
                             pend.Q, pend.R, pend.Qf),
         "quadload": (quad.plant, lambda: quad.plant.reference(
             lambda t: np.array([np.cos(t), np.sin(t), 0.5 * t]),
-            lambda t: 0.5 * t, (0.0, 10.0)), quad.Q, quad.R, quad.Qf),
+            lambda t: 0.5 * t, (0.0, T_QUAD)), quad.Q, quad.R, quad.Qf),
     }
 
 
@@ -119,7 +136,8 @@ def run_ltvgeo(plant, make_ref, Q, R, Qf, rtol):
     return lqr.S
 
 
-def run_scipy(plant, make_ref, Q, R, Qf, nsamp=2001, rtol=1e-6):
+def run_scipy(plant, make_ref, Q, R, Qf, nsamp=None, rtol=1e-6):
+    nsamp = SAMPLES if nsamp is None else nsamp
     ltv = lg.variation_linearize(plant, make_ref())
     t0, t1 = ltv.t_span
     tt = np.linspace(t0, t1, nsamp)
@@ -142,10 +160,6 @@ def run_scipy(plant, make_ref, Q, R, Qf, nsamp=2001, rtol=1e-6):
         return np.moveaxis(sol.sol(np.atleast_1d(t)), -1, 0).reshape(-1, n, n)
 
     return S
-
-
-LADDER_SAMPLES = (2001, 4001, 8001, 16001)
-LADDER_RTOLS = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
 
 
 def scipy_equal_accuracy(prob, te, Sref, repeats, goal=1e-8):
@@ -174,7 +188,7 @@ def scipy_equal_accuracy(prob, te, Sref, repeats, goal=1e-8):
     return min(rows)
 
 
-def run_drake(plant, make_ref, Q, R, Qf, nsamp=4001):
+def run_drake(plant, make_ref, Q, R, Qf, nsamp=None):
     from pydrake.systems.analysis import SimulatorConfig  # noqa: F401
     from pydrake.systems.controllers import (
         FiniteHorizonLinearQuadraticRegulator,
@@ -183,6 +197,7 @@ def run_drake(plant, make_ref, Q, R, Qf, nsamp=4001):
     from pydrake.systems.primitives import TrajectoryAffineSystem
     from pydrake.trajectories import PiecewisePolynomial
 
+    nsamp = DRAKE_SAMPLES if nsamp is None else nsamp
     ltv = lg.variation_linearize(plant, make_ref())
     t0, t1 = ltv.t_span
     tt = np.linspace(t0, t1, nsamp)
@@ -223,7 +238,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="")
+    ap.add_argument("--smoke", action="store_true",
+                    help="0.5 s horizons, 201 samples, one repeat (tests)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        smoke()
+        args.repeats = 1
     try:
         import pydrake  # noqa: F401
         have_drake = True
@@ -245,12 +265,13 @@ def main(argv=None):
                 break
         rows["ltvgeo"] = (t_l, e_l, f"rtol {rtol:g}")
         t_s, S = best(lambda p=prob: run_scipy(*p), args.repeats)
-        rows["scipy user"] = (t_s, relerr(S(te), Sref), "2001 samples, RK45 1e-6")
+        rows["scipy user"] = (t_s, relerr(S(te), Sref), f"{SAMPLES} samples, RK45 1e-6")
         rows["scipy, equal acc."] = scipy_equal_accuracy(prob, te, Sref, args.repeats)
         if have_drake:
             t_d, S = best(lambda p=prob: run_drake(*p),
                           max(1, args.repeats - 1))
-            rows["Drake"] = (t_d, relerr(S(te), Sref), "4001 samples, sqrt, RK5")
+            rows["Drake"] = (t_d, relerr(S(te), Sref),
+                             f"{DRAKE_SAMPLES} samples, sqrt, RK5")
         print(f"\n{name}  (n = {ltv.nstates}, T = {ltv.t_span[1]:g} s)")
         print(f"  {'':18} {'time':>9} {'error':>9} {'ratio':>7}  settings")
         for k, (t, e, how) in rows.items():

@@ -17,7 +17,9 @@ Measured, all in the same run:
 * the adaptive ``"rkmk45"`` (rtol 1e-6): a single run and a batch.
 
 Reported: wall and CPU time per trial, µs per step per trial, and the
-ratio to the single-run loop. ``--quick`` shortens the horizon to 2 s.
+ratio to the single-run loop. ``--quick`` shortens the horizon to 2 s;
+``--smoke`` (tests/test_benchmarks.py) to 0.2 s, with batches of 1, 8, 32
+and 32 trials in processes.
 
 Run ``python benchmarks/bench_montecarlo.py [--quick]`` from the repository
 root (the LQR design takes ~10 s first).
@@ -51,15 +53,20 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="T = 2 s")
     ap.add_argument("--singles", type=int, default=3,
                     help="single simulate calls timed for the baseline")
+    ap.add_argument("--smoke", action="store_true",
+                    help="T = 0.2 s, batches up to 32, one single run (tests)")
     args = ap.parse_args(argv)
-    T = 2.0 if args.quick else 10.0
+    T = 0.2 if args.smoke else 2.0 if args.quick else 10.0
+    batches, ntrials, nadapt = (1, 32, 256, 1000), 1000, 64
+    if args.smoke:
+        batches, ntrials, nadapt, args.singles = (1, 8, 32), 32, 8, 1
     dt = 2e-3
     steps = int(round(T / dt))
     case = paper_case("quadload", params="printed", horizon=T)
     (ref, lqr), w, _ = timed(case.design)
     print(f"design: {w:.1f} s (T = {T:g} s, {steps} steps of {dt:g} s per trial)")
     plant = case.plant
-    X = lg.sample_states(plant, ref, 1000, SCALE, seed=1)
+    X = lg.sample_states(plant, ref, ntrials, SCALE, seed=1)
     kw = dict(reference=ref, dt=dt, progress=False)
     rows = []
 
@@ -79,12 +86,12 @@ def main(argv=None):
             lg.simulate(plant, lqr, x, reference=ref, dt=dt)
     _, w, c = timed(singles)
     row("loop of single simulate()", args.singles, w, c)
-    for B in (1, 32, 256, 1000):
+    for B in batches:
         res, w, c = timed(lambda B=B: lg.monte_carlo(plant, lqr, X[:B], **kw))
         row(f"monte_carlo, batch of {B}", B, w, c, res)
     res, w, c = timed(lambda: lg.monte_carlo(plant, lqr, X, engine="processes",
                                              **kw))
-    row("monte_carlo, 1000, processes", 1000, w, c, res)
+    row(f"monte_carlo, {ntrials}, processes", ntrials, w, c, res)
     base = rows[0][2]
     print(f"\n{'':<32}{'trials':>7}{'s/trial':>10}{'cpu s/trial':>12}"
           f"{'µs/step/trial':>15}{'cpu µs':>8}{'× faster':>10}{'conv.':>7}")
@@ -97,11 +104,12 @@ def main(argv=None):
     r1, w1, _ = timed(lambda: lg.simulate(plant, lqr, X[0], (0.0, Ta), reference=ref,
                                           method="rkmk45"))
     n1 = r1.stats["nsteps"] + r1.stats["nrejected"]
-    rb, wb, _ = timed(lambda: lg.simulate(plant, lqr, X[:64], (0.0, Ta),
+    rb, wb, _ = timed(lambda: lg.simulate(plant, lqr, X[:nadapt], (0.0, Ta),
                                           reference=ref, method="rkmk45"))
     nb = rb.stats["nsteps"] + rb.stats["nrejected"]
     print(f"\nrkmk45 (rtol 1e-6) over {Ta:g} s: single run {1e3 * w1 / n1:.2f} ms per "
-          f"step attempt ({n1} attempts); batch of 64 {1e3 * wb / nb / 64:.3f} ms per "
+          f"step attempt ({n1} attempts); batch of {nadapt} "
+          f"{1e3 * wb / nb / nadapt:.3f} ms per "
           f"attempt per trial ({nb} attempts, the batch's largest error decides)")
 
 

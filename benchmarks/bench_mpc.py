@@ -37,7 +37,8 @@ best of ``--repeat`` runs, as wall time and as the thread's CPU time (the
 machine is shared: the wall-time tail includes time taken by other
 processes; the CPU time is the step's own work); run
 ``python benchmarks/bench_mpc.py [--quick] [--repeat N]`` from the
-repository root.
+repository root (``--smoke``: 1 s references, one run, the sparse
+baseline included; what tests/test_benchmarks.py runs).
 """
 
 from __future__ import annotations
@@ -245,12 +246,12 @@ def online_model_cost(mpc, k, repeat=5):
     return best
 
 
-def bench_case(name, repeat, quick, solvers=("osqp", "piqp")):
+def bench_case(name, repeat, quick, solvers=("osqp", "piqp"), smoke=False):
     import importlib.util
 
     # PIQP is optional (not a dependency of ltvgeo): measured when installed
     solvers = [s for s in solvers if importlib.util.find_spec(s) is not None]
-    T = 4.0 if quick else None
+    T = 1.0 if smoke else 4.0 if quick else None
     case, lim, x0 = _case(name, T)
     ltv = lg.variation_linearize(case.plant, case.reference)
     dt, N = 0.02, 20
@@ -278,7 +279,7 @@ def bench_case(name, repeat, quick, solvers=("osqp", "piqp")):
         key = _final_key(resp_best)
         best["final"] = (key, float(resp_best.metric_norm(key)[-1]))
         rows.append((solver, best))
-    if name == "quadload" and not quick:
+    if name == "quadload" and (smoke or not quick):
         settings = dict(eps_abs=1e-5, eps_rel=1e-5, check_termination=5,
                         warm_starting=True, polishing=False, verbose=False)
         best = None
@@ -324,10 +325,15 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="4 s references")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--smoke", action="store_true",
+                    help="1 s references, one run, with the sparse baseline (tests)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.repeat = 1
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     for name in ("quadload", "pendulum3d"):
-        case, rows, online = bench_case(name, args.repeat, args.quick)
+        case, rows, online = bench_case(name, args.repeat, args.quick,
+                                        smoke=args.smoke)
         report(name, case, rows, online)
 
 

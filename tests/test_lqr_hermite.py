@@ -7,7 +7,7 @@ import pytest
 
 from ltvgeo.lqr import FiniteHorizonLQR, finite_horizon_lqr, reduced
 from ltvgeo.lqr.hermite import hermite, quintic_hermite
-from ltvgeo.lqr.riccati import GAUSS, node_derivatives, rhs, rhs_slope, sandwich
+from ltvgeo.lqr.riccati import GAUSS, node_derivative, rhs, rhs_slope, sandwich
 
 from ._lqr_problems import exact_problem
 
@@ -62,7 +62,7 @@ def test_node_derivatives_exact_on_quartics():
     c = rng.normal(size=5)
     q = np.polynomial.Polynomial(c)
     tg = tp[:-1, None] + GAUSS * np.diff(tp)[:, None]
-    d1, d2 = node_derivatives(tp, q(tp), q(tg))
+    d1, d2 = (node_derivative(tp, q(tp), q(tg), order=k) for k in (1, 2))
     assert np.abs(d1 - q.deriv(1)(tp)).max() <= 1e-11 * np.abs(c).sum()
     assert np.abs(d2 - q.deriv(2)(tp)).max() <= 1e-9 * np.abs(c).sum()
 

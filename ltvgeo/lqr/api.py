@@ -337,8 +337,9 @@ def _solve_magnus(prob: _Problem, proj, max_nodes: int, bar) -> _Solution:
 def _node_model(tp, A, B, A3, B3) -> tuple:
     """A, B, dA/dt, dB/dt, d²B/dt² at the nodes ``tp`` (from the samples at
     the nodes and at the Gauss points of the intervals)."""
-    dB, ddB = riccati.node_derivatives(tp, B, B3)
-    return A, B, riccati.node_derivatives(tp, A, A3)[0], dB, ddB
+    return (A, B, riccati.node_derivative(tp, A, A3),
+            riccati.node_derivative(tp, B, B3),
+            riccati.node_derivative(tp, B, B3, order=2))
 
 
 def _solve_ivp(prob: _Problem, integrator: str, atol) -> _Solution:

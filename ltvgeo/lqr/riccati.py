@@ -374,23 +374,20 @@ def _node_weights() -> NDArray:
 _NODE_W = _node_weights()
 
 
-def node_derivatives(tp: NDArray, X: NDArray, X3: NDArray
-                     ) -> tuple[NDArray, NDArray]:
-    """dX/dt and d²X/dt² at the nodes from the quartic through each
-    interval's end samples ``X`` and Gauss samples ``X3`` (the mean of the
-    two one-sided values at interior nodes)."""
+def node_derivative(tp: NDArray, X: NDArray, X3: NDArray, order: int = 1
+                    ) -> NDArray:
+    """d^order X/dt^order (order 1 or 2) at the nodes from the quartic
+    through each interval's end samples ``X`` and Gauss samples ``X3`` (the
+    mean of the two one-sided values at interior nodes)."""
     pts = np.concatenate([X[:-1, None], X3, X[1:, None]], axis=1)  # (N,5,...)
-    h = np.diff(tp).reshape((-1,) + (1,) * (X.ndim - 1))
-    out = []
-    for p, W in ((1, _NODE_W[0]), (2, _NODE_W[1])):
-        left = np.einsum("j,kj...->k...", W[0], pts) / h ** p   # at t_k
-        right = np.einsum("j,kj...->k...", W[1], pts) / h ** p  # at t_k+1
-        D = np.empty_like(X)
-        D[:-1] = left
-        D[1:-1] = 0.5 * (D[1:-1] + right[:-1])
-        D[-1] = right[-1]
-        out.append(D)
-    return out[0], out[1]
+    h = np.diff(tp).reshape((-1,) + (1,) * (X.ndim - 1)) ** order
+    W = _NODE_W[order - 1]
+    D = np.empty_like(X)
+    D[:-1] = np.einsum("j,kj...->k...", W[0], pts) / h            # at t_k
+    right = np.einsum("j,kj...->k...", W[1], pts) / h             # at t_k+1
+    D[1:-1] = 0.5 * (D[1:-1] + right[:-1])
+    D[-1] = right[-1]
+    return D
 
 
 def rhs_slope(A, dA, G, dG, Q, S, dS) -> NDArray:
@@ -619,8 +616,8 @@ def _estimates(tp, half, fine_maps, Sf, A, B, W: Weights, A3, G3, proj,
         Smid = apply(Eh[1::2], Gh[1::2], Wh[1::2], S[1:])
         S2 = apply(Eh[0::2], Gh[0::2], Wh[0::2], Smid)
         Gn = W.G(B)
-        dA = node_derivatives(half, A, A3)[0]
-        dG = node_derivatives(half, Gn, G3)[0]
+        dA = node_derivative(half, A, A3)
+        dG = node_derivative(half, Gn, G3)
         dS = rhs(A[0::2], Gn[0::2], W.Q, S)
         ddS = rhs_slope(A[0::2], dA[0::2], Gn[0::2], dG[0::2], W.Q, S, dS)
         if proj is None:

@@ -141,11 +141,8 @@ class FiniteHorizonLQR:
         self._tabulate_reference = bool(tabulate_reference)
         self.info = dict(info or {})
         tp = self.timepts
-        quintic = self.ddS_table is not None
-        self._Ssp = hermite(tp, self.S_table, self.dS_table,
-                            self.ddS_table if quintic else None)
-        self._Ksp = hermite(tp, self.K_table, self.dK_table,
-                            self.ddK_table if quintic else None)
+        self._Ssp = hermite(tp, self.S_table, self.dS_table, self.ddS_table)
+        self._Ksp = hermite(tp, self.K_table, self.dK_table, self.ddK_table)
 
     @property
     def reference(self):

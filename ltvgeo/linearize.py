@@ -233,8 +233,13 @@ def _check_arguments(plant, ref, method: str) -> None:
 
 def _check_at_start(plant, ref, method: str) -> None:
     """Evaluate the plant once at t0: manifold, finiteness, analyticity, residual."""
-    t0 = ref.t_span[0]
-    x0, u0 = ref.sample(t0)
+    t0, t1 = ref.t_span
+    # one evaluation of the reference for every check: t0, then the times
+    # of the dynamics residual below and their neighbours at ±h
+    h = 1e-5 * (t1 - t0)
+    tt = np.linspace(t0 + h, t1 - h, 5)
+    X, U = ref.sample(np.r_[t0, tt, tt + h, tt - h])
+    x0, u0 = X[0], U[0]
     plant.space.validate(x0, "ref.state(t0)", tol=1e-8)
     where = f"the accelerations of plant {plant.name!r}"
     with np.errstate(all="ignore"):
@@ -251,10 +256,7 @@ def _check_at_start(plant, ref, method: str) -> None:
         plant.variation_matrices(x0, u0)
     # dynamics residual from central differences of the states (any
     # reference, derivatives available or not; error h^2 |d3x/dt3| ~ 1e-10)
-    t1 = ref.t_span[1]
-    h = 1e-5 * (t1 - t0)
-    tt = np.linspace(t0 + h, t1 - h, 5)
-    (xp, _), (xm, _), (x, u) = ref.sample(tt + h), ref.sample(tt - h), ref.sample(tt)
+    x, u, xp, xm = X[1:6], U[1:6], X[6:11], X[11:16]
     xdot, f = (xp - xm) / (2 * h), plant.vector_field(tt, x, u)
     res = np.linalg.norm(xdot - f, axis=-1) / np.maximum.reduce(
         [np.ones(len(tt)), np.linalg.norm(xdot, axis=-1), np.linalg.norm(f, axis=-1)])

@@ -86,6 +86,12 @@ def test_closed_loop_unchanged(system, method, kw, convention):
     tt = np.array(rec["t"])
     if method in ("rkmk853", "rkmk45"):
         kw = dict(kw, t_eval=tt)
+    else:  # the recorded runs predate sub-steps: with them (the default) the
+        # pendulum's last step is split and its sample at T moves by 3.7e-4
+        # (consistent) / 7.5e-4 (paper), to within 4e-7 / 8e-7 of DOP853 at
+        # rtol 1e-11 (the recorded ones are 3.7e-4 / 7.5e-4 from it); the
+        # other samples are unchanged (tests/test_simulate_substeps.py)
+        kw = dict(kw, substeps=False)
     x0 = next(iter(case.initial_states.values()))
     r = lg.simulate(case.plant, lqr, x0, method=method, convention=convention,
                     progress=False, **kw)

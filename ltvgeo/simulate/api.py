@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 from .. import _checks as ck
 from ..plant import ManifoldSystem
 from ..spaces.base import check_convention
-from .integrator import ADAPTIVE, METHODS, ManifoldIntegrator
+from .integrator import ADAPTIVE, METHODS, ManifoldIntegrator, tableau_of
 from .laws import (
     Disturbance,
     GainSchedule,
@@ -33,6 +33,7 @@ from .laws import (
     noise_streams,
 )
 from .loop import Loop, Settings
+from .substeps import plan_substeps
 from .response import TrackingResponse, build_response
 
 __all__ = ["simulate"]  # (RunPlan: used by ltvgeo.studies)
@@ -48,6 +49,7 @@ def simulate(
     reference: ReferenceLike | None = None,
     dt: float | None = None,
     method: str = "rkmk4",
+    substeps: bool = True,
     rtol: float = 1e-6,
     atol: float = 1e-9,
     t_eval: ArrayLike | None = None,
@@ -121,6 +123,23 @@ def simulate(
         than the horizon is refused.
     method : {"rkmk4", "rk4", "rkmk853", "rkmk45"}, optional
         Integrator; default ``"rkmk4"``.
+    substeps : bool, optional
+        Fixed-step methods with a gain-scheduled controller: split each step
+        of ``dt`` whose closed loop is too fast for it into equal sub-steps
+        (default True). A finite-horizon LQR's gains may rise steeply near
+        the end of the horizon. Such a step is halved, and its halves,
+        until each piece ``h`` has ``h ρ ≤ 0.9 x`` at its ends, ``ρ`` =
+        ``max|λ(A − BK)|`` (the plant's variation model at the reference,
+        the gains) and ``x`` the method's real stability interval (2.785
+        for RK4). This keeps the fast modes stable, it does not resolve
+        them accurately. Not with ``sample_time`` (a held input makes each
+        step an open-loop one).
+        The output times, ``save_every`` (counted in steps of ``dt``), the
+        sample instants and the measurement noise (drawn per step of
+        ``dt``) are unchanged; ``stats`` reports the sub-steps taken. At
+        most ``max_steps`` sub-steps are added (a warning says when more
+        were needed). ``False``: steps of ``dt`` only, with a warning when
+        ``dt`` is too long for the closed loop at ``t0``.
     rtol, atol : float, optional
         Adaptive methods: relative and absolute tolerance of the local
         error per step (defaults 1e-6, 1e-9), in the layout of ``s``.
@@ -131,7 +150,8 @@ def simulate(
         Adaptive methods: largest step (default unbounded).
     max_steps : int, optional
         Adaptive methods: largest number of step attempts (default 1e5);
-        more count as divergence.
+        more count as divergence. Fixed-step methods: largest number of
+        sub-steps added (``substeps``).
     reference_dt : float, optional
         Replace the reference (and the controller's) for the run by its
         spline copy ``reference.resample(space, dt=reference_dt)``; the
@@ -233,7 +253,7 @@ def simulate(
     ((11,), True)
     """
     plan = RunPlan(plant, controller, t_span, reference=reference, dt=dt,
-                   method=method, rtol=rtol, atol=atol, t_eval=t_eval,
+                   method=method, substeps=substeps, rtol=rtol, atol=atol, t_eval=t_eval,
                    max_step=max_step, max_steps=max_steps,
                    reference_dt=reference_dt, sample_time=sample_time,
                    convention=convention, max_error=max_error,
@@ -258,7 +278,7 @@ class RunPlan:
     """
 
     def __init__(self, plant, controller, t_span=None, *, reference=None, dt=None,
-                 method="rkmk4", rtol=1e-6, atol=1e-9, t_eval=None,
+                 method="rkmk4", substeps=True, rtol=1e-6, atol=1e-9, t_eval=None,
                  max_step=np.inf, max_steps=100_000, reference_dt=None,
                  sample_time=None, convention="consistent", max_error=1e6,
                  save_every=1, params=None, vectorized=None, input_limits=None,
@@ -267,6 +287,7 @@ class RunPlan:
             raise TypeError(f"plant must be a ManifoldSystem, got "
                             f"{type(plant).__name__}")
         method = ck.choice(method, "method", METHODS)
+        substeps = ck.boolean(substeps, "substeps")
         convention = check_convention(convention)
         if vectorized is not None:
             ck.boolean(vectorized, "vectorized")
@@ -288,7 +309,10 @@ class RunPlan:
         self.sigma = _noise_sigma(plant, self.settings, method, measurement_noise)
         self.disturbance = None if disturbance is None else ck.function(
             disturbance, "disturbance", "d(t, x)")
-        if method not in ADAPTIVE:
+        if method not in ADAPTIVE and substeps:
+            self.settings.substeps = plan_substeps(plant, self.law, self.settings,
+                                                   tableau_of(method))
+        elif method not in ADAPTIVE:
             _check_step(plant, law, self.settings)
 
     def loop(self, B: int, *, seeds=None, params=None, disturbances=None,
@@ -427,6 +451,7 @@ def _settings(method, t0, t1, timepts, kw) -> Settings:
     max_steps = ck.integer(kw["max_steps"], "max_steps", lo=1)
     s = Settings(
         t0=t0, t1=t1, dt=dt if (adaptive or dt is not None) else 1e-3,
+        max_steps=max_steps,
         t_out=timepts, save_every=ck.integer(kw["save_every"], "save_every", lo=1),
         sample_time=ck.positive(kw["sample_time"], "sample_time", allow_none=True),
         max_error=ck.positive(kw["max_error"], "max_error", finite=False),
@@ -437,16 +462,16 @@ def _settings(method, t0, t1, timepts, kw) -> Settings:
             raise ValueError(f"rtol must be >= 1e-14 (round-off), got {kw['rtol']!r}")
         s.atol = ck.positive(kw["atol"], "atol")
         s.max_step = ck.positive(kw["max_step"], "max_step", finite=False)
-        s.max_steps = max_steps
     elif s.sample_time is not None:  # steps that fit the sample period
         hold = max(1, int(np.ceil(s.sample_time / s.dt - 1e-9)))
         s.dt = s.sample_time / hold
     return s
 
 
-#: Fixed steps warn when dt·max|λ(A - B K)| at t0 exceeds this: the end of
-#: the stability interval of the 4th-order methods on the negative real axis
-#: (2.785); beyond it the fastest closed-loop mode is integrated unstably.
+#: Fixed steps without sub-steps warn when dt·max|λ(A - B K)| at t0 exceeds
+#: this: the end of the stability interval of the 4th-order methods on the
+#: negative real axis (2.785); beyond it the fastest closed-loop mode is
+#: integrated unstably.
 STEP_WARN = 2.78
 
 
@@ -472,8 +497,8 @@ def _check_step(plant, law, settings) -> None:
             f"at t = {t0:g} has time scale 1/max|λ(A - BK)| = {1 / lam:.3g} s "
             f"(dt·|λ| = {settings.dt * lam:.3g} > {STEP_WARN:g}, the stability "
             f"limit of the fixed-step 4th-order methods): the result may be "
-            f"unstable or inaccurate. Pass dt <= {STEP_WARN / lam:.3g} or an "
-            "adaptive method", UserWarning, stacklevel=4)
+            f"unstable or inaccurate. Pass dt <= {STEP_WARN / lam:.3g}, an "
+            "adaptive method or substeps=True", UserWarning, stacklevel=4)
 
 
 def _check_seed(seed) -> None:

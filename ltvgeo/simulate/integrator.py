@@ -52,6 +52,11 @@ METHODS = tuple(_METHODS)
 ADAPTIVE = tuple(k for k, v in _METHODS.items() if v.tableau.embedded)
 
 
+def tableau_of(method: str) -> Tableau:
+    """The tableau of the method ``method`` (one of :data:`METHODS`)."""
+    return _METHODS[method].tableau
+
+
 class StageDiverged(ArithmeticError):
     """The plant or controller failed at a non-finite stage state."""
 

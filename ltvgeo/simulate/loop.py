@@ -54,6 +54,8 @@ class Settings:
     save_every: int = 1
     max_error: float = 1e6
     progress: bool = False
+    #: the fixed grid with its sub-steps (:mod:`.substeps`), None for none
+    substeps: NDArray | None = None
 
     @property
     def snap(self) -> float:
@@ -105,13 +107,36 @@ def fixed_grid(t0: float, breaks: NDArray, dt: float) -> NDArray:
     return np.r_[np.concatenate(pts), breaks[-1]]
 
 
+def refine(grid: NDArray, fine: NDArray | None) -> tuple[NDArray, NDArray | None]:
+    """The integrator's grid: ``fine`` (``grid`` with points added inside its
+    steps) or ``grid``; and for each of its steps whether it ends a step of
+    ``grid`` (None when nothing is added)."""
+    if fine is None:
+        return grid, None
+    return fine, np.isin(fine[1:], grid)
+
+
 class FixedSteps:
-    """The steps of a fixed grid; every step is accepted."""
+    """The steps of a fixed grid; every step is accepted.
+
+    ``ends`` (optional) marks the steps that end a step of the user's grid
+    (the others are sub-steps: no output, no new noise); None: all do.
+    """
 
     adaptive = False
 
-    def __init__(self, grid: NDArray):
-        self.grid, self.k = grid, 0
+    def __init__(self, grid: NDArray, ends: NDArray | None = None):
+        self.grid, self.k, self.ends = grid, 0, ends
+
+    @property
+    def user_end(self) -> bool:
+        """Whether the step just accepted ended a step of the user's grid."""
+        return self.ends is None or bool(self.ends[self.k - 1])
+
+    @property
+    def next_is_user_end(self) -> bool:
+        """Whether the step about to be taken ends a step of the user's grid."""
+        return self.ends is None or bool(self.ends[self.k])
 
     def propose(self, t: float, tb: float) -> tuple[float, bool]:
         h = self.grid[self.k + 1] - self.grid[self.k]
@@ -163,6 +188,8 @@ class AdaptiveSteps:
         fac = (self.MIN_FAC if not np.isfinite(err)
                else max(self.MIN_FAC, self.SAFETY * err ** -self.k_exp))
         self.h *= fac
+
+    user_end = next_is_user_end = True  # (every step is the user's)
 
     def accept(self, err: float, h: float) -> None:
         self.hmin_taken = min(self.hmin_taken, h)
@@ -435,10 +462,14 @@ class Loop:
         self.reuse = self.shared and self.noisy is None and law.uses_error
         self.adaptive = self.tab.embedded
         self.breaks, self.is_sample = breakpoints(settings, fixed=not self.adaptive)
-        grid = None if self.adaptive else fixed_grid(settings.t0, self.breaks,
-                                                     settings.dt)
+        grid = ends = None
+        if not self.adaptive:
+            grid, ends = refine(fixed_grid(settings.t0, self.breaks, settings.dt),
+                                settings.substeps)
         self.control = (AdaptiveSteps(settings, self.tab.error_order) if self.adaptive
-                        else FixedSteps(grid))
+                        else FixedSteps(grid, ends))
+        #: indices of the user's grid points in ``grid`` (None: all of them)
+        self.user_points = None if ends is None else np.flatnonzero(np.r_[True, ends])
         self.schedule = Schedule(self.tab, grid, extra=settings.t_out is not None)
         self.laws = [law] + ([disturbance] if disturbance is not None else [])
         self.xd_grid = None
@@ -446,7 +477,7 @@ class Loop:
             xd = np.asarray(reference.state(grid), dtype=float)
             self.xd_grid = xd.reshape(len(grid), -1)
         self.hold = settings.sample_time is not None
-        self.nfev = self.nacc = 0
+        self.nfev = self.nacc = self.nuser = 0
         self.u_hold = None
 
     def reference_on_grid(self) -> tuple | None:
@@ -455,10 +486,11 @@ class Loop:
         grid = self.schedule.grid
         if grid is None or self.reference is None:
             return None
+        pts = slice(None) if self.user_points is None else self.user_points
         if self.shared:
             g, w = self.law.gain, max(self.schedule.width, 1)
-            return grid, g.xd_array[::w], g.ud[::w]
-        return grid, np.asarray(self.xd_grid), None
+            return grid[pts], g.xd_array[::w][pts], g.ud[::w][pts]
+        return grid[pts], np.asarray(self.xd_grid)[pts], None
 
     # small helpers ---------------------------------------------------------
     def _xd(self, k: int, t: float, like):
@@ -551,13 +583,16 @@ class Loop:
             self.rec.fill(self.law)
         t, X, U = self.rec.arrays()
         stats = {}
+        c = self.control
         if self.adaptive:
-            c = self.control
             stats = dict(nsteps=self.nacc, nrejected=c.nrejected, nfev=self.nfev,
                          min_step=c.hmin_taken, max_step=c.hmax_taken)
+        elif c.ends is not None:  # sub-steps (of the steps taken)
+            stats = dict(nsteps=self.nuser, nsubsteps=self.nacc - self.nuser,
+                         substeps_from=float(c.grid[np.argmax(~c.ends)]))
         d = self.div
         return LoopResult(t, X, U, d.flag, d.time, d.cause,
-                          (d.last_t, d.last_x, d.last_u), self.nacc, stats, self,
+                          (d.last_t, d.last_x, d.last_u), self.nuser, stats, self,
                           getattr(self.rec, "summary", None))
 
     def _start(self, y) -> bool:
@@ -642,6 +677,7 @@ class Loop:
             c.reject(end[-1])
         yn, th, K, sn, un, fn, err = end
         self.nacc += 1
+        self.nuser += c.next_is_user_end
         if self.adaptive and self.s.t_out is not None:
             self._dense(t, h, K, th, tn)
         c.accept(err, h)
@@ -659,7 +695,8 @@ class Loop:
             fn = self._derivative(self.schedule.end, tn, yn, un)
         self.t, self.y, self.u, self.f, self.err = tn, yn, un, fn, sn
         last = hit and ib == len(self.breaks) - 1
-        self._output(tn, last)
+        if c.user_end:  # (sub-steps are not output samples)
+            self._output(tn, last)
         self.ib += bool(hit)
         return not last
 
@@ -683,7 +720,8 @@ class Loop:
             yn, sn = self._keep(gone, yn, sn)
             if not len(self.active):
                 return None
-            if self.noisy is not None and not self.hold:
+            if self.noisy is not None and not self.hold \
+                    and self.control.next_is_user_end:  # noise per step of dt
                 self.noisy.draw(yn)
             if sample_end:  # the new held input is computed by the caller
                 return yn, th, K, sn, None, None, 0.0
@@ -719,7 +757,7 @@ class Loop:
     def _output(self, t: float, last: bool) -> None:
         s = self.s
         if s.t_out is None:
-            if self.nacc % s.save_every == 0 or last:
+            if self.nuser % s.save_every == 0 or last:
                 self.rec.save(t, self.y, self.u, self.active)
         elif self.ie < len(s.t_out) and abs(s.t_out[self.ie] - t) <= s.snap:
             self.rec.save(t, self.y, self.u, self.active)

@@ -127,7 +127,11 @@ class TrackingResponse(control.TimeResponseData):
         adaptive method).
     stats : dict
         Adaptive methods: ``nsteps`` (accepted), ``nrejected``, ``nfev``
-        (plant evaluations), ``min_step``, ``max_step``; empty otherwise.
+        (plant evaluations), ``min_step``, ``max_step``. Fixed-step methods
+        that took sub-steps (``substeps`` of :func:`ltvgeo.simulate`):
+        ``nsteps`` (steps of ``dt``), ``nsubsteps`` (integrator steps added
+        by splitting them) and ``substeps_from`` (the start of the first
+        split step); empty otherwise.
     """
 
     def __init__(self, time, states, inputs, *, plant, reference=None,
@@ -473,7 +477,7 @@ def build_response(plant, result, *, reference=None, convention="consistent",
         xr, ur = xr.T, ur.T
     stats = result.stats
     nsteps = result.nsteps
-    if stats:  # adaptive: the mean step
+    if "nrejected" in stats:  # adaptive: the mean step
         dt = (t[-1] - t[0]) / max(1, nsteps) if len(t) else np.nan
     if batch:
         dv, dvt, dvc = div.copy(), result.diverged_time, result.diverged_cause

@@ -21,6 +21,7 @@ with ``Δ = h Σ bᵢ kᵢ`` the increment of the step.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -108,6 +109,33 @@ class Tableau:
     def embedded(self) -> bool:
         """Whether the tableau has an error estimate."""
         return self.E is not None
+
+    @cached_property
+    def stability_interval(self) -> float:
+        """End ``x`` of the real stability interval: ``|R(−y)| ≤ 1`` on
+        ``0 ≤ y ≤ x``.
+
+        ``R(z) = 1 + Σₖ (bᵀ A^{k−1} 𝟙) zᵏ`` is the stability polynomial of
+        the explicit method (degree ``nstages``; Hairer & Wanner, Solving
+        ODEs II, Sec. IV.2); ``x`` is its smallest crossing of ``|R| = 1``
+        on the negative real axis (2.7853 for the classical RK4).
+
+        Returns
+        -------
+        float
+            ``inf`` if ``|R(−y)|`` never exceeds 1.
+        """
+        coef, v = [1.0], np.ones(self.nstages)
+        for k in range(1, self.nstages + 1):
+            coef.append(float(self.b @ v) * (-1.0) ** k)  # R(−y) in powers of y
+            v = self.A @ v
+        p = np.polynomial.Polynomial(coef)
+        ends = sorted(r.real for q in (p - 1.0, p + 1.0) for r in q.roots()
+                      if abs(r.imag) <= 1e-9 * abs(r) and r.real > 1e-9)
+        for r in ends:  # a crossing, not a touch
+            if abs(p(r * (1 + 1e-9))) > 1.0:
+                return float(r)
+        return float(np.inf)
 
     def nonzero(self, i: int) -> NDArray:
         """Indices ``j`` of the nonzero ``a_ij`` of stage ``i``.

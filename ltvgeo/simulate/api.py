@@ -33,8 +33,8 @@ from .laws import (
     noise_streams,
 )
 from .loop import Loop, Settings
-from .substeps import plan_substeps
 from .response import TrackingResponse, build_response
+from .substeps import plan_substeps
 
 __all__ = ["simulate"]  # (RunPlan: used by ltvgeo.studies)
 
@@ -253,7 +253,8 @@ def simulate(
     ((11,), True)
     """
     plan = RunPlan(plant, controller, t_span, reference=reference, dt=dt,
-                   method=method, substeps=substeps, rtol=rtol, atol=atol, t_eval=t_eval,
+                   method=method, substeps=substeps, rtol=rtol, atol=atol,
+                   t_eval=t_eval,
                    max_step=max_step, max_steps=max_steps,
                    reference_dt=reference_dt, sample_time=sample_time,
                    convention=convention, max_error=max_error,

@@ -121,8 +121,13 @@ def test_callable_controller_returning_nan_is_a_divergence(p3d):
 
 
 def test_dt_beyond_the_closed_loop_time_scale_warns(p3d):
+    # without sub-steps; with them (the default) the steps are split instead
     with pytest.warns(UserWarning, match="dt"):
-        run(p3d, dt=0.5)
+        run(p3d, dt=0.5, substeps=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        r = run(p3d, dt=0.5)
+    assert r.stats["substeps_from"] == r.time[0] and r.stats["nsubsteps"] > 0
 
 
 def test_short_dt_does_not_warn(p3d):

@@ -125,7 +125,7 @@ def simulate(
         Integrator; default ``"rkmk4"``.
     substeps : bool, optional
         Fixed-step methods with a gain-scheduled controller: split each step
-        of ``dt`` whose closed loop is too fast for it into equal sub-steps
+        of ``dt`` whose closed loop is too fast for it into sub-steps
         (default True). A finite-horizon LQR's gains may rise steeply near
         the end of the horizon. Such a step is halved, and its halves,
         until each piece ``h`` has ``h ρ ≤ 0.9 x`` at its ends, ``ρ`` =

@@ -61,9 +61,10 @@ Cases
 Run ``python benchmarks/bench_sim.py [--quick] [--repeat N]`` from the
 repository root. ``--smoke`` (tests/test_benchmarks.py) runs every code
 path in about half a minute: T = 0.5 s, loose settings, only the loosest
-rung of the ladder, tight solutions at rtol 1e-10 and 1e-11. (The fixed-step rows
-of the LQR loop are inaccurate at t = T: the gains rise towards Qf in the
-last milliseconds, a boundary layer that only adaptive steps resolve.)
+rung of the ladder, tight solutions at rtol 1e-10 and 1e-11. (The gains of
+the LQR loop rise towards Qf in the last milliseconds; the fixed-step rows
+stay stable there by ``simulate``'s sub-steps, which do not resolve that
+boundary layer: their error is the step's own, ~3e-3 at dt = 0.01.)
 
 ``--baseline DIR`` instead times every ``simulate`` case against another
 checkout of ltvgeo (e.g. ``git worktree add /tmp/pre <commit>``) in the same

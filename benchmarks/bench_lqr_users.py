@@ -31,7 +31,18 @@ on every side:
     samples A, B on 4001 times into ``PiecewisePolynomial.FirstOrderHold``,
     wraps them in a ``TrajectoryAffineSystem`` and calls
     ``FiniteHorizonLinearQuadraticRegulator`` with the square-root method
-    and Drake's 5th-order Runge–Kutta integrator.
+    and Drake's 5th-order Runge–Kutta integrator (its default accuracy,
+    1e-4).
+``Drake at equal accuracy`` (``--drake-equal``)
+    the same with C² cubic splines of the samples and a ladder of RK5
+    accuracies (2001, 4001 samples × 1e-9, 1e-10, 1e-11), chosen like the
+    scipy user's.
+
+After the rows, a breakdown of ltvgeo's time: the part every side pays
+(the reference and ``variation_linearize`` with its default start check,
+before any model sample), ltvgeo's model table, and its Riccati solve with
+the gain table; and the bound that shared part puts on any ratio
+(competitor's time / shared time), whatever the Riccati solver.
 
 Errors are ``max_t ‖S(t) − S_ref(t)‖_F / ‖S_ref(t)‖_F`` on 401 uniform times
 plus 40 clustered at the end of the horizon, with S_ref from ltvgeo at rtol
@@ -92,14 +103,18 @@ T_PEND, T_QUAD = 4.0, 10.0
 SAMPLES, DRAKE_SAMPLES = 2001, 4001
 LADDER_SAMPLES = (2001, 4001, 8001, 16001)
 LADDER_RTOLS = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
+DRAKE_LADDER_SAMPLES = (2001, 4001)
+DRAKE_LADDER_ACCURACY = (1e-9, 1e-10, 1e-11)
 
 
 def smoke():
     """The smallest sizes (tests/test_benchmarks.py): 0.5 s horizons, a
     tenth of the samples, a two-rung ladder."""
     global T_PEND, T_QUAD, SAMPLES, DRAKE_SAMPLES, LADDER_SAMPLES, LADDER_RTOLS
+    global DRAKE_LADDER_SAMPLES, DRAKE_LADDER_ACCURACY
     T_PEND, T_QUAD, SAMPLES, DRAKE_SAMPLES = 0.5, 0.5, 201, 401
     LADDER_SAMPLES, LADDER_RTOLS = (201, 401), (1e-6, 1e-8)
+    DRAKE_LADDER_SAMPLES, DRAKE_LADDER_ACCURACY = (201,), (1e-8,)
 
 
 def problems():
@@ -136,6 +151,18 @@ def run_ltvgeo(plant, make_ref, Q, R, Qf, rtol):
     return lqr.S
 
 
+def run_shared(plant, make_ref):
+    """What every side pays before it samples the model: the reference and
+    the model object (``variation_linearize`` with its default start check)."""
+    return lg.variation_linearize(plant, make_ref())
+
+
+def run_table(plant, make_ref, rtol):
+    """The shared part plus ltvgeo's checked table of the model (what
+    ``finite_horizon_lqr`` builds first, at ``max(1e-12, 1e-3 rtol)``)."""
+    return run_shared(plant, make_ref).tabulate(rtol=max(1e-12, 1e-3 * rtol))
+
+
 def run_scipy(plant, make_ref, Q, R, Qf, nsamp=None, rtol=1e-6):
     nsamp = SAMPLES if nsamp is None else nsamp
     ltv = lg.variation_linearize(plant, make_ref())
@@ -162,15 +189,19 @@ def run_scipy(plant, make_ref, Q, R, Qf, nsamp=None, rtol=1e-6):
     return S
 
 
-def scipy_equal_accuracy(prob, te, Sref, repeats, goal=1e-8):
-    """The scipy user's cheapest ladder setting with error ≤ ``goal``:
-    (time, error, settings), or the most accurate setting, flagged."""
+def equal_accuracy(run, ladder_samples, ladder_tols, prob, te, Sref, repeats,
+                   name, goal=1e-8):
+    """The cheapest ladder setting of ``run(*prob, nsamp=, rtol=)`` with error
+    ≤ ``goal``: (time, error, settings), or the most accurate setting,
+    flagged. For each sample count the loosest passing tolerance is a
+    candidate (one run each to find it) unless fewer samples pass at that
+    tolerance already; the candidates are timed best of ``repeats``."""
     cands, tried = [], []
-    for nsamp in LADDER_SAMPLES:
+    for nsamp in ladder_samples:
         # loosest first: the first to pass is the cheapest; more samples at
-        # an rtol no looser than a candidate's cost more (dominated)
-        for rtol in [r for r in LADDER_RTOLS if not cands or r > cands[-1][1]]:
-            S = run_scipy(*prob, nsamp=nsamp, rtol=rtol)
+        # a tolerance no looser than a candidate's cost more (dominated)
+        for rtol in [r for r in ladder_tols if not cands or r > cands[-1][1]]:
+            S = run(*prob, nsamp=nsamp, rtol=rtol)
             e = relerr(S(te), Sref)
             tried.append((e, nsamp, rtol))
             if e <= goal:
@@ -178,17 +209,34 @@ def scipy_equal_accuracy(prob, te, Sref, repeats, goal=1e-8):
                 break
     if not cands:
         e, nsamp, rtol = min(tried)
-        t, _ = best(lambda: run_scipy(*prob, nsamp=nsamp, rtol=rtol), repeats)
-        return t, e, f"{nsamp} samples, RK45 {rtol:g} (best reached; none ≤ {goal:g})"
+        t, _ = best(lambda: run(*prob, nsamp=nsamp, rtol=rtol), repeats)
+        return t, e, (f"{nsamp} samples, {name} {rtol:g} (best reached; none ≤ "
+                      f"{goal:g})")
     rows = []
     for nsamp, rtol in cands:
-        t, S = best(lambda a=nsamp, b=rtol: run_scipy(*prob, nsamp=a, rtol=b),
-                    repeats)
-        rows.append((t, relerr(S(te), Sref), f"{nsamp} samples, RK45 {rtol:g}"))
+        t, S = best(lambda a=nsamp, b=rtol: run(*prob, nsamp=a, rtol=b), repeats)
+        rows.append((t, relerr(S(te), Sref), f"{nsamp} samples, {name} {rtol:g}"))
     return min(rows)
 
 
-def run_drake(plant, make_ref, Q, R, Qf, nsamp=None):
+def scipy_equal_accuracy(prob, te, Sref, repeats, goal=1e-8):
+    """The scipy user's cheapest ladder setting with error ≤ ``goal``."""
+    return equal_accuracy(run_scipy, LADDER_SAMPLES, LADDER_RTOLS, prob, te,
+                          Sref, repeats, "RK45", goal)
+
+
+def drake_equal_accuracy(prob, te, Sref, repeats, goal=1e-8):
+    """Drake's cheapest setting with error ≤ ``goal``: cubic splines of the
+    samples, RK5 at a ladder of accuracies."""
+    def run(*p, nsamp, rtol):
+        return run_drake(*p, nsamp=nsamp, cubic=True, accuracy=rtol)
+
+    return equal_accuracy(run, DRAKE_LADDER_SAMPLES, DRAKE_LADDER_ACCURACY,
+                          prob, te, Sref, repeats, "cubic, RK5 accuracy", goal)
+
+
+def run_drake(plant, make_ref, Q, R, Qf, nsamp=None, cubic=False,
+              accuracy=None):
     from pydrake.systems.analysis import SimulatorConfig  # noqa: F401
     from pydrake.systems.controllers import (
         FiniteHorizonLinearQuadraticRegulator,
@@ -203,8 +251,12 @@ def run_drake(plant, make_ref, Q, R, Qf, nsamp=None):
     tt = np.linspace(t0, t1, nsamp)
     A, B = ltv.A(tt), ltv.B(tt)
     n, m = B.shape[1:]
-    Atr = PiecewisePolynomial.FirstOrderHold(tt, list(A))
-    Btr = PiecewisePolynomial.FirstOrderHold(tt, list(B))
+    if cubic:  # C² cubic splines (non-periodic ends)
+        spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives
+        Atr, Btr = (spline(tt.tolist(), list(M), False) for M in (A, B))
+    else:
+        Atr = PiecewisePolynomial.FirstOrderHold(tt, list(A))
+        Btr = PiecewisePolynomial.FirstOrderHold(tt, list(B))
     zero_n = PiecewisePolynomial(np.zeros((n, 1)))
     C = PiecewisePolynomial(np.zeros((1, n)))
     D = PiecewisePolynomial(np.zeros((1, m)))
@@ -215,6 +267,8 @@ def run_drake(plant, make_ref, Q, R, Qf, nsamp=None):
     opts.Qf = Qf
     opts.use_square_root_method = True
     opts.simulator_config.integration_scheme = "runge_kutta5"
+    if accuracy is not None:  # Drake's default is 1e-4
+        opts.simulator_config.accuracy = accuracy
     opts.x0 = PiecewisePolynomial(np.zeros((n, 1)))
     opts.u0 = PiecewisePolynomial(np.zeros((m, 1)))
     res = FiniteHorizonLinearQuadraticRegulator(sys_, ctx, t0, t1, Q, R, opts)
@@ -238,6 +292,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="")
+    ap.add_argument("--drake-equal", action="store_true",
+                    help="also Drake at equal accuracy (a ladder; minutes per "
+                         "problem, hours on the quadrotor-load)")
     ap.add_argument("--smoke", action="store_true",
                     help="0.5 s horizons, 201 samples, one repeat (tests)")
     args = ap.parse_args(argv)
@@ -272,10 +329,22 @@ def main(argv=None):
                           max(1, args.repeats - 1))
             rows["Drake"] = (t_d, relerr(S(te), Sref),
                              f"{DRAKE_SAMPLES} samples, sqrt, RK5")
+            if args.drake_equal:
+                rows["Drake, equal acc."] = drake_equal_accuracy(
+                    prob, te, Sref, max(1, args.repeats - 1))
+        # the floor: the part every side pays, and ltvgeo's model table
+        t_sh, _ = best(lambda p=prob: run_shared(*p[:2]), args.repeats)
+        t_tab, _ = best(lambda p=prob, r=rtol: run_table(*p[:2], r), args.repeats)
         print(f"\n{name}  (n = {ltv.nstates}, T = {ltv.t_span[1]:g} s)")
         print(f"  {'':18} {'time':>9} {'error':>9} {'ratio':>7}  settings")
         for k, (t, e, how) in rows.items():
             print(f"  {k:18} {t:8.3f}s {e:9.1e} {t / t_l:6.1f}x  {how}", flush=True)
+        print(f"  breakdown: {t_sh:.4f}s reference and model object (every side "
+              f"pays it), {t_tab - t_sh:.4f}s ltvgeo's model table, "
+              f"{t_l - t_tab:.4f}s its Riccati solve and gain table")
+        print("  bound on any ratio (competitor / shared part): "
+              + ", ".join(f"{k} <= {t / t_sh:.0f}x" for k, (t, _, _) in rows.items()
+                          if k != "ltvgeo"))
 
 
 if __name__ == "__main__":

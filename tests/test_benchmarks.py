@@ -97,6 +97,9 @@ def test_bench_lqr_users():
     assert "ltvgeo" in out and all(
         float(ln.split()[2]) <= 1e-8 for ln in out.splitlines()
         if ln.strip().startswith("ltvgeo "))
+    # the breakdown of ltvgeo's time and the bound of the shared part
+    assert len(row(out, "breakdown:", 3, lines=3)) == 3
+    assert len(row(out, "bound on any ratio", 2, lines=3)) >= 2
 
 
 def test_bench_lqr_kernels():

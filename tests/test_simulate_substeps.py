@@ -181,3 +181,30 @@ def test_substeps_must_be_bool(case):
     plant, lqr, x0, _ = case
     with pytest.raises(TypeError, match="substeps"):
         simulate(plant, lqr, x0, dt=0.01, substeps="yes")
+
+
+def test_plan_samples_the_model_sparsely(case, monkeypatch):
+    # the model is evaluated at one grid point in 32 and at the ends of the
+    # steps near the bound only (a plant written for one state at a time
+    # costs ~15 calls per evaluation); the grid is the one planned with the
+    # model at every grid point
+    from ltvgeo.simulate import substeps as ss
+
+    plant, lqr, x0, _ = case
+    counts = []
+    model = ss.ClosedLoopRates._model
+
+    def counted(self, idx):
+        counts.append(len(idx))
+        return model(self, idx)
+
+    monkeypatch.setattr(ss.ClosedLoopRates, "_model", counted)
+    sparse = simulate(plant, lqr, x0, dt=0.005)
+    n_sparse, counts[:] = sum(counts), []
+    monkeypatch.setattr(ss, "MODEL_EVERY", 1)
+    monkeypatch.setattr(ss, "MODEL_MAX", 10**6)
+    dense = simulate(plant, lqr, x0, dt=0.005)
+    assert sum(counts) == 401  # every grid point
+    assert n_sparse <= 401 // 10  # measured 18: 17 spread, 1 at the last step
+    assert sparse.stats == dense.stats and sparse.stats["nsubsteps"] > 0
+    np.testing.assert_array_equal(sparse.states, dense.states)

@@ -8,14 +8,16 @@ for it in the last steps. Such a step is halved, and its halves, until
 every piece of length ``h`` has ``h ρ ≤ bound`` at both its ends, with
 
 * ``ρ(t) = max|λ(A(t) − B(t) K(t))|``: ``A``, ``B`` the plant's variation
-  model at the gain's reference (:func:`ltvgeo.variation_matrices`, one
-  batched call on the grid points) and ``K`` the gains, at the grid points
-  from the law's data prepared at the grid's stage times (no extra
-  evaluation of the reference); the eigenvalues are computed only where
-  the smallest of three norms of ``A − BK`` (upper bounds of ``ρ``)
-  exceeds the limit. Inside a step ``K`` is evaluated at the new points,
-  ``A``, ``B`` are the nearest grid point's (they follow the reference, on
-  the time scale of ``dt``; the gains' boundary layer is much shorter);
+  model at the gain's reference (:func:`ltvgeo.variation_matrices`, batched
+  calls: at one grid point in 32 first, then at both ends of the steps
+  whose estimate exceeds 0.8 of the bound) and ``K`` the
+  gains, at the grid points from the law's data prepared at the grid's
+  stage times (no extra evaluation of the reference); the eigenvalues are
+  computed only where the smallest of three norms of ``A − BK`` (upper
+  bounds of ``ρ``) exceeds the limit. Inside a step ``K`` is evaluated at
+  the new points, ``A``, ``B`` are the nearest grid point's (they follow
+  the reference, on the time scale of ``dt``; the gains' boundary layer is
+  much shorter);
 * ``bound = MARGIN × x`` with ``x`` the tableau's real stability interval
   (:attr:`~ltvgeo.simulate.solvers.Tableau.stability_interval`).
 
@@ -60,29 +62,69 @@ def _rho(M: NDArray) -> NDArray:
     return rho
 
 
-class ClosedLoopRates:
-    """``ρ(t) = max|λ(A − BK)|``: ``A``, ``B`` the plant's variation model at
-    the grid points, ``K`` the gains.
+#: The model is evaluated first at one grid point in ``MODEL_EVERY`` (at
+#: least :data:`MODEL_MIN`, at most :data:`MODEL_MAX` points spread over the
+#: run): a plant written for one state at a time costs ~15 calls per
+#: evaluation against 4 per RK4 step, so this keeps the plan below ~12 % of
+#: the run; then at both ends of every step whose estimate exceeds
+#: :data:`CLOSE` times the bound.
+MODEL_EVERY, MODEL_MIN, MODEL_MAX = 32, 17, 257
 
-    Between grid points ``A`` and ``B`` are those of the nearest grid point
-    (they follow the reference, on the time scale of the step) and ``K``
-    is the gain at the time itself (its boundary layer is much shorter).
+#: Steps whose estimate ``h ρ`` exceeds this fraction of the bound get the
+#: model at their own ends. An estimate 25 % low still keeps ``h ρ`` within
+#: the bound, and one 39 % low within the stability interval (the bound is
+#: 0.9 of it); ``ρ`` changes with the model on the reference's time scale,
+#: and the nearest model sample is at most 16 steps away, so this spends
+#: exact evaluations only near the bound (the quadrotor-load's interior
+#: sits at 0.67 of it with dt = 2 ms).
+CLOSE = 0.8
+
+
+def _nearest(points: NDArray, t: NDArray) -> NDArray:
+    """Index of the nearest of the sorted ``points`` to each of ``t``."""
+    i = np.clip(np.searchsorted(points, t), 1, len(points) - 1)
+    return np.where(t - points[i - 1] < points[i] - t, i - 1, i)
+
+
+class ClosedLoopRates:
+    """``ρ(t) = max|λ(A − BK)|``: ``A``, ``B`` the plant's variation model,
+    ``K`` the gains.
+
+    The model follows the reference, on time scales much longer than the
+    gains' boundary layer. It is evaluated at a subset of the grid points
+    first (:data:`MODEL_EVERY`), and each grid point's estimate is ``ρ``
+    with the nearest one's model and its own gain; the ends of every step
+    whose estimate exceeds :data:`CLOSE` times the bound then get the model
+    at their own times. Between grid points ``A``, ``B`` are the nearest
+    grid point's and ``K`` is the gain at the time itself.
     """
 
     def __init__(self, plant, gain, grid: NDArray, width: int):
+        self.plant, self.grid, self.Kfun = plant, grid, gain.Kfun
+        self.xd, self.ud = gain.xd_array[::width], gain.ud[::width]
+        self.K = gain.K[::width]
+        N = len(grid)
+        count = min(N, int(np.clip((N - 1) // MODEL_EVERY + 1, MODEL_MIN, MODEL_MAX)))
+        sub = np.unique(np.linspace(0, N - 1, count).round().astype(int))
+        A, B = self._model(sub)
+        near = _nearest(grid[sub], grid)
+        self.A, self.B = A[near], B[near]
+        self.exact = np.zeros(N, dtype=bool)
+        self.exact[sub] = True
+
+    def _model(self, idx: NDArray) -> tuple[NDArray, NDArray]:
         from ..linearize import variation_matrices
 
-        self.grid, self.Kfun = grid, gain.Kfun
-        self.A, self.B, _ = variation_matrices(
-            plant, gain.xd_array[::width], gain.ud[::width], grid, check=False)
-        self.K = gain.K[::width]
+        A, B, _ = variation_matrices(self.plant, self.xd[idx], self.ud[idx],
+                                     self.grid[idx], check=False)
+        return A, B
 
-    def on_grid(self, screen: float) -> NDArray:
-        """``ρ`` at the grid points; where the smallest of ``‖A − BK‖`` in
-        the 1-, ∞- and Frobenius norms is ``≤ screen``, that norm (not
+    def _rates(self, idx: NDArray, screen: float) -> NDArray:
+        """``ρ`` at the grid points ``idx``; where the smallest of ``‖A − BK‖``
+        in the 1-, ∞- and Frobenius norms is ``≤ screen``, that norm (not
         smaller than ``ρ``) instead of the eigenvalues."""
         with np.errstate(all="ignore"):
-            M = self.A - self.B @ self.K
+            M = self.A[idx] - self.B[idx] @ self.K[idx]
             a = np.abs(M)  # ρ ≤ every induced norm and the Frobenius norm
             rho = np.fmin(np.sqrt(np.einsum("nij,nij->n", M, M)),
                           np.fmin(a.sum(axis=1).max(axis=1), a.sum(axis=2).max(axis=1)))
@@ -90,11 +132,28 @@ class ClosedLoopRates:
             rho[need] = _rho(M[need])
         return rho
 
+    def on_grid(self, bound: float) -> NDArray:
+        """``ρ`` at the grid points: with the nearest model sample first,
+        then with the model at their own times at both ends of the steps
+        ``h`` whose ``h ρ`` exceeds :data:`CLOSE` ``× bound``."""
+        g = self.grid
+        h = np.diff(g)
+        screen = CLOSE * bound / float(np.max(h))
+        rho = self._rates(np.arange(len(g)), screen)
+        with np.errstate(invalid="ignore"):
+            near = h * np.fmax(rho[:-1], rho[1:]) > CLOSE * bound
+        ends = np.flatnonzero(near)
+        pts = np.unique(np.r_[ends, ends + 1])
+        pts = pts[~self.exact[pts]]
+        if len(pts):
+            self.A[pts], self.B[pts] = self._model(pts)
+            self.exact[pts] = True
+            rho[pts] = self._rates(pts, screen)
+        return rho
+
     def at(self, t: NDArray) -> NDArray:
         """``ρ`` at times ``t`` between the grid points."""
-        g = self.grid
-        i = np.clip(np.searchsorted(g, t), 1, len(g) - 1)
-        i = np.where(t - g[i - 1] < g[i] - t, i - 1, i)
+        i = _nearest(self.grid, t)
         K = np.asarray(self.Kfun(t), dtype=float)
         with np.errstate(all="ignore"):
             return _rho(self.A[i] - self.B[i] @ K)
@@ -109,7 +168,7 @@ def graded_grid(grid: NDArray, rates: ClosedLoopRates, bound: float,
     needed: the fastest pieces then stay unstable).
     """
     pts = grid
-    rho = rates.on_grid(screen=bound / float(np.max(np.diff(grid))))
+    rho = rates.on_grid(bound)
     added = 0
     while True:
         h = np.diff(pts)

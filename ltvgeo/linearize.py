@@ -53,8 +53,9 @@ _CAUCHY_R = 1e-2  # ε-circle radius; aliasing error O(r^N) ~ 1e-16
 _RESIDUAL_WARN = 1e-4  # relative residual worth a warning (splines: ~1e-8..1e-6)
 
 
-def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
-    """Directional derivatives of the accelerations.
+def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU, params=None):
+    """Directional derivatives of the accelerations (with the parameter
+    overrides ``params``).
 
     ``x_d`` (..., n), ``u_d`` (..., m); directions ``dX`` (..., D, n),
     ``dU`` (..., D, m). Returns (..., D, nvel).
@@ -63,7 +64,7 @@ def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
     if not (np.iscomplexobj(x_d) or np.iscomplexobj(u_d) or np.iscomplexobj(t)):
         X = x_d[..., None, :] + 1j * _H_CS * dX
         U = u_d[..., None, :] + 1j * _H_CS * dU
-        a = plant.acceleration(t[..., None], X, U)
+        a = plant.acceleration(t[..., None], X, U, params)
         return np.imag(a) / _H_CS
     # complex base point: f'(0) = 1/(N r) Σ (f(r ζ_j) - f(0)) ζ_j^-1 (Cauchy on
     # N points; subtracting f(0), which Σ ζ_j^-1 = 0 removes analytically,
@@ -72,13 +73,14 @@ def _acceleration_derivatives(plant, t, x_d, u_d, dX, dU):
     eps = _CAUCHY_R * zeta
     X = x_d[..., None, None, :] + eps[:, None, None] * dX[..., None, :, :]
     U = u_d[..., None, None, :] + eps[:, None, None] * dU[..., None, :, :]
-    a = plant.acceleration(t[..., None, None], X, U)
-    a = a - plant.acceleration(t, x_d, u_d)[..., None, None, :]
+    a = plant.acceleration(t[..., None, None], X, U, params)
+    a = a - plant.acceleration(t, x_d, u_d, params)[..., None, None, :]
     return np.einsum("...jdk,j->...dk", a, 1 / zeta) / (_CAUCHY_N * _CAUCHY_R)
 
 
 def variation_matrices(
-    plant, x_d: ArrayLike, u_d: ArrayLike, t: ArrayLike = 0.0, *, check: bool = True
+    plant, x_d: ArrayLike, u_d: ArrayLike, t: ArrayLike = 0.0, *, check: bool = True,
+    params: dict | None = None
 ) -> tuple[NDArray, NDArray, NDArray]:
     """Automatic variation-based model ``(A, B, C)`` at reference points.
 
@@ -97,6 +99,10 @@ def variation_matrices(
         compare the complex-step derivatives at the first point with central
         finite differences, raising if they disagree (the accelerations are
         then not analytic).
+    params : dict, optional
+        Overrides of the plant's parameters (checked by
+        :meth:`ManifoldSystem.check_params`): the model of the plant with
+        those parameters.
 
     Returns
     -------
@@ -132,6 +138,7 @@ def variation_matrices(
     u_d = real_array(u_d, "u_d", shape=(..., plant.ninputs), allow_complex=True,
                      what=f"reference input(s) {', '.join(plant.input_labels)}")
     t = real_array(t, "t", allow_complex=True)
+    params = plant.check_params(params) or None
     if check and not np.iscomplexobj(x_d):
         space.validate(x_d, "x_d", tol=1e-8)
     lead = np.broadcast_shapes(x_d.shape[:-1], u_d.shape[:-1], np.shape(t))
@@ -149,12 +156,13 @@ def variation_matrices(
     )
     dU = np.concatenate([np.zeros((ne, m)), np.eye(m)], axis=0)
     dU = np.broadcast_to(dU, lead + dU.shape)
-    D = _acceleration_derivatives(plant, t, x_d, u_d, dX, dU)  # (..., ne+m, nvel)
+    # (..., ne + m, nvel)
+    D = _acceleration_derivatives(plant, t, x_d, u_d, dX, dU, params)
 
     if not np.iscomplexobj(D):
         _check_finite(plant, t, D)
     if check and D.size and not np.iscomplexobj(D):
-        _check_analytic(plant, t, x_d, u_d, dX, dU, D)
+        _check_analytic(plant, t, x_d, u_d, dX, dU, D, params)
 
     A = space.linear_kinematics(x_d)
     if np.iscomplexobj(D):
@@ -187,14 +195,14 @@ def _check_finite(plant, t, D) -> None:
         f"return NaN or inf there)")
 
 
-def _check_analytic(plant, t, x_d, u_d, dX, dU, D):
+def _check_analytic(plant, t, x_d, u_d, dX, dU, D, params=None):
     """Raise if complex-step and central differences disagree at one point."""
     idx = (0,) * (x_d.ndim - 1)
     x0, u0, t0 = x_d[idx], u_d[idx], t[idx]
     scale = max(1.0, float(np.abs(x0).max()), float(np.abs(u0).max(initial=0)))
     h = 1e-6 * scale
-    ap = plant.acceleration(t0, x0 + h * dX[idx], u0 + h * dU[idx])
-    am = plant.acceleration(t0, x0 - h * dX[idx], u0 - h * dU[idx])
+    ap = plant.acceleration(t0, x0 + h * dX[idx], u0 + h * dU[idx], params)
+    am = plant.acceleration(t0, x0 - h * dX[idx], u0 - h * dU[idx], params)
     fd = (ap - am) / (2 * h)
     cs = D[idx]
     _check_finite(plant, t0, fd[None])

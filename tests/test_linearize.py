@@ -373,3 +373,23 @@ def test_ltv_linearize_keywords():
         sys.linearize(np.zeros(3), [0.0])
     with pytest.raises(ValueError, match="no parameters"):
         sys.linearize(None, None, 0.5, params={"m": 1.0})
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_params_overrides_equal_a_plant_built_with_them(kind):
+    # variation_matrices(params=) is the model of the plant with those
+    # parameters: the same arithmetic as a plant constructed with them
+    # (the same accelerations on the same complex steps), to round-off of
+    # the models' O(1..1e3) entries (measured 0; bound 1e-12 relative)
+    base, other = random_plant(kind, 1), random_plant(kind, 2)
+    rng = np.random.default_rng(3)
+    x = np.stack([random_state(other.space, rng) for _ in range(4)])
+    u = rng.normal(size=(4, other.ninputs))
+    A1, B1, C1 = variation_matrices(other, x, u)
+    A2, B2, C2 = variation_matrices(base, x, u, params=other.params)
+    for M1, M2 in ((A1, A2), (B1, B2)):
+        assert np.abs(M1 - M2).max() <= 1e-12 * max(1.0, np.abs(M1).max())
+    np.testing.assert_array_equal(C1, C2)
+    # and they are checked like the constructor's
+    with pytest.raises(ValueError, match="unknown parameter"):
+        variation_matrices(base, x, u, params={"nope": 1.0})

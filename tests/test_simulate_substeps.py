@@ -208,3 +208,28 @@ def test_plan_samples_the_model_sparsely(case, monkeypatch):
     assert n_sparse <= 401 // 10  # measured 18: 17 spread, 1 at the last step
     assert sparse.stats == dense.stats and sparse.stats["nsubsteps"] > 0
     np.testing.assert_array_equal(sparse.states, dense.states)
+
+
+def test_plan_uses_the_runs_parameters(case):
+    # a plant with a quarter of the inertia under the nominal design's gains:
+    # B = J⁻¹ and the closed loop's rate grow about fourfold (ρ ≈ 1000 1/s,
+    # dt ρ ≈ 5), so the steps the nominal plant takes whole must be split
+    plant, lqr, x0, _ = case
+    small = {"J": plant.params["J"] / 4}
+    span, kw = (0.0, 1.5), dict(dt=0.005)
+    assert simulate(plant, lqr, x0, span, **kw).stats == {}  # nominal: none
+    on = simulate(plant, lqr, x0, span, params=small, **kw)
+    assert on.stats["nsubsteps"] >= 300 and on.stats["substeps_from"] == 0.0
+    # without them the run diverges within a few steps (measured at 0.025 s)
+    with pytest.warns(UserWarning, match="is long for the closed loop"):
+        off = simulate(plant, lqr, x0, span, params=small, substeps=False, **kw)
+    assert off.diverged
+    # with them it is stable; the fast modes' transient is not resolved
+    # (error 0.12 at the first sample, as the docs say), and once it has
+    # decayed the run is as accurate as the slow dynamics allow: against an
+    # adaptive run of the same plant, after t = 0.1 s (100/ρ), measured
+    # 2.5e-8; bound 1e-6 on O(1) states
+    ad = simulate(plant, lqr, x0, on.time, method="rkmk853", rtol=1e-10,
+                  atol=1e-12, params=small)
+    late = on.time >= 0.1
+    assert np.abs(on.states - ad.states)[:, late].max() <= 1e-6

@@ -130,10 +130,12 @@ def simulate(
         the end of the horizon. Such a step is halved, and its halves,
         until each piece ``h`` has ``h ρ ≤ 0.9 x`` at its ends, ``ρ`` =
         ``max|λ(A − BK)|`` (the plant's variation model at the reference,
-        the gains) and ``x`` the method's real stability interval (2.785
-        for RK4). This keeps the fast modes stable, it does not resolve
-        them accurately. Not with ``sample_time`` (a held input makes each
-        step an open-loop one).
+        with ``params``; the gains) and ``x`` the method's real stability
+        interval (2.785 for RK4). A batch's per-member parameters (the
+        studies') are not seen by this plan: it uses ``params``. This keeps
+        the fast modes stable, it does not resolve them accurately. Not
+        with ``sample_time`` (a held input makes each step an open-loop
+        one).
         The output times, ``save_every`` (counted in steps of ``dt``), the
         sample instants and the measurement noise (drawn per step of
         ``dt``) are unchanged; ``stats`` reports the sub-steps taken. At
@@ -312,9 +314,9 @@ class RunPlan:
             disturbance, "disturbance", "d(t, x)")
         if method not in ADAPTIVE and substeps:
             self.settings.substeps = plan_substeps(plant, self.law, self.settings,
-                                                   tableau_of(method))
+                                                   tableau_of(method), self.params)
         elif method not in ADAPTIVE:
-            _check_step(plant, law, self.settings)
+            _check_step(plant, law, self.settings, self.params)
 
     def loop(self, B: int, *, seeds=None, params=None, disturbances=None,
              batch: bool = True, recorder=None) -> Loop:
@@ -476,7 +478,7 @@ def _settings(method, t0, t1, timepts, kw) -> Settings:
 STEP_WARN = 2.78
 
 
-def _check_step(plant, law, settings) -> None:
+def _check_step(plant, law, settings, params=None) -> None:
     """Warn when the fixed step ``dt`` exceeds the closed loop's time scale
     at ``t0``: the eigenvalues of ``A - B K`` (the variation model there,
     the gain's K)."""
@@ -489,7 +491,7 @@ def _check_step(plant, law, settings) -> None:
     K = np.asarray(gain.Kfun(np.array([t0])), dtype=float)[0]
     ref = gain.reference
     A, B, _ = variation_matrices(plant, ref.state(t0), ref.input(t0), t0,
-                                 check=False)
+                                 check=False, params=params)
     with np.errstate(all="ignore"):
         lam = float(np.abs(np.linalg.eigvals(A - B @ K)).max())
     if np.isfinite(lam) and settings.dt * lam > STEP_WARN:

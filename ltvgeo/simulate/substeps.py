@@ -27,7 +27,9 @@ pieces per octave instead of ``⌈dt ρ_max / bound⌉`` equal ones.
 
 The sub-steps make the fast modes decay (stability), they do not resolve
 them accurately; the output grid, the sample instants and the noise
-process stay those of ``dt``.
+process stay those of ``dt``. The model has the run's parameters
+(``params`` of :func:`ltvgeo.simulate`); a batch's per-member parameters
+are not seen (the margins above cover small perturbations).
 """
 
 from __future__ import annotations
@@ -99,8 +101,9 @@ class ClosedLoopRates:
     grid point's and ``K`` is the gain at the time itself.
     """
 
-    def __init__(self, plant, gain, grid: NDArray, width: int):
+    def __init__(self, plant, gain, grid: NDArray, width: int, params=None):
         self.plant, self.grid, self.Kfun = plant, grid, gain.Kfun
+        self.params = params
         self.xd, self.ud = gain.xd_array[::width], gain.ud[::width]
         self.K = gain.K[::width]
         N = len(grid)
@@ -116,7 +119,7 @@ class ClosedLoopRates:
         from ..linearize import variation_matrices
 
         A, B, _ = variation_matrices(self.plant, self.xd[idx], self.ud[idx],
-                                     self.grid[idx], check=False)
+                                     self.grid[idx], check=False, params=self.params)
         return A, B
 
     def _rates(self, idx: NDArray, screen: float) -> NDArray:
@@ -192,7 +195,8 @@ def graded_grid(grid: NDArray, rates: ClosedLoopRates, bound: float,
     return None if added == 0 else pts
 
 
-def plan_substeps(plant, law, settings: Settings, tableau) -> NDArray | None:
+def plan_substeps(plant, law, settings: Settings, tableau, params=None
+                  ) -> NDArray | None:
     """The sub-stepped grid of a fixed-step run, or None (no step is split,
     or the law has no gain schedule to estimate the closed loop from).
 
@@ -209,7 +213,7 @@ def plan_substeps(plant, law, settings: Settings, tableau) -> NDArray | None:
     schedule = Schedule(tableau, grid, extra=False)
     gain.prepare(schedule.tau)
     try:
-        rates = ClosedLoopRates(plant, gain, grid, schedule.width)
+        rates = ClosedLoopRates(plant, gain, grid, schedule.width, params)
         return graded_grid(grid, rates, step_bound(tableau), settings.max_steps)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError):
         return None  # the model is not finite there: the run reports it

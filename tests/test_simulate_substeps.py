@@ -233,3 +233,34 @@ def test_plan_uses_the_runs_parameters(case):
                   atol=1e-12, params=small)
     late = on.time >= 0.1
     assert np.abs(on.states - ad.states)[:, late].max() <= 1e-6
+
+
+def test_a_studys_grid_covers_its_fastest_trials(case, monkeypatch):
+    # a study runs its trials in batches on one grid: the plan covers the
+    # trials whose closed loop is fastest (here the smallest inertia: at
+    # dt = 0.01 the nominal loop is just inside the bound, the 0.6 J trial
+    # needs every step split)
+    from ltvgeo import monte_carlo
+    from ltvgeo.simulate import substeps as ss
+
+    plant, lqr, x0, _ = case
+    params = [{"J": plant.params["J"] * s} for s in (0.6, 1.0, 1.4)]
+    X0 = np.stack([x0] * 3)
+    mc = monte_carlo(plant, lqr, X0, params=params, dt=0.01, progress=False)
+    assert list(mc.outcome) == ["converged"] * 3
+    singles = [simulate(plant, lqr, x0, dt=0.01, params=p).final_errors()
+               for p in params]
+    # the fastest trial's single run has the study's grid: equal (4 eps);
+    # the others' single runs have grids of their own (9 and 8 sub-steps
+    # instead of 208): they agree to the fixed step's accuracy (measured
+    # 2.8e-5 relative at most; bound 1e-4)
+    eps = np.finfo(float).eps
+    for key, v in singles[0].items():
+        assert mc.final_errors[key][0] == pytest.approx(v, rel=4 * eps, abs=0)
+    for k in (1, 2):
+        for key, v in singles[k].items():
+            assert mc.final_errors[key][k] == pytest.approx(v, rel=1e-4, abs=0)
+    # with the plan's own parameters alone the fastest trial diverges
+    monkeypatch.setattr(ss, "MEMBER_WORST", 0)
+    nominal = monte_carlo(plant, lqr, X0, params=params, dt=0.01, progress=False)
+    assert nominal.outcome[0] == "diverged"

@@ -277,7 +277,9 @@ class RunPlan:
     each with its own per-member parameters, disturbances and noise seeds.
 
     Parameters are those of :func:`simulate` (``x0``, ``seed`` and
-    ``x0_tol`` excepted).
+    ``x0_tol`` excepted), and ``member_params``: the per-member parameter
+    overrides the plan will run with (a study's trials), which the fixed
+    step's sub-step plan covers.
     """
 
     def __init__(self, plant, controller, t_span=None, *, reference=None, dt=None,
@@ -285,7 +287,8 @@ class RunPlan:
                  max_step=np.inf, max_steps=100_000, reference_dt=None,
                  sample_time=None, convention="consistent", max_error=1e6,
                  save_every=1, params=None, vectorized=None, input_limits=None,
-                 disturbance=None, measurement_noise=None, progress=False):
+                 disturbance=None, measurement_noise=None, progress=False,
+                 member_params=None):
         if not isinstance(plant, ManifoldSystem):
             raise TypeError(f"plant must be a ManifoldSystem, got "
                             f"{type(plant).__name__}")
@@ -313,8 +316,12 @@ class RunPlan:
         self.disturbance = None if disturbance is None else ck.function(
             disturbance, "disturbance", "d(t, x)")
         if method not in ADAPTIVE and substeps:
+            members = None if member_params is None else [
+                {**self.params, **plant.check_params(p, f"params[{k}]")}
+                for k, p in enumerate(member_params)]
             self.settings.substeps = plan_substeps(plant, self.law, self.settings,
-                                                   tableau_of(method), self.params)
+                                                   tableau_of(method), self.params,
+                                                   members)
         elif method not in ADAPTIVE:
             _check_step(plant, law, self.settings, self.params)
 

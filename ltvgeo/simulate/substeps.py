@@ -28,8 +28,9 @@ pieces per octave instead of ``⌈dt ρ_max / bound⌉`` equal ones.
 The sub-steps make the fast modes decay (stability), they do not resolve
 them accurately; the output grid, the sample instants and the noise
 process stay those of ``dt``. The model has the run's parameters
-(``params`` of :func:`ltvgeo.simulate`); a batch's per-member parameters
-are not seen (the margins above cover small perturbations).
+(``params`` of :func:`ltvgeo.simulate`); a study's per-member parameters
+are compared with them at a few times, and the grid also covers the two
+members whose closed loop is fastest.
 """
 
 from __future__ import annotations
@@ -110,16 +111,20 @@ class ClosedLoopRates:
         count = min(N, int(np.clip((N - 1) // MODEL_EVERY + 1, MODEL_MIN, MODEL_MAX)))
         sub = np.unique(np.linspace(0, N - 1, count).round().astype(int))
         A, B = self._model(sub)
+        self.sub = sub
         near = _nearest(grid[sub], grid)
         self.A, self.B = A[near], B[near]
         self.exact = np.zeros(N, dtype=bool)
         self.exact[sub] = True
 
-    def _model(self, idx: NDArray) -> tuple[NDArray, NDArray]:
+    def _model(self, idx: NDArray, params=None) -> tuple[NDArray, NDArray]:
+        """A, B at the grid points ``idx`` (with ``params``, default the
+        plan's)."""
         from ..linearize import variation_matrices
 
-        A, B, _ = variation_matrices(self.plant, self.xd[idx], self.ud[idx],
-                                     self.grid[idx], check=False, params=self.params)
+        A, B, _ = variation_matrices(
+            self.plant, self.xd[idx], self.ud[idx], self.grid[idx], check=False,
+            params=self.params if params is None else params)
         return A, B
 
     def _rates(self, idx: NDArray, screen: float) -> NDArray:
@@ -195,10 +200,54 @@ def graded_grid(grid: NDArray, rates: ClosedLoopRates, bound: float,
     return None if added == 0 else pts
 
 
-def plan_substeps(plant, law, settings: Settings, tableau, params=None
-                  ) -> NDArray | None:
+#: Grid points at which the members' models are compared with the plan's
+#: (spread over the run), and how many of the members whose closed loop
+#: is faster there get a plan of their own.
+MEMBER_POINTS, MEMBER_WORST = 9, 2
+
+
+class WorstRates:
+    """``ρ`` of several parameter sets: the largest at each time."""
+
+    def __init__(self, parts: list[ClosedLoopRates]):
+        self.parts = parts
+
+    def on_grid(self, bound: float) -> NDArray:
+        return np.fmax.reduce([p.on_grid(bound) for p in self.parts])
+
+    def at(self, t: NDArray) -> NDArray:
+        return np.fmax.reduce([p.at(t) for p in self.parts])
+
+
+def worst_members(rates: ClosedLoopRates, members: list[dict]) -> list[dict]:
+    """The (at most :data:`MEMBER_WORST`) parameter sets of ``members`` whose
+    closed loop is faster than the plan's by the largest factor, at
+    :data:`MEMBER_POINTS` grid points spread over the run (one batched model
+    evaluation per member; the factor of a parameter change varies slowly
+    along the reference)."""
+    sub = rates.sub
+    idx = sub[np.unique(np.linspace(0, len(sub) - 1, min(len(sub), MEMBER_POINTS))
+                        .round().astype(int))]
+    base = rates._rates(idx, 0.0)
+    factors = []
+    for p in members:
+        A, B = ClosedLoopRates._model(rates, idx, p)
+        with np.errstate(all="ignore"):
+            rho = _rho(A - B @ rates.K[idx])
+            factors.append(float(np.nanmax(rho / base, initial=0.0)))
+    order = np.argsort(factors)[::-1][:MEMBER_WORST]
+    return [members[k] for k in order if factors[k] > 1.0]
+
+
+def plan_substeps(plant, law, settings: Settings, tableau, params=None,
+                  members=None) -> NDArray | None:
     """The sub-stepped grid of a fixed-step run, or None (no step is split,
     or the law has no gain schedule to estimate the closed loop from).
+
+    ``params``: the run's parameter overrides; ``members``: the parameter
+    sets (overrides merged with ``params``) of the members that will run on
+    the grid (a study's trials): the grid covers the plan's and the
+    :func:`worst_members`' closed loops.
 
     The law's gain is prepared at the stage times of the grid first (the
     loop then finds them prepared when no step is split). With a zero-order
@@ -214,6 +263,11 @@ def plan_substeps(plant, law, settings: Settings, tableau, params=None
     gain.prepare(schedule.tau)
     try:
         rates = ClosedLoopRates(plant, gain, grid, schedule.width, params)
+        if members:
+            worst = worst_members(rates, members)
+            if worst:
+                rates = WorstRates([rates] + [ClosedLoopRates(
+                    plant, gain, grid, schedule.width, p) for p in worst])
         return graded_grid(grid, rates, step_bound(tableau), settings.max_steps)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError):
         return None  # the model is not finite there: the run reports it

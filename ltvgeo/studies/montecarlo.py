@@ -17,7 +17,10 @@ omitted and stored in :attr:`MonteCarloResult.entropy`). A trial's results
 depend on nothing else: the same seed gives the same study bit for bit
 whatever the engine and the chunk size, and ``simulate(plant, controller,
 result.initial_states[k], params=result.params[k],
-seed=result.noise_seed(k))`` repeats trial ``k``.
+seed=result.noise_seed(k))`` repeats trial ``k``. (Bit for bit unless the
+study's fixed steps take sub-steps: the study runs on one grid, which
+covers the closed loops of its fastest trials, while a single run's grid
+covers its own; the two then agree to the fixed step's accuracy.)
 """
 
 from __future__ import annotations
@@ -88,7 +91,8 @@ class Job:
 
         ctrl = chunk.controllers[k]
         plan = RunPlan(self.plan_args[0], ctrl, *self.plan_args[1:],
-                       **self.plan_kwargs)
+                       member_params=None if chunk.params is None
+                       else chunk.params[k : k + 1], **self.plan_kwargs)
         one = C(chunk.start + k, chunk.x0[k : k + 1],
                 None if chunk.seeds is None else chunk.seeds[k : k + 1],
                 None if chunk.params is None else chunk.params[k : k + 1],
@@ -137,7 +141,10 @@ def monte_carlo(
         generator (e.g. ``lambda rng: {"mL": 0.087 * rng.uniform(0.8,
         1.2)}``). Checked like the plant's own. The paper's plants take a
         batch's parameters in one vectorized call; other plants are then
-        evaluated member by member.
+        evaluated member by member. With a fixed-step method the sub-step
+        plan (``substeps`` of :func:`ltvgeo.simulate`) covers the two
+        trials whose closed loop is fastest, compared at 9 times (one
+        model evaluation per trial).
     disturbance : callable or sequence of callable, optional
         ``d(t, x)`` added to the plant input (see :func:`ltvgeo.simulate`),
         one for all trials or one per trial (evaluated member by member).
@@ -225,7 +232,7 @@ def monte_carlo(
     seeds = [np.random.SeedSequence(entropy, spawn_key=(k, 0)) for k in range(n)] \
         if measurement_noise is not None else None
     if factory is None:
-        plan = RunPlan(plant, controller, t_span, **kw)
+        plan = RunPlan(plant, controller, t_span, member_params=trial_params, **kw)
         if engine is not None:
             plan.freeze()
         job = Job(plan, tol)

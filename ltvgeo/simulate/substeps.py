@@ -231,7 +231,11 @@ def worst_members(rates: ClosedLoopRates, members: list[dict]) -> list[dict]:
     base = rates._rates(idx, 0.0)
     factors = []
     for p in members:
-        A, B = ClosedLoopRates._model(rates, idx, p)
+        try:
+            A, B = rates._model(idx, p)
+        except (ValueError, ArithmeticError):  # not finite: its run reports it
+            factors.append(0.0)
+            continue
         with np.errstate(all="ignore"):
             rho = _rho(A - B @ rates.K[idx])
             factors.append(float(np.nanmax(rho / base, initial=0.0)))

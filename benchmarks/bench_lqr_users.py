@@ -145,16 +145,16 @@ def relerr(S, Sref):
     return float(np.max(num / np.linalg.norm(Sref, axis=(-2, -1))))
 
 
-def run_ltvgeo(plant, make_ref, Q, R, Qf, rtol):
-    ltv = lg.variation_linearize(plant, make_ref())
-    lqr = lg.finite_horizon_lqr(ltv, Q, R, Qf, rtol=rtol, progress=False)
-    return lqr.S
-
-
 def run_shared(plant, make_ref):
     """What every side pays before it samples the model: the reference and
     the model object (``variation_linearize`` with its default start check)."""
     return lg.variation_linearize(plant, make_ref())
+
+
+def run_ltvgeo(plant, make_ref, Q, R, Qf, rtol):
+    ltv = run_shared(plant, make_ref)
+    lqr = lg.finite_horizon_lqr(ltv, Q, R, Qf, rtol=rtol, progress=False)
+    return lqr.S
 
 
 def run_table(plant, make_ref, rtol):
@@ -165,7 +165,7 @@ def run_table(plant, make_ref, rtol):
 
 def run_scipy(plant, make_ref, Q, R, Qf, nsamp=None, rtol=1e-6):
     nsamp = SAMPLES if nsamp is None else nsamp
-    ltv = lg.variation_linearize(plant, make_ref())
+    ltv = run_shared(plant, make_ref)
     t0, t1 = ltv.t_span
     tt = np.linspace(t0, t1, nsamp)
     A, B = ltv.A(tt), ltv.B(tt)
@@ -246,7 +246,7 @@ def run_drake(plant, make_ref, Q, R, Qf, nsamp=None, cubic=False,
     from pydrake.trajectories import PiecewisePolynomial
 
     nsamp = DRAKE_SAMPLES if nsamp is None else nsamp
-    ltv = lg.variation_linearize(plant, make_ref())
+    ltv = run_shared(plant, make_ref)
     t0, t1 = ltv.t_span
     tt = np.linspace(t0, t1, nsamp)
     A, B = ltv.A(tt), ltv.B(tt)

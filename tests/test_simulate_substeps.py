@@ -103,7 +103,7 @@ def test_no_substeps_where_dt_is_short_enough(case):
 
 def test_off_warns_at_t0_and_on_splits_from_t0(case):
     plant, lqr, x0, tight = case
-    # dt = 0.02: dt·ρ(t0) = 4.98 > 2.78
+    # dt = 0.02: dt·ρ(t0) = 4.98 > 2.785 (RK4's real stability interval)
     with pytest.warns(UserWarning, match="dt = 0.02 is long for the closed loop"):
         off = simulate(plant, lqr, x0, dt=0.02, substeps=False)
     assert off.stats == {}

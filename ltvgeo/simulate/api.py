@@ -316,14 +316,11 @@ class RunPlan:
         self.disturbance = None if disturbance is None else ck.function(
             disturbance, "disturbance", "d(t, x)")
         if method not in ADAPTIVE and substeps:
-            members = None if member_params is None else [
-                {**self.params, **plant.check_params(p, f"params[{k}]")}
-                for k, p in enumerate(member_params)]
-            self.settings.substeps = plan_substeps(plant, self.law, self.settings,
-                                                   tableau_of(method), self.params,
-                                                   members)
+            self.settings.substeps = plan_substeps(
+                plant, self.law, self.settings, tableau_of(method), self.params,
+                self._members(member_params))
         elif method not in ADAPTIVE:
-            _check_step(plant, law, self.settings, self.params)
+            _check_step(plant, law, self.settings, tableau_of(method), self.params)
 
     def loop(self, B: int, *, seeds=None, params=None, disturbances=None,
              batch: bool = True, recorder=None) -> Loop:
@@ -355,14 +352,19 @@ class RunPlan:
             dist = Disturbance(list(disturbances), self.plant.ninputs)
         elif self.disturbance is not None:
             dist = Disturbance(self.disturbance, self.plant.ninputs)
-        member = None
-        if params is not None:
-            member = [{**self.params, **self.plant.check_params(p)} for p in params]
+        member = self._members(params)
         integ = ManifoldIntegrator(self.plant, self.method, params=self.params,
                                    member_params=member)
         return Loop(integ, law, self.settings, reference=self.reference,
                     convention=self.convention, disturbance=dist, batch=batch,
                     recorder=recorder)
+
+    def _members(self, params) -> list[dict] | None:
+        """Per-member overrides ``params`` (checked) merged with the plan's."""
+        if params is None:
+            return None
+        return [{**self.params, **self.plant.check_params(p, f"params[{k}]")}
+                for k, p in enumerate(params)]
 
     def freeze(self) -> bool:
         """Prepare a gain schedule's data on the step grid once, and drop the
@@ -478,37 +480,31 @@ def _settings(method, t0, t1, timepts, kw) -> Settings:
     return s
 
 
-#: Fixed steps without sub-steps warn when dt·max|λ(A - B K)| at t0 exceeds
-#: this: the end of the stability interval of the 4th-order methods on the
-#: negative real axis (2.785); beyond it the fastest closed-loop mode is
-#: integrated unstably.
-STEP_WARN = 2.78
-
-
-def _check_step(plant, law, settings, params=None) -> None:
+def _check_step(plant, law, settings, tableau, params=None) -> None:
     """Warn when the fixed step ``dt`` exceeds the closed loop's time scale
-    at ``t0``: the eigenvalues of ``A - B K`` (the variation model there,
-    the gain's K)."""
+    at ``t0``: ``dt max|λ(A - B K)|`` (the variation model there, the gain's
+    K) beyond the tableau's real stability interval (2.785 for RK4), where
+    the fastest closed-loop mode is integrated unstably."""
     gain = getattr(law, "gain", None)
     if gain is None or not callable(getattr(gain, "Kfun", None)):
         return
     from ..linearize import variation_matrices
 
-    t0 = settings.t0
+    t0, limit = settings.t0, tableau.stability_interval
     K = np.asarray(gain.Kfun(np.array([t0])), dtype=float)[0]
     ref = gain.reference
     A, B, _ = variation_matrices(plant, ref.state(t0), ref.input(t0), t0,
                                  check=False, params=params)
     with np.errstate(all="ignore"):
         lam = float(np.abs(np.linalg.eigvals(A - B @ K)).max())
-    if np.isfinite(lam) and settings.dt * lam > STEP_WARN:
+    if np.isfinite(lam) and settings.dt * lam > limit:
         warnings.warn(
             f"dt = {settings.dt:g} is long for the closed loop: its fastest mode "
             f"at t = {t0:g} has time scale 1/max|λ(A - BK)| = {1 / lam:.3g} s "
-            f"(dt·|λ| = {settings.dt * lam:.3g} > {STEP_WARN:g}, the stability "
-            f"limit of the fixed-step 4th-order methods): the result may be "
-            f"unstable or inaccurate. Pass dt <= {STEP_WARN / lam:.3g}, an "
-            "adaptive method or substeps=True", UserWarning, stacklevel=4)
+            f"(dt·|λ| = {settings.dt * lam:.3g} > {limit:.4g}, the stability "
+            f"limit of the fixed-step method): the result may be unstable or "
+            f"inaccurate. Pass dt <= {limit / lam:.3g}, an adaptive method or "
+            "substeps=True", UserWarning, stacklevel=4)
 
 
 def _check_seed(seed) -> None:

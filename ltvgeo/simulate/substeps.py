@@ -167,10 +167,10 @@ class ClosedLoopRates:
             return _rho(self.A[i] - self.B[i] @ K)
 
 
-def graded_grid(grid: NDArray, rates: ClosedLoopRates, bound: float,
-                budget: int) -> NDArray | None:
+def graded_grid(grid: NDArray, rates, bound: float, budget: int) -> NDArray | None:
     """``grid`` with its steps halved, and their halves, until ``h ρ ≤ bound``
-    at both ends of every piece; None if no step is split.
+    at both ends of every piece (``rates``: a :class:`ClosedLoopRates` or
+    :class:`WorstRates`); None if no step is split.
 
     At most ``budget`` points are added (with a warning when more were
     needed: the fastest pieces then stay unstable).
